@@ -1,0 +1,18 @@
+"""taichi-slider: energy-conserving slider-block lattices (Morein & Turcotte 1998).
+
+Importing the package has no side effects: call :func:`init` (or let
+:func:`simulate` do it) to start Taichi.
+"""
+
+from .engine import Engine, SimulationError
+from .initial import State, initial_state, mode_frequency, mode_shape
+from .reference import ReferenceEngine
+from .run import Run, simulate
+from .runtime import init
+from .scene import INTEGRATOR_NOTES, Scene, stability_limit
+
+__version__ = "0.1.0"
+
+__all__ = ["Engine", "ReferenceEngine", "Scene", "SimulationError", "State", "init",
+           "initial_state", "mode_frequency", "mode_shape", "stability_limit",
+           "INTEGRATOR_NOTES", "Run", "simulate", "__version__"]

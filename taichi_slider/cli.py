@@ -1,0 +1,143 @@
+"""The ``taichi-slider`` command line: thin over the Python API.
+
+Exit codes: 0 success, 2 bad input (one line on stderr, nothing written),
+3 the simulation failed (non-finite state).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .runtime import ARCHS
+from .scene import BOUNDARIES, DTYPES, INTEGRATOR_NOTES, INTEGRATORS, Scene
+
+# CLI flag -> Scene field, for the flags that set scene fields.
+SCENE_FLAGS = {
+    "dim": int, "size": int, "bc": str, "mu": float, "dt": float, "t_end": float,
+    "realizations": int, "seed": int, "integrator": str, "dtype": str,
+    "record_interval": float,
+}
+
+
+class CliError(Exception):
+    """Bad input: reported in one line, exit code 2."""
+
+
+def _integrator_help() -> str:
+    lines = ["integrators (--integrator):"]
+    lines += [f"  {name:8s} {note}" for name, note in INTEGRATOR_NOTES.items()]
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="taichi-slider",
+        description="Energy-conserving slider-block lattices (Morein & Turcotte 1998).")
+    parser.add_argument("--version", action="version", version=f"taichi-slider {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser(
+        "run", help="simulate a scene and write its run directory",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Simulate a scene (a TOML file, flags, or both: flags override the "
+                    "file) and write summary.json, series.npz and state.npz into --out.",
+        epilog=_integrator_help())
+    run.add_argument("scene", nargs="?", help="scene TOML file (optional)")
+    run.add_argument("--out", help="output directory (must not exist or be empty, "
+                     "unless --overwrite); default runs/<scene>-<date>")
+    run.add_argument("--dim", type=int, choices=(1, 2))
+    run.add_argument("--size", type=int, help="N blocks (1D) or L for L x L (2D)")
+    run.add_argument("--bc", choices=BOUNDARIES)
+    run.add_argument("--mu", type=float, help="energy per block (eq. 10)")
+    run.add_argument("--dt", type=float, help="time step")
+    run.add_argument("--t-end", dest="t_end", type=float, help="final time")
+    run.add_argument("--realizations", type=int, help="ensemble size R")
+    run.add_argument("--seed", type=int)
+    run.add_argument("--integrator", choices=INTEGRATORS)
+    run.add_argument("--dtype", choices=DTYPES)
+    run.add_argument("--record-interval", dest="record_interval", type=float,
+                     help="time between recorded samples")
+    run.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
+    run.add_argument("--stepping", choices=("auto", "ensemble", "lattice"), default="auto",
+                     help="engine stepping strategy (default auto)")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    run.add_argument("--no-progress", dest="progress", action="store_false",
+                     help="no progress bar")
+    return parser
+
+
+def scene_from_args(args: argparse.Namespace) -> Scene:
+    """The scene of ``run``: the TOML file's fields, overridden by the flags given."""
+    data: dict = {}
+    if args.scene:
+        path = Path(args.scene)
+        if not path.is_file():
+            raise CliError(f"{path}: no such scene file")
+        data = Scene.from_toml(path).to_dict()
+    for name in SCENE_FLAGS:
+        value = getattr(args, name, None)
+        if value is not None:
+            data[name] = value
+    return Scene.from_dict(data)
+
+
+def default_out(scene: Scene) -> Path:
+    """``runs/1d-N4096-periodic-mu2-verlet-seed0-20261213-074500``."""
+    import datetime
+
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / (f"{scene.dim}d-{'N' if scene.dim == 1 else 'L'}{scene.size}-"
+                           f"{scene.bc}-mu{scene.mu:g}-{scene.integrator}-seed{scene.seed}-"
+                           f"{stamp}")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .engine import SimulationError
+    from .run import simulate
+    from .runtime import init
+
+    scene = scene_from_args(args)
+    out = Path(args.out) if args.out else default_out(scene)
+    if out.exists() and not args.overwrite and (not out.is_dir() or any(out.iterdir())):
+        raise CliError(f"{out} exists and is not empty (use --overwrite)")
+    arch = init(args.arch)
+    try:
+        run = simulate(scene, stepping=args.stepping, progress=args.progress)
+    except SimulationError as exc:
+        print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
+        return 3
+    run.info["command"] = " ".join(["taichi-slider"] + list(args.argv))
+    run.save(out, overwrite=args.overwrite)
+    s = run.summary()
+    print(f"wrote {out}: {scene.dim}D size {scene.size} x {scene.realizations} "
+          f"realizations to T = {s['t_final']:g} on {arch} ({run.info['stepping']}); "
+          f"stuck fraction {s['stuck_fraction_final_mean']:.4f} +- "
+          f"{s['stuck_fraction_final_std']:.4f}; energy change "
+          f"{s['energy_relative_change']:.3g}; "
+          f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
+    args.argv = argv
+    try:
+        if args.command == "run":
+            return _cmd_run(args)
+    except (CliError, ValueError, FileExistsError, FileNotFoundError) as exc:
+        message = " ".join(str(exc).split())
+        print(f"taichi-slider: error: {message}", file=sys.stderr)
+        return 2
+    parser.error(f"unknown command {args.command!r}")
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

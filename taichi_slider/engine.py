@@ -1,0 +1,257 @@
+"""The Taichi engine: an ensemble of slider-block lattices advanced in parallel.
+
+State lives in Taichi fields of shape ``(R, N)`` (1D) or ``(R, L, L)`` (2D):
+``x``, ``v``, the stored force ``force`` and a per-block ``flag`` (stuck, slipping).
+
+One time step is a sequence of *passes*; each pass visits every block once and
+reads its neighbours only in fields that the pass does not write, so a pass may run
+over the blocks in any order or in parallel (see ``integrators.py``).  Two stepping
+strategies run the same passes:
+
+``"ensemble"``
+    one kernel launch runs many steps: a parallel loop over realizations, and inside
+    it serial loops over steps, passes and blocks.  Best on a CPU with at least a few
+    realizations (kernel launches are expensive there).
+``"lattice"``
+    a launch per pass, each a parallel loop over all blocks of all realizations.
+    Best on a GPU, and for one huge lattice on a CPU.
+
+Both give the same numbers; ``"auto"`` picks by backend and ensemble shape.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from . import integrators
+from .initial import State, initial_state
+from .runtime import current_arch, ensure_initialized
+from .scene import Scene
+
+STUCK = integrators.STUCK
+SLIPPING = integrators.SLIPPING
+
+STRATEGIES = ("auto", "ensemble", "lattice")
+
+
+class SimulationError(RuntimeError):
+    """The state became non-finite (NaN or Inf)."""
+
+
+def choose_strategy(scene: Scene, arch: str) -> str:
+    """The stepping strategy ``"auto"`` picks for ``scene`` on ``arch``."""
+    if arch != "cpu":
+        return "lattice"
+    if scene.realizations >= 2 or scene.n_blocks <= 1 << 16:
+        return "ensemble"
+    return "lattice"
+
+
+@ti.data_oriented
+class Engine:
+    """An ensemble of lattices in Taichi fields, advanced by one integrator.
+
+    Parameters
+    ----------
+    scene : Scene
+        What to simulate; fixes the fields' shapes and the compiled kernels
+        (dimension, boundary, integrator and dtype are compile-time structure).
+    state : State, optional
+        Initial state; default ``initial_state(scene)``.
+    stepping : {"auto", "ensemble", "lattice"}
+        Stepping strategy (module docstring). ``auto`` picks per backend.
+
+    Notes
+    -----
+    ``taichi_slider.init`` is called with ``arch="cpu"`` if Taichi is not running yet.
+    """
+
+    def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto"):
+        if stepping not in STRATEGIES:
+            raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
+        self.arch = ensure_initialized()
+        self.scene = scene
+        self.stepping = choose_strategy(scene, self.arch) if stepping == "auto" else stepping
+        self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
+        # Compile-time structure, read by ti.static in the kernels.
+        self.dim = scene.dim
+        self.size = scene.size
+        self.bc = scene.bc
+        self.realizations = scene.realizations
+        self.lattice_shape = scene.lattice_shape
+        self.passes = integrators.PASSES[scene.integrator]
+
+        shape = scene.shape
+        self.x = ti.field(self.dtype, shape)
+        self.v = ti.field(self.dtype, shape)
+        self.force = ti.field(self.dtype, shape)
+        self.shift = ti.field(self.dtype, shape)
+        self.flag = ti.field(ti.i8, shape)
+        if scene.integrator == "rk4":
+            # Stage buffers: two for stage positions (ping-pong), one for the stage
+            # velocity, two accumulators of the RK4 sums.
+            self.stage_a = ti.field(self.dtype, shape)
+            self.stage_b = ti.field(self.dtype, shape)
+            self.stage_w = ti.field(self.dtype, shape)
+            self.acc_x = ti.field(self.dtype, shape)
+            self.acc_v = ti.field(self.dtype, shape)
+        self.energy_sum = ti.field(ti.f64, scene.realizations)
+        self.stuck_count = ti.field(ti.i64, scene.realizations)
+        self.steps_done = 0
+        self.set_state(state if state is not None else initial_state(scene))
+
+    # ------------------------------------------------------------------ state
+    def set_state(self, state: State) -> None:
+        """Load a state (numpy arrays of the ensemble shape) and compute its forces."""
+        shape = self.scene.shape
+        for name in ("x", "v", "slipping"):
+            if getattr(state, name).shape != shape:
+                raise ValueError(f"state.{name} has shape {getattr(state, name).shape}; "
+                                 f"expected {shape}")
+        np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
+        self.x.from_numpy(np.ascontiguousarray(state.x, dtype=np_dtype))
+        self.v.from_numpy(np.ascontiguousarray(state.v, dtype=np_dtype))
+        flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
+        self.flag.from_numpy(flags)
+        self._init_force()
+
+    def get_state(self) -> State:
+        """The current state as numpy arrays (copies)."""
+        return State(self.x.to_numpy(), self.v.to_numpy(),
+                     self.flag.to_numpy() == SLIPPING)
+
+    @property
+    def time(self) -> float:
+        """Current time ``steps_done * dt``."""
+        return self.steps_done * self.scene.dt
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, n_steps: int) -> None:
+        """Advance every realization by ``n_steps`` time steps (blocks until done)."""
+        if n_steps < 0:
+            raise ValueError(f"n_steps = {n_steps}: must be >= 0")
+        if n_steps == 0:
+            return
+        dt = self.scene.dt
+        if self.stepping == "ensemble":
+            self._advance_ensemble(n_steps, dt, 1.0)
+        else:
+            for _ in range(n_steps):
+                for p in range(len(self.passes)):
+                    self._pass_kernel(p, self.realizations, dt, 1.0)
+        ti.sync()
+        self.steps_done += n_steps
+
+    def compile(self) -> None:
+        """Compile every kernel of this engine without changing its state."""
+        if self.stepping == "ensemble":
+            self._advance_ensemble(0, self.scene.dt, 1.0)
+        else:
+            for p in range(len(self.passes)):
+                self._pass_kernel(p, 0, self.scene.dt, 1.0)
+        self._measure()
+        ti.sync()
+
+    # ------------------------------------------------------------------ observables
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Total energy (float64, accumulated in f64) and stuck fraction per realization.
+
+        Returns
+        -------
+        energy : ndarray, shape (R,)
+        stuck_fraction : ndarray, shape (R,)
+        """
+        self._measure()
+        energy = self.energy_sum.to_numpy()
+        stuck = self.stuck_count.to_numpy() / self.scene.n_blocks
+        return energy, stuck
+
+    def block_energy(self) -> np.ndarray:
+        """Energy of every block (MODEL.md), float64, shape ``(R, N)`` or ``(R, L, L)``."""
+        out = np.zeros(self.scene.shape, dtype=np.float64)
+        self._fill_block_energy(out)
+        return out
+
+    def check_finite(self, energy: np.ndarray) -> None:
+        """Raise :class:`SimulationError` naming the realizations whose state is not finite."""
+        bad = np.flatnonzero(~np.isfinite(energy))
+        if bad.size:
+            raise SimulationError(
+                f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} "
+                f"by step {self.steps_done} (T = {self.time:g}); dt = {self.scene.dt:g} "
+                f"with {self.scene.integrator} must stay below "
+                f"{self.scene.stability_limit:g}")
+
+    # ------------------------------------------------------------------ kernels
+    @ti.func
+    def _index(self, r, J):
+        if ti.static(self.dim == 1):
+            return ti.Vector([r, J[0]])
+        else:
+            return ti.Vector([r, J[0], J[1]])
+
+    @ti.func
+    def _run_pass(self, p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
+        integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold)
+
+    @ti.kernel
+    def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64):
+        dt = ti.cast(dt_arg, self.dtype)
+        half_dt = ti.cast(dt_arg * 0.5, self.dtype)
+        sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
+        threshold = ti.cast(threshold_arg, self.dtype)
+        ti.loop_config(block_dim=1)
+        for r in range(self.realizations):
+            for _ in range(n_steps):
+                for p in ti.static(range(len(self.passes))):
+                    for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
+                        self._run_pass(p, self._index(r, J), dt, half_dt, sixth_dt,
+                                       threshold)
+
+    @ti.kernel
+    def _pass_kernel(self, p: ti.template(), n_real: ti.i32, dt_arg: ti.f64,
+                     threshold_arg: ti.f64):
+        dt = ti.cast(dt_arg, self.dtype)
+        half_dt = ti.cast(dt_arg * 0.5, self.dtype)
+        sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
+        threshold = ti.cast(threshold_arg, self.dtype)
+        for I in ti.grouped(ti.ndrange(n_real, *self.lattice_shape)):
+            self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+
+    @ti.kernel
+    def _init_force(self):
+        for I in ti.grouped(self.x):
+            self.force[I] = integrators.spring_sum(self, self.x, I)
+            self.shift[I] = ti.cast(0, self.dtype)
+
+    @ti.kernel
+    def _measure(self):
+        if ti.static(self.stepping == "ensemble"):
+            # One realization per thread, summed in a fixed order: deterministic.
+            ti.loop_config(block_dim=1)
+            for r in range(self.realizations):
+                energy = ti.cast(0.0, ti.f64)
+                stuck = ti.cast(0, ti.i64)
+                for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
+                    I = self._index(r, J)
+                    energy = energy + integrators.block_energy(self, I)
+                    if self.flag[I] != SLIPPING:
+                        stuck = stuck + 1
+                self.energy_sum[r] = energy
+                self.stuck_count[r] = stuck
+        else:
+            for r in range(self.realizations):
+                self.energy_sum[r] = 0.0
+                self.stuck_count[r] = 0
+            for I in ti.grouped(self.x):
+                self.energy_sum[I[0]] += integrators.block_energy(self, I)
+                if self.flag[I] != SLIPPING:
+                    self.stuck_count[I[0]] += 1
+
+    @ti.kernel
+    def _fill_block_energy(self, out: ti.types.ndarray()):
+        for I in ti.grouped(self.x):
+            out[I] = integrators.block_energy(self, I)
+
+
+__all__ = ["Engine", "SimulationError", "choose_strategy", "STRATEGIES", "current_arch"]

@@ -1,0 +1,180 @@
+"""Initial states of an ensemble, built in numpy from a :class:`Scene`.
+
+The engine and the numpy reference start from the very same arrays, so that they
+can be compared step for step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .lattice import force, spring_energy
+from .scene import Scene
+
+NUMPY_DTYPES = {"f32": np.float32, "f64": np.float64}
+
+
+@dataclass
+class State:
+    """An ensemble state, numpy arrays of shape ``(R, N)`` or ``(R, L, L)``.
+
+    Attributes
+    ----------
+    x : ndarray of float
+        Displacements X (nondimensional, eq. 5).
+    v : ndarray of float
+        Velocities V = dX/dT.
+    slipping : ndarray of bool
+        True for slipping blocks, False for stuck ones (which have V = 0).
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    slipping: np.ndarray
+
+    def copy(self) -> "State":
+        return State(self.x.copy(), self.v.copy(), self.slipping.copy())
+
+
+def realization_rng(seed: int, realization: int) -> np.random.Generator:
+    """The random generator of one realization: independent of the ensemble size."""
+    return np.random.default_rng([seed, realization])
+
+
+def random_state(scene: Scene) -> State:
+    """MODEL.md's default: ``V = 0``, ``X`` i.i.d. Gaussian scaled so that the spring
+    energy is exactly ``N * mu`` in every realization; ``|F| > 1`` slips (eq. 9)."""
+    x = np.empty(scene.shape, dtype=np.float64)
+    for r in range(scene.realizations):
+        x[r] = realization_rng(scene.seed, r).standard_normal(scene.lattice_shape)
+    energy = spring_energy(x, scene.bc, scene.dim)
+    x *= np.sqrt(scene.n_blocks * scene.mu / energy).reshape((-1,) + (1,) * scene.dim)
+    return _finish(scene, x, np.zeros_like(x), None)
+
+
+def mode_frequency(scene: Scene) -> float:
+    """Angular frequency of the exact mode of ``scene`` (``initial = "mode"``).
+
+    1D: ``omega_l = 2 sin(l pi / (2(n+1)))`` (eq. 12). 2D, p = q = l on an m x m
+    patch: ``omega^2 = 8 sin^2(l pi / (2(m+1)))``.
+    """
+    n = scene.mode_size
+    index = scene.mode_index or n
+    one = 2.0 * math.sin(index * math.pi / (2 * (n + 1)))
+    return one if scene.dim == 1 else math.sqrt(2.0) * one
+
+
+def mode_amplitude(scene: Scene) -> float:
+    """Amplitude of the exact mode: ``C_n = 1 / (2 sin(pi/(n+1)))`` by default (eq. 15)."""
+    if scene.mode_amplitude is not None:
+        return scene.mode_amplitude
+    return 1.0 / (2.0 * math.sin(math.pi / (scene.mode_size + 1)))
+
+
+def mode_offset(scene: Scene) -> int:
+    """Index of the cluster's first block along each axis (the cluster is centred)."""
+    return (scene.size - scene.mode_size) // 2
+
+
+def mode_shape(scene: Scene) -> np.ndarray:
+    """``X(0)`` of the exact mode on the whole lattice, shape ``scene.lattice_shape``.
+
+    1D: ``X_k = C sin(l k pi / (n+1))`` for the cluster's blocks k = 1..n (eq. 13),
+    zero elsewhere. 2D: ``X_ij = C sin(p pi i/(m+1)) sin(q pi j/(m+1))``, p = q = l.
+    """
+    n, index = scene.mode_size, scene.mode_index or scene.mode_size
+    k = np.arange(1, n + 1)
+    profile = np.sin(index * k * math.pi / (n + 1))
+    lattice = np.zeros(scene.lattice_shape)
+    start = mode_offset(scene)
+    inside = slice(start, start + n)
+    if scene.dim == 1:
+        lattice[inside] = profile
+    else:
+        lattice[inside, inside] = np.outer(profile, profile)
+    return mode_amplitude(scene) * lattice
+
+
+def mode_state(scene: Scene) -> State:
+    """The exact normal mode at rest: cluster blocks slipping, all others stuck at 0."""
+    shape = mode_shape(scene)
+    x = np.broadcast_to(shape, scene.shape).copy()
+    slipping = np.zeros(scene.lattice_shape, dtype=bool)
+    start = mode_offset(scene)
+    inside = slice(start, start + scene.mode_size)
+    slipping[(inside,) * scene.dim] = True
+    return _finish(scene, x, np.zeros_like(x),
+                   np.broadcast_to(slipping, scene.shape).copy())
+
+
+def file_state(scene: Scene) -> State:
+    """Arrays from ``scene.initial_file``: ``.npy`` (x) or ``.npz`` (x, v, slipping).
+
+    Each array has the ensemble shape ``(R, ...)`` or one realization's shape, which
+    is then used for every realization.  Missing ``v`` is zero; missing ``slipping``
+    is ``|F| > 1`` or ``V != 0``.
+    """
+    path = Path(scene.initial_file)
+    if not path.exists():
+        raise ValueError(f"Scene.initial_file = {str(path)!r}: no such file")
+    try:
+        if path.suffix == ".npy":
+            arrays = {"x": np.load(path)}
+        else:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in data.files}
+    except Exception as exc:  # numpy raises several kinds for bad files
+        raise ValueError(f"Scene.initial_file = {str(path)!r}: cannot read: {exc}") from None
+    return state_from_arrays(scene, arrays.get("x"), arrays.get("v"),
+                             arrays.get("slipping"), source=str(path))
+
+
+def state_from_arrays(scene: Scene, x, v=None, slipping=None, source="array") -> State:
+    """Validate user arrays and broadcast them to the ensemble shape.
+
+    Raises ``ValueError`` for a wrong shape, non-finite values, or a stuck block with
+    nonzero velocity.
+    """
+    def shaped(name, value, dtype):
+        if value is None:
+            return None
+        value = np.asarray(value)
+        if value.shape not in (scene.shape, scene.lattice_shape):
+            raise ValueError(f"{source}: '{name}' has shape {value.shape}; expected "
+                             f"{scene.shape} or {scene.lattice_shape}")
+        value = np.broadcast_to(value.astype(dtype), scene.shape).copy()
+        if dtype is np.float64 and not np.all(np.isfinite(value)):
+            raise ValueError(f"{source}: '{name}' holds NaN or Inf")
+        return value
+
+    if x is None:
+        raise ValueError(f"{source}: no array 'x' (displacements)")
+    x = shaped("x", x, np.float64)
+    v = shaped("v", v, np.float64)
+    slipping = shaped("slipping", slipping, bool)
+    v = np.zeros_like(x) if v is None else v
+    if slipping is not None and np.any(v[~slipping] != 0):
+        raise ValueError(f"{source}: stuck blocks (slipping = False) must have v = 0")
+    return _finish(scene, x, v, slipping)
+
+
+def _finish(scene: Scene, x: np.ndarray, v: np.ndarray, slipping) -> State:
+    dtype = NUMPY_DTYPES[scene.dtype]
+    x = x.astype(dtype)
+    v = v.astype(dtype)
+    if slipping is None:
+        slipping = (np.abs(force(x, scene.bc, scene.dim)) > 1.0) | (v != 0)
+    return State(x, v, np.asarray(slipping, dtype=bool))
+
+
+def initial_state(scene: Scene) -> State:
+    """The initial ensemble state the scene asks for."""
+    if scene.initial == "random":
+        return random_state(scene)
+    if scene.initial == "mode":
+        return mode_state(scene)
+    return file_state(scene)

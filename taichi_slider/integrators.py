@@ -1,0 +1,212 @@
+"""Per-block Taichi functions: forces, energies, integrator passes, stick/slip rule.
+
+Every function takes the engine (``eng``, a ``ti.template()``) whose fields it reads
+and writes, and a block index ``I = (r, i)`` or ``(r, i, j)``.  Dimension, boundary
+and integrator are compile-time (``ti.static``); ``dt`` and the friction threshold
+are run-time values handed down from the kernel arguments.
+
+A step is a tuple of passes (``PASSES``).  Each pass reads neighbours only in fields
+that the pass itself does not write, so the blocks of a pass can be visited in any
+order or in parallel, and every stepping strategy gives the same numbers.  The numpy
+twin of these passes is :mod:`taichi_slider.reference`.
+"""
+
+
+import taichi as ti
+
+STUCK = 0
+SLIPPING = 1
+STICKING = 2  # stuck during this step; its shift is applied by the "shifts" pass
+
+#: The passes of one step, per integrator.
+PASSES = {
+    # velocity Verlet: kick + drift, then (force, kick, rules), then shifts.
+    "verlet": ("verlet_drift", "rules", "shifts"),
+    # classical RK4: four stages (three force evaluations here, the fourth is the
+    # stored force of the step's start), then (force, rules), then shifts.
+    "rk4": ("rk_stage1", "rk_stage2", "rk_stage3", "rk_stage4", "rules", "shifts"),
+}
+
+
+# ---------------------------------------------------------------------- lattice
+@ti.func
+def neighbour(eng: ti.template(), I, d: ti.template(), step: ti.template()):
+    """Index of the neighbour of block ``I`` one ``step`` (+-1) along lattice axis
+    ``d`` (1 or 2); wrapped for a periodic lattice, possibly outside otherwise."""
+    J = I
+    J[d] = I[d] + step
+    if ti.static(eng.bc == "periodic"):
+        if ti.static(step < 0):
+            if J[d] < 0:
+                J[d] = eng.size - 1
+        else:
+            if J[d] >= eng.size:
+                J[d] = 0
+    return J
+
+
+@ti.func
+def inside(eng: ti.template(), J, d: ti.template()):
+    return J[d] >= 0 and J[d] < eng.size
+
+
+@ti.func
+def spring_sum(eng: ti.template(), a: ti.template(), I):
+    """``sum over neighbours j of (a_j - a_i)``: the force (eqs. 7, 25) when ``a`` is
+    the displacement field.  Beyond a fixed edge ``a_j = 0``; beyond a free edge there
+    is no spring.  Summed axis by axis, lower neighbour first (as ``lattice.force``)."""
+    ai = a[I]
+    total = ti.cast(0, eng.dtype)
+    for d in ti.static(range(1, eng.dim + 1)):
+        for step in ti.static((-1, 1)):
+            J = neighbour(eng, I, d, step)
+            if ti.static(eng.bc == "periodic"):
+                total = total + (a[J] - ai)
+            else:
+                if inside(eng, J, d):
+                    total = total + (a[J] - ai)
+                elif ti.static(eng.bc == "fixed"):
+                    total = total + (-ai)
+    return total
+
+
+@ti.func
+def block_energy(eng: ti.template(), I):
+    """Energy of block ``I`` in f64: ``V^2/2`` plus a quarter of ``dX^2`` per spring
+    (half of each spring's energy); a fixed-edge spring belongs wholly to its block."""
+    xi = ti.cast(eng.x[I], ti.f64)
+    vi = ti.cast(eng.v[I], ti.f64)
+    energy = 0.5 * vi * vi
+    for d in ti.static(range(1, eng.dim + 1)):
+        for step in ti.static((-1, 1)):
+            J = neighbour(eng, I, d, step)
+            if ti.static(eng.bc == "periodic"):
+                dx = ti.cast(eng.x[J], ti.f64) - xi
+                energy = energy + 0.25 * dx * dx
+            else:
+                if inside(eng, J, d):
+                    dx = ti.cast(eng.x[J], ti.f64) - xi
+                    energy = energy + 0.25 * dx * dx
+                elif ti.static(eng.bc == "fixed"):
+                    energy = energy + 0.5 * xi * xi
+    return energy
+
+
+# ---------------------------------------------------------------------- stick/slip
+@ti.func
+def hermite(s, x0, v0, x1, v1, dt):
+    """Cubic Hermite interpolant of a step at fraction ``s`` in [0, 1]."""
+    one_minus = 1 - s
+    h00 = (1 + 2 * s) * one_minus * one_minus
+    h10 = s * one_minus * one_minus
+    h01 = s * s * (3 - 2 * s)
+    h11 = s * s * (s - 1)
+    return h00 * x0 + h10 * dt * v0 + h01 * x1 + h11 * dt * v1
+
+
+@ti.func
+def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
+    """The stick and slip rules after one step, shared by every integrator.
+
+    A slipping block whose velocity passed through zero in the step (``v0 != 0``,
+    ``v0 * v1 <= 0``) has its turning point located at ``s = v0 / (v0 - v1)`` of the
+    step; if the force interpolated there is below the threshold (eq. 8) it sticks
+    at the turning point's displacement (Hermite interpolation), which the "shifts"
+    pass applies.  A stuck block with ``|F| > threshold`` starts slipping from rest
+    (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``."""
+    flag = eng.flag[I]
+    zero = ti.cast(0, eng.dtype)
+    shift = zero
+    v_new = zero
+    if flag == SLIPPING:
+        v_new = v1
+        if v0 != 0 and v0 * v1 <= 0:
+            s = v0 / (v0 - v1)
+            x_turn = hermite(s, x0, v0, x1, v1, dt)
+            f_turn = f0 + s * (f1 - f0)
+            if ti.abs(f_turn) < threshold:
+                shift = x_turn - x1
+                v_new = zero
+                flag = ti.cast(STICKING, ti.i8)
+    elif ti.abs(f1) > threshold:
+        flag = ti.cast(SLIPPING, ti.i8)
+    eng.v[I] = v_new
+    eng.shift[I] = shift
+    eng.force[I] = f1
+    eng.flag[I] = flag
+
+
+# ---------------------------------------------------------------------- passes
+@ti.func
+def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
+    """Run pass number ``p`` of the engine's integrator on block ``I``."""
+    slipping = eng.flag[I] == SLIPPING
+    if ti.static(eng.passes[p] == "verlet_drift"):
+        # Kick by half a step with the stored force F(x0), then drift a full step.
+        if slipping:
+            v_half = eng.v[I] + half_dt * eng.force[I]
+            eng.v[I] = v_half
+            eng.x[I] = eng.x[I] + dt * v_half
+    elif ti.static(eng.passes[p] == "rules"):
+        x1 = eng.x[I]
+        f0 = eng.force[I]
+        f1 = spring_sum(eng, eng.x, I)
+        if ti.static(eng.scene.integrator == "verlet"):
+            v_half = eng.v[I]
+            x0 = x1 - dt * v_half          # the step's start, reconstructed
+            v0 = v_half - half_dt * f0
+            v1 = v_half + half_dt * f1     # second half kick
+            stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold)
+        else:
+            stick_slip(eng, I, eng.stage_b[I], eng.stage_w[I], x1, eng.v[I], f0, f1,
+                       dt, threshold)
+    elif ti.static(eng.passes[p] == "shifts"):
+        # Blocks that stuck move to their turning points; correct the forces on
+        # them and on their neighbours by the same displacement.
+        eng.force[I] = eng.force[I] + spring_sum(eng, eng.shift, I)
+        if eng.flag[I] == STICKING:
+            eng.x[I] = eng.x[I] + eng.shift[I]
+            eng.flag[I] = ti.cast(STUCK, ti.i8)
+    elif ti.static(eng.passes[p] == "rk_stage1"):
+        x0 = eng.x[I]
+        if slipping:
+            v0 = eng.v[I]
+            f0 = eng.force[I]
+            eng.acc_x[I] = v0
+            eng.acc_v[I] = f0
+            eng.stage_a[I] = x0 + half_dt * v0
+            eng.stage_w[I] = v0 + half_dt * f0
+        else:
+            eng.stage_a[I] = x0
+    elif ti.static(eng.passes[p] == "rk_stage2"):
+        k_v = spring_sum(eng, eng.stage_a, I)
+        x0 = eng.x[I]
+        if slipping:
+            w = eng.stage_w[I]
+            eng.acc_x[I] = eng.acc_x[I] + 2 * w
+            eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
+            eng.stage_b[I] = x0 + half_dt * w
+            eng.stage_w[I] = eng.v[I] + half_dt * k_v
+        else:
+            eng.stage_b[I] = x0
+    elif ti.static(eng.passes[p] == "rk_stage3"):
+        k_v = spring_sum(eng, eng.stage_b, I)
+        x0 = eng.x[I]
+        if slipping:
+            w = eng.stage_w[I]
+            eng.acc_x[I] = eng.acc_x[I] + 2 * w
+            eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
+            eng.stage_a[I] = x0 + dt * w
+            eng.stage_w[I] = eng.v[I] + dt * k_v
+        else:
+            eng.stage_a[I] = x0
+    elif ti.static(eng.passes[p] == "rk_stage4"):
+        k_v = spring_sum(eng, eng.stage_a, I)
+        x0 = eng.x[I]
+        v0 = eng.v[I]
+        w = eng.stage_w[I]
+        eng.stage_b[I] = x0   # the step's start, kept for the rules pass
+        eng.stage_w[I] = v0
+        if slipping:
+            eng.x[I] = x0 + sixth_dt * (eng.acc_x[I] + w)
+            eng.v[I] = v0 + sixth_dt * (eng.acc_v[I] + k_v)

@@ -1,0 +1,94 @@
+"""Plain numpy definitions of the lattice quantities of MODEL.md.
+
+Arrays are ensembles: shape ``(R, N)`` in 1D or ``(R, L, L)`` in 2D, axis 0 the
+realization.  These functions are the readable definitions; the Taichi engine
+computes the same quantities in kernels, and the tests compare the two.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _neighbours(x: np.ndarray, axis: int, step: int, bc: str) -> np.ndarray:
+    """``nb[..., i, ...] = x[..., i + step, ...]`` along ``axis``, with the boundary.
+
+    Beyond a fixed edge the neighbour is the virtual block at ``X = 0``; beyond a
+    free edge it is the block itself (a spring of zero length: no force, no energy).
+    """
+    if bc == "periodic":
+        return np.roll(x, -step, axis=axis)
+    nb = np.roll(x, -step, axis=axis)
+    edge = [slice(None)] * x.ndim
+    edge[axis] = -1 if step == 1 else 0
+    nb[tuple(edge)] = 0.0 if bc == "fixed" else x[tuple(edge)]
+    return nb
+
+
+def force(x: np.ndarray, bc: str, dim: int) -> np.ndarray:
+    """Net spring force on every block (eq. 7 in 1D, eq. 25 in 2D).
+
+    ``F_i = sum over neighbours j of (X_j - X_i)``, summed axis by axis, the lower
+    neighbour before the upper one (the Taichi kernels use the same order).
+
+    Parameters
+    ----------
+    x : ndarray, shape (R, N) or (R, L, L)
+        Displacements.
+    bc : {"periodic", "fixed", "free"}
+    dim : {1, 2}
+
+    Returns
+    -------
+    ndarray, same shape and dtype as ``x``
+    """
+    f = np.zeros_like(x)
+    for axis in range(1, dim + 1):
+        for step in (-1, 1):
+            f = f + (_neighbours(x, axis, step, bc) - x)
+    return f
+
+
+def block_energy(x: np.ndarray, v: np.ndarray, bc: str, dim: int) -> np.ndarray:
+    """Energy of every block, float64 (MODEL.md).
+
+    ``E_i = V_i^2/2 + sum over springs of i of (dX)^2/4``: kinetic energy plus half
+    of each adjacent spring's energy ``(dX)^2/2``.  A spring to a fixed edge (the
+    virtual neighbour at ``X = 0``) has one block only and belongs to it wholly, so
+    that ``E_i`` summed over blocks is the total energy in every boundary.
+
+    Returns
+    -------
+    ndarray of float64, shape of ``x``
+    """
+    x = np.asarray(x, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    e = 0.5 * v * v
+    for axis in range(1, dim + 1):
+        for step in (-1, 1):
+            nb = _neighbours(x, axis, step, bc)
+            dx = nb - x
+            share = np.full(x.shape, 0.25)
+            if bc == "fixed":
+                edge = [slice(None)] * x.ndim
+                edge[axis] = -1 if step == 1 else 0
+                share[tuple(edge)] = 0.5
+            e = e + share * dx * dx
+    return e
+
+
+def spring_energy(x: np.ndarray, bc: str, dim: int) -> np.ndarray:
+    """Total spring energy per realization, float64, shape ``(R,)``."""
+    zeros = np.zeros_like(x, dtype=np.float64)
+    return block_energy(x, zeros, bc, dim).reshape(x.shape[0], -1).sum(axis=1)
+
+
+def total_energy(x: np.ndarray, v: np.ndarray, bc: str, dim: int) -> np.ndarray:
+    """Total energy per realization, float64, shape ``(R,)``."""
+    return block_energy(x, v, bc, dim).reshape(x.shape[0], -1).sum(axis=1)
+
+
+def stuck_fraction(slipping: np.ndarray) -> np.ndarray:
+    """Fraction of stuck blocks per realization, shape ``(R,)`` (``Cs`` of Fig. 2)."""
+    slipping = np.asarray(slipping, dtype=bool)
+    return 1.0 - slipping.reshape(slipping.shape[0], -1).mean(axis=1)

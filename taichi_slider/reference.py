@@ -1,0 +1,141 @@
+"""The stick-slip rules in plain numpy: slow, readable, and the tests' oracle.
+
+:class:`ReferenceEngine` advances an ensemble with exactly the passes of the Taichi
+engine (same formulas, same order of operations), vectorised over all blocks of all
+realizations with ``numpy.where`` masks.  One step is:
+
+1. the integrator advances every slipping block from ``(x0, v0)`` to ``(x1, v1)``
+   with its stuck neighbours frozen (``velocity Verlet`` or classical ``RK4``);
+2. the shared stick/slip rule (:func:`stick_slip`): a slipping block whose velocity
+   passed through zero inside the step is taken back to its turning point (cubic
+   Hermite interpolation of the step) and sticks there if ``|F| < 1`` at that
+   instant (eq. 8); a stuck block with ``|F| > 1`` starts slipping from rest (eq. 9);
+3. the forces are corrected for the displacement of the blocks that stuck.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .initial import NUMPY_DTYPES, State, initial_state
+from .lattice import force, total_energy
+from .scene import Scene
+
+
+def hermite(s, x0, v0, x1, v1, dt):
+    """Cubic Hermite interpolant of a step at fraction ``s`` in [0, 1]."""
+    one_minus = 1 - s
+    h00 = (1 + 2 * s) * one_minus * one_minus
+    h10 = s * one_minus * one_minus
+    h01 = s * s * (3 - 2 * s)
+    h11 = s * s * (s - 1)
+    return h00 * x0 + h10 * dt * v0 + h01 * x1 + h11 * dt * v1
+
+
+def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
+    """The stick and slip rules applied after one integrator step (MODEL.md).
+
+    Parameters
+    ----------
+    x0, v0, f0 : ndarray
+        Displacement, velocity and force at the start of the step.
+    x1, v1, f1 : ndarray
+        The same at the end of the step, as the integrator left them.
+    slipping : ndarray of bool
+        Flags at the start of the step.
+    dt : float
+        Time step.
+    threshold : float
+        Static friction (1 in nondimensional units).
+
+    Returns
+    -------
+    v, slipping, shift : ndarray
+        New velocities and flags, and the displacement ``x_turn - x1`` of every block
+        that sticks at its turning point (zero elsewhere).
+    """
+    turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(turning, v0 / np.where(turning, v0 - v1, 1), 0).astype(x1.dtype)
+    x_turn = hermite(s, x0, v0, x1, v1, dt)
+    f_turn = f0 + s * (f1 - f0)
+    sticks = turning & (np.abs(f_turn) < threshold)
+    shift = np.where(sticks, x_turn - x1, 0).astype(x1.dtype)
+    v = np.where(slipping & ~sticks, v1, 0).astype(x1.dtype)
+    slips = ~slipping & (np.abs(f1) > threshold)
+    return v, (slipping & ~sticks) | slips, shift
+
+
+class ReferenceEngine:
+    """Numpy twin of :class:`taichi_slider.Engine` (same state, same steps).
+
+    Parameters
+    ----------
+    scene : Scene
+    state : State, optional
+        Initial state; default ``initial_state(scene)``.
+    """
+
+    def __init__(self, scene: Scene, state: State | None = None):
+        self.scene = scene
+        self.dtype = NUMPY_DTYPES[scene.dtype]
+        state = (state or initial_state(scene)).copy()
+        self.x = state.x.astype(self.dtype)
+        self.v = state.v.astype(self.dtype)
+        self.slipping = state.slipping.astype(bool)
+        self.f = self._force(self.x)
+        self.steps_done = 0
+
+    def _force(self, x):
+        return force(x, self.scene.bc, self.scene.dim)
+
+    @property
+    def state(self) -> State:
+        return State(self.x.copy(), self.v.copy(), self.slipping.copy())
+
+    def energy(self) -> np.ndarray:
+        """Total energy per realization, float64, shape ``(R,)``."""
+        return total_energy(self.x, self.v, self.scene.bc, self.scene.dim)
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps."""
+        for _ in range(n):
+            self._step()
+        self.steps_done += n
+
+    def _step(self) -> None:
+        dt = self.dtype(self.scene.dt)
+        s = self.slipping
+        x, v, f0 = self.x, self.v, self.f
+        if self.scene.integrator == "verlet":
+            half = self.dtype(self.scene.dt * 0.5)
+            vh = np.where(s, v + half * f0, v)          # kick
+            x1 = np.where(s, x + dt * vh, x)             # drift
+            f1 = self._force(x1)
+            x0 = x1 - dt * vh                            # the step's start, as the
+            v0 = vh - half * f0                          # kernel reconstructs it
+            v1 = vh + half * f1                          # kick
+        else:
+            half = self.dtype(self.scene.dt * 0.5)
+            sixth = self.dtype(self.scene.dt / 6.0)
+            x0, v0 = x, v
+            acc_x, acc_v = v0, f0
+            p = np.where(s, x0 + half * v0, x0)
+            w = v0 + half * f0
+            k_v = self._force(p)
+            acc_x, acc_v = acc_x + 2 * w, acc_v + 2 * k_v
+            p = np.where(s, x0 + half * w, x0)
+            w = v0 + half * k_v
+            k_v = self._force(p)
+            acc_x, acc_v = acc_x + 2 * w, acc_v + 2 * k_v
+            p = np.where(s, x0 + dt * w, x0)
+            w = v0 + dt * k_v
+            k_v = self._force(p)
+            x1 = np.where(s, x0 + sixth * (acc_x + w), x0)
+            v1 = np.where(s, v0 + sixth * (acc_v + k_v), v0)
+            f1 = self._force(x1)
+        v_new, slipping, shift = stick_slip(x0, v0, x1, v1, f0, f1, s, dt)
+        self.x = x1 + shift
+        self.v = v_new
+        self.f = f1 + self._force(shift)
+        self.slipping = slipping

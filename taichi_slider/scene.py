@@ -1,0 +1,302 @@
+"""The scene: a frozen, validated description of one simulation.
+
+A :class:`Scene` says *what* to simulate (lattice, boundary, energy, time step,
+ensemble, initial condition, recording).  It never imports Taichi; how the scene is
+run (backend, stepping strategy) is the engine's business.
+
+Conventions follow ``shared/model/MODEL.md`` (nondimensional units of eq. 5 of
+Morein & Turcotte 1998: static friction 1, spring constant 1, mass 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+BOUNDARIES = ("periodic", "fixed", "free")
+INTEGRATORS = ("verlet", "rk4")
+DTYPES = ("f32", "f64")
+INITIAL_CONDITIONS = ("random", "mode", "file")
+
+#: Highest angular frequency of the linear lattice, per dimension (MODEL.md,
+#: "Numerical integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
+#: have a lower maximum; the bound is the conservative one for every size.
+OMEGA_MAX = {1: 2.0, 2: 2.0 * math.sqrt(2.0)}
+
+#: Stability of each scheme on the harmonic oscillator, as the largest stable
+#: ``dt * omega``: velocity Verlet is stable for ``dt*omega < 2``, classical RK4 for
+#: ``dt*omega < 2*sqrt(2)`` (its stability region on the imaginary axis).
+STABILITY_DT_OMEGA = {"verlet": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
+
+#: One line per integrator, for ``--help`` and the docs.
+INTEGRATOR_NOTES = {
+    "verlet": "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step "
+    "(the default; fastest)",
+    "rk4": "classical Runge-Kutta: 4th order, 4 force evaluations per step "
+    "(about 3x the cost of verlet; more accurate phases, slow energy drift)",
+}
+
+
+def stability_limit(integrator: str, dim: int) -> float:
+    """Largest stable time step of ``integrator`` on a ``dim``-dimensional lattice.
+
+    Parameters
+    ----------
+    integrator : {"verlet", "rk4"}
+    dim : {1, 2}
+
+    Returns
+    -------
+    float
+        ``dt_max`` (nondimensional time): ``dt`` must be strictly below it.
+        Verlet: 1.0 in 1D, 0.7071 in 2D; RK4: 1.4142 in 1D, 1.0 in 2D.
+    """
+    return STABILITY_DT_OMEGA[integrator] / OMEGA_MAX[dim]
+
+
+def _fail(name: str, value: Any, allowed: str) -> None:
+    raise ValueError(f"Scene.{name} = {value!r}: {allowed}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated, immutable simulation set-up.
+
+    Parameters
+    ----------
+    dim : int
+        1 for a chain of ``size`` blocks, 2 for a ``size x size`` square array.
+    size : int
+        N (1D) or L (2D), at least 1.
+    bc : {"periodic", "fixed", "free"}
+        Boundary: the lattice wraps; a virtual neighbour at ``X = 0`` beyond each edge
+        (the paper's Fig. 1); or no spring beyond the edge.
+    mu : float
+        Energy per block at ``T = 0`` (eq. 10; eq. 22), all of it in the springs.
+        Must be > 0.
+    dt : float
+        Time step (nondimensional time, eq. 5), ``0 < dt < stability_limit``.
+    t_end : float
+        Final time; the run takes ``round(t_end / dt)`` steps. ``t_end >= dt``.
+    realizations : int
+        Ensemble size R: independent initial states advanced together.
+    seed : int
+        Seed of the initial states (realization ``r`` uses ``[seed, r]``), >= 0.
+    integrator : {"verlet", "rk4"}
+        Time-stepping scheme; both locate the turning point inside the step.
+    dtype : {"f32", "f64"}
+        Precision of the state. Energies are accumulated in f64 regardless.
+    initial : {"random", "mode", "file"}
+        ``random``: MODEL.md's default (Gaussian X scaled to spring energy
+        ``N * mu``, V = 0, blocks with ``|F| > 1`` slipping). ``mode``: the exact
+        normal mode of a cluster of ``mode_size`` blocks (1D) or of a
+        ``mode_size x mode_size`` patch (2D) among stuck blocks at ``X = 0``
+        (``mu`` is then unused). ``file``: arrays ``x`` (and optionally ``v``,
+        ``slipping``) from the ``.npz``/``.npy`` file ``initial_file``.
+    mode_size : int or None
+        Cluster size n (1D) or patch side m (2D) for ``initial = "mode"``.
+    mode_index : int or None
+        Mode number l (1D) or p = q (2D), ``1 <= l <= n``; default the highest, n.
+    mode_amplitude : float or None
+        Amplitude; default MODEL.md's ``C_n = 1/(2 sin(pi/(n+1)))``.
+    initial_file : str or None
+        Path of the initial state for ``initial = "file"``.
+    record_interval : float
+        Time between recorded samples of stuck fraction and energy; rounded to a
+        whole number of steps (at least one).
+    """
+
+    dim: int = 1
+    size: int = 4096
+    bc: str = "periodic"
+    mu: float = 2.0
+    dt: float = 0.05
+    t_end: float = 1000.0
+    realizations: int = 1
+    seed: int = 0
+    integrator: str = "verlet"
+    dtype: str = "f64"
+    initial: str = "random"
+    mode_size: int | None = None
+    mode_index: int | None = None
+    mode_amplitude: float | None = None
+    initial_file: str | None = None
+    record_interval: float = 1.0
+
+    def __post_init__(self) -> None:
+        # Normalise numbers first (ints are accepted where floats are meant).
+        for name in ("mu", "dt", "t_end", "record_interval", "mode_amplitude"):
+            value = getattr(self, name)
+            if value is None and name == "mode_amplitude":
+                continue
+            if not _is_number(value):
+                _fail(name, value, "must be a finite number")
+            object.__setattr__(self, name, float(value))
+        for name in ("dim", "size", "realizations", "seed", "mode_size", "mode_index"):
+            value = getattr(self, name)
+            if value is None and name in ("mode_size", "mode_index"):
+                continue
+            if not _is_int(value):
+                _fail(name, value, "must be an integer")
+        self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        if self.dim not in (1, 2):
+            _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
+        if self.size < 1:
+            _fail("size", self.size, "must be >= 1")
+        if self.bc not in BOUNDARIES:
+            _fail("bc", self.bc, f"allowed: {', '.join(BOUNDARIES)}")
+        if self.integrator not in INTEGRATORS:
+            _fail("integrator", self.integrator, f"allowed: {', '.join(INTEGRATORS)}")
+        if self.dtype not in DTYPES:
+            _fail("dtype", self.dtype, f"allowed: {', '.join(DTYPES)}")
+        if self.initial not in INITIAL_CONDITIONS:
+            _fail("initial", self.initial, f"allowed: {', '.join(INITIAL_CONDITIONS)}")
+        if self.mu <= 0:
+            _fail("mu", self.mu, "must be > 0 (energy per block)")
+        limit = stability_limit(self.integrator, self.dim)
+        if not 0 < self.dt < limit:
+            _fail("dt", self.dt, f"must satisfy 0 < dt < {limit:.6g}, the stability "
+                  f"limit of {self.integrator} in {self.dim}D")
+        if self.t_end < self.dt:
+            _fail("t_end", self.t_end, f"must be >= dt = {self.dt:g}")
+        if self.realizations < 1:
+            _fail("realizations", self.realizations, "must be >= 1")
+        if self.seed < 0:
+            _fail("seed", self.seed, "must be >= 0")
+        if self.record_interval <= 0:
+            _fail("record_interval", self.record_interval, "must be > 0")
+        if self.initial == "random" and self.n_springs == 0:
+            _fail("size", self.size, f"a {self.bc} lattice of size {self.size} has no "
+                  "spring of nonzero length, so the random initial state cannot hold "
+                  "energy mu; use size >= 2 (periodic needs >= 2, free >= 2)")
+        if self.initial == "mode":
+            n = self.mode_size
+            if n is None or n < 1:
+                _fail("mode_size", n, "must be an integer >= 1 when initial = 'mode'")
+            room = n if self.bc == "fixed" else n + 2
+            if self.size < room:
+                _fail("mode_size", n, f"must leave stuck neighbours around the cluster: "
+                      f"size must be >= {room} with bc = '{self.bc}'")
+            if self.mode_index is not None and not 1 <= self.mode_index <= n:
+                _fail("mode_index", self.mode_index, f"allowed: 1 .. mode_size = {n}")
+            if self.mode_amplitude is not None and self.mode_amplitude == 0:
+                _fail("mode_amplitude", self.mode_amplitude, "must be nonzero")
+        else:
+            for name in ("mode_size", "mode_index", "mode_amplitude"):
+                if getattr(self, name) is not None:
+                    _fail(name, getattr(self, name), "only used with initial = 'mode'")
+        if self.initial == "file":
+            if not self.initial_file:
+                _fail("initial_file", self.initial_file,
+                      "must name a .npz or .npy file when initial = 'file'")
+        elif self.initial_file is not None:
+            _fail("initial_file", self.initial_file, "only used with initial = 'file'")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def lattice_shape(self) -> tuple[int, ...]:
+        """Shape of one realization: ``(N,)`` or ``(L, L)``."""
+        return (self.size,) * self.dim
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of the ensemble state: ``(R, N)`` or ``(R, L, L)``."""
+        return (self.realizations,) + self.lattice_shape
+
+    @property
+    def n_blocks(self) -> int:
+        """Blocks per realization: N or L*L."""
+        return self.size ** self.dim
+
+    @property
+    def n_springs(self) -> int:
+        """Springs of nonzero rest length per realization (wall springs included)."""
+        n = self.size
+        if self.bc == "periodic":
+            per_line = n if n >= 2 else 0
+        elif self.bc == "fixed":
+            per_line = n + 1
+        else:
+            per_line = n - 1
+        return per_line * n ** (self.dim - 1) * self.dim
+
+    @property
+    def n_steps(self) -> int:
+        """Number of time steps, ``round(t_end / dt)``."""
+        return max(1, int(round(self.t_end / self.dt)))
+
+    @property
+    def record_steps(self) -> int:
+        """Steps between recorded samples (at least 1)."""
+        return max(1, int(round(self.record_interval / self.dt)))
+
+    @property
+    def stability_limit(self) -> float:
+        """Largest stable ``dt`` of this scene's integrator and dimension."""
+        return stability_limit(self.integrator, self.dim)
+
+    # ------------------------------------------------------------------ conversion
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, as plain Python values (JSON and TOML safe, None kept)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Scene":
+        """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown scene field(s): {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(known))}")
+        return cls(**dict(data))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scene":
+        """Load a scene from a TOML file (top-level keys, or a ``[scene]`` table).
+
+        A relative ``initial_file`` is resolved against the TOML file's folder.
+        Raises ``ValueError`` for malformed TOML or bad values, ``FileNotFoundError``
+        when the file is missing.
+        """
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: malformed TOML: {exc}") from None
+        if "scene" in data and isinstance(data["scene"], dict):
+            data = data["scene"]
+        if data.get("initial_file") and not Path(data["initial_file"]).is_absolute():
+            data = dict(data, initial_file=str(path.parent / data["initial_file"]))
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def replace(self, **changes: Any) -> "Scene":
+        """A copy with ``changes`` applied and validated."""
+        return dataclasses.replace(self, **changes)
+
+
+__all__ = ["Scene", "stability_limit", "BOUNDARIES", "INTEGRATORS", "DTYPES",
+           "INITIAL_CONDITIONS", "INTEGRATOR_NOTES"]
