@@ -24,7 +24,7 @@ import numpy as np
 import taichi as ti
 
 from . import integrators
-from .initial import State, initial_state
+from .initial import State, initial_state, state_from_arrays
 from .runtime import current_arch, ensure_initialized
 from .scene import Scene
 
@@ -97,23 +97,26 @@ class Engine:
             self.acc_v = ti.field(self.dtype, shape)
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
-        self.steps_done = 0
+        self._dt = scene.dt
         self.set_state(state if state is not None else initial_state(scene))
 
     # ------------------------------------------------------------------ state
-    def set_state(self, state: State) -> None:
-        """Load a state (numpy arrays of the ensemble shape) and compute its forces."""
-        shape = self.scene.shape
-        for name in ("x", "v", "slipping"):
-            if getattr(state, name).shape != shape:
-                raise ValueError(f"state.{name} has shape {getattr(state, name).shape}; "
-                                 f"expected {shape}")
+    def set_state(self, state: State, time: float = 0.0) -> None:
+        """Load a state (numpy arrays of the ensemble shape) and compute its forces.
+
+        The clock is set to ``time`` and the step count to 0.  Arrays of one
+        realization's shape are used for every realization; ``ValueError`` for a wrong
+        shape, NaN/Inf, or a stuck block with nonzero velocity."""
+        state = state_from_arrays(self.scene, state.x, state.v, state.slipping,
+                                  source="state")
         np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
         self.x.from_numpy(np.ascontiguousarray(state.x, dtype=np_dtype))
         self.v.from_numpy(np.ascontiguousarray(state.v, dtype=np_dtype))
         flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
         self.flag.from_numpy(flags)
         self._init_force()
+        self.steps_done = 0
+        self.time = float(time)
 
     def get_state(self) -> State:
         """The current state as numpy arrays (copies)."""
@@ -121,9 +124,19 @@ class Engine:
                      self.flag.to_numpy() == SLIPPING)
 
     @property
-    def time(self) -> float:
-        """Current time ``steps_done * dt``."""
-        return self.steps_done * self.scene.dt
+    def dt(self) -> float:
+        """Time step used by :meth:`advance`: a run-time number (a kernel argument),
+        initially ``scene.dt``; may be changed between calls within the scheme's
+        stability limit."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        limit = self.scene.stability_limit
+        if not 0 < value < limit:
+            raise ValueError(f"dt = {value!r}: must satisfy 0 < dt < {limit:.6g} "
+                             f"({self.scene.integrator}, {self.dim}D)")
+        self._dt = float(value)
 
     # ------------------------------------------------------------------ stepping
     def advance(self, n_steps: int) -> None:
@@ -132,7 +145,7 @@ class Engine:
             raise ValueError(f"n_steps = {n_steps}: must be >= 0")
         if n_steps == 0:
             return
-        dt = self.scene.dt
+        dt = self._dt
         if self.stepping == "ensemble":
             self._advance_ensemble(n_steps, dt, 1.0)
         else:
@@ -141,6 +154,7 @@ class Engine:
                     self._pass_kernel(p, self.realizations, dt, 1.0)
         ti.sync()
         self.steps_done += n_steps
+        self.time += n_steps * dt
 
     def compile(self) -> None:
         """Compile every kernel of this engine without changing its state."""
@@ -178,7 +192,7 @@ class Engine:
         if bad.size:
             raise SimulationError(
                 f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} "
-                f"by step {self.steps_done} (T = {self.time:g}); dt = {self.scene.dt:g} "
+                f"by step {self.steps_done} (T = {self.time:g}); dt = {self._dt:g} "
                 f"with {self.scene.integrator} must stay below "
                 f"{self.scene.stability_limit:g}")
 

@@ -32,6 +32,17 @@ def hermite(s, x0, v0, x1, v1, dt):
     return h00 * x0 + h10 * dt * v0 + h01 * x1 + h11 * dt * v1
 
 
+def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
+    """The paper's MD rule, for comparison only: where the velocity changed sign in
+    the step and ``|F| < 1`` at the step's end, set ``V = 0`` where the block is.
+    The kinetic energy ``v1^2/2`` is lost at each such event (order dt^2)."""
+    turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
+    sticks = turning & (np.abs(f1) < threshold)
+    v = np.where(slipping & ~sticks, v1, 0).astype(x1.dtype)
+    slips = ~slipping & (np.abs(f1) > threshold)
+    return v, (slipping & ~sticks) | slips, np.zeros_like(x1)
+
+
 def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
     """The stick and slip rules applied after one integrator step (MODEL.md).
 
@@ -74,9 +85,19 @@ class ReferenceEngine:
     scene : Scene
     state : State, optional
         Initial state; default ``initial_state(scene)``.
+    stick_rule : {"turning-point", "naive"}
+        ``turning-point`` (the engine's rule, :func:`stick_slip`) or ``naive``
+        (:func:`stick_slip_naive`, the paper's MD rule, kept to measure against).
     """
 
-    def __init__(self, scene: Scene, state: State | None = None):
+    STICK_RULES = {"turning-point": stick_slip, "naive": stick_slip_naive}
+
+    def __init__(self, scene: Scene, state: State | None = None,
+                 stick_rule: str = "turning-point"):
+        if stick_rule not in self.STICK_RULES:
+            raise ValueError(f"stick_rule = {stick_rule!r}: allowed: "
+                             f"{', '.join(self.STICK_RULES)}")
+        self.rule = self.STICK_RULES[stick_rule]
         self.scene = scene
         self.dtype = NUMPY_DTYPES[scene.dtype]
         state = (state or initial_state(scene)).copy()
@@ -134,7 +155,7 @@ class ReferenceEngine:
             x1 = np.where(s, x0 + sixth * (acc_x + w), x0)
             v1 = np.where(s, v0 + sixth * (acc_v + k_v), v0)
             f1 = self._force(x1)
-        v_new, slipping, shift = stick_slip(x0, v0, x1, v1, f0, f1, s, dt)
+        v_new, slipping, shift = self.rule(x0, v0, x1, v1, f0, f1, s, dt)
         self.x = x1 + shift
         self.v = v_new
         self.f = f1 + self._force(shift)

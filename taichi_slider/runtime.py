@@ -6,7 +6,7 @@ import taichi as ti
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")
 
-_state = {"arch": None}
+_state = {"arch": None, "options": None}
 
 
 def init(arch: str = "cpu", *, fast_math: bool = True, debug: bool = False,
@@ -32,14 +32,19 @@ def init(arch: str = "cpu", *, fast_math: bool = True, debug: bool = False,
     str
         The backend actually running: ``"cpu"``, ``"cuda"``, ``"vulkan"``, ...
 
-    Calling ``init`` again re-initialises Taichi: engines made before are invalid.
+    Calling ``init`` again with the same arguments does nothing; with other
+    arguments it re-initialises Taichi, and engines made before become invalid.
     """
     if arch not in ARCHS:
         raise ValueError(f"arch = {arch!r}: allowed: {', '.join(ARCHS)}")
+    options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
+    if _state["options"] == options:
+        return _state["arch"]
     ti.init(arch=getattr(ti, arch), fast_math=fast_math, debug=debug,
             offline_cache=offline_cache, log_level=kwargs.pop("log_level", ti.WARN),
             **kwargs)
     _state["arch"] = current_arch()
+    _state["options"] = options
     return _state["arch"]
 
 

@@ -1,0 +1,12 @@
+"""Shared fixtures: Taichi on the CPU once per session, small scenes."""
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def ts():
+    """The package with Taichi initialised on the CPU (once per test session)."""
+    import taichi_slider
+
+    taichi_slider.init("cpu")
+    return taichi_slider

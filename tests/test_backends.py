@@ -1,0 +1,68 @@
+"""CPU against GPU where a GPU backend is present (skipped with a reason elsewhere).
+
+Taichi runs one backend per process, so the GPU side runs in a subprocess that
+compares the engine on the GPU with the numpy oracle and prints the differences.
+"""
+
+import functools
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+PROBE = "import taichi as ti; ti.init(arch=ti.gpu, log_level=ti.ERROR); " \
+        "print(ti.lang.impl.current_cfg().arch.name)"
+
+COMPARE = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    import taichi_slider as ts
+    from taichi_slider.reference import ReferenceEngine
+    arch = ts.init("gpu")
+    out = {"arch": arch, "cases": []}
+    for dim, size in ((1, 64), (2, 12)):
+        for bc in ("periodic", "fixed", "free"):
+            for integrator in ("verlet", "rk4"):
+                scene = ts.Scene(dim=dim, size=size, bc=bc, integrator=integrator,
+                                 mu=2.0, dt=0.05, t_end=10, realizations=3, seed=5,
+                                 dtype=sys.argv[1])
+                engine = ts.Engine(scene)
+                ref = ReferenceEngine(scene)
+                engine.advance(200)
+                ref.step(200)
+                s = engine.get_state()
+                out["cases"].append({
+                    "case": f"{dim}D {bc} {integrator}", "stepping": engine.stepping,
+                    "dx": float(np.abs(s.x - ref.x).max()),
+                    "dv": float(np.abs(s.v - ref.v).max()),
+                    "flags": int((s.slipping != ref.slipping).sum())})
+    print(json.dumps(out))
+""")
+
+
+@functools.lru_cache(maxsize=1)
+def gpu_arch():
+    proc = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True)
+    lines = proc.stdout.strip().splitlines()
+    arch = lines[-1] if proc.returncode == 0 and lines else None
+    return None if arch in (None, "x64", "arm64") else arch
+
+
+@pytest.mark.parametrize("dtype, tol", [("f32", 2e-4), ("f64", 1e-10)])
+def test_gpu_matches_numpy_oracle(dtype, tol):
+    arch = gpu_arch()
+    if arch is None:
+        pytest.skip("no GPU backend (CUDA or Vulkan) in this machine: Taichi fell back "
+                    "to the CPU")
+    proc = subprocess.run([sys.executable, "-c", COMPARE, dtype], capture_output=True,
+                          text=True)
+    if dtype == "f64" and proc.returncode != 0 and "f64" in proc.stderr:
+        pytest.skip(f"{arch} has no f64 support")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    for case in result["cases"]:
+        assert case["stepping"] == "lattice"
+        assert case["flags"] == 0, case
+        assert case["dx"] < tol and case["dv"] < tol, case

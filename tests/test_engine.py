@@ -1,0 +1,242 @@
+"""The Taichi engine against the numpy oracle, exact solutions and invariants."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taichi_slider import Scene, State
+from taichi_slider.initial import mode_frequency, mode_shape
+from taichi_slider.lattice import force, total_energy
+from taichi_slider.reference import ReferenceEngine
+
+BOUNDARIES = ["periodic", "fixed", "free"]
+INTEGRATORS = ["verlet", "rk4"]
+STRATEGIES = ["ensemble", "lattice"]
+
+
+def small_scene(dim, bc, integrator, dtype="f64", **kw):
+    size = 24 if dim == 1 else 6
+    return Scene(dim=dim, size=size, bc=bc, mu=2.0, dt=0.05, t_end=15,
+                 realizations=2, seed=3, integrator=integrator, dtype=dtype, **kw)
+
+
+# ---------------------------------------------------------------- oracle agreement
+@pytest.mark.parametrize("stepping", STRATEGIES)
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize("bc", BOUNDARIES)
+@pytest.mark.parametrize("dim", [1, 2])
+def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, stepping):
+    scene = small_scene(dim, bc, integrator)
+    engine = ts.Engine(scene, stepping=stepping)
+    assert engine.stepping == stepping
+    ref = ReferenceEngine(scene)
+    flags_before = ref.slipping.copy()
+    changed = 0
+    for _ in range(6):  # 300 steps, compared every 50
+        engine.advance(50)
+        ref.step(50)
+        state = engine.get_state()
+        np.testing.assert_array_equal(state.slipping, ref.slipping)
+        np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(state.v, ref.v, rtol=0, atol=1e-11)
+        changed += np.count_nonzero(ref.slipping != flags_before)
+        flags_before = ref.slipping.copy()
+    energy, stuck = engine.measure()
+    np.testing.assert_allclose(energy, ref.energy(), rtol=1e-12)
+    np.testing.assert_allclose(stuck, 1 - ref.slipping.reshape(2, -1).mean(1))
+    assert changed > 0, "the run exercised no stick or slip event"
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize("dim", [1, 2])
+def test_engine_matches_oracle_in_f32(ts, dim, integrator):
+    scene = small_scene(dim, "periodic", integrator, dtype="f32")
+    engine = ts.Engine(scene)
+    ref = ReferenceEngine(scene)
+    engine.advance(200)
+    ref.step(200)
+    state = engine.get_state()
+    assert state.x.dtype == np.float32
+    np.testing.assert_array_equal(state.slipping, ref.slipping)
+    np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=2e-4)
+    np.testing.assert_allclose(state.v, ref.v, rtol=0, atol=2e-4)
+
+
+def test_strategies_are_bitwise_equal(ts):
+    scene = small_scene(2, "periodic", "verlet")
+    a = ts.Engine(scene, stepping="ensemble")
+    b = ts.Engine(scene, stepping="lattice")
+    a.advance(300)
+    b.advance(300)
+    sa, sb = a.get_state(), b.get_state()
+    np.testing.assert_array_equal(sa.x, sb.x)
+    np.testing.assert_array_equal(sa.v, sb.v)
+    np.testing.assert_array_equal(sa.slipping, sb.slipping)
+
+
+# ---------------------------------------------------------------- exact normal modes
+MODE_CASES = [(1, "periodic", 2, 6), (1, "fixed", 5, 5), (1, "free", 8, 12),
+              (2, "periodic", 4, 8)]
+
+
+def mode_error(engine, scene, t_end, check_every):
+    """Phase-space error at T = t_end of the exact mode X0 cos(w T), relative to its
+    amplitude: max over blocks of |(X - X0 cos wT) + i (V + w X0 sin wT)/w| / max|X0|
+    (phase and amplitude errors together).  Flags are checked on the way."""
+    x0 = mode_shape(scene)
+    omega = mode_frequency(scene)
+    if scene.dim == 1:
+        start = (scene.size - scene.mode_size) // 2
+        cluster = np.zeros(scene.lattice_shape, bool)
+        cluster[start:start + scene.mode_size] = True
+    else:
+        start = (scene.size - scene.mode_size) // 2
+        cluster = np.zeros(scene.lattice_shape, bool)
+        cluster[start:start + scene.mode_size, start:start + scene.mode_size] = True
+    n = int(round(t_end / engine.dt))
+    done = 0
+    while done < n:
+        k = min(check_every, n - done)
+        engine.advance(k)
+        done += k
+        state = engine.get_state()
+        assert np.all(state.slipping[:, cluster]), "a cluster block stuck"
+        assert not np.any(state.slipping[:, ~cluster]), "a stuck neighbour slipped"
+    t = done * engine.dt
+    state = engine.get_state()
+    dx = state.x - x0 * math.cos(omega * t)
+    dv = state.v + omega * x0 * math.sin(omega * t)
+    return np.max(np.hypot(dx, dv / omega)) / np.max(np.abs(x0))
+
+
+@pytest.mark.parametrize("integrator, order", [("verlet", 2), ("rk4", 4)])
+@pytest.mark.parametrize("dim, bc, n, size", MODE_CASES)
+def test_exact_mode_phase_and_amplitude_converge_at_order(ts, dim, bc, n, size,
+                                                          integrator, order):
+    scene = Scene(dim=dim, size=size, bc=bc, initial="mode", mode_size=n, dt=0.1,
+                  t_end=60, integrator=integrator)
+    engine = ts.Engine(scene)
+    initial = engine.get_state()
+    errors = []
+    for dt in (0.1, 0.05):
+        engine.set_state(initial)
+        engine.dt = dt
+        errors.append(mode_error(engine, scene, 60.0, check_every=100))
+    # Verlet's phase error ~ dt^2 w^3 T / 24, RK4's ~ dt^4 w^5 T / 120.
+    bound = {"verlet": 0.15, "rk4": 0.01}[integrator]
+    assert errors[1] < bound
+    ratio = errors[0] / errors[1]
+    assert ratio > 0.75 * 2 ** order, f"errors {errors}: ratio {ratio:.2f}"
+
+
+# ---------------------------------------------------------------- energy
+# Max |E(T)/E(0) - 1| over a random-start run through its transient (1D, 128
+# blocks, mu = 2, T = 1200, periodic), per integrator, dtype and dt.  Measured on
+# this configuration: verlet 8.4e-3 / 1.8e-3, rk4 9.3e-3 / 3.0e-4 (dt 0.1 / 0.05),
+# the same within 1e-5 in f32.
+ENERGY_BOUNDS = {
+    ("verlet", 0.1): 1.5e-2, ("verlet", 0.05): 4e-3,
+    ("rk4", 0.1): 2e-2, ("rk4", 0.05): 1e-3,
+}
+
+
+@pytest.mark.parametrize("integrator, dtype", [("verlet", "f64"), ("rk4", "f64"),
+                                               ("verlet", "f32"), ("rk4", "f32")])
+def test_energy_change_bounded_and_tightens_with_dt(ts, integrator, dtype):
+    scene = Scene(size=128, mu=2.0, dt=0.1, t_end=1200, realizations=3, seed=11,
+                  integrator=integrator, dtype=dtype)
+    engine = ts.Engine(scene)
+    initial = engine.get_state()
+    changes = {}
+    for dt in (0.1, 0.05):
+        engine.set_state(initial)
+        engine.dt = dt
+        e0, stuck0 = engine.measure()
+        worst = 0.0
+        for _ in range(24):
+            engine.advance(int(round(50 / dt)))
+            e, stuck = engine.measure()
+            worst = max(worst, float(np.max(np.abs(e / e0 - 1))))
+        assert np.all(stuck > 0.4), "the run did not go through its transient"
+        changes[dt] = worst
+        assert worst < ENERGY_BOUNDS[(integrator, dt)], changes
+    assert changes[0.05] < changes[0.1] / 2, changes
+
+
+# ---------------------------------------------------------------- hand-made states
+@pytest.mark.parametrize("bc", BOUNDARIES)
+def test_stick_and_slip_rules_on_five_blocks(ts, bc):
+    scene = Scene(size=5, bc=bc, realizations=3, dt=0.05, t_end=1)
+    x = np.zeros((3, 5))
+    slipping = np.zeros((3, 5), bool)
+    x[0, 2], slipping[0, 2] = 0.4, True    # turns with |F| = 0.8 < 1: sticks
+    x[1, 2], slipping[1, 2] = 0.8, True    # turns with |F| = 1.6: slips on
+    x[2] = [1.0, 2.0, 3.0, 4.0, 5.0]        # flags from |F| > 1 (eq. 9)
+    slipping[2] = np.abs(force(x[2:], bc, 1)[0]) > 1
+    expected_force = {"periodic": [5, 0, 0, 0, -5], "fixed": [0, 0, 0, 0, -6],
+                      "free": [1, 0, 0, 0, -1]}[bc]
+    engine = ts.Engine(scene, state=State(x, np.zeros_like(x), slipping))
+    np.testing.assert_array_equal(engine.force.to_numpy()[2], expected_force)
+    np.testing.assert_array_equal(slipping[2], np.abs(expected_force) > 1)
+
+    e0, _ = engine.measure()
+    # The middle block, between stuck neighbours at 0, oscillates as
+    # 0.4 cos(sqrt(2) T): its turning point is at T = pi/sqrt(2) = 2.22, X = -0.4.
+    engine.advance(60)
+    s = engine.get_state()
+    assert not s.slipping[0, 2] and s.v[0, 2] == 0
+    assert s.x[0, 2] == pytest.approx(-0.4, abs=1e-4)  # stuck at its turning point
+    assert not s.slipping[0, [0, 1, 3, 4]].any()        # |F| = 0.4: stay stuck
+    np.testing.assert_array_equal(s.x[0, [0, 1, 3, 4]], 0)
+    assert s.slipping[1, 2] and s.v[1, 2] != 0          # turned and slips on
+    e1, _ = engine.measure()
+    assert e1[0] == pytest.approx(e0[0], rel=1e-4)
+    # A stuck block with |F| > 1 starts slipping from rest, one step later.
+    engine.set_state(State(x, np.zeros_like(x), np.zeros_like(slipping)))
+    engine.advance(1)
+    s = engine.get_state()
+    np.testing.assert_array_equal(s.x[2], x[2])                  # nothing moved yet
+    np.testing.assert_array_equal(s.slipping[2], np.abs(expected_force) > 1)
+    np.testing.assert_array_equal(s.slipping[0], np.zeros(5, bool))  # |F| < 1 stays
+
+
+# ---------------------------------------------------------------- repeatability
+def test_same_seed_same_run_and_realizations_differ(ts):
+    scene = Scene(size=32, mu=2.0, realizations=3, seed=5, t_end=10)
+    a, b = ts.Engine(scene), ts.Engine(scene)
+    a.advance(200)
+    b.advance(200)
+    sa, sb = a.get_state(), b.get_state()
+    np.testing.assert_array_equal(sa.x, sb.x)
+    np.testing.assert_array_equal(sa.slipping, sb.slipping)
+    assert not np.allclose(sa.x[0], sa.x[1])
+    other = ts.Engine(scene.replace(seed=6)).get_state()
+    assert not np.allclose(other.x, ts.Engine(scene).get_state().x)
+
+
+def test_block_energy_sums_to_total(ts):
+    scene = small_scene(2, "fixed", "verlet")
+    engine = ts.Engine(scene)
+    engine.advance(40)
+    state = engine.get_state()
+    e_blocks = engine.block_energy()
+    energy, _ = engine.measure()
+    np.testing.assert_allclose(e_blocks.reshape(2, -1).sum(1), energy, rtol=1e-12)
+    np.testing.assert_allclose(energy, total_energy(state.x, state.v, "fixed", 2),
+                               rtol=1e-12)
+
+
+def test_bad_state_and_arguments_are_clear_errors(ts):
+    scene = Scene(size=8, realizations=2, t_end=1)
+    engine = ts.Engine(scene)
+    with pytest.raises(ValueError, match="shape"):
+        engine.set_state(State(np.zeros(7), np.zeros(7), np.zeros(7, bool)))
+    with pytest.raises(ValueError, match="stuck blocks"):
+        engine.set_state(State(np.zeros(8), np.ones(8), np.zeros(8, bool)))
+    with pytest.raises(ValueError, match="dt = 1.0"):
+        engine.dt = 1.0
+    with pytest.raises(ValueError, match="n_steps"):
+        engine.advance(-1)
+    with pytest.raises(ValueError, match="stepping"):
+        ts.Engine(scene, stepping="fast")
