@@ -9,9 +9,11 @@ over the blocks in any order or in parallel (see ``integrators.py``).  Two stepp
 strategies run the same passes:
 
 ``"ensemble"``
-    one kernel launch runs many steps: a parallel loop over realizations, and inside
-    it serial loops over steps, passes and blocks.  Best on a CPU with at least a few
-    realizations (kernel launches are expensive there).
+    one kernel launch runs many steps: a parallel loop over groups of realizations,
+    and inside it serial loops over steps, passes and blocks.  The realizations of a
+    group sit in the lanes of a ``ti.Vector`` (``lanes`` of them), so every block
+    update is a SIMD operation over the group.  Best on a CPU (kernel launches are
+    expensive there, and a launch per step would dominate).
 ``"lattice"``
     a launch per pass, each a parallel loop over all blocks of all realizations.
     Best on a GPU, and for one huge lattice on a CPU.
@@ -47,6 +49,15 @@ def choose_strategy(scene: Scene, arch: str) -> str:
     return "lattice"
 
 
+def choose_lanes(scene: Scene, stepping: str) -> int:
+    """Realizations per SIMD group for ``stepping`` (1 means one realization per
+    group, no vector lanes).  The ``lattice`` strategy always uses 1."""
+    if stepping != "ensemble" or scene.realizations == 1:
+        return 1
+    width = 4 if scene.dtype == "f64" else 8
+    return min(width, 1 << (scene.realizations - 1).bit_length())
+
+
 @ti.data_oriented
 class Engine:
     """An ensemble of lattices in Taichi fields, advanced by one integrator.
@@ -60,18 +71,29 @@ class Engine:
         Initial state; default ``initial_state(scene)``.
     stepping : {"auto", "ensemble", "lattice"}
         Stepping strategy (module docstring). ``auto`` picks per backend.
+    lanes : int, optional
+        Realizations per SIMD group in the ``ensemble`` strategy (a power of two);
+        default by dtype (4 for f64, 8 for f32, fewer for small ensembles).
 
     Notes
     -----
     ``taichi_slider.init`` is called with ``arch="cpu"`` if Taichi is not running yet.
     """
 
-    def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto"):
+    def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto",
+                 lanes: int | None = None):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
         self.scene = scene
         self.stepping = choose_strategy(scene, self.arch) if stepping == "auto" else stepping
+        if lanes is None:
+            lanes = choose_lanes(scene, self.stepping)
+        if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping != "ensemble"):
+            raise ValueError(f"lanes = {lanes}: must be a power of two, and 1 unless "
+                             f"stepping = 'ensemble'")
+        self.lanes = lanes
+        self.groups = -(-scene.realizations // lanes)
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
@@ -81,20 +103,29 @@ class Engine:
         self.lattice_shape = scene.lattice_shape
         self.passes = integrators.PASSES[scene.integrator]
 
-        shape = scene.shape
-        self.x = ti.field(self.dtype, shape)
-        self.v = ti.field(self.dtype, shape)
-        self.force = ti.field(self.dtype, shape)
-        self.shift = ti.field(self.dtype, shape)
-        self.flag = ti.field(ti.i8, shape)
+        # Fields are (groups, *lattice); with lanes > 1 each element is a vector of
+        # the group's realizations.
+        shape = (self.groups,) + scene.lattice_shape
+        self.field_shape = shape
+
+        def field(dtype):
+            if lanes == 1:
+                return ti.field(dtype, shape)
+            return ti.Vector.field(lanes, dtype, shape)
+
+        self.x = field(self.dtype)
+        self.v = field(self.dtype)
+        self.force = field(self.dtype)
+        self.shift = field(self.dtype)
+        self.flag = field(ti.i8)
         if scene.integrator == "rk4":
             # Stage buffers: two for stage positions (ping-pong), one for the stage
             # velocity, two accumulators of the RK4 sums.
-            self.stage_a = ti.field(self.dtype, shape)
-            self.stage_b = ti.field(self.dtype, shape)
-            self.stage_w = ti.field(self.dtype, shape)
-            self.acc_x = ti.field(self.dtype, shape)
-            self.acc_v = ti.field(self.dtype, shape)
+            self.stage_a = field(self.dtype)
+            self.stage_b = field(self.dtype)
+            self.stage_w = field(self.dtype)
+            self.acc_x = field(self.dtype)
+            self.acc_v = field(self.dtype)
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
         self._dt = scene.dt
@@ -110,18 +141,41 @@ class Engine:
         state = state_from_arrays(self.scene, state.x, state.v, state.slipping,
                                   source="state")
         np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
-        self.x.from_numpy(np.ascontiguousarray(state.x, dtype=np_dtype))
-        self.v.from_numpy(np.ascontiguousarray(state.v, dtype=np_dtype))
+        self.x.from_numpy(self._to_fields(state.x.astype(np_dtype)))
+        self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
         flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
-        self.flag.from_numpy(flags)
+        self.flag.from_numpy(self._to_fields(flags))
         self._init_force()
         self.steps_done = 0
         self.time = float(time)
 
     def get_state(self) -> State:
         """The current state as numpy arrays (copies)."""
-        return State(self.x.to_numpy(), self.v.to_numpy(),
-                     self.flag.to_numpy() == SLIPPING)
+        return State(self._from_fields(self.x.to_numpy()),
+                     self._from_fields(self.v.to_numpy()),
+                     self._from_fields(self.flag.to_numpy()) == SLIPPING)
+
+    def get_force(self) -> np.ndarray:
+        """The stored net force on every block (eq. 7 / 25), shape ``(R, ...)``."""
+        return self._from_fields(self.force.to_numpy())
+
+    def _to_fields(self, a: np.ndarray) -> np.ndarray:
+        """(R, *lattice) -> the fields' layout: padded to whole groups, lanes last.
+        Padding realizations are all zero: stuck at rest, they never move."""
+        if self.lanes == 1:
+            return np.ascontiguousarray(a)
+        padded = np.zeros((self.groups * self.lanes,) + a.shape[1:], dtype=a.dtype)
+        padded[:a.shape[0]] = a
+        grouped = padded.reshape((self.groups, self.lanes) + a.shape[1:])
+        return np.ascontiguousarray(np.moveaxis(grouped, 1, -1))
+
+    def _from_fields(self, a: np.ndarray) -> np.ndarray:
+        """The fields' layout -> (R, *lattice)."""
+        if self.lanes == 1:
+            return a
+        grouped = np.moveaxis(a, -1, 1)
+        flat = grouped.reshape((self.groups * self.lanes,) + grouped.shape[2:])
+        return np.ascontiguousarray(flat[:self.scene.realizations])
 
     @property
     def dt(self) -> float:
@@ -151,7 +205,7 @@ class Engine:
         else:
             for _ in range(n_steps):
                 for p in range(len(self.passes)):
-                    self._pass_kernel(p, self.realizations, dt, 1.0)
+                    self._pass_kernel(p, self.groups, dt, 1.0)
         ti.sync()
         self.steps_done += n_steps
         self.time += n_steps * dt
@@ -182,9 +236,10 @@ class Engine:
 
     def block_energy(self) -> np.ndarray:
         """Energy of every block (MODEL.md), float64, shape ``(R, N)`` or ``(R, L, L)``."""
-        out = np.zeros(self.scene.shape, dtype=np.float64)
+        shape = self.field_shape + ((self.lanes,) if self.lanes > 1 else ())
+        out = np.zeros(shape, dtype=np.float64)
         self._fill_block_energy(out)
-        return out
+        return self._from_fields(out)
 
     def check_finite(self, energy: np.ndarray) -> None:
         """Raise :class:`SimulationError` naming the realizations whose state is not finite."""
@@ -215,7 +270,7 @@ class Engine:
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         threshold = ti.cast(threshold_arg, self.dtype)
         ti.loop_config(block_dim=1)
-        for r in range(self.realizations):
+        for r in range(self.groups):
             for _ in range(n_steps):
                 for p in ti.static(range(len(self.passes))):
                     for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
@@ -241,18 +296,24 @@ class Engine:
     @ti.kernel
     def _measure(self):
         if ti.static(self.stepping == "ensemble"):
-            # One realization per thread, summed in a fixed order: deterministic.
+            # One group per thread, summed in a fixed order: deterministic.
             ti.loop_config(block_dim=1)
-            for r in range(self.realizations):
-                energy = ti.cast(0.0, ti.f64)
-                stuck = ti.cast(0, ti.i64)
+            for g in range(self.groups):
+                energy = ti.cast(self.x[self._index(g, ti.Vector([0] * self.dim))], ti.f64) * 0
+                stuck = ti.cast(self.flag[self._index(g, ti.Vector([0] * self.dim))], ti.i64) * 0
                 for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
-                    I = self._index(r, J)
+                    I = self._index(g, J)
                     energy = energy + integrators.block_energy(self, I)
-                    if self.flag[I] != SLIPPING:
-                        stuck = stuck + 1
-                self.energy_sum[r] = energy
-                self.stuck_count[r] = stuck
+                    stuck = stuck + ti.cast(self.flag[I] != SLIPPING, ti.i64)
+                if ti.static(self.lanes == 1):
+                    self.energy_sum[g] = energy
+                    self.stuck_count[g] = stuck
+                else:
+                    for k in ti.static(range(self.lanes)):
+                        r = g * self.lanes + k
+                        if r < self.realizations:
+                            self.energy_sum[r] = energy[k]
+                            self.stuck_count[r] = stuck[k]
         else:
             for r in range(self.realizations):
                 self.energy_sum[r] = 0.0
@@ -265,7 +326,16 @@ class Engine:
     @ti.kernel
     def _fill_block_energy(self, out: ti.types.ndarray()):
         for I in ti.grouped(self.x):
-            out[I] = integrators.block_energy(self, I)
+            energy = integrators.block_energy(self, I)
+            if ti.static(self.lanes == 1):
+                out[I] = energy
+            else:
+                for k in ti.static(range(self.lanes)):
+                    if ti.static(self.dim == 1):
+                        out[I[0], I[1], k] = energy[k]
+                    else:
+                        out[I[0], I[1], I[2], k] = energy[k]
 
 
-__all__ = ["Engine", "SimulationError", "choose_strategy", "STRATEGIES", "current_arch"]
+__all__ = ["Engine", "SimulationError", "choose_lanes", "choose_strategy", "STRATEGIES",
+           "current_arch"]

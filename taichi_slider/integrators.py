@@ -56,7 +56,7 @@ def spring_sum(eng: ti.template(), a: ti.template(), I):
     the displacement field.  Beyond a fixed edge ``a_j = 0``; beyond a free edge there
     is no spring.  Summed axis by axis, lower neighbour first (as ``lattice.force``)."""
     ai = a[I]
-    total = ti.cast(0, eng.dtype)
+    total = ai * 0
     for d in ti.static(range(1, eng.dim + 1)):
         for step in ti.static((-1, 1)):
             J = neighbour(eng, I, d, step)
@@ -113,40 +113,40 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
     step; if the force interpolated there is below the threshold (eq. 8) it sticks
     at the turning point's displacement (Hermite interpolation), which the "shifts"
     pass applies.  A stuck block with ``|F| > threshold`` starts slipping from rest
-    (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``."""
+    (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``.
+
+    Branch-free (``ti.select``), so that it runs unchanged on scalars and on vectors
+    of realizations (lanes)."""
     flag = eng.flag[I]
-    zero = ti.cast(0, eng.dtype)
-    shift = zero
-    v_new = zero
-    if flag == SLIPPING:
-        v_new = v1
-        if v0 != 0 and v0 * v1 <= 0:
-            s = v0 / (v0 - v1)
-            x_turn = hermite(s, x0, v0, x1, v1, dt)
-            f_turn = f0 + s * (f1 - f0)
-            if ti.abs(f_turn) < threshold:
-                shift = x_turn - x1
-                v_new = zero
-                flag = ti.cast(STICKING, ti.i8)
-    elif ti.abs(f1) > threshold:
-        flag = ti.cast(SLIPPING, ti.i8)
-    eng.v[I] = v_new
-    eng.shift[I] = shift
+    zero = x1 * 0
+    slipping = flag == SLIPPING
+    turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
+    s = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
+    x_turn = hermite(s, x0, v0, x1, v1, dt)
+    f_turn = f0 + s * (f1 - f0)
+    sticks = turning & (ti.abs(f_turn) < threshold)
+    keeps = slipping & (sticks == 0)
+    starts = (slipping == 0) & (ti.abs(f1) > threshold)
+    eng.v[I] = ti.select(keeps, v1, zero)
+    eng.shift[I] = ti.select(sticks, x_turn - x1, zero)
     eng.force[I] = f1
-    eng.flag[I] = flag
+    eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
+                                    ti.select(keeps | starts, SLIPPING, STUCK)), ti.i8)
 
 
 # ---------------------------------------------------------------------- passes
 @ti.func
 def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
-    """Run pass number ``p`` of the engine's integrator on block ``I``."""
+    """Run pass number ``p`` of the engine's integrator on block ``I`` (branch-free:
+    a block or a vector of realizations)."""
     slipping = eng.flag[I] == SLIPPING
     if ti.static(eng.passes[p] == "verlet_drift"):
         # Kick by half a step with the stored force F(x0), then drift a full step.
-        if slipping:
-            v_half = eng.v[I] + half_dt * eng.force[I]
-            eng.v[I] = v_half
-            eng.x[I] = eng.x[I] + dt * v_half
+        v = eng.v[I]
+        x = eng.x[I]
+        v_half = v + half_dt * eng.force[I]
+        eng.v[I] = ti.select(slipping, v_half, v)
+        eng.x[I] = ti.select(slipping, x + dt * v_half, x)
     elif ti.static(eng.passes[p] == "rules"):
         x1 = eng.x[I]
         f0 = eng.force[I]
@@ -161,45 +161,36 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
             stick_slip(eng, I, eng.stage_b[I], eng.stage_w[I], x1, eng.v[I], f0, f1,
                        dt, threshold)
     elif ti.static(eng.passes[p] == "shifts"):
-        # Blocks that stuck move to their turning points; correct the forces on
-        # them and on their neighbours by the same displacement.
+        # Blocks that stuck move to their turning points (shift is zero elsewhere);
+        # correct the forces on them and on their neighbours by the same amount.
         eng.force[I] = eng.force[I] + spring_sum(eng, eng.shift, I)
-        if eng.flag[I] == STICKING:
-            eng.x[I] = eng.x[I] + eng.shift[I]
-            eng.flag[I] = ti.cast(STUCK, ti.i8)
+        eng.x[I] = eng.x[I] + eng.shift[I]
+        flag = eng.flag[I]
+        eng.flag[I] = ti.cast(ti.select(flag == STICKING, STUCK, flag), ti.i8)
     elif ti.static(eng.passes[p] == "rk_stage1"):
         x0 = eng.x[I]
-        if slipping:
-            v0 = eng.v[I]
-            f0 = eng.force[I]
-            eng.acc_x[I] = v0
-            eng.acc_v[I] = f0
-            eng.stage_a[I] = x0 + half_dt * v0
-            eng.stage_w[I] = v0 + half_dt * f0
-        else:
-            eng.stage_a[I] = x0
+        v0 = eng.v[I]
+        f0 = eng.force[I]
+        eng.acc_x[I] = v0
+        eng.acc_v[I] = f0
+        eng.stage_a[I] = ti.select(slipping, x0 + half_dt * v0, x0)
+        eng.stage_w[I] = v0 + half_dt * f0
     elif ti.static(eng.passes[p] == "rk_stage2"):
         k_v = spring_sum(eng, eng.stage_a, I)
         x0 = eng.x[I]
-        if slipping:
-            w = eng.stage_w[I]
-            eng.acc_x[I] = eng.acc_x[I] + 2 * w
-            eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
-            eng.stage_b[I] = x0 + half_dt * w
-            eng.stage_w[I] = eng.v[I] + half_dt * k_v
-        else:
-            eng.stage_b[I] = x0
+        w = eng.stage_w[I]
+        eng.acc_x[I] = eng.acc_x[I] + 2 * w
+        eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
+        eng.stage_b[I] = ti.select(slipping, x0 + half_dt * w, x0)
+        eng.stage_w[I] = eng.v[I] + half_dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage3"):
         k_v = spring_sum(eng, eng.stage_b, I)
         x0 = eng.x[I]
-        if slipping:
-            w = eng.stage_w[I]
-            eng.acc_x[I] = eng.acc_x[I] + 2 * w
-            eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
-            eng.stage_a[I] = x0 + dt * w
-            eng.stage_w[I] = eng.v[I] + dt * k_v
-        else:
-            eng.stage_a[I] = x0
+        w = eng.stage_w[I]
+        eng.acc_x[I] = eng.acc_x[I] + 2 * w
+        eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
+        eng.stage_a[I] = ti.select(slipping, x0 + dt * w, x0)
+        eng.stage_w[I] = eng.v[I] + dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage4"):
         k_v = spring_sum(eng, eng.stage_a, I)
         x0 = eng.x[I]
@@ -207,6 +198,5 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         w = eng.stage_w[I]
         eng.stage_b[I] = x0   # the step's start, kept for the rules pass
         eng.stage_w[I] = v0
-        if slipping:
-            eng.x[I] = x0 + sixth_dt * (eng.acc_x[I] + w)
-            eng.v[I] = v0 + sixth_dt * (eng.acc_v[I] + k_v)
+        eng.x[I] = ti.select(slipping, x0 + sixth_dt * (eng.acc_x[I] + w), x0)
+        eng.v[I] = ti.select(slipping, v0 + sixth_dt * (eng.acc_v[I] + k_v), v0)

@@ -177,7 +177,7 @@ def test_stick_and_slip_rules_on_five_blocks(ts, bc):
     expected_force = {"periodic": [5, 0, 0, 0, -5], "fixed": [0, 0, 0, 0, -6],
                       "free": [1, 0, 0, 0, -1]}[bc]
     engine = ts.Engine(scene, state=State(x, np.zeros_like(x), slipping))
-    np.testing.assert_array_equal(engine.force.to_numpy()[2], expected_force)
+    np.testing.assert_array_equal(engine.get_force()[2], expected_force)
     np.testing.assert_array_equal(slipping[2], np.abs(expected_force) > 1)
 
     e0, _ = engine.measure()
