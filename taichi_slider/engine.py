@@ -74,6 +74,9 @@ class Engine:
     lanes : int, optional
         Realizations per SIMD group in the ``ensemble`` strategy (a power of two);
         default by dtype (4 for f64, 8 for f32, fewer for small ensembles).
+    pipeline : bool
+        ``ensemble`` strategy: run a step as one sweep with its passes interleaved
+        line by line (default), or pass after pass (``False``). Same numbers.
 
     Notes
     -----
@@ -81,7 +84,7 @@ class Engine:
     """
 
     def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto",
-                 lanes: int | None = None):
+                 lanes: int | None = None, pipeline: bool = True):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
@@ -94,6 +97,17 @@ class Engine:
                              f"stepping = 'ensemble'")
         self.lanes = lanes
         self.groups = -(-scene.realizations // lanes)
+        self.passes = integrators.PASSES[scene.integrator]
+        # The single-sweep order needs room for the lag of every pass and for the
+        # seam of a periodic lattice; tiny lattices run pass after pass.
+        # A "line" is the unit of the sweep: a row in 2D, a tile of blocks in 1D.
+        self.line_length = scene.size if scene.dim == 2 else next(
+            t for t in (32, 16, 8, 4, 2, 1)
+            if scene.size % t == 0 and scene.size // t >= 2 * len(self.passes) + 2
+            or t == 1)
+        self.n_lines = scene.size if scene.dim == 2 else scene.size // self.line_length
+        self.pipelined = (self.stepping == "ensemble" and pipeline
+                          and self.n_lines >= 2 * len(self.passes) + 2)
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
@@ -101,7 +115,6 @@ class Engine:
         self.bc = scene.bc
         self.realizations = scene.realizations
         self.lattice_shape = scene.lattice_shape
-        self.passes = integrators.PASSES[scene.integrator]
 
         # Fields are (groups, *lattice); with lanes > 1 each element is a vector of
         # the group's realizations.
@@ -117,7 +130,10 @@ class Engine:
         self.v = field(self.dtype)
         self.force = field(self.dtype)
         self.shift = field(self.dtype)
-        self.flag = field(ti.i8)
+        # Flags in the state's float type: comparisons and selects then stay in the
+        # same SIMD registers as the numbers (an i8 flag costs conversions).
+        self.flag_dtype = self.dtype
+        self.flag = field(self.flag_dtype)
         if scene.integrator == "rk4":
             # Stage buffers: two for stage positions (ping-pong), one for the stage
             # velocity, two accumulators of the RK4 sums.
@@ -126,6 +142,8 @@ class Engine:
             self.stage_w = field(self.dtype)
             self.acc_x = field(self.dtype)
             self.acc_v = field(self.dtype)
+        # Per line (block in 1D, row in 2D): did a block of it stick in this step?
+        self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
         self._dt = scene.dt
@@ -143,7 +161,7 @@ class Engine:
         np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
         self.x.from_numpy(self._to_fields(state.x.astype(np_dtype)))
         self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
-        flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
+        flags = np.where(state.slipping, SLIPPING, STUCK).astype(np_dtype)
         self.flag.from_numpy(self._to_fields(flags))
         self._init_force()
         self.steps_done = 0
@@ -270,12 +288,84 @@ class Engine:
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         threshold = ti.cast(threshold_arg, self.dtype)
         ti.loop_config(block_dim=1)
-        for r in range(self.groups):
+        for g in range(self.groups):
             for _ in range(n_steps):
-                for p in ti.static(range(len(self.passes))):
-                    for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
-                        self._run_pass(p, self._index(r, J), dt, half_dt, sixth_dt,
-                                       threshold)
+                if ti.static(self.pipelined):
+                    self._pipelined_step(g, dt, half_dt, sixth_dt, threshold)
+                else:
+                    for p in ti.static(range(len(self.passes))):
+                        for j in range(self.n_lines):
+                            self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold)
+
+    @ti.func
+    def _run_line(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold):
+        """Pass ``p`` on line ``j`` of group ``g``: a tile of blocks (1D) or a row (2D).
+
+        The rules pass records in ``line_sticks`` whether a block of the line stuck;
+        the shifts pass skips a line with no sticking block on it or next to it
+        (there every shift it would add is zero)."""
+        if ti.static(self.passes[p] == "shifts"):
+            n = ti.static(self.n_lines)
+            need = self.line_sticks[g, j]
+            if ti.static(self.bc == "periodic"):
+                need = need | self.line_sticks[g, (j + n - 1) % n]
+                need = need | self.line_sticks[g, (j + 1) % n]
+            else:
+                if j > 0:
+                    need = need | self.line_sticks[g, j - 1]
+                if j < n - 1:
+                    need = need | self.line_sticks[g, j + 1]
+            if need:
+                self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold)
+        elif ti.static(self.passes[p] == "rules"):
+            self.line_sticks[g, j] = self._run_line_blocks(p, g, j, dt, half_dt,
+                                                           sixth_dt, threshold)
+        else:
+            self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold)
+
+    @ti.func
+    def _run_line_blocks(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold):
+        """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking."""
+        sticking = 0
+        if ti.static(self.dim == 1):
+            for c in range(self.line_length):
+                I = ti.Vector([g, j * self.line_length + c])
+                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+                sticking = sticking | integrators.any_equal(self.flag, I,
+                                                            integrators.STICKING)
+        else:
+            for c in range(self.size):
+                I = ti.Vector([g, j, c])
+                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+                sticking = sticking | integrators.any_equal(self.flag, I,
+                                                            integrators.STICKING)
+        return sticking
+
+    @ti.func
+    def _pipelined_step(self, g, dt, half_dt, sixth_dt, threshold):
+        """One step of group ``g`` as a single sweep: pass p runs p lines behind pass
+        p-1, so that a line is worked on while it is in the L1 cache.
+
+        Pass p on line j needs pass p-1 done on lines j-1, j, j+1, and nothing else:
+        each pass reads at neighbours only fields that the pass before it wrote, and
+        writes nothing that an earlier pass reads at a neighbour.  The lagged order
+        keeps that on every line; on a periodic lattice the lines next to the seam
+        (pass p: lines N-p+1 .. N-1 and 0 .. p-1) wait for the end of the sweep and
+        then run, pass by pass, across the seam."""
+        k = ti.static(len(self.passes))
+        n = ti.static(self.n_lines)
+        for t in range(n + k - 1):
+            for p in ti.static(range(k)):
+                j = t - p
+                lo = ti.static(p if self.bc == "periodic" else 0)
+                hi = ti.static(n - max(p - 1, 0) if self.bc == "periodic" else n)
+                if lo <= j and j < hi:
+                    self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold)
+        if ti.static(self.bc == "periodic"):
+            for p in ti.static(range(1, k)):
+                for q in range(2 * p - 1):
+                    self._run_line(p, g, (n - (p - 1) + q) % n, dt, half_dt, sixth_dt,
+                                   threshold)
 
     @ti.kernel
     def _pass_kernel(self, p: ti.template(), n_real: ti.i32, dt_arg: ti.f64,

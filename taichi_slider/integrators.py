@@ -92,6 +92,35 @@ def block_energy(eng: ti.template(), I):
     return energy
 
 
+@ti.func
+def any_nonzero(a: ti.template(), I):
+    """Whether field ``a`` is nonzero at ``I``: the value, or any of its lanes."""
+    result = 0
+    if ti.static(eng_lanes(a) == 1):
+        result = ti.cast(a[I] != 0, ti.i32)
+    else:
+        for k in ti.static(range(eng_lanes(a))):
+            result = result | ti.cast(a[I][k] != 0, ti.i32)
+    return result
+
+
+@ti.func
+def any_equal(a: ti.template(), I, value):
+    """Whether field ``a`` equals ``value`` at ``I`` (in any lane)."""
+    result = 0
+    if ti.static(eng_lanes(a) == 1):
+        result = ti.cast(a[I] == value, ti.i32)
+    else:
+        for k in ti.static(range(eng_lanes(a))):
+            result = result | ti.cast(a[I][k] == value, ti.i32)
+    return result
+
+
+def eng_lanes(a) -> int:
+    """Lanes of a field's elements (1 for a scalar field)."""
+    return a.n if isinstance(a, ti.MatrixField) else 1
+
+
 # ---------------------------------------------------------------------- stick/slip
 @ti.func
 def hermite(s, x0, v0, x1, v1, dt):
@@ -121,17 +150,27 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
     zero = x1 * 0
     slipping = flag == SLIPPING
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
-    s = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
-    x_turn = hermite(s, x0, v0, x1, v1, dt)
-    f_turn = f0 + s * (f1 - f0)
-    sticks = turning & (ti.abs(f_turn) < threshold)
-    keeps = slipping & (sticks == 0)
     starts = (slipping == 0) & (ti.abs(f1) > threshold)
-    eng.v[I] = ti.select(keeps, v1, zero)
-    eng.shift[I] = ti.select(sticks, x_turn - x1, zero)
+    # Any lane turning?  (The mask goes through the shift field, which is written
+    # below anyway: a horizontal test of a local vector trips Taichi 1.7.4's
+    # store-to-load forwarding.)
+    eng.shift[I] = ti.cast(turning, eng.dtype)
+    if any_nonzero(eng.shift, I):  # velocities change sign in a few % of the steps
+        s = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
+        x_turn = hermite(s, x0, v0, x1, v1, dt)
+        f_turn = f0 + s * (f1 - f0)
+        sticks = turning & (ti.abs(f_turn) < threshold)
+        keeps = slipping & (sticks == 0)
+        eng.v[I] = ti.select(keeps, v1, zero)
+        eng.shift[I] = ti.select(sticks, x_turn - x1, zero)
+        eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
+                                        ti.select(keeps | starts, SLIPPING, STUCK)),
+                              eng.flag_dtype)
+    else:
+        eng.v[I] = ti.select(slipping, v1, zero)
+        eng.shift[I] = zero
+        eng.flag[I] = ti.cast(ti.select(slipping | starts, SLIPPING, STUCK), eng.flag_dtype)
     eng.force[I] = f1
-    eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
-                                    ti.select(keeps | starts, SLIPPING, STUCK)), ti.i8)
 
 
 # ---------------------------------------------------------------------- passes
@@ -166,7 +205,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         eng.force[I] = eng.force[I] + spring_sum(eng, eng.shift, I)
         eng.x[I] = eng.x[I] + eng.shift[I]
         flag = eng.flag[I]
-        eng.flag[I] = ti.cast(ti.select(flag == STICKING, STUCK, flag), ti.i8)
+        eng.flag[I] = ti.cast(ti.select(flag == STICKING, STUCK, flag), eng.flag_dtype)
     elif ti.static(eng.passes[p] == "rk_stage1"):
         x0 = eng.x[I]
         v0 = eng.v[I]

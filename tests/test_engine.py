@@ -16,20 +16,29 @@ STRATEGIES = ["ensemble", "lattice"]
 
 
 def small_scene(dim, bc, integrator, dtype="f64", **kw):
-    size = 24 if dim == 1 else 6
+    # Big enough for the single-sweep order (14 lines for RK4: 1D tiles of 2 blocks).
+    size = 28 if dim == 1 else 14
     return Scene(dim=dim, size=size, bc=bc, mu=2.0, dt=0.05, t_end=15,
                  realizations=2, seed=3, integrator=integrator, dtype=dtype, **kw)
 
 
 # ---------------------------------------------------------------- oracle agreement
-@pytest.mark.parametrize("stepping", STRATEGIES)
+# Every stepping path: the single sweep with vector lanes (the CPU default), pass
+# after pass with lanes, and the lattice-parallel strategy (the GPU default).
+PATHS = {"sweep": dict(stepping="ensemble"),
+         "passes": dict(stepping="ensemble", pipeline=False),
+         "lattice": dict(stepping="lattice")}
+
+
+@pytest.mark.parametrize("path", list(PATHS))
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("bc", BOUNDARIES)
 @pytest.mark.parametrize("dim", [1, 2])
-def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, stepping):
+def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path):
     scene = small_scene(dim, bc, integrator)
-    engine = ts.Engine(scene, stepping=stepping)
-    assert engine.stepping == stepping
+    engine = ts.Engine(scene, **PATHS[path])
+    assert engine.pipelined == (path == "sweep")
+    assert engine.lanes == (1 if path == "lattice" else 2)
     ref = ReferenceEngine(scene)
     flags_before = ref.slipping.copy()
     changed = 0
