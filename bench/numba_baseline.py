@@ -17,13 +17,12 @@ STUCK, SLIPPING, STICKING = 0, 1, 2
 def _rules(x0, v0, x1, v1, f0, f1, flag, threshold, dt):
     """Returns (v, shift, flag) after the stick/slip rule (see reference.stick_slip)."""
     if flag == SLIPPING:
-        if v0 != 0 and v0 * v1 <= 0:
+        if v0 != 0 and v0 * v1 <= 0 and abs(v0 * f1 - v1 * f0) < threshold * abs(v0 - v1):
             s = v0 / (v0 - v1)
             om = 1 - s
             x_turn = ((1 + 2 * s) * om * om * x0 + s * om * om * dt * v0
                       + s * s * (3 - 2 * s) * x1 + s * s * (s - 1) * dt * v1)
-            if abs(f0 + s * (f1 - f0)) < threshold:
-                return 0.0 * v1, x_turn - x1, STICKING
+            return 0.0 * v1, x_turn - x1, STICKING
         return v1, 0.0 * v1, SLIPPING
     if abs(f1) > threshold:
         return 0.0 * v1, 0.0 * v1, SLIPPING

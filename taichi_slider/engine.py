@@ -35,6 +35,13 @@ SLIPPING = integrators.SLIPPING
 
 STRATEGIES = ("auto", "ensemble", "lattice")
 
+#: Taichi's CPU backend cuts a top-level loop into one contiguous block per thread,
+#: each of at least 512 iterations, so a loop over a few groups would run on one
+#: thread.  The loops over groups therefore run over ``groups * SPREAD`` iterations
+#: of which every SPREAD-th does the work of one group: the groups spread over the
+#: threads while every other loop keeps Taichi's (vectorising) default.
+SPREAD = 512
+
 
 class SimulationError(RuntimeError):
     """The state became non-finite (NaN or Inf)."""
@@ -49,13 +56,17 @@ def choose_strategy(scene: Scene, arch: str) -> str:
     return "lattice"
 
 
-def choose_lanes(scene: Scene, stepping: str) -> int:
+def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
     """Realizations per SIMD group for ``stepping`` (1 means one realization per
-    group, no vector lanes).  The ``lattice`` strategy always uses 1."""
+    group, no vector lanes).  The ``lattice`` strategy always uses 1.
+
+    The realizations are shared out so that each of ``threads`` CPU threads gets one
+    group (at most 16 lanes): wider groups amortise the per-block loop overhead,
+    which measured costs more than the SIMD width gains (docs/BENCHMARKS.md)."""
     if stepping != "ensemble" or scene.realizations == 1:
         return 1
-    width = 4 if scene.dtype == "f64" else 8
-    return min(width, 1 << (scene.realizations - 1).bit_length())
+    per_thread = -(-scene.realizations // max(1, threads))
+    return min(16, 1 << (per_thread - 1).bit_length())
 
 
 @ti.data_oriented
@@ -73,7 +84,7 @@ class Engine:
         Stepping strategy (module docstring). ``auto`` picks per backend.
     lanes : int, optional
         Realizations per SIMD group in the ``ensemble`` strategy (a power of two);
-        default by dtype (4 for f64, 8 for f32, fewer for small ensembles).
+        default: one group per CPU thread, at most 16 lanes (``choose_lanes``).
     pipeline : bool
         ``ensemble`` strategy: run a step as one sweep with its passes interleaved
         line by line (default), or pass after pass (``False``). Same numbers.
@@ -91,7 +102,8 @@ class Engine:
         self.scene = scene
         self.stepping = choose_strategy(scene, self.arch) if stepping == "auto" else stepping
         if lanes is None:
-            lanes = choose_lanes(scene, self.stepping)
+            threads = ti.lang.impl.current_cfg().cpu_max_num_threads
+            lanes = choose_lanes(scene, self.stepping, threads)
         if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping != "ensemble"):
             raise ValueError(f"lanes = {lanes}: must be a power of two, and 1 unless "
                              f"stepping = 'ensemble'")
@@ -287,8 +299,10 @@ class Engine:
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         threshold = ti.cast(threshold_arg, self.dtype)
-        ti.loop_config(block_dim=1)
-        for g in range(self.groups):
+        for t in range(self.groups * SPREAD):
+            if t % SPREAD != 0:
+                continue
+            g = t // SPREAD
             for _ in range(n_steps):
                 if ti.static(self.pipelined):
                     self._pipelined_step(g, dt, half_dt, sixth_dt, threshold)
@@ -387,8 +401,10 @@ class Engine:
     def _measure(self):
         if ti.static(self.stepping == "ensemble"):
             # One group per thread, summed in a fixed order: deterministic.
-            ti.loop_config(block_dim=1)
-            for g in range(self.groups):
+            for t in range(self.groups * SPREAD):
+                if t % SPREAD != 0:
+                    continue
+                g = t // SPREAD
                 energy = ti.cast(self.x[self._index(g, ti.Vector([0] * self.dim))], ti.f64) * 0
                 stuck = ti.cast(self.flag[self._index(g, ti.Vector([0] * self.dim))], ti.i64) * 0
                 for J in ti.grouped(ti.ndrange(*self.lattice_shape)):

@@ -138,39 +138,33 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
     """The stick and slip rules after one step, shared by every integrator.
 
     A slipping block whose velocity passed through zero in the step (``v0 != 0``,
-    ``v0 * v1 <= 0``) has its turning point located at ``s = v0 / (v0 - v1)`` of the
-    step; if the force interpolated there is below the threshold (eq. 8) it sticks
-    at the turning point's displacement (Hermite interpolation), which the "shifts"
+    ``v0 * v1 <= 0``) turned at the fraction ``s = v0 / (v0 - v1)`` of the step,
+    where the force, interpolated linearly, is ``(v0 f1 - v1 f0) / (v0 - v1)``.  If
+    that is below the threshold (eq. 8), tested without the division as
+    ``|v0 f1 - v1 f0| < threshold |v0 - v1|``, the block sticks at its turning
+    point's displacement (Hermite interpolation of the step), which the "shifts"
     pass applies.  A stuck block with ``|F| > threshold`` starts slipping from rest
     (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``.
 
     Branch-free (``ti.select``), so that it runs unchanged on scalars and on vectors
-    of realizations (lanes)."""
-    flag = eng.flag[I]
+    of realizations (lanes); only where a lane sticks, which is rare, is the
+    turning point located."""
     zero = x1 * 0
-    slipping = flag == SLIPPING
+    slipping = eng.flag[I] == SLIPPING
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
+    sticks = turning & (ti.abs(v0 * f1 - v1 * f0) < threshold * ti.abs(v0 - v1))
+    keeps = slipping & (sticks == 0)
     starts = (slipping == 0) & (ti.abs(f1) > threshold)
-    # Any lane turning?  (The mask goes through the shift field, which is written
-    # below anyway: a horizontal test of a local vector trips Taichi 1.7.4's
-    # store-to-load forwarding.)
-    eng.shift[I] = ti.cast(turning, eng.dtype)
-    if any_nonzero(eng.shift, I):  # velocities change sign in a few % of the steps
-        s = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
-        x_turn = hermite(s, x0, v0, x1, v1, dt)
-        f_turn = f0 + s * (f1 - f0)
-        sticks = turning & (ti.abs(f_turn) < threshold)
-        keeps = slipping & (sticks == 0)
-        eng.v[I] = ti.select(keeps, v1, zero)
-        eng.shift[I] = ti.select(sticks, x_turn - x1, zero)
-        eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
-                                        ti.select(keeps | starts, SLIPPING, STUCK)),
-                              eng.flag_dtype)
-    else:
-        eng.v[I] = ti.select(slipping, v1, zero)
-        eng.shift[I] = zero
-        eng.flag[I] = ti.cast(ti.select(slipping | starts, SLIPPING, STUCK), eng.flag_dtype)
+    eng.v[I] = ti.select(keeps, v1, zero)
     eng.force[I] = f1
+    eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
+                                    ti.select(keeps | starts, SLIPPING, STUCK)),
+                          eng.flag_dtype)
+    if any_equal(eng.flag, I, STICKING):
+        s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
+        eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, dt) - x1, zero)
+    else:
+        eng.shift[I] = zero
 
 
 # ---------------------------------------------------------------------- passes

@@ -46,6 +46,11 @@ def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
 def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
     """The stick and slip rules applied after one integrator step (MODEL.md).
 
+    A slipping block whose velocity changed sign turned at ``s = v0 / (v0 - v1)`` of
+    the step; it sticks there if the force interpolated linearly to that instant,
+    ``(v0 f1 - v1 f0) / (v0 - v1)``, is below the threshold, and is moved to its
+    turning point (cubic Hermite interpolation).
+
     Parameters
     ----------
     x0, v0, f0 : ndarray
@@ -66,12 +71,12 @@ def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
         that sticks at its turning point (zero elsewhere).
     """
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
+    # The force at the turning point, f0 + s (f1 - f0) = (v0 f1 - v1 f0) / (v0 - v1),
+    # compared with the threshold without dividing.
+    sticks = turning & (np.abs(v0 * f1 - v1 * f0) < threshold * np.abs(v0 - v1))
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(turning, v0 / np.where(turning, v0 - v1, 1), 0).astype(x1.dtype)
-    x_turn = hermite(s, x0, v0, x1, v1, dt)
-    f_turn = f0 + s * (f1 - f0)
-    sticks = turning & (np.abs(f_turn) < threshold)
-    shift = np.where(sticks, x_turn - x1, 0).astype(x1.dtype)
+        s = np.where(sticks, v0 / np.where(sticks, v0 - v1, 1), 0).astype(x1.dtype)
+    shift = np.where(sticks, hermite(s, x0, v0, x1, v1, dt) - x1, 0).astype(x1.dtype)
     v = np.where(slipping & ~sticks, v1, 0).astype(x1.dtype)
     slips = ~slipping & (np.abs(f1) > threshold)
     return v, (slipping & ~sticks) | slips, shift

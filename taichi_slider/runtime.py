@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import taichi as ti
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")
@@ -43,15 +40,6 @@ def init(arch: str = "cpu", *, fast_math: bool = True, debug: bool = False,
     options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
     if _state["options"] == options:
         return _state["arch"]
-    # Taichi's CPU pass that splits every top-level range-for into blocks of at least
-    # 512 iterations runs a loop over a few realizations on one thread; the runtime's
-    # own scheduling with block_dim = 1 spreads it over the cores (docs/ENGINE.md).
-    kwargs.setdefault("make_cpu_multithreading_loop", False)
-    # The offline cache's key does not include that setting: keep our kernels apart.
-    tag = "mt1" if kwargs["make_cpu_multithreading_loop"] else "mt0"
-    cache = Path(os.environ.get("TAICHI_SLIDER_CACHE",
-                                Path.home() / ".cache" / "taichi_slider")) / f"ticache-{tag}"
-    kwargs.setdefault("offline_cache_file_path", str(cache))
     ti.init(arch=getattr(ti, arch), fast_math=fast_math, debug=debug,
             offline_cache=offline_cache, log_level=kwargs.pop("log_level", ti.WARN),
             **kwargs)

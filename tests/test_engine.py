@@ -23,10 +23,11 @@ def small_scene(dim, bc, integrator, dtype="f64", **kw):
 
 
 # ---------------------------------------------------------------- oracle agreement
-# Every stepping path: the single sweep with vector lanes (the CPU default), pass
-# after pass with lanes, and the lattice-parallel strategy (the GPU default).
-PATHS = {"sweep": dict(stepping="ensemble"),
-         "passes": dict(stepping="ensemble", pipeline=False),
+# Every stepping path: the single sweep with vector lanes (the CPU default; 4 lanes
+# for 2 realizations, so padding lanes too), pass after pass with lanes, and the
+# lattice-parallel strategy (the GPU default).
+PATHS = {"sweep": dict(stepping="ensemble", lanes=4),
+         "passes": dict(stepping="ensemble", lanes=2, pipeline=False),
          "lattice": dict(stepping="lattice")}
 
 
@@ -38,7 +39,7 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
     scene = small_scene(dim, bc, integrator)
     engine = ts.Engine(scene, **PATHS[path])
     assert engine.pipelined == (path == "sweep")
-    assert engine.lanes == (1 if path == "lattice" else 2)
+    assert engine.lanes == PATHS[path].get("lanes", 1)
     ref = ReferenceEngine(scene)
     flags_before = ref.slipping.copy()
     changed = 0
