@@ -154,7 +154,8 @@ def main():
                 stepping = f"{engine.stepping}, {engine.lanes} lanes"
                 del engine
                 ref = ReferenceEngine(scene, state)
-                numpy_rate = best_rate(ref.step, per_step, args.seconds / 2, 1)
+                numpy_rate = best_rate(ref.step, per_step, args.seconds / 2,
+                                       min(2, args.repeats))
                 del ref
                 numba_rate = float("nan")
                 if NumbaEngine is not None:

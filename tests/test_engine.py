@@ -250,3 +250,23 @@ def test_bad_state_and_arguments_are_clear_errors(ts):
         engine.advance(-1)
     with pytest.raises(ValueError, match="stepping"):
         ts.Engine(scene, stepping="fast")
+
+
+def test_lane_choice_gives_each_thread_a_group():
+    from taichi_slider.engine import choose_lanes
+
+    def lanes(R, threads=2, stepping="ensemble"):
+        return choose_lanes(Scene(realizations=R), stepping, threads)
+
+    assert lanes(25) == 16 and -(-25 // 16) == 2
+    assert lanes(4) == 2 and lanes(3) == 2 and lanes(8) == 4
+    assert lanes(1) == 1 and lanes(25, stepping="lattice") == 1
+    assert lanes(100) == 16 and lanes(25, threads=1) == 16 and lanes(25, threads=16) == 2
+
+
+def test_bad_lanes_are_clear_errors(ts):
+    scene = Scene(size=8, realizations=2, t_end=1)
+    with pytest.raises(ValueError, match="lanes = 3"):
+        ts.Engine(scene, lanes=3)
+    with pytest.raises(ValueError, match="lanes = 2"):
+        ts.Engine(scene, stepping="lattice", lanes=2)
