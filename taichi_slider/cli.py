@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from .render.paint import MODES
+from .render.spec import KINDS
 from .runtime import ARCHS
 from .scene import BOUNDARIES, DTYPES, INTEGRATOR_NOTES, INTEGRATORS, Scene
 
@@ -50,32 +52,69 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scene", nargs="?", help="scene TOML file (optional)")
     run.add_argument("--out", help="output directory (must not exist or be empty, "
                      "unless --overwrite); default runs/<scene>-<date>")
-    run.add_argument("--dim", type=int, choices=(1, 2))
-    run.add_argument("--size", type=int, help="N blocks (1D) or L for L x L (2D)")
-    run.add_argument("--bc", choices=BOUNDARIES)
-    run.add_argument("--mu", type=float, help="energy per block (eq. 10)")
-    run.add_argument("--dt", type=float, help="time step")
-    run.add_argument("--t-end", dest="t_end", type=float, help="final time")
-    run.add_argument("--realizations", type=int, help="ensemble size R")
-    run.add_argument("--seed", type=int)
-    run.add_argument("--integrator", choices=INTEGRATORS)
-    run.add_argument("--dtype", choices=DTYPES)
+    _add_scene_flags(run)
     run.add_argument("--record-interval", dest="record_interval", type=float,
                      help="time between recorded samples")
-    run.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
     run.add_argument("--stepping", choices=("auto", "ensemble", "lattice"), default="auto",
                      help="engine stepping strategy (default auto)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     run.add_argument("--no-progress", dest="progress", action="store_false",
                      help="no progress bar")
+
+    rend = sub.add_parser(
+        "render", help="render scenes to PNG / GIF / MP4 (offscreen, no display)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run each scene and write its picture: a space-time diagram (1D, "
+                    ".png), panels at several times or a steady state per mu (2D, .png), "
+                    "or an animation (2D, .gif / .mp4). A scene file's [render] table "
+                    "sets the defaults; flags override them.")
+    rend.add_argument("scenes", nargs="+", help="scene TOML file(s)")
+    rend.add_argument("--out", help="output file (.png, .gif, .mp4); one scene only")
+    rend.add_argument("--out-dir", default="media",
+                      help="folder for the [render] output names (default media)")
+    _add_scene_flags(rend)
+    rend.add_argument("--kind", choices=KINDS)
+    rend.add_argument("--color", choices=MODES, help="stuck/slipping, velocity or energy")
+    rend.add_argument("--scale", type=int, help="pixels per block")
+    rend.add_argument("--columns", type=int, help="samples of a space-time diagram")
+    rend.add_argument("--frames", type=int, help="frames of an animation")
+    rend.add_argument("--fps", type=float, help="frame rate of an animation")
+    rend.add_argument("--times", type=_floats, help="panel times, comma-separated")
+    rend.add_argument("--mu-list", dest="mu_list", type=_floats,
+                      help="energies of the steady panels, comma-separated")
+    rend.add_argument("--realization", type=int)
+    rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
+    rend.add_argument("--no-progress", dest="progress", action="store_false")
     return parser
 
 
-def scene_from_args(args: argparse.Namespace) -> Scene:
-    """The scene of ``run``: the TOML file's fields, overridden by the flags given."""
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected numbers separated by commas")
+
+
+def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dim", type=int, choices=(1, 2))
+    parser.add_argument("--size", type=int, help="N blocks (1D) or L for L x L (2D)")
+    parser.add_argument("--bc", choices=BOUNDARIES)
+    parser.add_argument("--mu", type=float, help="energy per block (eq. 10)")
+    parser.add_argument("--dt", type=float, help="time step")
+    parser.add_argument("--t-end", dest="t_end", type=float, help="final time")
+    parser.add_argument("--realizations", type=int, help="ensemble size R")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--integrator", choices=INTEGRATORS)
+    parser.add_argument("--dtype", choices=DTYPES)
+    parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
+
+
+def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
+    """The scene: the TOML file's fields, overridden by the flags given."""
     data: dict = {}
-    if args.scene:
-        path = Path(args.scene)
+    path = path if path is not None else getattr(args, "scene", None)
+    if path:
+        path = Path(path)
         if not path.is_file():
             raise CliError(f"{path}: no such scene file")
         data = Scene.from_toml(path).to_dict()
@@ -123,6 +162,41 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+RENDER_FLAGS = {"kind": "kind", "color": "color", "scale": "scale", "columns": "columns",
+                "frames": "frames", "fps": "fps", "times": "times", "mu_list": "mu",
+                "realization": "realization", "caption": "caption"}
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render import RenderSpec, render
+    from .render.spec import resolve_kind
+    from .runtime import init
+
+    if args.out and len(args.scenes) > 1:
+        raise CliError("--out names one file: give one scene, or use --out-dir")
+    jobs = []
+    for name in args.scenes:
+        scene = scene_from_args(args, name)
+        spec = RenderSpec.from_toml(name)
+        changes = {field: getattr(args, flag) for flag, field in RENDER_FLAGS.items()
+                   if getattr(args, flag, None) is not None}
+        spec = spec.replace(**changes)
+        if args.out:
+            path = Path(args.out)
+        elif spec.output:
+            path = Path(args.out_dir) / spec.output
+        else:
+            raise CliError(f"{name}: no [render] output name; give --out FILE")
+        resolve_kind(scene, spec, path)  # every job is checked before any runs
+        jobs.append((scene, spec, path))
+    init(args.arch)
+    command = " ".join(["taichi-slider"] + list(args.argv))
+    for scene, spec, path in jobs:
+        written = render(scene, spec, path, progress=args.progress, command=command)
+        print(f"wrote {written}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -131,6 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "run":
             return _cmd_run(args)
+        if args.command == "render":
+            return _cmd_render(args)
     except (CliError, ValueError, FileExistsError, FileNotFoundError) as exc:
         message = " ".join(str(exc).split())
         print(f"taichi-slider: error: {message}", file=sys.stderr)

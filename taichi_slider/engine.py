@@ -290,6 +290,36 @@ class Engine:
             return ti.Vector([r, J[0], J[1]])
 
     @ti.func
+    def value(self, a: ti.template(), r, J):
+        """Field ``a`` (an engine field) for realization ``r`` at lattice index ``J``
+        (a vector of 1 or 2 ints), whatever the lane layout."""
+        I = self._index(r // self.lanes, J)
+        if ti.static(self.lanes == 1):
+            return a[I]
+        else:
+            k = r % self.lanes
+            result = a[I][0]
+            for q in ti.static(range(1, self.lanes)):
+                if k == q:
+                    result = a[I][q]
+            return result
+
+    @ti.func
+    def block_energy_of(self, r, J):
+        """Energy of block ``J`` of realization ``r`` (f64), whatever the lane layout."""
+        I = self._index(r // self.lanes, J)
+        if ti.static(self.lanes == 1):
+            return integrators.block_energy(self, I)
+        else:
+            k = r % self.lanes
+            energy = integrators.block_energy(self, I)
+            result = energy[0]
+            for q in ti.static(range(1, self.lanes)):
+                if k == q:
+                    result = energy[q]
+            return result
+
+    @ti.func
     def _run_pass(self, p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
         integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold)
 

@@ -286,6 +286,9 @@ class Scene:
             raise ValueError(f"{path}: malformed TOML: {exc}") from None
         if "scene" in data and isinstance(data["scene"], dict):
             data = data["scene"]
+        else:
+            # Other tables (``[render]``: what to picture) belong to other readers.
+            data = {k: v for k, v in data.items() if not isinstance(v, dict)}
         if data.get("initial_file") and not Path(data["initial_file"]).is_absolute():
             data = dict(data, initial_file=str(path.parent / data["initial_file"]))
         try:

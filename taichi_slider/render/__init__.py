@@ -1,0 +1,11 @@
+"""Pictures of runs: one paint kernel feeding PNG frames, GIF/MP4 animations,
+space-time diagrams, panels and the GGUI viewer.  Needs the ``render`` extra
+(imageio, imageio-ffmpeg, Pillow) for files."""
+
+from .frames import Renderer, caption, describe, montage
+from .paint import MODES, Painter
+from .spec import KINDS, RenderSpec, render
+from .writer import read_png_metadata, write_animation, write_png
+
+__all__ = ["Painter", "Renderer", "RenderSpec", "render", "caption", "describe", "montage",
+           "write_png", "write_animation", "read_png_metadata", "MODES", "KINDS"]

@@ -1,0 +1,160 @@
+"""Pictures of runs: 2D snapshots, 1D space-time diagrams, panels, captions.
+
+Everything here runs an :class:`~taichi_slider.Engine` and reads its state through
+the paint kernel (:mod:`.paint`); images are numpy ``uint8`` arrays (H, W, 3).
+"""
+
+import math
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from .paint import Painter, default_slipping_white
+
+
+class Renderer:
+    """Paints one engine's state; keeps one painter (and its compiled kernels).
+
+    Parameters
+    ----------
+    engine : Engine
+    realization : int
+        Which ensemble member to show.
+    scale : int
+        Pixels per block (2D: per side; 1D: rows per block of a space-time diagram).
+    mode : {"state", "velocity", "energy"}
+    vmax : float, optional
+        Colour-scale limit for velocity / energy (default from ``mu``).
+    slipping_white : bool, optional
+        Stuck/slipping colours; default the paper's (2D white, 1D black slipping).
+    columns : int
+        Width of a 1D space-time diagram, in samples.
+    """
+
+    def __init__(self, engine, realization=0, scale=4, mode="state", vmax=None,
+                 slipping_white=None, columns=1000):
+        scene = engine.scene
+        if not 0 <= realization < scene.realizations:
+            raise ValueError(f"realization = {realization}: allowed 0 .. "
+                             f"{scene.realizations - 1}")
+        if scale < 1:
+            raise ValueError(f"scale = {scale}: must be >= 1")
+        self.engine, self.scene = engine, scene
+        self.realization, self.scale = realization, scale
+        self.mode = mode
+        self.mode_index = Painter.mode_index(mode)
+        if vmax is None:
+            vmax = 2 * math.sqrt(2 * scene.mu) if mode == "velocity" else 4 * scene.mu
+        self.vmax = float(vmax)
+        self.slipping_white = (default_slipping_white(scene.dim) if slipping_white is None
+                               else bool(slipping_white))
+        if scene.dim == 2:
+            side = scene.size * scale
+            self.painter = Painter(side, side)
+        else:
+            if columns < 1:
+                raise ValueError(f"columns = {columns}: must be >= 1")
+            self.columns = columns
+            self.painter = Painter(scene.size * scale, columns)
+
+    def snapshot(self) -> np.ndarray:
+        """The current state of a 2D lattice, (L*scale, L*scale, 3) uint8."""
+        if self.scene.dim != 2:
+            raise ValueError("a snapshot needs a 2D scene; 1D scenes render as a "
+                             "space-time diagram")
+        self.painter.paint_lattice(self.engine, self.realization, self.scale,
+                                   self.mode_index, self.vmax, int(self.slipping_white))
+        return self.painter.to_numpy()
+
+    def spacetime(self, n_steps: int, progress=None) -> np.ndarray:
+        """Advance ``n_steps`` and paint a 1D space-time diagram: time runs left to
+        right over ``columns`` samples (the first is the current state), blocks top
+        to bottom (Fig. 1). Returns (N*scale, columns, 3) uint8."""
+        if self.scene.dim != 1:
+            raise ValueError("a space-time diagram needs a 1D scene")
+        every = n_steps / max(1, self.columns - 1)
+        done = 0
+        for column in range(self.columns):
+            target = int(round(column * every))
+            if target > done:
+                self.engine.advance(target - done)
+                if progress is not None:
+                    progress.update(target - done)
+                done = target
+            self.painter.paint_column(self.engine, self.realization, column, self.scale,
+                                      self.mode_index, self.vmax,
+                                      int(self.slipping_white))
+        return self.painter.to_numpy()
+
+    def frames(self, n_steps: int, n_frames: int, progress=None) -> Iterator[np.ndarray]:
+        """Snapshots of a 2D lattice at ``n_frames`` evenly spaced times over the next
+        ``n_steps`` steps (the first is the current state)."""
+        every = n_steps / max(1, n_frames - 1)
+        done = 0
+        for frame in range(n_frames):
+            target = int(round(frame * every))
+            if target > done:
+                self.engine.advance(target - done)
+                if progress is not None:
+                    progress.update(target - done)
+                done = target
+            yield self.snapshot()
+
+    def stuck_fraction(self) -> float:
+        """Stuck fraction of the shown realization now."""
+        return float(self.engine.measure()[1][self.realization])
+
+
+def caption(image: np.ndarray, text: str, height: int | None = None) -> np.ndarray:
+    """The image with a white strip below it holding ``text`` (black)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    width = image.shape[1]
+    height = height or max(14, min(28, width // 24))
+    size = max(8, height - 4)
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    strip = Image.new("RGB", (width, height), "white")
+    draw = ImageDraw.Draw(strip)
+    draw.text((3, (height - size) // 2 - 1), text, fill="black", font=font)
+    return np.concatenate([image, np.asarray(strip)], axis=0)
+
+
+def montage(images: Sequence[np.ndarray], columns: int = 3, gap: int = 4,
+            background: int = 150) -> np.ndarray:
+    """Images in a grid, ``columns`` wide, separated by grey gaps (grey, so that both
+    colour conventions show where a panel ends)."""
+    if not images:
+        raise ValueError("montage of no image")
+    h = max(im.shape[0] for im in images)
+    w = max(im.shape[1] for im in images)
+    rows = -(-len(images) // columns)
+    cols = min(columns, len(images))
+    out = np.full((rows * h + (rows - 1) * gap, cols * w + (cols - 1) * gap, 3),
+                  background, np.uint8)
+    for k, im in enumerate(images):
+        r, c = divmod(k, columns)
+        y, x = r * (h + gap), c * (w + gap)
+        out[y:y + im.shape[0], x:x + im.shape[1]] = im
+    return out
+
+
+def describe(scene, time: float | None = None, stuck: float | None = None,
+             what: str = "full") -> str:
+    """A caption: ``full`` ``2D 64x64 periodic mu=2.5 T=1200 stuck 0.743``, ``scene``
+    (without time and stuck fraction), ``time`` ``T=1200 stuck 0.743`` or ``mu``
+    ``mu=2.5 T=6000 stuck 0.76``."""
+    size = f"{scene.size}x{scene.size}" if scene.dim == 2 else f"{scene.size} blocks"
+    head = f"{scene.dim}D {size} {scene.bc} mu={scene.mu:g}"
+    tail = "" if time is None else f"T={time:g}"
+    if stuck is not None:
+        tail += f" stuck {stuck:.3f}"
+    if what == "scene":
+        return head
+    if what == "time":
+        return tail.strip()
+    if what == "mu":
+        return f"mu={scene.mu:g} {tail}".strip()
+    return f"{head} {tail}".strip()

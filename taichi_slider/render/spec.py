@@ -1,0 +1,239 @@
+"""What to render: a validated ``RenderSpec`` (the ``[render]`` table of a scene
+file), and :func:`render`, which runs the scene and writes the picture or animation.
+"""
+
+import dataclasses
+import datetime as _dt
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from .paint import MODES
+from .writer import check_suffix, write_animation, write_png
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+KINDS = ("auto", "spacetime", "panels", "animation", "steady")
+
+
+def _fail(name, value, allowed):
+    raise ValueError(f"RenderSpec.{name} = {value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class RenderSpec:
+    """How to picture a scene.
+
+    Parameters
+    ----------
+    kind : {"auto", "spacetime", "panels", "animation", "steady"}
+        ``spacetime``: a 1D space-time diagram (Fig. 1), PNG. ``panels``: 2D snapshots
+        at ``times`` (Fig. 10), PNG. ``animation``: 2D frames from T = 0 to t_end, GIF
+        or MP4. ``steady``: the final state of a 2D run for each of ``mu`` (Fig. 12),
+        PNG. ``auto``: spacetime for 1D, panels (PNG) or animation (GIF, MP4) for 2D.
+    output : str or None
+        File name (``.png``, ``.gif``, ``.mp4``), relative to the output folder.
+    columns : int
+        Samples (pixel columns) of a space-time diagram.
+    times : list of float or None
+        Times of the panels; default six, evenly from 0 to t_end.
+    frames, fps : int, float
+        Animation length and frame rate.
+    mu : list of float or None
+        Energies of the ``steady`` panels.
+    scale : int or None
+        Pixels per block (default 4 in 2D, 1 in 1D).
+    color : {"state", "velocity", "energy"}
+    realization : int
+    caption : bool
+        A strip with scene, time and stuck fraction under each picture.
+    panel_columns : int
+        Panels per row.
+    """
+
+    kind: str = "auto"
+    output: str | None = None
+    columns: int = 1000
+    times: list[float] | None = None
+    frames: int = 120
+    fps: float = 15.0
+    mu: list[float] | None = None
+    scale: int | None = None
+    color: str = "state"
+    realization: int = 0
+    caption: bool = True
+    panel_columns: int = 3
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            _fail("kind", self.kind, f"allowed: {', '.join(KINDS)}")
+        if self.color not in MODES:
+            _fail("color", self.color, f"allowed: {', '.join(MODES)}")
+        for name in ("columns", "frames", "panel_columns"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                _fail(name, value, "must be an integer >= 1")
+        if self.scale is not None and (not isinstance(self.scale, int) or self.scale < 1):
+            _fail("scale", self.scale, "must be an integer >= 1")
+        if not isinstance(self.realization, int) or self.realization < 0:
+            _fail("realization", self.realization, "must be an integer >= 0")
+        if not isinstance(self.fps, (int, float)) or not 0 < self.fps <= 120:
+            _fail("fps", self.fps, "must be in (0, 120]")
+        for name in ("times", "mu"):
+            value = getattr(self, name)
+            if value is not None:
+                if (not isinstance(value, (list, tuple)) or not value
+                        or not all(isinstance(v, (int, float)) for v in value)):
+                    _fail(name, value, "must be a non-empty list of numbers")
+                object.__setattr__(self, name, [float(v) for v in value])
+        if self.times is not None and min(self.times) < 0:
+            _fail("times", self.times, "must be >= 0")
+        if self.mu is not None and min(self.mu) <= 0:
+            _fail("mu", self.mu, "must be > 0")
+        if self.kind == "steady" and self.mu is None:
+            _fail("mu", self.mu, "kind = 'steady' needs a list of mu")
+        if self.output is not None:
+            check_suffix(self.output)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "RenderSpec":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown render field(s): {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(known))}")
+        return cls(**dict(data))
+
+    @classmethod
+    def from_toml(cls, path) -> "RenderSpec":
+        """The ``[render]`` table of a scene file (defaults if there is none)."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: malformed TOML: {exc}") from None
+        try:
+            return cls.from_dict(data.get("render", {}))
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def replace(self, **changes) -> "RenderSpec":
+        return dataclasses.replace(self, **changes)
+
+
+def resolve_kind(scene, spec: RenderSpec, path) -> str:
+    """The kind to render, checked against the scene's dimension and the file type."""
+    suffix = check_suffix(path)
+    kind = spec.kind
+    if kind == "auto":
+        kind = "spacetime" if scene.dim == 1 else (
+            "panels" if suffix == ".png" else "animation")
+    if kind == "spacetime":
+        if scene.dim != 1:
+            raise ValueError("kind 'spacetime' needs a 1D scene (dim = 1)")
+        if suffix != ".png":
+            raise ValueError(f"output {str(path)!r}: a 1D scene renders as a space-time "
+                             "diagram: use .png")
+    elif kind in ("panels", "steady", "animation"):
+        if scene.dim != 2:
+            raise ValueError(f"kind {kind!r} needs a 2D scene (dim = 2); a 1D scene "
+                             "renders as a space-time diagram (.png)")
+        if kind == "animation" and suffix == ".png":
+            raise ValueError(f"output {str(path)!r}: an animation needs .gif or .mp4")
+        if kind != "animation" and suffix != ".png":
+            raise ValueError(f"output {str(path)!r}: kind {kind!r} writes a .png")
+    if spec.realization >= scene.realizations:
+        raise ValueError(f"RenderSpec.realization = {spec.realization}: the scene has "
+                         f"{scene.realizations} realization(s)")
+    return kind
+
+
+def render(scene, spec: RenderSpec, path, progress: bool = False,
+           command: str | None = None) -> Path:
+    """Run ``scene`` and write what ``spec`` asks for to ``path``.
+
+    Returns the path written.  Raises ``ValueError`` for a kind that does not fit the
+    scene or the file type (before anything runs).
+    """
+    from .. import __version__
+    from ..engine import Engine
+    from ..run import _progress_bar
+    from ..runtime import ensure_initialized
+    from .frames import Renderer, caption, describe, montage
+
+    path = Path(path)
+    kind = resolve_kind(scene, spec, path)
+    ensure_initialized()
+    scale = spec.scale or (4 if scene.dim == 2 else 1)
+    metadata = {"scene": scene.to_dict(), "render": dict(spec.to_dict(), kind=kind),
+                "version": __version__, "command": command,
+                "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+    opts = dict(realization=spec.realization, scale=scale, mode=spec.color)
+
+    def label(image, renderer, time, what="full"):
+        if not spec.caption:
+            return image
+        return caption(image, describe(renderer.scene, time, renderer.stuck_fraction(),
+                                       what))
+
+    def titled(image):
+        """A montage's caption: the scene (its mu left out when panels differ in mu)."""
+        if not spec.caption:
+            return image
+        text = describe(scene, what="scene")
+        if kind == "steady":
+            text = text.replace(f" mu={scene.mu:g}", f", T={scene.t_end:g}")
+        return caption(image, text)
+
+    if kind == "steady":
+        bar = _progress_bar(scene.n_steps * len(spec.mu), progress)
+        images = []
+        for mu in spec.mu:
+            sub = scene.replace(mu=mu)
+            renderer = Renderer(Engine(sub), **opts)
+            renderer.engine.advance(sub.n_steps)
+            if bar is not None:
+                bar.update(sub.n_steps)
+            images.append(label(renderer.snapshot(), renderer, renderer.engine.time, "mu"))
+        if bar is not None:
+            bar.close()
+        return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
+
+    engine = Engine(scene)
+    bar = _progress_bar(scene.n_steps, progress)
+    try:
+        if kind == "spacetime":
+            renderer = Renderer(engine, columns=spec.columns, **opts)
+            image = renderer.spacetime(scene.n_steps, progress=bar)
+            return write_png(path, label(image, renderer, engine.time), metadata)
+        renderer = Renderer(engine, **opts)
+        if kind == "panels":
+            times = spec.times or [scene.t_end * k / 5 for k in range(6)]
+            images = []
+            for time in sorted(times):
+                target = int(round(time / scene.dt))
+                if target > engine.steps_done:
+                    n = target - engine.steps_done
+                    engine.advance(n)
+                    if bar is not None:
+                        bar.update(n)
+                images.append(label(renderer.snapshot(), renderer, engine.time, "time"))
+            metadata["render"]["times"] = sorted(times)
+            return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
+        frames = (label(frame, renderer, engine.time, "mu")
+                  for frame in renderer.frames(scene.n_steps, spec.frames, progress=bar))
+        written, _ = write_animation(path, frames, spec.fps, metadata)
+        return written
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+__all__ = ["RenderSpec", "render", "resolve_kind", "KINDS"]
