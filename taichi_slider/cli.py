@@ -85,6 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("--realization", type=int)
     rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
     rend.add_argument("--no-progress", dest="progress", action="store_false")
+
+    view = sub.add_parser("view", help="watch a scene live in a GGUI window (Vulkan)")
+    view.add_argument("scene", nargs="?", help="scene TOML file (optional)")
+    _add_scene_flags(view)
+    view.add_argument("--scale", type=int, help="pixels per block")
+    view.add_argument("--steps-per-frame", dest="steps_per_frame", type=int, default=20)
     return parser
 
 
@@ -197,6 +203,21 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .render.viewer import Viewer, VulkanMissing
+    from .runtime import init
+
+    scene = scene_from_args(args)
+    init(args.arch)
+    try:
+        viewer = Viewer(scene, scale=args.scale, steps_per_frame=args.steps_per_frame)
+    except VulkanMissing as exc:
+        print(f"taichi-slider: error: {exc}", file=sys.stderr)
+        return 2
+    viewer.run()
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -207,6 +228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "render":
             return _cmd_render(args)
+        if args.command == "view":
+            return _cmd_view(args)
     except (CliError, ValueError, FileExistsError, FileNotFoundError) as exc:
         message = " ".join(str(exc).split())
         print(f"taichi-slider: error: {message}", file=sys.stderr)

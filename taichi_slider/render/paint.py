@@ -65,7 +65,8 @@ class Painter:
     def __init__(self, height: int, width: int):
         self.height, self.width = height, width
         self.image = ti.Vector.field(3, ti.u8, (height, width))
-        self.rgb = ti.Vector.field(3, ti.f32, (height, width))  # for GGUI's canvas
+        # The same picture for GGUI's canvas: indexed (x, y) from the bottom left.
+        self.canvas = ti.Vector.field(3, ti.f32, (width, height))
 
     @staticmethod
     def mode_index(mode: str) -> int:
@@ -85,8 +86,10 @@ class Painter:
 
     @ti.func
     def _put(self, p, q, rgb):
-        self.rgb[p, q] = rgb
-        self.image[p, q] = ti.cast(ti.round(rgb * 255.0), ti.u8)
+        """Pixel at row ``p`` (from the top), column ``q``."""
+        byte = ti.cast(ti.round(rgb * 255.0), ti.u8)
+        self.image[p, q] = byte
+        self.canvas[q, self.height - 1 - p] = ti.cast(byte, ti.f32) / 255.0
 
     @ti.kernel
     def paint_lattice(self, engine: ti.template(), r: ti.i32, scale: ti.i32,

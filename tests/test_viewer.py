@@ -1,0 +1,81 @@
+"""The GGUI viewer, through GGUI's offscreen mode (needs a Vulkan driver: .ci/run
+installs Debian's mesa-vulkan-drivers; skipped with the reason where it is missing)."""
+
+import functools
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from taichi_slider import Scene
+
+PROBE = ("import taichi as ti; ti.init(arch=ti.cpu, log_level=ti.ERROR); "
+         "ti.ui.Window('probe', (8, 8), show_window=False); print('vulkan ok')")
+
+
+@functools.lru_cache(maxsize=1)
+def vulkan_available() -> bool:
+    proc = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True)
+    return proc.returncode == 0 and "vulkan ok" in proc.stdout
+
+
+@pytest.fixture
+def gui(ts):
+    if not vulkan_available():
+        pytest.skip("no Vulkan driver here: GGUI cannot open (install Debian's "
+                    "mesa-vulkan-drivers and libvulkan1, as .ci/run does)")
+    from taichi_slider.render import viewer
+
+    return viewer
+
+
+def as_image(buffer):
+    """GGUI's (width, height, 4) float buffer, bottom-up -> (H, W, 3) uint8, top-down."""
+    return np.round(np.flipud(buffer[..., :3].transpose(1, 0, 2)) * 255).astype(np.uint8)
+
+
+def test_ggui_offscreen_frame_equals_offscreen_writer(gui, tmp_path):
+    from taichi_slider.render import Renderer
+
+    scene = Scene(dim=2, size=16, mu=2.5, t_end=10, seed=3)
+    view = gui.Viewer(scene, show_window=False, scale=4, controls=False,
+                      frames_dir=tmp_path)
+    view.frame()  # advances one frame's steps, then draws
+    written = Renderer(view.engine, scale=4).snapshot()  # the offscreen path
+    np.testing.assert_array_equal(as_image(view.image()), written)
+    assert view.engine.steps_done == view.steps_per_frame
+    view.paused = True
+    view.frame()
+    assert view.engine.steps_done == view.steps_per_frame  # paused: no step
+    view.step()
+    assert view.engine.steps_done == 2 * view.steps_per_frame
+    saved = view.save_frame()
+    assert saved.exists() and saved.parent == tmp_path
+    view.reset(seed=9, mu=1.5)
+    assert view.engine.steps_done == 0 and view.scene.seed == 9 and view.scene.mu == 1.5
+
+
+def test_ggui_1d_scrolls_a_spacetime_diagram(gui):
+    scene = Scene(size=30, bc="fixed", mu=2.0, t_end=10, seed=1)
+    view = gui.Viewer(scene, show_window=False, controls=True, columns=20)
+    for _ in range(3):
+        view.frame()
+    image = as_image(view.image())
+    assert image.shape == (30, 20, 3)
+    assert view.column == 4  # the initial column and three frames
+
+
+def test_missing_vulkan_message_points_to_offscreen(ts, monkeypatch, capsys):
+    import taichi as ti
+
+    from taichi_slider.cli import main
+
+    def no_vulkan(*args, **kwargs):
+        raise RuntimeError("[vulkan_device_creator.cpp] Vulkan is not available")
+
+    monkeypatch.setattr(ti.ui, "Window", no_vulkan)
+    assert main(["view", "--dim", "2", "--size", "8", "--t-end", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "needs Vulkan" in err and "taichi-slider render" in err
