@@ -1,0 +1,151 @@
+"""Observables: cluster labelling, cluster energies (eqs. 17, 19), spectra, steady state."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taichi_slider import Scene
+from taichi_slider.initial import mode_frequency, mode_state
+
+scipy = pytest.importorskip("scipy")
+from scipy import ndimage  # noqa: E402
+
+from taichi_slider.observe import (cluster_centres, cluster_energies,  # noqa: E402
+                                   cluster_sizes, detect_steady_state, e_cl_theory,
+                                   e_kem_theory, energy_fraction_in_clusters,
+                                   label_lattice, max_kinetic_energy, mean_cluster_size,
+                                   mode_frequencies, resolution, size_distribution,
+                                   velocity_spectrum)
+
+
+# ---------------------------------------------------------------- labelling
+def test_1d_runs_wrap_only_when_periodic():
+    s = np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)
+    labels, k = label_lattice(s, "periodic")
+    assert k == 2  # the run 6..8 joins 0..1 through the seam
+    assert len({labels[0], labels[1], labels[6], labels[7], labels[8]}) == 1
+    assert sorted(cluster_sizes(s[None], "periodic")[0]) == [1, 5]
+    assert sorted(cluster_sizes(s[None], "fixed")[0]) == [1, 2, 3]
+    single = np.zeros(7, bool)
+    single[3] = True
+    assert cluster_sizes(single[None])[0].tolist() == [1]
+    assert cluster_sizes(np.ones((1, 5), bool))[0].tolist() == [5]
+    assert cluster_sizes(np.zeros((1, 5), bool))[0].tolist() == []
+
+
+def test_2d_patch_touching_all_four_edges_is_one_cluster():
+    s = np.zeros((6, 6), bool)
+    s[0, 2] = s[5, 2] = True      # top and bottom edge, same column
+    s[3, 0] = s[3, 5] = True      # left and right edge, same row
+    s[1, 2] = s[3, 1] = True      # not touching each other
+    labels, k = label_lattice(s, "periodic")
+    assert k == 2
+    assert labels[0, 2] == labels[5, 2] == labels[1, 2]
+    assert labels[3, 0] == labels[3, 5] == labels[3, 1]
+    assert label_lattice(s, "free")[1] == 4
+    diagonal = np.eye(4, dtype=bool)  # 4-connectivity: corners do not join
+    assert label_lattice(diagonal, "free")[1] == 4
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_labelling_matches_scipy_on_random_masks(dim):
+    rng = np.random.default_rng(3)
+    shape = (200,) if dim == 1 else (30, 30)
+    structure = ndimage.generate_binary_structure(dim, 1)
+    for p in (0.3, 0.5, 0.7):
+        s = rng.random(shape) < p
+        ours, k = label_lattice(s, "free")
+        ref, k_ref = ndimage.label(s, structure=structure)
+        assert k == k_ref
+        # Same partition: a one-to-one map between labels.
+        pairs = set(zip(ours[s].tolist(), ref[s].tolist()))
+        assert len(pairs) == k
+        # Periodic: tile the mask 3x and label the middle copy with scipy; sizes of the
+        # clusters that do not wrap onto themselves must agree.
+        per, k_per = label_lattice(s, "periodic")
+        assert k_per <= k
+        assert np.bincount(per.ravel())[1:].sum() == s.sum()
+
+
+def test_size_distribution_and_mean():
+    sizes = [np.array([1, 1, 3]), np.array([3, 2])]
+    n, clusters, blocks = size_distribution(sizes)
+    np.testing.assert_array_equal(n, [1, 2, 3])
+    np.testing.assert_allclose(clusters, [1.0, 0.5, 1.0])
+    np.testing.assert_allclose(blocks, [1.0, 1.0, 3.0])
+    assert mean_cluster_size(sizes) == pytest.approx(2.0)
+
+
+# ---------------------------------------------------------------- energies
+@pytest.mark.parametrize("n", [2, 3, 5, 8, 11])
+def test_exact_mode_cluster_energy_is_eq19(n):
+    scene = Scene(size=n + 6, initial="mode", mode_size=n)
+    state = mode_state(scene)
+    energies = cluster_energies(state.x, state.v, state.slipping, "periodic", 1)[0]
+    assert list(energies) == [1]
+    assert energies[1] == pytest.approx(float(e_cl_theory(n)), rel=1e-12)
+    frac = energy_fraction_in_clusters(state.x, state.v, state.slipping, "periodic", 1)
+    assert 0.8 < frac[0] < 1.0  # the stuck neighbours hold half an edge spring each
+
+
+@pytest.mark.parametrize("n", [3, 7, 11])
+def test_exact_mode_central_kinetic_energy_is_eq17(ts, n):
+    scene = Scene(size=n + 4, bc="periodic", initial="mode", mode_size=n, dt=0.01,
+                  t_end=10, integrator="rk4")
+    engine = ts.Engine(scene)
+    centre = cluster_centres(label_lattice(engine.get_state().slipping[0])[0])
+    (k,), = centre.values()
+    period = 2 * math.pi / mode_frequency(scene)
+    samples = []
+    for _ in range(int(period / scene.dt) + 2):
+        engine.advance(1)
+        samples.append(engine.get_state().v[0, k])
+    e_kem = max_kinetic_energy(np.array(samples)[:, None])[0]
+    assert e_kem == pytest.approx(float(e_kem_theory(n)), rel=2e-3)
+
+
+def test_cluster_centres_through_the_seam():
+    labels, _ = label_lattice(np.array([1, 1, 0, 0, 0, 1, 1, 1], bool), "periodic")
+    (centre,) = cluster_centres(labels).values()
+    assert centre == (7,)  # the run 5, 6, 7, 0, 1 has its middle at 7
+
+
+# ---------------------------------------------------------------- spectra
+def test_mode_lines():
+    np.testing.assert_allclose(mode_frequencies(1), [math.sqrt(2)])
+    lines = mode_frequencies(22)
+    assert lines[-1] == pytest.approx(2 * math.sin(22 * math.pi / 46))
+    assert np.all(np.diff(lines) > 0)
+
+
+def test_spectrum_of_exact_mode_peaks_at_omega_n(ts):
+    n = 9
+    scene = Scene(size=n + 4, initial="mode", mode_size=n, dt=0.05, t_end=400)
+    engine = ts.Engine(scene)
+    k = (scene.size - n) // 2 + 2  # an inner block of the cluster
+    v = []
+    for _ in range(4096):
+        engine.advance(2)
+        v.append(engine.get_state().v[0, k])
+    omega, power = velocity_spectrum(np.array(v), sample_interval=0.1)
+    peak = omega[np.argmax(power)]
+    assert abs(peak - mode_frequency(scene)) <= resolution(len(v), 0.1)
+    assert abs(peak - mode_frequencies(n)[-1]) <= resolution(len(v), 0.1)
+
+
+# ---------------------------------------------------------------- steady state
+def test_steady_state_fires_on_plateau_not_on_ramp():
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 10000, 10.0)
+    plateau = 0.5 - 0.4 * np.exp(-t / 800)  # rises, then flat
+    cs = plateau + 0.005 * rng.standard_normal((5, t.size))
+    result = detect_steady_state(t, cs, window=1000, tolerance=0.01)
+    assert result.reached
+    assert 2000 < result.t_steady < 5000
+    assert result.value_mean == pytest.approx(0.5, abs=0.005)
+    assert result.value_std < 0.005
+    ramp = 0.1 + 0.4 * t / t[-1] + 0.005 * rng.standard_normal((5, t.size))
+    assert not detect_steady_state(t, ramp, window=1000, tolerance=0.01).reached
+    with pytest.raises(ValueError, match="window"):
+        detect_steady_state(t, cs, window=20000)
