@@ -48,6 +48,23 @@ def test_2d_patch_touching_all_four_edges_is_one_cluster():
     assert label_lattice(diagonal, "free")[1] == 4
 
 
+def periodic_components(s):
+    """Connected components of the slipping blocks of a periodic lattice (scipy)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    index = np.arange(s.size).reshape(s.shape)
+    rows, cols = [], []
+    for axis in range(s.ndim):
+        both = s & np.roll(s, -1, axis=axis)
+        rows.append(index[both])
+        cols.append(np.roll(index, -1, axis=axis)[both])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(s.size, s.size))
+    _, comp = connected_components(graph, directed=False)
+    return len(np.unique(comp[s.ravel()]))
+
+
 @pytest.mark.parametrize("dim", [1, 2])
 def test_labelling_matches_scipy_on_random_masks(dim):
     rng = np.random.default_rng(3)
@@ -61,11 +78,13 @@ def test_labelling_matches_scipy_on_random_masks(dim):
         # Same partition: a one-to-one map between labels.
         pairs = set(zip(ours[s].tolist(), ref[s].tolist()))
         assert len(pairs) == k
-        # Periodic: tile the mask 3x and label the middle copy with scipy; sizes of the
-        # clusters that do not wrap onto themselves must agree.
+        # Periodic: against scipy's connected components of the wrap-around graph.
         per, k_per = label_lattice(s, "periodic")
-        assert k_per <= k
-        assert np.bincount(per.ravel())[1:].sum() == s.sum()
+        assert k_per == periodic_components(s)
+        for axis in range(dim):  # slipping neighbours through the seam share a label
+            nb = np.roll(per, -1, axis=axis)
+            both = s & np.roll(s, -1, axis=axis)
+            np.testing.assert_array_equal(per[both], nb[both])
 
 
 def test_size_distribution_and_mean():
