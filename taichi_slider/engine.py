@@ -185,6 +185,10 @@ class Engine:
                      self._from_fields(self.v.to_numpy()),
                      self._from_fields(self.flag.to_numpy()) == SLIPPING)
 
+    def get_slipping(self) -> np.ndarray:
+        """The stick flags alone (True: slipping), shape ``(R, ...)``."""
+        return self._from_fields(self.flag.to_numpy()) == SLIPPING
+
     def get_force(self) -> np.ndarray:
         """The stored net force on every block (eq. 7 / 25), shape ``(R, ...)``."""
         return self._from_fields(self.force.to_numpy())

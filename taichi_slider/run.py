@@ -101,7 +101,7 @@ class Run:
             "wall_seconds": self.wall_seconds,
             "stepping_seconds": self.stepping_seconds,
             "block_updates_per_second": self.block_updates_per_second,
-            "steps": int(self.scene.n_steps),
+            "steps": int(round(self.t[-1] / self.scene.dt)),
             "t_final": float(self.t[-1]),
             **{k: v for k, v in self.info.items() if k != "version"},
         }
@@ -172,9 +172,34 @@ def _progress_bar(total: int, enabled: bool):
                 file=sys.stderr)
 
 
+@dataclass(frozen=True)
+class UntilSteady:
+    """Run on past ``t_end`` until the stuck fraction is steady (or ``t_cap``).
+
+    The criterion is :func:`taichi_slider.observe.detect_steady_state` on the
+    recorded ensemble-mean stuck fraction and flag turnover: every window of length
+    ``window`` from some time to the end changes by less than ``tolerance``, with a
+    mean turnover below ``turnover_tolerance``.  It is checked every
+    ``check_every`` time units (default ``window / 4``) once ``t_end`` is reached.
+    """
+
+    window: float
+    tolerance: float = 0.01
+    t_cap: float = float("inf")
+    check_every: float | None = None
+    turnover_tolerance: float = 0.1
+
+    def __post_init__(self):
+        if not self.window > 0:
+            raise ValueError(f"UntilSteady.window = {self.window!r}: must be > 0")
+        if not self.tolerance > 0:
+            raise ValueError(f"UntilSteady.tolerance = {self.tolerance!r}: must be > 0")
+
+
 def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
              state: State | None = None, progress: bool = False,
-             on_record: Callable[[Any], None] | None = None) -> Run:
+             on_record: Callable[[Any], None] | None = None,
+             until_steady: UntilSteady | None = None) -> Run:
     """Run ``scene`` to ``t_end`` and record stuck fraction and energy.
 
     Parameters
@@ -190,6 +215,9 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         Show a progress bar (tqdm) on stderr.
     on_record : callable, optional
         Called with the engine after each recorded sample (for observers).
+    until_steady : UntilSteady, optional
+        Go on past ``t_end`` until the steady-state criterion holds or ``t_cap``;
+        ``run.info["steady"]`` then says which, and the steady value.
 
     Returns
     -------
@@ -210,17 +238,50 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     engine.compile()
     compile_seconds = time.perf_counter() - compile_start
 
-    n_steps, every = scene.n_steps, scene.record_steps
-    record_steps = sorted(set(range(0, n_steps, every)) | {n_steps})
-    times = np.array(record_steps, dtype=np.float64) * scene.dt
-    energy = np.empty((scene.realizations, len(record_steps)))
-    stuck = np.empty_like(energy)
+    every = scene.record_steps
+    n_steps = scene.n_steps
+    cap_steps = n_steps
+    if until_steady is not None and np.isfinite(until_steady.t_cap):
+        cap_steps = max(n_steps, int(round(until_steady.t_cap / scene.dt)))
+    elif until_steady is not None:
+        cap_steps = None
+    check_steps = max(every, int(round((until_steady.check_every or until_steady.window / 4)
+                                       / scene.dt))) if until_steady else None
+    times, energy, stuck, turnover = [], [], [], []
+    flags = [None]
     # Progress updates come at least ~100 times a run, never one launch per step.
     chunk = max(1, min(every, n_steps // 100))
-    bar = _progress_bar(n_steps, progress)
+    bar = _progress_bar(cap_steps or n_steps, progress)
     stepping_seconds = 0.0
+    steady = None
+    next_check = n_steps
+
+    def record():
+        e, c = engine.measure()
+        engine.check_finite(e)
+        times.append(engine.steps_done * scene.dt)
+        energy.append(e)
+        stuck.append(c)
+        if until_steady is not None:
+            from .observe.steady import flag_turnover
+
+            now = engine.get_slipping()
+            turnover.append(np.full(scene.realizations, np.nan) if flags[0] is None
+                            else flag_turnover(flags[0], now))
+            flags[0] = now
+        if on_record is not None:
+            on_record(engine)
+
     try:
-        for k, target in enumerate(record_steps):
+        record()
+        while True:
+            limit = n_steps if until_steady is None or engine.steps_done < n_steps \
+                else cap_steps
+            if limit is not None and engine.steps_done >= limit:
+                break
+            target = (engine.steps_done // every + 1) * every
+            if limit is not None:
+                target = min(target, limit)
             while engine.steps_done < target:
                 n = min(chunk, target - engine.steps_done)
                 t0 = time.perf_counter()
@@ -228,14 +289,16 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
                 stepping_seconds += time.perf_counter() - t0
                 if bar is not None:
                     bar.update(n)
-            energy[:, k], stuck[:, k] = engine.measure()
-            engine.check_finite(energy[:, k])
-            if on_record is not None:
-                on_record(engine)
+            record()
+            if until_steady is not None and engine.steps_done >= next_check:
+                next_check = engine.steps_done + check_steps
+                steady = _check_steady(times, stuck, turnover, until_steady)
+                if steady is not None and steady.reached:
+                    break
     finally:
         if bar is not None:
             bar.close()
-    updates = scene.realizations * scene.n_blocks * n_steps
+    updates = scene.realizations * scene.n_blocks * engine.steps_done
     info = {
         "version": _version(),
         "arch": engine.arch,
@@ -247,8 +310,31 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         "numpy": np.__version__,
         "machine": f"{platform.machine()} {os.cpu_count()} cpus",
     }
-    return Run(scene=scene, t=times, stuck_fraction=stuck, energy=energy,
-               state=engine.get_state(), wall_seconds=time.perf_counter() - start,
+    if until_steady is not None:
+        if steady is None:
+            steady = _check_steady(times, stuck, turnover, until_steady)
+        reached = bool(steady is not None and steady.reached)
+        info["steady"] = {
+            "reached": reached, "cap_hit": not reached,
+            "t_steady": steady.t_steady if reached else None,
+            "stuck_fraction_mean": steady.value_mean if reached else None,
+            "stuck_fraction_std": steady.value_std if reached else None,
+            "window": until_steady.window, "tolerance": until_steady.tolerance,
+            "t_cap": until_steady.t_cap if np.isfinite(until_steady.t_cap) else None,
+        }
+    return Run(scene=scene, t=np.array(times), stuck_fraction=np.array(stuck).T,
+               energy=np.array(energy).T, state=engine.get_state(),
+               wall_seconds=time.perf_counter() - start,
                stepping_seconds=stepping_seconds,
                block_updates_per_second=updates / max(stepping_seconds, 1e-12),
                info=info)
+
+
+def _check_steady(times, stuck, turnover, until: UntilSteady):
+    from .observe.steady import detect_steady_state
+
+    t = np.array(times)
+    if t[-1] - t[0] < until.window:
+        return None
+    return detect_steady_state(t, np.array(stuck).T, until.window, until.tolerance,
+                               np.array(turnover).T, until.turnover_tolerance)

@@ -168,3 +168,17 @@ def test_steady_state_fires_on_plateau_not_on_ramp():
     assert not detect_steady_state(t, ramp, window=1000, tolerance=0.01).reached
     with pytest.raises(ValueError, match="window"):
         detect_steady_state(t, cs, window=20000)
+
+
+def test_steady_state_needs_settled_flags_when_turnover_is_given():
+    from taichi_slider.observe import flag_turnover
+
+    t = np.arange(0, 4000, 10.0)
+    flat_low = np.full((3, t.size), 0.01)  # the early phase: low and flat
+    churning = np.full((3, t.size), 2.0)    # ... but every stuck block renewed
+    settled = np.full((3, t.size), 0.01)
+    assert not detect_steady_state(t, flat_low, 1000, 0.01, churning).reached
+    assert detect_steady_state(t, flat_low, 1000, 0.01, settled).reached
+    prev = np.array([[True, False, False, True]])
+    now = np.array([[True, True, False, False]])
+    np.testing.assert_allclose(flag_turnover(prev, now), [2 / 2])

@@ -83,3 +83,22 @@ def test_mode_run_conserves_energy(ts):
     # w dt = 0.099 give 7.8e-6.
     assert 5e-6 < run.energy_relative_change < 1e-5
     np.testing.assert_array_equal(run.stuck_fraction[0], 0.5)
+
+
+def test_until_steady_stops_when_steady_or_at_the_cap(ts):
+    from taichi_slider import UntilSteady
+
+    scene = Scene(size=128, mu=2.0, dt=0.1, t_end=100, realizations=3, seed=11,
+                  record_interval=5)
+    run = simulate(scene, until_steady=UntilSteady(window=400, tolerance=0.03,
+                                                   t_cap=6000))
+    steady = run.info["steady"]
+    assert steady["reached"] and not steady["cap_hit"]
+    assert 100 < steady["t_steady"] < run.t[-1] < 6000
+    assert 0.4 < steady["stuck_fraction_mean"] < 0.6
+    assert run.summary()["steps"] == round(run.t[-1] / scene.dt)
+    capped = simulate(scene, until_steady=UntilSteady(window=150, tolerance=1e-4,
+                                                      t_cap=300))
+    assert capped.info["steady"]["cap_hit"] and capped.t[-1] == pytest.approx(300)
+    with pytest.raises(ValueError, match="window"):
+        UntilSteady(window=0)

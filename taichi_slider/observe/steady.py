@@ -2,7 +2,13 @@
 
 The criterion: the ensemble-mean stuck fraction has stopped drifting when, in every
 window of length ``window`` (time) from some time ``t_s`` to the end of the record,
-the least-squares line through it changes by less than ``tolerance`` over the window.
+the least-squares line through it changes by less than ``tolerance`` over the window,
+and (where the turnover of the stick flags was recorded) the stuck blocks have
+settled: between consecutive records, the blocks whose flag changed number fewer than
+``turnover_tolerance`` times the stuck ones, on average over the window.  The second
+part tells the steady state from the early phase, where almost every block slips and
+the stuck fraction is low and flat too, but the few stuck blocks are renewed at every
+record (turnover about 2, against about 0.01 in the steady state: docs/STEADY.md).
 ``t_s`` is the first such time; the steady value ``Cs_f`` of each realization is its
 mean over ``[t_s, end]``, and the ensemble's is their mean and standard deviation.
 """
@@ -38,6 +44,16 @@ class SteadyState:
     drift: float
 
 
+def flag_turnover(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Blocks whose stick flag changed between two records, over the stuck blocks
+    now (at least one), per realization: shape (R,)."""
+    prev = np.asarray(previous, dtype=bool).reshape(len(previous), -1)
+    cur = np.asarray(current, dtype=bool).reshape(len(current), -1)
+    changed = (prev != cur).sum(axis=1)
+    stuck = np.maximum(1, (~cur).sum(axis=1))
+    return changed / stuck
+
+
 def window_drifts(t: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
     """Change over ``window`` of the least-squares line through ``y`` on every window
     ``[t_i, t_i + window]`` that fits in the record (NaN where it does not)."""
@@ -54,8 +70,8 @@ def window_drifts(t: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
     return out
 
 
-def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.01
-                        ) -> SteadyState:
+def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.01,
+                        turnover=None, turnover_tolerance: float = 0.1) -> SteadyState:
     """Apply the criterion (module docstring) to a record.
 
     Parameters
@@ -66,6 +82,11 @@ def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.0
         Window length (time); should span many oscillations and cluster events.
     tolerance : float
         Allowed change of the mean stuck fraction over one window.
+    turnover : ndarray, shape (R, nT) or (nT,), optional
+        Flag changes since the previous record over stuck blocks (see
+        :func:`flag_turnover`); NaN at the first record.
+    turnover_tolerance : float
+        Allowed mean turnover over a window.
     """
     cs = np.atleast_2d(np.asarray(stuck_fraction, dtype=np.float64))
     t = np.asarray(t, dtype=np.float64)
@@ -74,7 +95,15 @@ def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.0
                          "length of the record")
     drifts = window_drifts(t, cs.mean(axis=0), window)
     valid = np.flatnonzero(~np.isnan(drifts))
-    bad = valid[drifts[valid] >= tolerance]
+    good = drifts[valid] < tolerance
+    if turnover is not None:
+        churn = np.atleast_2d(np.asarray(turnover, dtype=np.float64))
+        churn = np.where(np.isnan(churn), 0.0, churn).mean(axis=0)  # no change at t0
+        churn[0] = churn[1] if churn.size > 1 else 0.0
+        end = np.searchsorted(t, t + window, side="right")
+        settled = np.array([churn[i:end[i]].mean() < turnover_tolerance for i in valid])
+        good &= settled
+    bad = valid[~good]
     last_valid = valid[-1]
     if bad.size and bad[-1] == last_valid:
         return SteadyState(False, float("nan"), float("nan"), float("nan"),

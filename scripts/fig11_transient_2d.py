@@ -1,0 +1,49 @@
+"""Fig. 11: stuck fraction Cs(T) of a 64 x 64 array for mu = 0.4 .. 4.
+
+Full mode: 64 x 64, periodic, 8 realizations, mu = 0.4, 0.8, 1, 1.5, 2, 3, 4, each
+run until steady (window 2000, tolerance 0.01; cap T = 5 x 10^4).  The paper's claim:
+Cs settles near 0.76 over a wide range of mu.
+
+    python scripts/fig11_transient_2d.py [--quick] [--out-dir media]
+"""
+
+import figcommon
+import taichi_slider as ts
+
+
+def main():
+    args = figcommon.parser(__doc__).parse_args()
+    ts.init(args.arch)
+    if args.quick:
+        size, reps, mus, t_end, until = 24, 2, [1.0, 2.0], 200, ts.UntilSteady(
+            window=300, tolerance=0.05, t_cap=1500)
+    else:
+        size, reps, mus, t_end, until = 64, 8, [0.4, 0.8, 1, 1.5, 2, 3, 4], 2000, \
+            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=5e4)
+    plt = figcommon.pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    data, rows = {}, []
+    for mu in mus:
+        scene = ts.Scene(dim=2, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
+                         realizations=reps, seed=3, record_interval=5)
+        run = ts.simulate(scene, until_steady=until, progress=args.progress)
+        ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"mu = {mu:g}")
+        data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
+        steady = run.info["steady"]
+        rows.append(dict(mu=mu, t_final=run.t[-1], steady=steady["reached"],
+                         t_steady=steady["t_steady"], cs_f=steady["stuck_fraction_mean"],
+                         cs_f_std=steady["stuck_fraction_std"],
+                         wall_seconds=round(run.wall_seconds, 1)))
+        print(rows[-1], flush=True)
+    ax.axhline(0.76, color="k", ls="--", lw=1, label="paper: about 0.76")
+    ax.set_xscale("log")
+    ax.set_xlabel("T")
+    ax.set_ylabel("stuck fraction Cs")
+    ax.set_title(f"2D, {size}x{size}, {reps} realizations (Fig. 11)")
+    ax.legend(fontsize=8)
+    figcommon.save(fig, args.out_dir, "fig11_transient_2d", data, rows,
+                   {"scene": scene.to_dict(), "until_steady": until.__dict__})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""Fig. 2: stuck fraction Cs(T) of a 1D chain for six mu, averaged over realizations.
+
+Full mode: 4096 blocks, periodic, 25 realizations, mu = 0.5, 1, 2, 4, 8, 16, each
+run until its stuck fraction is steady (window 2000, tolerance 0.01; cap T = 10^5).
+The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
+
+    python scripts/fig2_transient.py [--quick] [--out-dir media]
+"""
+
+import numpy as np
+
+import figcommon
+import taichi_slider as ts
+
+
+def main():
+    args = figcommon.parser(__doc__).parse_args()
+    ts.init(args.arch)
+    if args.quick:
+        size, reps, mus, t_end, until = 256, 4, [1.0, 2.0, 4.0], 200, ts.UntilSteady(
+            window=300, tolerance=0.03, t_cap=2000)
+    else:
+        size, reps, mus, t_end, until = 4096, 25, [0.5, 1, 2, 4, 8, 16], 2000, \
+            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5)
+    plt = figcommon.pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    data, rows = {}, []
+    for mu in mus:
+        scene = ts.Scene(dim=1, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
+                         realizations=reps, seed=1, record_interval=5)
+        run = ts.simulate(scene, until_steady=until, progress=args.progress)
+        mean = run.stuck_fraction.mean(axis=0)
+        ax.plot(run.t, mean, label=f"mu = {mu:g}")
+        data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
+        steady = run.info["steady"]
+        rows.append(dict(mu=mu, t_final=run.t[-1], steady=steady["reached"],
+                         t_steady=steady["t_steady"], cs_f=steady["stuck_fraction_mean"],
+                         cs_f_std=steady["stuck_fraction_std"],
+                         wall_seconds=round(run.wall_seconds, 1)))
+        print(rows[-1], flush=True)
+    ax.set_xscale("log")
+    ax.set_xlabel("T")
+    ax.set_ylabel("stuck fraction Cs")
+    ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 2)")
+    ax.legend()
+    figcommon.save(fig, args.out_dir, "fig2_transient", data, rows,
+                   {"scene": scene.to_dict(), "until_steady": until.__dict__})
+
+
+if __name__ == "__main__":
+    main()

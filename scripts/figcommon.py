@@ -1,0 +1,55 @@
+"""Shared plumbing of the figure scripts: arguments, output files, plotting set-up.
+
+Only input/output lives here; the physics and observables come from taichi_slider.
+"""
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def parser(doc: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=doc)
+    p.add_argument("--quick", action="store_true",
+                   help="small sizes (seconds to minutes on 2 cores), for smoke tests")
+    p.add_argument("--out-dir", default="media", help="where the PNG and data go")
+    p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    return p
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, out_dir: str, name: str, data: dict, rows: list[dict] | None = None,
+         meta: dict | None = None) -> Path:
+    """Write ``name.png``, ``name.npz`` (arrays), ``name.csv`` (rows) and
+    ``name.json`` (how it was made) into ``out_dir``; returns the PNG's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{name}.png"
+    fig.savefig(png, dpi=110, bbox_inches="tight")
+    np.savez_compressed(out / f"{name}.npz", **{k: np.asarray(v) for k, v in data.items()})
+    if rows:
+        with open(out / f"{name}.csv", "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    meta = dict(meta or {}, command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]),
+                created=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    (out / f"{name}.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    print(f"wrote {png}")
+    return png

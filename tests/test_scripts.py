@@ -1,0 +1,25 @@
+"""Each figure script runs in --quick mode and writes a non-empty PNG and its data."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("matplotlib")
+pytest.importorskip("scipy")
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig11_transient_2d"]
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_figure_script_quick(name, tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"),
+                           "--quick", "--no-progress", "--out-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    png = tmp_path / f"{name}.png"
+    assert png.stat().st_size > 5000
+    assert (tmp_path / f"{name}.npz").exists() and (tmp_path / f"{name}.csv").exists()
+    assert "command" in (tmp_path / f"{name}.json").read_text()
