@@ -7,8 +7,6 @@ The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
     python scripts/fig2_transient.py [--quick] [--out-dir media]
 """
 
-import numpy as np
-
 import figcommon
 import taichi_slider as ts
 
@@ -24,20 +22,10 @@ def main():
             ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5)
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    data, rows = {}, []
-    for mu in mus:
-        scene = ts.Scene(dim=1, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
-                         realizations=reps, seed=1, record_interval=5)
-        run = ts.simulate(scene, until_steady=until, progress=args.progress)
-        mean = run.stuck_fraction.mean(axis=0)
-        ax.plot(run.t, mean, label=f"mu = {mu:g}")
-        data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
-        steady = run.info["steady"]
-        rows.append(dict(mu=mu, t_final=run.t[-1], steady=steady["reached"],
-                         t_steady=steady["t_steady"], cs_f=steady["stuck_fraction_mean"],
-                         cs_f_std=steady["stuck_fraction_std"],
-                         wall_seconds=round(run.wall_seconds, 1)))
-        print(rows[-1], flush=True)
+    scenes = [ts.Scene(dim=1, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
+                       realizations=reps, seed=1, record_interval=5) for mu in mus]
+    data, rows = figcommon.transient_curves(ax, scenes, until, args.progress)
+    scene = scenes[-1]
     ax.set_xscale("log")
     ax.set_xlabel("T")
     ax.set_ylabel("stuck fraction Cs")

@@ -34,6 +34,26 @@ def pyplot():
     return plt
 
 
+def transient_curves(ax, scenes, until, progress=True):
+    """Run each scene until steady (or the cap) and plot its mean Cs(T) on ``ax``.
+    Returns the arrays and one summary row per scene."""
+    import taichi_slider as ts
+
+    data, rows = {}, []
+    for scene in scenes:
+        run = ts.simulate(scene, until_steady=until, progress=progress)
+        mu = scene.mu
+        ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"mu = {mu:g}")
+        data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
+        steady = run.info["steady"]
+        rows.append(dict(mu=mu, t_final=run.t[-1], steady=steady["reached"],
+                         t_steady=steady["t_steady"], cs_f=steady["stuck_fraction_mean"],
+                         cs_f_std=steady["stuck_fraction_std"],
+                         wall_seconds=round(run.wall_seconds, 1)))
+        print(rows[-1], flush=True)
+    return data, rows
+
+
 def save(fig, out_dir: str, name: str, data: dict, rows: list[dict] | None = None,
          meta: dict | None = None) -> Path:
     """Write ``name.png``, ``name.npz`` (arrays), ``name.csv`` (rows) and

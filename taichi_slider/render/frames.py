@@ -72,15 +72,10 @@ class Renderer:
         to bottom (Fig. 1). Returns (N*scale, columns, 3) uint8."""
         if self.scene.dim != 1:
             raise ValueError("a space-time diagram needs a 1D scene")
+        start = self.engine.steps_done
         every = n_steps / max(1, self.columns - 1)
-        done = 0
         for column in range(self.columns):
-            target = int(round(column * every))
-            if target > done:
-                self.engine.advance(target - done)
-                if progress is not None:
-                    progress.update(target - done)
-                done = target
+            self._advance_to(start + int(round(column * every)), progress)
             self.painter.paint_column(self.engine, self.realization, column, self.scale,
                                       self.mode_index, self.vmax,
                                       int(self.slipping_white))
@@ -89,16 +84,19 @@ class Renderer:
     def frames(self, n_steps: int, n_frames: int, progress=None) -> Iterator[np.ndarray]:
         """Snapshots of a 2D lattice at ``n_frames`` evenly spaced times over the next
         ``n_steps`` steps (the first is the current state)."""
+        start = self.engine.steps_done
         every = n_steps / max(1, n_frames - 1)
-        done = 0
         for frame in range(n_frames):
-            target = int(round(frame * every))
-            if target > done:
-                self.engine.advance(target - done)
-                if progress is not None:
-                    progress.update(target - done)
-                done = target
+            self._advance_to(start + int(round(frame * every)), progress)
             yield self.snapshot()
+
+    def _advance_to(self, step: int, progress=None) -> None:
+        """Advance the engine to step number ``step`` (if it is not there yet)."""
+        n = step - self.engine.steps_done
+        if n > 0:
+            self.engine.advance(n)
+            if progress is not None:
+                progress.update(n)
 
     def stuck_fraction(self) -> float:
         """Stuck fraction of the shown realization now."""
