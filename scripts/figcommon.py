@@ -22,6 +22,8 @@ def parser(doc: str) -> argparse.ArgumentParser:
     p.add_argument("--out-dir", default="media", help="where the PNG and data go")
     p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.add_argument("--cache", default="runs/cache",
+                   help="folder of cached steady runs, shared between figures")
     return p
 
 
@@ -32,6 +34,23 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def steady_run(scene, until, cache_dir="runs/cache", progress=True):
+    """The scene run until steady, from ``cache_dir`` when an identical run (same
+    scene and criterion) was saved there before; else simulated and saved."""
+    import hashlib
+
+    import taichi_slider as ts
+
+    key = hashlib.sha1(json.dumps([scene.to_dict(), until.__dict__], sort_keys=True,
+                                  default=str).encode()).hexdigest()[:12]
+    path = Path(cache_dir) / f"{scene.dim}d-{scene.size}-mu{scene.mu:g}-{key}"
+    if (path / "summary.json").exists():
+        return ts.Run.load(path)
+    run = ts.simulate(scene, until_steady=until, progress=progress)
+    run.save(path, overwrite=True)
+    return run
 
 
 def transient_curves(ax, scenes, until, progress=True):

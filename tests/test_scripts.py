@@ -10,13 +10,16 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("scipy")
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig11_transient_2d"]
+SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig6_central_energy",
+           "fig7_cluster_energy", "fig8_cluster_sizes", "fig9_mean_cluster_size",
+           "fig11_transient_2d"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
 def test_figure_script_quick(name, tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"),
-                           "--quick", "--no-progress", "--out-dir", str(tmp_path)],
+                           "--quick", "--no-progress", "--out-dir", str(tmp_path),
+                           "--cache", str(tmp_path / "cache")],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     png = tmp_path / f"{name}.png"

@@ -1,0 +1,50 @@
+"""Fig. 7: E_cl / (n+1)^3 against cluster size n, with eq. 19.
+
+E_cl is a cluster's energy in the steady state: its blocks' energies plus the stuck
+neighbours' halves of its edge springs (taichi_slider.observe.cluster_energies).
+Full mode: 4096 blocks, periodic, 25 realizations, mu = 4, 8, 16, 32 (steady runs
+cached in runs/cache, shared with Fig. 6).  The paper's claim: agreement with eq. 19,
+E_cl = (n+1)/(16 sin^2(pi/(2(n+1)))), which tends to n^3/(4 pi^2).
+
+    python scripts/fig7_cluster_energy.py [--quick] [--out-dir media]
+"""
+
+import numpy as np
+
+import figcommon
+import taichi_slider as ts
+from fig6_central_energy import FULL, QUICK, cluster_samples
+from taichi_slider.observe import e_cl_theory
+
+
+def main():
+    args = figcommon.parser(__doc__).parse_args()
+    ts.init(args.arch)
+    config = QUICK if args.quick else FULL
+    mus = [4.0, 8.0] if args.quick else [4, 8, 16, 32]
+    samples = cluster_samples(args, config, mus, window=0.05)
+    plt = figcommon.pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    data, rows = {}, []
+    for mu, s in samples.items():
+        keep = s["n_cl"] >= 2
+        ax.plot(s["n_cl"][keep], s["e_cl"][keep] / (s["n_cl"][keep] + 1) ** 3, ".", ms=4,
+                label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"))
+        data[f"n_mu{mu:g}"], data[f"e_cl_mu{mu:g}"] = s["n_cl"], s["e_cl"]
+        ratio = s["e_cl"][keep] / e_cl_theory(s["n_cl"][keep])
+        rows.append(dict(mu=mu, clusters=int(keep.sum()), steady=s["steady"],
+                         median_ratio_to_eq19=float(np.median(ratio)) if keep.any()
+                         else None))
+        print(rows[-1], flush=True)
+    n = np.arange(2, max(int(s["n_cl"].max()) for s in samples.values()) + 1)
+    ax.plot(n, e_cl_theory(n) / (n + 1) ** 3, "k-", lw=1, label="eq. 19")
+    ax.axhline(1 / (4 * np.pi ** 2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
+    ax.set_xlabel("cluster size n")
+    ax.set_ylabel("E_cl / (n+1)^3")
+    ax.set_title("cluster energy (Fig. 7)")
+    ax.legend(fontsize=8)
+    figcommon.save(fig, args.out_dir, "fig7_cluster_energy", data, rows, config)
+
+
+if __name__ == "__main__":
+    main()
