@@ -10,7 +10,8 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("scipy")
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig6_central_energy",
+SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig4_profiles", "fig5_spectrum",
+           "fig6_central_energy",
            "fig7_cluster_energy", "fig8_cluster_sizes", "fig9_mean_cluster_size",
            "fig11_transient_2d"]
 
