@@ -50,7 +50,7 @@ def main():
     if capped.any():
         ax.errorbar(mu[capped], cs[capped], yerr=err[capped], fmt="x", capsize=3,
                     label="hit the time cap (not steady)")
-    ax.plot([2, 32], [0.58, 0.48], "k--", lw=1, label="paper: 0.58 to 0.48")
+    ax.plot([2, 32], [0.58, 0.48], "k--", lw=1, label="paper: 0.58 to 0.48 (its endpoints)")
     ax.set_xscale("log")
     ax.set_xlabel("mu")
     ax.set_ylabel("steady stuck fraction Cs_f")
