@@ -1,7 +1,9 @@
 """The Taichi engine: an ensemble of slider-block lattices advanced in parallel.
 
-State lives in Taichi fields of shape ``(R, N)`` (1D) or ``(R, L, L)`` (2D):
-``x``, ``v``, the stored force ``force`` and a per-block ``flag`` (stuck, slipping).
+State lives in Taichi fields ``x``, ``v``, the stored force ``force`` and a per-block
+``flag`` (stuck, slipping, sticking), of shape ``(groups, N)`` or ``(groups, L, L)``;
+with ``lanes > 1`` each element is a vector of a group's realizations.  The public
+methods take and give numpy arrays of shape ``(R, N)`` or ``(R, L, L)``.
 
 One time step is a sequence of *passes*; each pass visits every block once and
 reads its neighbours only in fields that the pass does not write, so a pass may run
@@ -10,15 +12,16 @@ strategies run the same passes:
 
 ``"ensemble"``
     one kernel launch runs many steps: a parallel loop over groups of realizations,
-    and inside it serial loops over steps, passes and blocks.  The realizations of a
-    group sit in the lanes of a ``ti.Vector`` (``lanes`` of them), so every block
-    update is a SIMD operation over the group.  Best on a CPU (kernel launches are
-    expensive there, and a launch per step would dominate).
+    and inside it serial loops over steps and over the lattice.  The realizations of
+    a group sit in the lanes of a ``ti.Vector`` (``lanes`` of them), so every block
+    update is a SIMD operation over the group, and a step is one sweep with its
+    passes interleaved line by line (``_pipelined_step``).  Best on a CPU (kernel
+    launches are expensive there, and a launch per step would dominate).
 ``"lattice"``
     a launch per pass, each a parallel loop over all blocks of all realizations.
     Best on a GPU, and for one huge lattice on a CPU.
 
-Both give the same numbers; ``"auto"`` picks by backend and ensemble shape.
+Both give the numpy oracle's numbers; ``"auto"`` picks by backend and ensemble.
 """
 
 
@@ -416,13 +419,13 @@ class Engine:
                                    threshold)
 
     @ti.kernel
-    def _pass_kernel(self, p: ti.template(), n_real: ti.i32, dt_arg: ti.f64,
+    def _pass_kernel(self, p: ti.template(), n_groups: ti.i32, dt_arg: ti.f64,
                      threshold_arg: ti.f64):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         threshold = ti.cast(threshold_arg, self.dtype)
-        for I in ti.grouped(ti.ndrange(n_real, *self.lattice_shape)):
+        for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
             self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
 
     @ti.kernel
