@@ -58,6 +58,27 @@ def cluster_samples(args, config, mus, window=12.0):
     return out
 
 
+def energy_panel(ax, samples, key, theory, power, n_min, equation):
+    """Plot E_key / (n+1)^power against n for each mu, and the theory curve; return
+    the arrays and one row per mu with the median ratio to the theory."""
+    data, rows = {}, []
+    for mu, s in samples.items():
+        n, e = s[f"n_{key}"], s[f"e_{key}"]
+        keep = n >= n_min
+        ax.plot(n[keep], e[keep] / (n[keep] + 1) ** power, ".", ms=4,
+                label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"))
+        data[f"n_mu{mu:g}"], data[f"e_{key}_mu{mu:g}"] = n, e
+        ratio = e[keep] / theory(n[keep])
+        rows.append({"mu": mu, "clusters": int(keep.sum()), "steady": s["steady"],
+                     f"median_ratio_to_{equation}": float(np.median(ratio))
+                     if keep.any() else None})
+        print(rows[-1], flush=True)
+    grid = np.arange(n_min, max(int(s[f"n_{key}"].max()) for s in samples.values()) + 1)
+    ax.plot(grid, theory(grid) / (grid + 1) ** power, "k-", lw=1,
+            label=f"eq. {equation[2:]}")
+    return data, rows
+
+
 def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
@@ -66,19 +87,8 @@ def main():
     samples = cluster_samples(args, config, mus)
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    data, rows = {}, []
-    for mu, s in samples.items():
-        keep = s["n_kem"] >= 3
-        ax.plot(s["n_kem"][keep], s["e_kem"][keep] / (s["n_kem"][keep] + 1) ** 2, ".",
-                ms=4, label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"))
-        data[f"n_mu{mu:g}"], data[f"e_kem_mu{mu:g}"] = s["n_kem"], s["e_kem"]
-        ratio = s["e_kem"][keep] / e_kem_theory(s["n_kem"][keep])
-        rows.append(dict(mu=mu, clusters=int(keep.sum()), steady=s["steady"],
-                         median_ratio_to_eq17=float(np.median(ratio)) if keep.any()
-                         else None))
-        print(rows[-1], flush=True)
-    n = np.arange(3, max(int(s["n_kem"].max()) for s in samples.values()) + 1)
-    ax.plot(n, e_kem_theory(n) / (n + 1) ** 2, "k-", lw=1, label="eq. 17")
+    data, rows = energy_panel(ax, samples, "kem", e_kem_theory, power=2, n_min=3,
+                              equation="eq17")
     ax.axhline(1 / (2 * np.pi ** 2), color="k", ls=":", lw=1, label="1/(2 pi^2)")
     ax.set_xlabel("cluster size n (odd)")
     ax.set_ylabel("E_kem / (n+1)^2")

@@ -13,7 +13,7 @@ import numpy as np
 
 import figcommon
 import taichi_slider as ts
-from fig6_central_energy import FULL, QUICK, cluster_samples
+from fig6_central_energy import FULL, QUICK, cluster_samples, energy_panel
 from taichi_slider.observe import e_cl_theory
 
 
@@ -25,19 +25,8 @@ def main():
     samples = cluster_samples(args, config, mus, window=0.05)
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    data, rows = {}, []
-    for mu, s in samples.items():
-        keep = s["n_cl"] >= 2
-        ax.plot(s["n_cl"][keep], s["e_cl"][keep] / (s["n_cl"][keep] + 1) ** 3, ".", ms=4,
-                label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"))
-        data[f"n_mu{mu:g}"], data[f"e_cl_mu{mu:g}"] = s["n_cl"], s["e_cl"]
-        ratio = s["e_cl"][keep] / e_cl_theory(s["n_cl"][keep])
-        rows.append(dict(mu=mu, clusters=int(keep.sum()), steady=s["steady"],
-                         median_ratio_to_eq19=float(np.median(ratio)) if keep.any()
-                         else None))
-        print(rows[-1], flush=True)
-    n = np.arange(2, max(int(s["n_cl"].max()) for s in samples.values()) + 1)
-    ax.plot(n, e_cl_theory(n) / (n + 1) ** 3, "k-", lw=1, label="eq. 19")
+    data, rows = energy_panel(ax, samples, "cl", e_cl_theory, power=3, n_min=2,
+                              equation="eq19")
     ax.axhline(1 / (4 * np.pi ** 2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
     ax.set_xlabel("cluster size n")
     ax.set_ylabel("E_cl / (n+1)^3")
