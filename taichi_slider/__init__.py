@@ -7,7 +7,7 @@ Importing the package has no side effects: call :func:`init` (or let
 from .engine import Engine, SimulationError
 from .initial import State, initial_state, mode_frequency, mode_shape
 from .reference import ReferenceEngine
-from .run import Run, UntilSteady, simulate
+from .run import AccuracyWarning, Run, UntilSteady, simulate
 from .runtime import init
 from .scene import INTEGRATOR_NOTES, Scene, stability_limit
 
@@ -15,4 +15,4 @@ __version__ = "0.1.0"
 
 __all__ = ["Engine", "ReferenceEngine", "Scene", "SimulationError", "State", "init",
            "initial_state", "mode_frequency", "mode_shape", "stability_limit",
-           "INTEGRATOR_NOTES", "Run", "UntilSteady", "simulate", "__version__"]
+           "INTEGRATOR_NOTES", "AccuracyWarning", "Run", "UntilSteady", "simulate", "__version__"]

@@ -151,8 +151,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if out.exists() and not args.overwrite and (not out.is_dir() or any(out.iterdir())):
         raise CliError(f"{out} exists and is not empty (use --overwrite)")
     arch = init(args.arch)
+    import warnings
+
+    from .run import AccuracyWarning
+
     try:
-        run = simulate(scene, stepping=args.stepping, progress=args.progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AccuracyWarning)
+            run = simulate(scene, stepping=args.stepping, progress=args.progress)
     except SimulationError as exc:
         print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
         return 3
@@ -165,6 +171,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{s['stuck_fraction_final_std']:.4f}; energy change "
           f"{s['energy_relative_change']:.3g}; "
           f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s")
+    for message in run.info.get("warnings", []):
+        print(f"taichi-slider: warning: {message}", file=sys.stderr)
     return 0
 
 

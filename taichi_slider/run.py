@@ -22,6 +22,7 @@ import platform
 import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -32,6 +33,14 @@ from .initial import State
 from .scene import Scene
 
 SUMMARY = "summary.json"
+
+#: A run whose energy moved by more than this fraction of E(0) is flagged: the time
+#: step is too large for the scheme's accuracy (a stable run can still be garbage).
+ENERGY_WARNING = 0.05
+
+
+class AccuracyWarning(UserWarning):
+    """The run conserved energy poorly: its numbers are not to be trusted."""
 SERIES = "series.npz"
 STATE = "state.npz"
 
@@ -322,12 +331,20 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
             "window": until_steady.window, "tolerance": until_steady.tolerance,
             "t_cap": until_steady.t_cap if np.isfinite(until_steady.t_cap) else None,
         }
-    return Run(scene=scene, t=np.array(times), stuck_fraction=np.array(stuck).T,
-               energy=np.array(energy).T, state=engine.get_state(),
-               wall_seconds=time.perf_counter() - start,
-               stepping_seconds=stepping_seconds,
-               block_updates_per_second=updates / max(stepping_seconds, 1e-12),
-               info=info)
+    run = Run(scene=scene, t=np.array(times), stuck_fraction=np.array(stuck).T,
+              energy=np.array(energy).T, state=engine.get_state(),
+              wall_seconds=time.perf_counter() - start,
+              stepping_seconds=stepping_seconds,
+              block_updates_per_second=updates / max(stepping_seconds, 1e-12),
+              info=info)
+    excursion = run.energy_relative_excursion
+    if excursion > ENERGY_WARNING:
+        message = (f"energy moved by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
+                   f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
+                   f"the time step is too large for these results to be trusted")
+        info["warnings"] = [message]
+        warnings.warn(message, AccuracyWarning, stacklevel=2)
+    return run
 
 
 def _check_steady(times, stuck, turnover, until: UntilSteady):
