@@ -133,8 +133,8 @@ class ReferenceEngine:
         dt = self.dtype(self.scene.dt)
         s = self.slipping
         x, v, f0 = self.x, self.v, self.f
+        half = self.dtype(self.scene.dt * 0.5)
         if self.scene.integrator == "verlet":
-            half = self.dtype(self.scene.dt * 0.5)
             vh = np.where(s, v + half * f0, v)          # kick
             x1 = np.where(s, x + dt * vh, x)             # drift
             f1 = self._force(x1)
@@ -142,7 +142,6 @@ class ReferenceEngine:
             v0 = vh - half * f0                          # kernel reconstructs it
             v1 = vh + half * f1                          # kick
         else:
-            half = self.dtype(self.scene.dt * 0.5)
             sixth = self.dtype(self.scene.dt / 6.0)
             x0, v0 = x, v
             acc_x, acc_v = v0, f0

@@ -63,6 +63,25 @@ def stability_limit(integrator: str, dim: int) -> float:
     return STABILITY_DT_OMEGA[integrator] / OMEGA_MAX[dim]
 
 
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML file; ``ValueError`` naming the file if it is malformed."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: malformed TOML: {exc}") from None
+
+
+def from_fields(cls, data: Mapping[str, Any], what: str):
+    """``cls(**data)`` for a dataclass, naming any unknown keys in a ``ValueError``."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"unknown {what} field(s): {', '.join(unknown)}; "
+                         f"known: {', '.join(sorted(known))}")
+    return cls(**dict(data))
+
+
 def _fail(name: str, value: Any, allowed: str) -> None:
     raise ValueError(f"Scene.{name} = {value!r}: {allowed}")
 
@@ -264,12 +283,7 @@ class Scene:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scene":
         """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown scene field(s): {', '.join(unknown)}; "
-                             f"known: {', '.join(sorted(known))}")
-        return cls(**dict(data))
+        return from_fields(cls, data, "scene")
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scene":
@@ -280,10 +294,7 @@ class Scene:
         when the file is missing.
         """
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: malformed TOML: {exc}") from None
+        data = read_toml(path)
         if "scene" in data and isinstance(data["scene"], dict):
             data = data["scene"]
         else:

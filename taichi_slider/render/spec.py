@@ -4,18 +4,13 @@ file), and :func:`render`, which runs the scene and writes the picture or animat
 
 import dataclasses
 import datetime as _dt
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from ..scene import from_fields, read_toml
 from .paint import MODES
 from .writer import check_suffix, write_animation, write_png
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 KINDS = ("auto", "spacetime", "panels", "animation", "steady")
 
@@ -104,21 +99,13 @@ class RenderSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "RenderSpec":
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown render field(s): {', '.join(unknown)}; "
-                             f"known: {', '.join(sorted(known))}")
-        return cls(**dict(data))
+        return from_fields(cls, data, "render")
 
     @classmethod
     def from_toml(cls, path) -> "RenderSpec":
         """The ``[render]`` table of a scene file (defaults if there is none)."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: malformed TOML: {exc}") from None
+        data = read_toml(path)
         try:
             return cls.from_dict(data.get("render", {}))
         except ValueError as exc:
