@@ -165,12 +165,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     run.info["command"] = " ".join(["taichi-slider"] + list(args.argv))
     run.save(out, overwrite=args.overwrite)
     s = run.summary()
+    events = run.info.get("events")
+    cost = (f"{events['stick'] + events['slip']} events in {s['stepping_seconds']:.1f} s"
+            if events else f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s")
+    where = "numpy" if events else arch
     print(f"wrote {out}: {scene.dim}D size {scene.size} x {scene.realizations} "
-          f"realizations to T = {s['t_final']:g} on {arch} ({run.info['stepping']}); "
+          f"realizations to T = {s['t_final']:g} on {where} ({run.info['stepping']}); "
           f"stuck fraction {s['stuck_fraction_final_mean']:.4f} +- "
           f"{s['stuck_fraction_final_std']:.4f}; energy change "
-          f"{s['energy_relative_change']:.3g}; "
-          f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s")
+          f"{s['energy_relative_change']:.3g}; {cost}")
     for message in run.info.get("warnings", []):
         print(f"taichi-slider: warning: {message}", file=sys.stderr)
     return 0

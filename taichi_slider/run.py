@@ -205,6 +205,21 @@ class UntilSteady:
             raise ValueError(f"UntilSteady.tolerance = {self.tolerance!r}: must be > 0")
 
 
+def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto",
+                arch: str | None = None):
+    """The engine that runs ``scene``: :class:`~taichi_slider.Engine` (Taichi) for the
+    time-stepping integrators, :class:`~taichi_slider.exact.ExactEngine` (numpy, event
+    driven) for ``integrator = "exact"``.  Both have the same interface."""
+    if scene.integrator == "exact":
+        from .exact import ExactEngine
+        return ExactEngine(scene, state=state)
+    from .engine import Engine
+    from .runtime import ensure_initialized
+
+    ensure_initialized(arch)
+    return Engine(scene, state=state, stepping=stepping)
+
+
 def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
              state: State | None = None, progress: bool = False,
              on_record: Callable[[Any], None] | None = None,
@@ -237,12 +252,8 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     SimulationError
         If the state becomes NaN or Inf (the message names the step and realization).
     """
-    from .engine import Engine
-    from .runtime import ensure_initialized
-
     start = time.perf_counter()
-    ensure_initialized(arch)
-    engine = Engine(scene, state=state, stepping=stepping)
+    engine = make_engine(scene, state=state, stepping=stepping, arch=arch)
     compile_start = time.perf_counter()
     engine.compile()
     compile_seconds = time.perf_counter() - compile_start
@@ -313,6 +324,7 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         "arch": engine.arch,
         "stepping": engine.stepping,
         "compile_seconds": compile_seconds,
+        **({"events": engine.event_counts} if hasattr(engine, "event_counts") else {}),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "taichi": ".".join(map(str, __import__("taichi").__version__)),

@@ -23,7 +23,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 BOUNDARIES = ("periodic", "fixed", "free")
-INTEGRATORS = ("verlet", "rk4")
+INTEGRATORS = ("verlet", "rk4", "exact")
 DTYPES = ("f32", "f64")
 INITIAL_CONDITIONS = ("random", "mode", "file")
 
@@ -35,7 +35,8 @@ OMEGA_MAX = {1: 2.0, 2: 2.0 * math.sqrt(2.0)}
 #: Stability of each scheme on the harmonic oscillator, as the largest stable
 #: ``dt * omega``: velocity Verlet is stable for ``dt*omega < 2``, classical RK4 for
 #: ``dt*omega < 2*sqrt(2)`` (its stability region on the imaginary axis).
-STABILITY_DT_OMEGA = {"verlet": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
+#: The exact (semianalytical) solver has no time step, hence no limit.
+STABILITY_DT_OMEGA = {"verlet": 2.0, "rk4": 2.0 * math.sqrt(2.0), "exact": math.inf}
 
 #: One line per integrator, for ``--help`` and the docs.
 INTEGRATOR_NOTES = {
@@ -43,6 +44,9 @@ INTEGRATOR_NOTES = {
     "(the default; fastest)",
     "rk4": "classical Runge-Kutta: 4th order, 4 force evaluations per step "
     "(about 3x the cost of verlet; more accurate phases, slow energy drift)",
+    "exact": "semianalytical (the paper's): exact normal modes between events found by "
+    "root finding; energy kept to rounding (~1e-14); numpy on the CPU, cost grows with "
+    "the number of events (dt is only the recording unit)",
 }
 
 
@@ -191,6 +195,9 @@ class Scene:
             _fail("dtype", self.dtype, f"allowed: {', '.join(DTYPES)}")
         if self.initial not in INITIAL_CONDITIONS:
             _fail("initial", self.initial, f"allowed: {', '.join(INITIAL_CONDITIONS)}")
+        if self.integrator == "exact" and self.dtype != "f64":
+            _fail("dtype", self.dtype, "the exact integrator computes in float64: "
+                  "use dtype = 'f64'")
         if self.mu <= 0:
             _fail("mu", self.mu, "must be > 0 (energy per block)")
         limit = stability_limit(self.integrator, self.dim)
