@@ -8,7 +8,8 @@ For each integrator (verlet, rk4), dtype (f64, f32) and a ladder of ``dt`` it me
    the last quarter of the run) and the transient length (first time the 20-unit
    running mean of ``Cs`` is within 0.02 of ``Cs_f``), each as a paired difference
    against the finest setting (rk4, f64, smallest dt) with its standard error over the
-   realizations: a difference is *significant* only beyond two standard errors;
+   realizations: a difference is *significant* only beyond three standard errors
+   (with some 25 comparisons, two would flag one or two by chance);
 2. **exact mode** (1D fixed chain of 16 with the 8-block cluster mode of MODEL.md):
    phase and amplitude error of the mode after T = 10^4;
 3. the **exact** (semianalytical) integrator on the random start, one realization:
@@ -24,9 +25,13 @@ It prints the tables (markdown, for docs/BENCHMARKS.md), writes the raw numbers 
   transient length significantly different;
 * publication: the cheapest with energy change < 1e-6.
 
-    python bench/accuracy.py                 # everything (about 30 minutes here)
+Timings within 10% of the cheapest count as equal; among those, f64 (the more
+precise) is preferred, then the larger dt.
+
+    python bench/accuracy.py                 # everything (20-25 minutes here)
     python bench/accuracy.py --quick         # 512 blocks, T = 200, 2 realizations
     python bench/accuracy.py --skip-exact    # without part 3 (the slow one)
+    python bench/accuracy.py --from-json bench/results/accuracy.json   # re-derive
 
 Times are the engine's stepping seconds (compilation excluded; the exact solver has
 none), on whatever machine runs this: compare ratios, not absolute figures.
@@ -50,6 +55,8 @@ from taichi_slider.run import AccuracyWarning
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 SETTINGS = [(integ, dtype) for integ in ("verlet", "rk4") for dtype in ("f64", "f32")]
 REFERENCE = ("rk4", "f64", min(LADDER))
+SIGNIFICANT = 3.0     # standard errors
+TIE = 1.10            # timings within 10% are equal
 
 
 def transient_length(t, stuck, level, window=20.0, tolerance=0.02):
@@ -129,7 +136,8 @@ def paired(rows, key, reference):
         d = d[np.isfinite(d)]
         row[key + "_diff"] = float(d.mean()) if d.size else math.nan
         row[key + "_se"] = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
-        row[key + "_significant"] = bool(d.size > 1 and abs(d.mean()) > 2 * row[key + "_se"])
+        row[key + "_significant"] = bool(d.size > 1 and abs(d.mean()) > SIGNIFICANT *
+                                         row[key + "_se"])
 
 
 def recommend(rows):
@@ -144,7 +152,12 @@ def recommend(rows):
     for use, ok in rules.items():
         good = [r for r in rows if ok(r)] if use == "publication" else \
             [r for r in candidates if ok(r)]
-        out[use] = min(good, key=lambda r: r["seconds"]) if good else None
+        if not good:
+            out[use] = None
+            continue
+        cheapest = min(r["seconds"] for r in good)
+        tied = [r for r in good if r["seconds"] <= TIE * cheapest]
+        out[use] = min(tied, key=lambda r: (r["dtype"] != "f64", -r["dt"], r["seconds"]))
     return out
 
 
@@ -222,9 +235,24 @@ def main(argv=None):
     parser.add_argument("--skip-exact", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--plot", type=Path, default=Path("media/accuracy_pareto.png"))
+    parser.add_argument("--from-json", type=Path, default=None,
+                        help="re-derive tables, recommendations and plot from a saved run")
     args = parser.parse_args(argv)
     args.size, args.t_end, args.realizations, args.mode_t = \
         (512, 200.0, 2, 1000.0) if args.quick else (4096, 2000.0, 8, 1.0e4)
+    if args.from_json:
+        saved = json.loads(args.from_json.read_text())
+        rows, modes = saved["random_start"], saved["mode"]
+        args.size, args.t_end = rows[0]["size"], rows[0]["t_end"]
+        args.realizations = len(rows[0]["stuck_final"])
+        args.mode_t = modes[0]["t"]
+        args.machine = saved.get("machine")
+    else:
+        rows, modes = measure(args)
+    return report(args, rows, modes)
+
+
+def measure(args):
     ts.init("cpu")
     rows, modes = [], []
     for integ, dtype in SETTINGS:
@@ -243,6 +271,10 @@ def main(argv=None):
         rows.append(row)
         print(f"exact  f64 {row['seconds']:8.2f} s  dE={row['energy_change']:.2e}  "
               f"events={row['events']}", flush=True)
+    return rows, modes
+
+
+def report(args, rows, modes):
     reference = next(r for r in rows if (r["integrator"], r["dtype"], r["dt"]) == REFERENCE)
     paired(rows, "stuck_final", reference)
     paired(rows, "transient", reference)
@@ -260,7 +292,7 @@ def main(argv=None):
               f"{fmt_diff(r, 'transient', 1)} |")
     print(f"\nref = {REFERENCE[0]} {REFERENCE[1]} dt = {REFERENCE[2]:g}: Cs_f = "
           f"{np.mean(reference['stuck_final']):.4f}, transient "
-          f"{np.nanmean(reference['transient']):.0f}; * = beyond two standard errors")
+          f"{np.nanmean(reference['transient']):.0f}; * = beyond {SIGNIFICANT:g} standard errors")
     print(f"\n### Exact 8-block mode (1D fixed, 16 blocks), T = {args.mode_t:g}\n")
     print("| integrator | dtype | dt | phase error (rad) | amplitude error | wall s |")
     print("| --- | --- | --- | --- | --- | --- |")
@@ -280,7 +312,8 @@ def main(argv=None):
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
-            "machine": f"{platform.machine()} {os.cpu_count()} cpus, {platform.processor()}",
+            "machine": getattr(args, "machine", None) or
+            f"{platform.machine()} {os.cpu_count()} cpus, {platform.processor()}",
             "python": platform.python_version(), "quick": args.quick,
             "random_start": rows, "mode": modes,
             "recommended": {k: (None if v is None else

@@ -84,7 +84,9 @@ def save(fig, out_dir: str, name: str, data: dict, rows: list[dict] | None = Non
     np.savez_compressed(out / f"{name}.npz", **{k: np.asarray(v) for k, v in data.items()})
     if rows:
         with open(out / f"{name}.csv", "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            # Every key of every row (rows of different sweeps may differ), in order.
+            fields = list(dict.fromkeys(k for r in rows for k in r))
+            writer = csv.DictWriter(fh, fieldnames=fields)
             writer.writeheader()
             writer.writerows(rows)
     meta = dict(meta or {}, command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]),

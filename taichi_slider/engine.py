@@ -157,6 +157,21 @@ class Engine:
             self.stage_w = field(self.dtype)
             self.acc_x = field(self.dtype)
             self.acc_v = field(self.dtype)
+        # Scene options (docs/EXTENSIONS.md): compile-time switches; their numbers are
+        # run-time values in a 0-D field (k_plate, v_plate, f_dynamic, plate position
+        # now), allocated only when an option is on.
+        self.has_plate = scene.has_plate
+        self.has_friction = scene.has_friction
+        if self.has_plate or self.has_friction:
+            self.options = ti.Vector.field(4, ti.f64, ())
+            self.options[None] = [scene.k_plate, scene.v_plate, scene.f_dynamic, 0.0]
+            # Energy flows per block, accumulated in f64: work done by the plate and
+            # energy dissipated by dynamic friction.
+            self.work = field(ti.f64)
+            self.dissipated = field(ti.f64)
+        if self.has_friction:
+            # Direction of the friction force in the current step (+1 or -1).
+            self.direction = field(self.dtype)
         # Per line (block in 1D, row in 2D): did a block of it stick in this step?
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
         self.energy_sum = ti.field(ti.f64, scene.realizations)
@@ -178,9 +193,29 @@ class Engine:
         self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
         flags = np.where(state.slipping, SLIPPING, STUCK).astype(np_dtype)
         self.flag.from_numpy(self._to_fields(flags))
-        self._init_force()
         self.steps_done = 0
         self.time = float(time)
+        if self.has_plate or self.has_friction:
+            self.work.fill(0.0)
+            self.dissipated.fill(0.0)
+            self._set_plate_time()
+        self._init_force()
+
+    def _set_plate_time(self) -> None:
+        """Put the plate where it is at ``self.time`` (for forces and energies)."""
+        if self.has_plate:
+            self.options[None][3] = self.scene.v_plate * self.time
+
+    def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Work done by the plate and energy dissipated by friction since the state
+        was set, float64, shape (R,) each (zeros when the options are off)."""
+        if not (self.has_plate or self.has_friction):
+            zeros = np.zeros(self.scene.realizations)
+            return zeros, zeros.copy()
+        shape = (self.scene.realizations, -1)
+        work = self._from_fields(self.work.to_numpy()).reshape(shape).sum(axis=1)
+        lost = self._from_fields(self.dissipated.to_numpy()).reshape(shape).sum(axis=1)
+        return work, lost
 
     def get_state(self) -> State:
         """The current state as numpy arrays (copies)."""
@@ -238,22 +273,23 @@ class Engine:
             return
         dt = self._dt
         if self.stepping == "ensemble":
-            self._advance_ensemble(n_steps, dt, 1.0)
+            self._advance_ensemble(n_steps, dt, 1.0, self.time)
         else:
-            for _ in range(n_steps):
+            for k in range(n_steps):
                 for p in range(len(self.passes)):
-                    self._pass_kernel(p, self.groups, dt, 1.0)
+                    self._pass_kernel(p, self.groups, dt, 1.0, self.time + k * dt)
         ti.sync()
         self.steps_done += n_steps
         self.time += n_steps * dt
+        self._set_plate_time()
 
     def compile(self) -> None:
         """Compile every kernel of this engine without changing its state."""
         if self.stepping == "ensemble":
-            self._advance_ensemble(0, self.scene.dt, 1.0)
+            self._advance_ensemble(0, self.scene.dt, 1.0, 0.0)
         else:
             for p in range(len(self.passes)):
-                self._pass_kernel(p, 0, self.scene.dt, 1.0)
+                self._pass_kernel(p, 0, self.scene.dt, 1.0, 0.0)
         self._measure()
         ti.sync()
 
@@ -327,11 +363,12 @@ class Engine:
             return result
 
     @ti.func
-    def _run_pass(self, p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
-        integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold)
+    def _run_pass(self, p: ti.template(), I, dt, half_dt, sixth_dt, threshold, t_now):
+        integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.kernel
-    def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64):
+    def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64,
+                          t_start: ti.f64):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
@@ -340,16 +377,17 @@ class Engine:
             if t % SPREAD != 0:
                 continue
             g = t // SPREAD
-            for _ in range(n_steps):
+            for step in range(n_steps):
+                t_now = t_start + step * dt_arg    # time at the step's start (f64)
                 if ti.static(self.pipelined):
-                    self._pipelined_step(g, dt, half_dt, sixth_dt, threshold)
+                    self._pipelined_step(g, dt, half_dt, sixth_dt, threshold, t_now)
                 else:
                     for p in ti.static(range(len(self.passes))):
                         for j in range(self.n_lines):
-                            self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold)
+                            self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.func
-    def _run_line(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold):
+    def _run_line(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now):
         """Pass ``p`` on line ``j`` of group ``g``: a tile of blocks (1D) or a row (2D).
 
         The rules pass records in ``line_sticks`` whether a block of the line stuck;
@@ -366,34 +404,36 @@ class Engine:
                     need = need | self.line_sticks[g, j - 1]
                 if j < n - 1:
                     need = need | self.line_sticks[g, j + 1]
+            if ti.static(self.has_friction):
+                need = 1   # blocks that turn and slip on get a friction shift too
             if need:
-                self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold)
+                self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
         elif ti.static(self.passes[p] == "rules"):
             self.line_sticks[g, j] = self._run_line_blocks(p, g, j, dt, half_dt,
-                                                           sixth_dt, threshold)
+                                                           sixth_dt, threshold, t_now)
         else:
-            self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold)
+            self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.func
-    def _run_line_blocks(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold):
+    def _run_line_blocks(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now):
         """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking."""
         sticking = 0
         if ti.static(self.dim == 1):
             for c in range(self.line_length):
                 I = ti.Vector([g, j * self.line_length + c])
-                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
                 sticking = sticking | integrators.any_equal(self.flag, I,
                                                             integrators.STICKING)
         else:
             for c in range(self.size):
                 I = ti.Vector([g, j, c])
-                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
                 sticking = sticking | integrators.any_equal(self.flag, I,
                                                             integrators.STICKING)
         return sticking
 
     @ti.func
-    def _pipelined_step(self, g, dt, half_dt, sixth_dt, threshold):
+    def _pipelined_step(self, g, dt, half_dt, sixth_dt, threshold, t_now):
         """One step of group ``g`` as a single sweep: pass p runs p lines behind pass
         p-1, so that a line is worked on while it is in the L1 cache.
 
@@ -411,27 +451,28 @@ class Engine:
                 lo = ti.static(p if self.bc == "periodic" else 0)
                 hi = ti.static(n - max(p - 1, 0) if self.bc == "periodic" else n)
                 if lo <= j and j < hi:
-                    self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold)
+                    self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
         if ti.static(self.bc == "periodic"):
             for p in ti.static(range(1, k)):
                 for q in range(2 * p - 1):
                     self._run_line(p, g, (n - (p - 1) + q) % n, dt, half_dt, sixth_dt,
-                                   threshold)
+                                   threshold, t_now)
 
     @ti.kernel
     def _pass_kernel(self, p: ti.template(), n_groups: ti.i32, dt_arg: ti.f64,
-                     threshold_arg: ti.f64):
+                     threshold_arg: ti.f64, t_now: ti.f64):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         threshold = ti.cast(threshold_arg, self.dtype)
         for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
-            self._run_pass(p, I, dt, half_dt, sixth_dt, threshold)
+            self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.kernel
     def _init_force(self):
         for I in ti.grouped(self.x):
-            self.force[I] = integrators.spring_sum(self, self.x, I)
+            self.force[I] = integrators.applied_force(self, self.x, I,
+                                                      integrators.plate_now(self))
             self.shift[I] = ti.cast(0, self.dtype)
 
     @ti.kernel

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .lattice import force, spring_energy
+from .lattice import applied_force, plate_energy, spring_energy
 from .scene import Scene
 
 NUMPY_DTYPES = {"f32": np.float32, "f64": np.float64}
@@ -52,6 +52,9 @@ def random_state(scene: Scene) -> State:
     for r in range(scene.realizations):
         x[r] = realization_rng(scene.seed, r).standard_normal(scene.lattice_shape)
     energy = spring_energy(x, scene.bc, scene.dim)
+    if scene.k_plate > 0:
+        # mu is the whole energy per block at T = 0: plate springs included.
+        energy = energy + plate_energy(x, scene.k_plate, 0.0)
     x *= np.sqrt(scene.n_blocks * scene.mu / energy).reshape((-1,) + (1,) * scene.dim)
     return _finish(scene, x, np.zeros_like(x), None)
 
@@ -60,12 +63,15 @@ def mode_frequency(scene: Scene) -> float:
     """Angular frequency of the exact mode of ``scene`` (``initial = "mode"``).
 
     1D: ``omega_l = 2 sin(l pi / (2(n+1)))`` (eq. 12). 2D, p = q = l on an m x m
-    patch: ``omega^2 = 8 sin^2(l pi / (2(m+1)))``.
+    patch: ``omega^2 = 8 sin^2(l pi / (2(m+1)))``.  With a driver plate,
+    ``omega^2 + k_plate``.
     """
     n = scene.mode_size
     index = scene.mode_index or n
     one = 2.0 * math.sin(index * math.pi / (2 * (n + 1)))
-    return one if scene.dim == 1 else math.sqrt(2.0) * one
+    omega = one if scene.dim == 1 else math.sqrt(2.0) * one
+    # A driver plate adds its stiffness to every block: omega^2 + k_plate.
+    return math.sqrt(omega * omega + scene.k_plate) if scene.k_plate else omega
 
 
 def mode_amplitude(scene: Scene) -> float:
@@ -167,7 +173,7 @@ def _finish(scene: Scene, x: np.ndarray, v: np.ndarray, slipping) -> State:
     x = x.astype(dtype)
     v = v.astype(dtype)
     if slipping is None:
-        slipping = (np.abs(force(x, scene.bc, scene.dim)) > 1.0) | (v != 0)
+        slipping = (np.abs(applied_force(x, scene)) > 1.0) | (v != 0)
     return State(x, v, np.asarray(slipping, dtype=bool))
 
 

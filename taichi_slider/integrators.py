@@ -71,6 +71,48 @@ def spring_sum(eng: ti.template(), a: ti.template(), I):
 
 
 @ti.func
+def plate_now(eng: ti.template()):
+    """The plate's position now (``options[3]``), in the state's dtype; 0 without one."""
+    result = ti.cast(0, eng.dtype)
+    if ti.static(eng.has_plate):
+        result = ti.cast(eng.options[None][3], eng.dtype)
+    return result
+
+
+@ti.func
+def plate_at(eng: ti.template(), t):
+    """The plate's position ``v_plate * t`` at time ``t`` (f64), in the state's dtype."""
+    result = ti.cast(0, eng.dtype)
+    if ti.static(eng.has_plate):
+        result = ti.cast(eng.options[None][1] * t, eng.dtype)
+    return result
+
+
+@ti.func
+def applied_force(eng: ti.template(), a: ti.template(), I, x_plate):
+    """The force the friction threshold is compared with: the lattice springs
+    (:func:`spring_sum`) plus, with a driver plate, ``-k_plate (a_i - x_plate)``."""
+    f = spring_sum(eng, a, I)
+    if ti.static(eng.has_plate):
+        f = f - ti.cast(eng.options[None][0], eng.dtype) * (a[I] - x_plate)
+    return f
+
+
+@ti.func
+def friction(eng: ti.template()):
+    """Magnitude of the dynamic friction force (``options[2]``), state dtype."""
+    return ti.cast(eng.options[None][2], eng.dtype)
+
+
+@ti.func
+def direction_of(v, f):
+    """Direction of motion in a step: sign of ``v``, or of ``f`` for a block at rest
+    (a block that has just started slipping moves along its force)."""
+    one = v * 0 + 1
+    return ti.select(v > 0, one, ti.select(v < 0, -one, ti.select(f >= 0, one, -one)))
+
+
+@ti.func
 def block_energy(eng: ti.template(), I):
     """Energy of block ``I`` in f64: ``V^2/2`` plus a quarter of ``dX^2`` per spring
     (half of each spring's energy); a fixed-edge spring belongs wholly to its block."""
@@ -89,6 +131,9 @@ def block_energy(eng: ti.template(), I):
                     energy = energy + 0.25 * dx * dx
                 elif ti.static(eng.bc == "fixed"):
                     energy = energy + 0.5 * xi * xi
+    if ti.static(eng.has_plate):
+        d = xi - eng.options[None][3]
+        energy = energy + 0.5 * eng.options[None][0] * d * d
     return energy
 
 
@@ -134,7 +179,7 @@ def hermite(s, x0, v0, x1, v1, dt):
 
 
 @ti.func
-def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
+def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now):
     """The stick and slip rules after one step, shared by every integrator.
 
     A slipping block whose velocity passed through zero in the step (``v0 != 0``,
@@ -145,6 +190,12 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
     point's displacement (Hermite interpolation of the step), which the "shifts"
     pass applies.  A stuck block with ``|F| > threshold`` starts slipping from rest
     (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``.
+
+    With dynamic friction, a block that turns and slips on felt the friction in the
+    wrong direction for the rest of the step after its turning point: its velocity
+    and (through ``shift``) displacement are corrected for it, and the energy
+    dissipated, ``f_dynamic`` times the path length, is added up.  With a driver
+    plate the plate's work over the step is added up (trapezoidal rule).
 
     Branch-free (``ti.select``), so that it runs unchanged on scalars and on vectors
     of realizations (lanes); only where a lane sticks, which is rare, is the
@@ -160,43 +211,89 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold):
     eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
                                     ti.select(keeps | starts, SLIPPING, STUCK)),
                           eng.flag_dtype)
-    if any_equal(eng.flag, I, STICKING):
+    if ti.static(eng.has_friction):
+        frac = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
+        x_turn = hermite(frac, x0, v0, x1, v1, dt)
+        rest = (1 - frac) * dt
+        push = friction(eng) * eng.direction[I]
+        turns = turning & (sticks == 0)
+        eng.v[I] = ti.select(turns, v1 + 2 * push * rest, ti.select(keeps, v1, zero))
+        shift = ti.select(sticks, x_turn - x1, ti.select(turns, push * rest * rest, zero))
+        eng.shift[I] = shift
+        x_final = x1 + shift
+        path = ti.select(turning, ti.abs(x_turn - x0) + ti.abs(x_final - x_turn),
+                         ti.abs(x1 - x0))
+        eng.dissipated[I] = eng.dissipated[I] + ti.cast(friction(eng) * path, ti.f64)
+    elif any_equal(eng.flag, I, STICKING):
         s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
         eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, dt) - x1, zero)
     else:
         eng.shift[I] = zero
+    if ti.static(eng.has_plate):
+        x_end = ti.cast(x1 + eng.shift[I], ti.f64)
+        t_end = t_now + ti.cast(dt, ti.f64)
+        k, v_plate = eng.options[None][0], eng.options[None][1]
+        gap = (v_plate * t_now - ti.cast(x0, ti.f64)) + (v_plate * t_end - x_end)
+        eng.work[I] = eng.work[I] + 0.5 * ti.cast(dt, ti.f64) * v_plate * k * gap
 
 
 # ---------------------------------------------------------------------- passes
 @ti.func
-def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold):
+def stage_acceleration(eng: ti.template(), a: ti.template(), I, x_plate):
+    """Acceleration of block ``I`` at the stage positions ``a``: the applied force,
+    less the dynamic friction in the step's direction of motion."""
+    acc = applied_force(eng, a, I, x_plate)
+    if ti.static(eng.has_friction):
+        acc = acc - friction(eng) * eng.direction[I]
+    return acc
+
+
+@ti.func
+def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold,
+             t_now):
     """Run pass number ``p`` of the engine's integrator on block ``I`` (branch-free:
-    a block or a vector of realizations)."""
+    a block or a vector of realizations); ``t_now`` is the time at the step's start
+    (f64; used only by a moving plate)."""
     slipping = eng.flag[I] == SLIPPING
+    t_half = t_now + 0.5 * ti.cast(dt, ti.f64)
+    t_end = t_now + ti.cast(dt, ti.f64)
     if ti.static(eng.passes[p] == "verlet_drift"):
         # Kick by half a step with the stored force F(x0), then drift a full step.
         v = eng.v[I]
         x = eng.x[I]
-        v_half = v + half_dt * eng.force[I]
+        acc = eng.force[I]
+        if ti.static(eng.has_friction):
+            direction = direction_of(v, acc)
+            eng.direction[I] = direction
+            acc = acc - friction(eng) * direction
+        v_half = v + half_dt * acc
         eng.v[I] = ti.select(slipping, v_half, v)
         eng.x[I] = ti.select(slipping, x + dt * v_half, x)
     elif ti.static(eng.passes[p] == "rules"):
         x1 = eng.x[I]
         f0 = eng.force[I]
-        f1 = spring_sum(eng, eng.x, I)
+        f1 = applied_force(eng, eng.x, I, plate_at(eng, t_end))
         if ti.static(eng.scene.integrator == "verlet"):
             v_half = eng.v[I]
+            a0 = f0
+            a1 = f1
+            if ti.static(eng.has_friction):
+                a0 = f0 - friction(eng) * eng.direction[I]
+                a1 = f1 - friction(eng) * eng.direction[I]
             x0 = x1 - dt * v_half          # the step's start, reconstructed
-            v0 = v_half - half_dt * f0
-            v1 = v_half + half_dt * f1     # second half kick
-            stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold)
+            v0 = v_half - half_dt * a0
+            v1 = v_half + half_dt * a1     # second half kick
+            stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now)
         else:
             stick_slip(eng, I, eng.stage_b[I], eng.stage_w[I], x1, eng.v[I], f0, f1,
-                       dt, threshold)
+                       dt, threshold, t_now)
     elif ti.static(eng.passes[p] == "shifts"):
         # Blocks that stuck move to their turning points (shift is zero elsewhere);
         # correct the forces on them and on their neighbours by the same amount.
-        eng.force[I] = eng.force[I] + spring_sum(eng, eng.shift, I)
+        correction = spring_sum(eng, eng.shift, I)
+        if ti.static(eng.has_plate):
+            correction = correction - ti.cast(eng.options[None][0], eng.dtype) * eng.shift[I]
+        eng.force[I] = eng.force[I] + correction
         eng.x[I] = eng.x[I] + eng.shift[I]
         flag = eng.flag[I]
         eng.flag[I] = ti.cast(ti.select(flag == STICKING, STUCK, flag), eng.flag_dtype)
@@ -204,12 +301,16 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         x0 = eng.x[I]
         v0 = eng.v[I]
         f0 = eng.force[I]
+        if ti.static(eng.has_friction):
+            direction = direction_of(v0, f0)
+            eng.direction[I] = direction
+            f0 = f0 - friction(eng) * direction
         eng.acc_x[I] = v0
         eng.acc_v[I] = f0
         eng.stage_a[I] = ti.select(slipping, x0 + half_dt * v0, x0)
         eng.stage_w[I] = v0 + half_dt * f0
     elif ti.static(eng.passes[p] == "rk_stage2"):
-        k_v = spring_sum(eng, eng.stage_a, I)
+        k_v = stage_acceleration(eng, eng.stage_a, I, plate_at(eng, t_half))
         x0 = eng.x[I]
         w = eng.stage_w[I]
         eng.acc_x[I] = eng.acc_x[I] + 2 * w
@@ -217,7 +318,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         eng.stage_b[I] = ti.select(slipping, x0 + half_dt * w, x0)
         eng.stage_w[I] = eng.v[I] + half_dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage3"):
-        k_v = spring_sum(eng, eng.stage_b, I)
+        k_v = stage_acceleration(eng, eng.stage_b, I, plate_at(eng, t_half))
         x0 = eng.x[I]
         w = eng.stage_w[I]
         eng.acc_x[I] = eng.acc_x[I] + 2 * w
@@ -225,7 +326,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         eng.stage_a[I] = ti.select(slipping, x0 + dt * w, x0)
         eng.stage_w[I] = eng.v[I] + dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage4"):
-        k_v = spring_sum(eng, eng.stage_a, I)
+        k_v = stage_acceleration(eng, eng.stage_a, I, plate_at(eng, t_end))
         x0 = eng.x[I]
         v0 = eng.v[I]
         w = eng.stage_w[I]

@@ -92,3 +92,31 @@ def stuck_fraction(slipping: np.ndarray) -> np.ndarray:
     """Fraction of stuck blocks per realization, shape ``(R,)`` (``Cs`` of Fig. 2)."""
     slipping = np.asarray(slipping, dtype=bool)
     return 1.0 - slipping.reshape(slipping.shape[0], -1).mean(axis=1)
+
+
+def plate_force(x: np.ndarray, k_plate: float, x_plate: float) -> np.ndarray:
+    """Force of the driver-plate springs, ``-k_plate (X - X_p)`` (docs/EXTENSIONS.md)."""
+    return -k_plate * (x - x_plate)
+
+
+def plate_energy(x: np.ndarray, k_plate: float, x_plate: float) -> np.ndarray:
+    """Energy of the plate springs per realization, float64, shape ``(R,)``."""
+    d = np.asarray(x, dtype=np.float64) - x_plate
+    return 0.5 * k_plate * (d * d).reshape(d.shape[0], -1).sum(axis=1)
+
+
+def applied_force(x: np.ndarray, scene, t: float = 0.0) -> np.ndarray:
+    """Lattice springs plus, if ``scene`` has a plate, the plate springs at time ``t``:
+    the force that the static-friction threshold is compared with."""
+    f = force(x, scene.bc, scene.dim)
+    if scene.k_plate > 0:
+        f = f + plate_force(x, scene.k_plate, scene.v_plate * t).astype(f.dtype)
+    return f
+
+
+def scene_energy(x: np.ndarray, v: np.ndarray, scene, t: float = 0.0) -> np.ndarray:
+    """Total energy per realization (lattice springs, kinetic, plate springs), f64."""
+    e = total_energy(x, v, scene.bc, scene.dim)
+    if scene.k_plate > 0:
+        e = e + plate_energy(x, scene.k_plate, scene.v_plate * t)
+    return e

@@ -73,6 +73,10 @@ class Run:
         ``R * blocks * steps / stepping_seconds``.
     info : dict
         How the run was made: backend, stepping strategy, versions, date, command.
+    work : ndarray of float64, shape (R, nT), optional
+        Work done by the driver plate since T = 0 (scenes with a plate).
+    dissipated : ndarray of float64, shape (R, nT), optional
+        Energy dissipated by dynamic friction since T = 0 (scenes with friction).
     """
 
     scene: Scene
@@ -84,12 +88,30 @@ class Run:
     stepping_seconds: float
     block_updates_per_second: float
     info: dict[str, Any] = field(default_factory=dict)
+    work: np.ndarray | None = None
+    dissipated: np.ndarray | None = None
 
     # ------------------------------------------------------------------ summary
     @property
     def energy_relative_change(self) -> float:
         """Max over realizations of ``|E(t_end)/E(0) - 1|``."""
         return float(np.max(np.abs(self.energy[:, -1] / self.energy[:, 0] - 1)))
+
+    @property
+    def energy_balance(self) -> np.ndarray:
+        """``E(t) - E(0) - W(t) + D(t)`` per realization and sample, shape (R, nT):
+        zero for exact dynamics (equal to ``E(t) - E(0)`` without plate or friction)."""
+        balance = self.energy - self.energy[:, :1]
+        if self.work is not None:
+            balance = balance - self.work
+        if self.dissipated is not None:
+            balance = balance + self.dissipated
+        return balance
+
+    @property
+    def energy_balance_error(self) -> float:
+        """Max over realizations and samples of ``|balance| / E(0)``."""
+        return float(np.max(np.abs(self.energy_balance / self.energy[:, :1])))
 
     @property
     def energy_relative_excursion(self) -> float:
@@ -107,6 +129,7 @@ class Run:
             "energy_relative_change": self.energy_relative_change,
             "energy_relative_excursion": self.energy_relative_excursion,
             "energy_initial_mean": float(self.energy[:, 0].mean()),
+            "energy_balance_error": self.energy_balance_error,
             "wall_seconds": self.wall_seconds,
             "stepping_seconds": self.stepping_seconds,
             "block_updates_per_second": self.block_updates_per_second,
@@ -135,8 +158,10 @@ class Run:
         tmp.mkdir()
         try:
             (tmp / SUMMARY).write_text(json.dumps(self.summary(), indent=2) + "\n")
+            flows = {k: a for k, a in (("work", self.work), ("dissipated", self.dissipated))
+                     if a is not None}
             np.savez_compressed(tmp / SERIES, t=self.t, stuck_fraction=self.stuck_fraction,
-                                energy=self.energy)
+                                energy=self.energy, **flows)
             np.savez_compressed(tmp / STATE, x=self.state.x, v=self.state.v,
                                 slipping=self.state.slipping)
             if directory.exists():
@@ -154,11 +179,14 @@ class Run:
         summary = json.loads((directory / SUMMARY).read_text())
         with np.load(directory / SERIES) as series:
             t, stuck, energy = series["t"], series["stuck_fraction"], series["energy"]
+            work = series["work"] if "work" in series.files else None
+            dissipated = series["dissipated"] if "dissipated" in series.files else None
         with np.load(directory / STATE) as state:
             final = State(state["x"], state["v"], state["slipping"])
         known = {"scene", "version", "stuck_fraction_final_mean", "stuck_fraction_final_std",
                  "energy_relative_change", "energy_relative_excursion",
-                 "energy_initial_mean", "wall_seconds", "stepping_seconds",
+                 "energy_initial_mean", "energy_balance_error", "wall_seconds",
+                 "stepping_seconds",
                  "block_updates_per_second", "steps", "t_final"}
         info = {k: v for k, v in summary.items() if k not in known}
         info["version"] = summary.get("version")
@@ -166,7 +194,7 @@ class Run:
                    energy=energy, state=final, wall_seconds=summary["wall_seconds"],
                    stepping_seconds=summary["stepping_seconds"],
                    block_updates_per_second=summary["block_updates_per_second"],
-                   info=info)
+                   info=info, work=work, dissipated=dissipated)
 
 
 def _progress_bar(total: int, enabled: bool):
@@ -267,7 +295,8 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         cap_steps = None
     check_steps = max(every, int(round((until_steady.check_every or until_steady.window / 4)
                                        / scene.dt))) if until_steady else None
-    times, energy, stuck, turnover = [], [], [], []
+    times, energy, stuck, turnover, work, dissipated = [], [], [], [], [], []
+    flows = scene.has_plate or scene.has_friction
     flags = [None]
     # Progress updates come at least ~100 times a run, never one launch per step.
     chunk = max(1, min(every, n_steps // 100))
@@ -282,6 +311,10 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         times.append(engine.steps_done * scene.dt)
         energy.append(e)
         stuck.append(c)
+        if flows:
+            w, d = engine.energy_flows()
+            work.append(w)
+            dissipated.append(d)
         if until_steady is not None:
             from .observe.steady import flag_turnover
 
@@ -348,10 +381,14 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
               wall_seconds=time.perf_counter() - start,
               stepping_seconds=stepping_seconds,
               block_updates_per_second=updates / max(stepping_seconds, 1e-12),
-              info=info)
-    excursion = run.energy_relative_excursion
+              info=info,
+              work=np.array(work).T if flows and scene.has_plate else None,
+              dissipated=np.array(dissipated).T if flows and scene.has_friction else None)
+    # Without plate work or friction the energy is conserved; with them it balances.
+    excursion = run.energy_balance_error
     if excursion > ENERGY_WARNING:
-        message = (f"energy moved by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
+        what = "energy moved" if scene.conservative else "energy balance E - E0 - W + D"
+        message = (f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
                    f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
                    f"the time step is too large for these results to be trusted")
         info["warnings"] = [message]

@@ -40,23 +40,26 @@ STABILITY_DT_OMEGA = {"verlet": 2.0, "rk4": 2.0 * math.sqrt(2.0), "exact": math.
 
 #: One line per integrator, for ``--help`` and the docs.
 INTEGRATOR_NOTES = {
-    "verlet": "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step "
-    "(the default; fastest)",
-    "rk4": "classical Runge-Kutta: 4th order, 4 force evaluations per step "
-    "(about 3x the cost of verlet; more accurate phases, slow energy drift)",
-    "exact": "semianalytical (the paper's): exact normal modes between events found by "
-    "root finding; energy kept to rounding (~1e-14); numpy on the CPU, cost grows with "
-    "the number of events (dt is only the recording unit)",
+    "verlet": "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step; "
+    "the default (dt = 0.025: energy change 3e-4 over T = 2000 at mu = 2); fastest",
+    "rk4": "classical Runge-Kutta: 4th order, 4 force evaluations per step, about 4x "
+    "verlet's cost per step; dt = 0.0125 keeps energy to 7e-7 over T = 2000",
+    "exact": "semianalytical (the paper's): exact cluster normal modes between events "
+    "found by root finding; energy to 1e-13; numpy, one CPU core, cost grows with the "
+    "events (4096 blocks to T = 2000: ~4-6 min); dt is only the recording unit",
 }
 
 
-def stability_limit(integrator: str, dim: int) -> float:
+def stability_limit(integrator: str, dim: int, k_plate: float = 0.0) -> float:
     """Largest stable time step of ``integrator`` on a ``dim``-dimensional lattice.
 
     Parameters
     ----------
-    integrator : {"verlet", "rk4"}
+    integrator : {"verlet", "rk4", "exact"}
     dim : {1, 2}
+    k_plate : float
+        Stiffness of the driver-plate springs: the highest frequency rises to
+        ``sqrt(omega_max^2 + k_plate)``.
 
     Returns
     -------
@@ -64,7 +67,7 @@ def stability_limit(integrator: str, dim: int) -> float:
         ``dt_max`` (nondimensional time): ``dt`` must be strictly below it.
         Verlet: 1.0 in 1D, 0.7071 in 2D; RK4: 1.4142 in 1D, 1.0 in 2D.
     """
-    return STABILITY_DT_OMEGA[integrator] / OMEGA_MAX[dim]
+    return STABILITY_DT_OMEGA[integrator] / math.sqrt(OMEGA_MAX[dim] ** 2 + k_plate)
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -123,8 +126,11 @@ class Scene:
         Ensemble size R: independent initial states advanced together.
     seed : int
         Seed of the initial states (realization ``r`` uses ``[seed, r]``), >= 0.
-    integrator : {"verlet", "rk4"}
+    integrator : {"verlet", "rk4", "exact"}
         Time-stepping scheme; both locate the turning point inside the step.
+        ``exact``: the semianalytical event-driven solver (:mod:`taichi_slider.exact`),
+        float64 only, no plate or friction; ``dt`` is then only the unit of
+        recording.
     dtype : {"f32", "f64"}
         Precision of the state. Energies are accumulated in f64 regardless.
     initial : {"random", "mode", "file"}
@@ -145,13 +151,26 @@ class Scene:
     record_interval : float
         Time between recorded samples of stuck fraction and energy; rounded to a
         whole number of steps (at least one).
+    k_plate : float
+        Driver plate (off at 0, the default): every block is tied to the plate by a
+        spring of stiffness ``k_plate`` (nondimensional, in units of the lattice
+        springs); the plate is at ``X_p = v_plate * T``.  Adds the force
+        ``-k_plate (X_i - X_p)``.  ``>= 0``.
+    v_plate : float
+        Plate velocity; nonzero only with ``k_plate > 0``.
+    f_dynamic : float
+        Dynamic friction (off at 0, the default): a slipping block feels a force of
+        magnitude ``f_dynamic`` against its velocity; ``0 <= f_dynamic < 1`` (below
+        the static threshold).  See docs/EXTENSIONS.md.
     """
 
     dim: int = 1
     size: int = 4096
     bc: str = "periodic"
     mu: float = 2.0
-    dt: float = 0.05
+    # bench/accuracy.py's "figure" setting (docs/BENCHMARKS.md, Accuracy): velocity
+    # Verlet, f64, dt = 0.025.
+    dt: float = 0.025
     t_end: float = 1000.0
     realizations: int = 1
     seed: int = 0
@@ -163,10 +182,14 @@ class Scene:
     mode_amplitude: float | None = None
     initial_file: str | None = None
     record_interval: float = 1.0
+    k_plate: float = 0.0
+    v_plate: float = 0.0
+    f_dynamic: float = 0.0
 
     def __post_init__(self) -> None:
         # Normalise numbers first (ints are accepted where floats are meant).
-        for name in ("mu", "dt", "t_end", "record_interval", "mode_amplitude"):
+        for name in ("mu", "dt", "t_end", "record_interval", "mode_amplitude", "k_plate",
+                     "v_plate", "f_dynamic"):
             value = getattr(self, name)
             if value is None and name == "mode_amplitude":
                 continue
@@ -200,10 +223,22 @@ class Scene:
                   "use dtype = 'f64'")
         if self.mu <= 0:
             _fail("mu", self.mu, "must be > 0 (energy per block)")
-        limit = stability_limit(self.integrator, self.dim)
+        if self.k_plate < 0:
+            _fail("k_plate", self.k_plate, "must be >= 0 (a spring stiffness; 0: no plate)")
+        if self.v_plate != 0 and self.k_plate == 0:
+            _fail("v_plate", self.v_plate, "a moving plate needs its springs: set "
+                  "k_plate > 0, or v_plate = 0")
+        if not 0 <= self.f_dynamic < 1:
+            _fail("f_dynamic", self.f_dynamic, "must satisfy 0 <= f_dynamic < 1 (below "
+                  "the static threshold; 0: no dynamic friction)")
+        if self.integrator == "exact" and (self.has_plate or self.has_friction):
+            _fail("integrator", self.integrator, "the exact solver covers the paper's "
+                  "model only: use verlet or rk4 with k_plate or f_dynamic")
+        limit = self.stability_limit
         if not 0 < self.dt < limit:
+            extra = f" with k_plate = {self.k_plate:g}" if self.has_plate else ""
             _fail("dt", self.dt, f"must satisfy 0 < dt < {limit:.6g}, the stability "
-                  f"limit of {self.integrator} in {self.dim}D")
+                  f"limit of {self.integrator} in {self.dim}D{extra}")
         if self.t_end < self.dt:
             _fail("t_end", self.t_end, f"must be >= dt = {self.dt:g}")
         if self.realizations < 1:
@@ -212,7 +247,7 @@ class Scene:
             _fail("seed", self.seed, "must be >= 0")
         if self.record_interval <= 0:
             _fail("record_interval", self.record_interval, "must be > 0")
-        if self.initial == "random" and self.n_springs == 0:
+        if self.initial == "random" and self.n_springs == 0 and not self.has_plate:
             _fail("size", self.size, f"a {self.bc} lattice of size {self.size} has no "
                   "spring of nonzero length, so the random initial state cannot hold "
                   "energy mu; use size >= 2 (periodic needs >= 2, free >= 2)")
@@ -279,8 +314,23 @@ class Scene:
 
     @property
     def stability_limit(self) -> float:
-        """Largest stable ``dt`` of this scene's integrator and dimension."""
-        return stability_limit(self.integrator, self.dim)
+        """Largest stable ``dt`` of this scene's integrator, dimension and plate."""
+        return stability_limit(self.integrator, self.dim, self.k_plate)
+
+    @property
+    def has_plate(self) -> bool:
+        """Whether the driver plate is on (``k_plate > 0``)."""
+        return self.k_plate > 0
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether dynamic friction is on (``f_dynamic > 0``)."""
+        return self.f_dynamic > 0
+
+    @property
+    def conservative(self) -> bool:
+        """No plate work and no friction: energy is conserved, not just balanced."""
+        return not self.has_friction and self.v_plate == 0
 
     # ------------------------------------------------------------------ conversion
     def to_dict(self) -> dict[str, Any]:

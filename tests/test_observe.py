@@ -182,3 +182,27 @@ def test_steady_state_needs_settled_flags_when_turnover_is_given():
     prev = np.array([[True, False, False, True]])
     now = np.array([[True, True, False, False]])
     np.testing.assert_allclose(flag_turnover(prev, now), [2 / 2])
+
+
+def test_cluster_lifetimes_follow_identical_block_sets():
+    from taichi_slider.observe import ClusterLifetimes
+
+    tracker = ClusterLifetimes("periodic")
+    frames = [
+        [1, 1, 0, 0, 0, 1, 0, 0],   # t=0: clusters present from the start: untimed
+        [1, 1, 0, 1, 0, 1, 0, 0],   # t=1: {3} born
+        [1, 1, 0, 1, 1, 0, 0, 0],   # t=2: {3} ends (1), {3,4} born, {5} ends (untimed)
+        [0, 1, 0, 1, 1, 0, 0, 1],   # t=3: {0,1} ends (untimed), {1} and {7} born
+        [0, 1, 0, 0, 0, 0, 1, 1],   # t=4: {3,4} ends (2), {6,7} born, {7} ends (1)
+    ]
+    for t, frame in enumerate(frames):
+        tracker.update(float(t), np.array([frame], dtype=bool))
+    assert sorted(tracker.lifetimes().tolist()) == [1.0, 1.0, 2.0]
+    assert sorted(tracker.ages().tolist()) == [0.0, 1.0]      # {6,7} and {1}
+    # Periodic wrap: blocks 7 and 0 form one cluster.
+    wrap = ClusterLifetimes("periodic")
+    wrap.update(0.0, np.array([[1, 0, 0, 1]], dtype=bool))
+    wrap.update(1.0, np.array([[1, 0, 0, 0]], dtype=bool))
+    wrap.update(2.0, np.array([[1, 0, 0, 1]], dtype=bool))
+    wrap.update(5.0, np.array([[0, 0, 0, 0]], dtype=bool))
+    assert wrap.lifetimes().tolist() == [1.0, 3.0]
