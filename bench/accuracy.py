@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 import taichi_slider as ts
+from taichi_slider.observe.steady import transient_length
 from taichi_slider.run import AccuracyWarning
 
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
@@ -57,17 +58,6 @@ SETTINGS = [(integ, dtype) for integ in ("verlet", "rk4") for dtype in ("f64", "
 REFERENCE = ("rk4", "f64", min(LADDER))
 SIGNIFICANT = 3.0     # standard errors
 TIE = 1.10            # timings within 10% are equal
-
-
-def transient_length(t, stuck, level, window=20.0, tolerance=0.02):
-    """First time the running mean of ``stuck`` (over ``window``) is within
-    ``tolerance`` of ``level``; ``nan`` if never."""
-    step = t[1] - t[0]
-    width = max(1, int(round(window / step)))
-    kernel = np.ones(width) / width
-    smooth = np.convolve(stuck, kernel, mode="valid")
-    close = np.flatnonzero(np.abs(smooth - level) <= tolerance)
-    return float(t[close[0] + width - 1]) if close.size else math.nan
 
 
 def random_start(args, integrator, dtype, dt):

@@ -20,7 +20,7 @@ from .scene import BOUNDARIES, DTYPES, INTEGRATOR_NOTES, INTEGRATORS, Scene
 SCENE_FLAGS = {
     "dim": int, "size": int, "bc": str, "mu": float, "dt": float, "t_end": float,
     "realizations": int, "seed": int, "integrator": str, "dtype": str,
-    "record_interval": float,
+    "record_interval": float, "k_plate": float, "v_plate": float, "f_dynamic": float,
 }
 
 
@@ -86,6 +86,21 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
     rend.add_argument("--no-progress", dest="progress", action="store_false")
 
+    sweep = sub.add_parser(
+        "sweep", help="run a parameter sweep (resumable; local pool or Dask)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run every point of a sweep file (a [scene] table and a [sweep] "
+                    "table of lists: the grid) into --out: one run directory per point, "
+                    "then results.csv, results.nc and plots. Rerunning skips finished "
+                    "points and resumes interrupted ones from their checkpoints.")
+    sweep.add_argument("sweep_file", help="sweep TOML file")
+    sweep.add_argument("--out", help="sweep directory (default runs/sweeps/<file name>)")
+    sweep.add_argument("--workers", type=int, default=1,
+                       help="local worker processes (default 1: sequential)")
+    sweep.add_argument("--scheduler", help="Dask scheduler address, tcp://host:port")
+    sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
+    sweep.add_argument("--no-progress", dest="progress", action="store_false")
+
     view = sub.add_parser("view", help="watch a scene live in a GGUI window (Vulkan)")
     view.add_argument("scene", nargs="?", help="scene TOML file (optional)")
     _add_scene_flags(view)
@@ -112,6 +127,11 @@ def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--integrator", choices=INTEGRATORS)
     parser.add_argument("--dtype", choices=DTYPES)
+    parser.add_argument("--k-plate", dest="k_plate", type=float,
+                        help="driver-plate spring stiffness (0: no plate)")
+    parser.add_argument("--v-plate", dest="v_plate", type=float, help="plate velocity")
+    parser.add_argument("--f-dynamic", dest="f_dynamic", type=float,
+                        help="dynamic friction, 0 <= f < 1 (0: none)")
     parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
 
 
@@ -229,6 +249,30 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .engine import SimulationError
+    from .sweep import Sweep, run_sweep
+
+    if args.workers < 1:
+        raise CliError(f"--workers {args.workers}: must be >= 1")
+    if args.workers > 1 and args.scheduler:
+        raise CliError("--workers and --scheduler: give one")
+    sweep = Sweep.from_toml(args.sweep_file)          # every point validated first
+    out = Path(args.out or Path("runs") / "sweeps" / Path(args.sweep_file).stem)
+    print(f"sweep {args.sweep_file}: {len(sweep.points)} point(s) into {out}",
+          file=sys.stderr)
+    try:
+        rows = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
+                         arch=args.arch, progress=args.progress,
+                         log=lambda line: print(line, file=sys.stderr))
+    except SimulationError as exc:
+        print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
+        return 3
+    print(f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
+          f"cluster_size.png")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -241,6 +285,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_render(args)
         if args.command == "view":
             return _cmd_view(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
     except (CliError, ValueError, FileExistsError, FileNotFoundError) as exc:
         message = " ".join(str(exc).split())
         print(f"taichi-slider: error: {message}", file=sys.stderr)

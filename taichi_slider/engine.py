@@ -217,6 +217,38 @@ class Engine:
         lost = self._from_fields(self.dissipated.to_numpy()).reshape(shape).sum(axis=1)
         return work, lost
 
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """Everything the stepping depends on, as numpy arrays in the ensemble layout:
+        state, flags, the stored forces (updated incrementally, so not recomputable
+        bit for bit), the energy flows and the clock.  :meth:`restore` continues
+        from it exactly as if the run had not stopped."""
+        data = {name: self._from_fields(getattr(self, name).to_numpy())
+                for name in self._checkpoint_fields()}
+        data["time"] = np.array(self.time, dtype=np.float64)
+        data["steps_done"] = np.array(self.steps_done, dtype=np.int64)
+        return data
+
+    def restore(self, data: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`checkpoint` output (of an engine of the same scene)."""
+        for name in self._checkpoint_fields():
+            field = getattr(self, name)
+            value = np.asarray(data[name])
+            expected = self._from_fields(field.to_numpy()).shape
+            if value.shape != expected:
+                raise ValueError(f"checkpoint field {name!r} has shape {value.shape}, "
+                                 f"expected {expected}")
+            np_dtype = np.float32 if field.dtype == ti.f32 else np.float64
+            field.from_numpy(self._to_fields(value.astype(np_dtype)))
+        self.time = float(data["time"])
+        self.steps_done = int(data["steps_done"])
+        self._set_plate_time()
+
+    def _checkpoint_fields(self) -> tuple[str, ...]:
+        names = ("x", "v", "flag", "force")
+        if self.has_plate or self.has_friction:
+            names += ("work", "dissipated")
+        return names
+
     def get_state(self) -> State:
         """The current state as numpy arrays (copies)."""
         return State(self._from_fields(self.x.to_numpy()),

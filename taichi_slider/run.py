@@ -251,7 +251,9 @@ def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto"
 def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
              state: State | None = None, progress: bool = False,
              on_record: Callable[[Any], None] | None = None,
-             until_steady: UntilSteady | None = None) -> Run:
+             until_steady: UntilSteady | None = None,
+             checkpoint: str | os.PathLike | None = None,
+             checkpoint_every: float | None = None) -> Run:
     """Run ``scene`` to ``t_end`` and record stuck fraction and energy.
 
     Parameters
@@ -270,6 +272,15 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     until_steady : UntilSteady, optional
         Go on past ``t_end`` until the steady-state criterion holds or ``t_cap``;
         ``run.info["steady"]`` then says which, and the steady value.
+    checkpoint : path, optional
+        File (``.npz``) to checkpoint into every ``checkpoint_every`` time units (at
+        the recorded sample at or after each multiple).  If it exists when the run
+        starts, the run resumes from it, and ends bit for bit as an uninterrupted
+        run would (time-stepping engines; the exact integrator restarts from the
+        checkpointed state, equal to rounding).  Written atomically; the caller
+        removes it once the run is saved.
+    checkpoint_every : float, optional
+        Time between checkpoints (default ``t_end / 10``).
 
     Returns
     -------
@@ -285,6 +296,9 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     compile_start = time.perf_counter()
     engine.compile()
     compile_seconds = time.perf_counter() - compile_start
+    checkpoint = Path(checkpoint) if checkpoint is not None else None
+    ckpt_steps = max(scene.record_steps, int(round(
+        (checkpoint_every or scene.t_end / 10) / scene.dt)))
 
     every = scene.record_steps
     n_steps = scene.n_steps
@@ -304,6 +318,20 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     stepping_seconds = 0.0
     steady = None
     next_check = n_steps
+    earlier_wall = 0.0
+    resumed = checkpoint is not None and checkpoint.exists()
+    if resumed:
+        saved = _read_checkpoint(checkpoint, scene, engine)
+        times, energy, stuck = saved["times"], saved["energy"], saved["stuck"]
+        turnover, work, dissipated = saved["turnover"], saved["work"], saved["dissipated"]
+        next_check = saved["next_check"]
+        stepping_seconds = saved["stepping_seconds"]
+        earlier_wall = saved["wall_seconds"]
+        if until_steady is not None:
+            flags[0] = engine.get_slipping()
+        if bar is not None:
+            bar.update(engine.steps_done)
+    next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
 
     def record():
         e, c = engine.measure()
@@ -326,7 +354,8 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
             on_record(engine)
 
     try:
-        record()
+        if not resumed:
+            record()
         while True:
             limit = n_steps if until_steady is None or engine.steps_done < n_steps \
                 else cap_steps
@@ -348,6 +377,13 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
                 steady = _check_steady(times, stuck, turnover, until_steady)
                 if steady is not None and steady.reached:
                     break
+            if checkpoint is not None and engine.steps_done >= next_ckpt:
+                next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
+                _write_checkpoint(checkpoint, scene, engine, dict(
+                    times=times, energy=energy, stuck=stuck, turnover=turnover,
+                    work=work, dissipated=dissipated, next_check=next_check,
+                    stepping_seconds=stepping_seconds,
+                    wall_seconds=earlier_wall + time.perf_counter() - start))
     finally:
         if bar is not None:
             bar.close()
@@ -378,7 +414,7 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         }
     run = Run(scene=scene, t=np.array(times), stuck_fraction=np.array(stuck).T,
               energy=np.array(energy).T, state=engine.get_state(),
-              wall_seconds=time.perf_counter() - start,
+              wall_seconds=earlier_wall + time.perf_counter() - start,
               stepping_seconds=stepping_seconds,
               block_updates_per_second=updates / max(stepping_seconds, 1e-12),
               info=info,
@@ -394,6 +430,49 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         info["warnings"] = [message]
         warnings.warn(message, AccuracyWarning, stacklevel=2)
     return run
+
+
+def _write_checkpoint(path: Path, scene: Scene, engine, record: dict) -> None:
+    """Engine state and the record so far, in one ``.npz``, atomically."""
+    if not hasattr(engine, "checkpoint"):       # the exact solver: its state will do
+        state = engine.get_state()
+        arrays = {"x": state.x, "v": state.v, "slipping": state.slipping,
+                  "time": np.array(engine.time), "steps_done": np.array(engine.steps_done)}
+    else:
+        arrays = engine.checkpoint()
+    arrays = {f"engine_{k}": v for k, v in arrays.items()}
+    for name in ("times", "energy", "stuck", "turnover", "work", "dissipated"):
+        arrays[f"record_{name}"] = np.array(record[name])
+    meta = {"scene": scene.to_dict(), "next_check": record["next_check"],
+            "stepping_seconds": record["stepping_seconds"],
+            "wall_seconds": record["wall_seconds"], "version": _version()}
+    arrays["meta"] = np.array(json.dumps(meta))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def _read_checkpoint(path: Path, scene: Scene, engine) -> dict:
+    """Restore ``engine`` from a checkpoint and return the record so far."""
+    with np.load(path, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+        if meta["scene"] != scene.to_dict():
+            raise ValueError(f"checkpoint {path} belongs to another scene; remove it "
+                             f"to start afresh")
+        engine_data = {k[len("engine_"):]: data[k] for k in data.files
+                       if k.startswith("engine_")}
+        record = {k[len("record_"):]: list(data[k]) for k in data.files
+                  if k.startswith("record_")}
+    if hasattr(engine, "restore"):
+        engine.restore(engine_data)
+    else:
+        engine.set_state(State(engine_data["x"], engine_data["v"],
+                               engine_data["slipping"]), float(engine_data["time"]))
+    record.update(next_check=meta["next_check"],
+                  stepping_seconds=meta["stepping_seconds"],
+                  wall_seconds=meta["wall_seconds"])
+    return record
 
 
 def _check_steady(times, stuck, turnover, until: UntilSteady):

@@ -112,3 +112,17 @@ def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.0
     per = cs[:, start:].mean(axis=1)
     return SteadyState(True, float(t[start]), float(per.mean()), float(per.std()), per,
                        float(np.nanmax(drifts[start:])))
+
+
+def transient_length(t: np.ndarray, stuck_fraction: np.ndarray, level: float,
+                     window: float = 20.0, tolerance: float = 0.02) -> float:
+    """First time the running mean of one realization's ``Cs(T)`` (over ``window``,
+    the time of the window's last sample) is within ``tolerance`` of ``level`` (its
+    late value); ``nan`` if it never is.  Assumes evenly spaced ``t``."""
+    t = np.asarray(t, dtype=float)
+    stuck_fraction = np.asarray(stuck_fraction, dtype=float)
+    width = max(1, int(round(window / (t[1] - t[0])))) if t.size > 1 else 1
+    width = min(width, stuck_fraction.size)
+    smooth = np.convolve(stuck_fraction, np.ones(width) / width, mode="valid")
+    close = np.flatnonzero(np.abs(smooth - level) <= tolerance)
+    return float(t[close[0] + width - 1]) if close.size else float("nan")

@@ -1,0 +1,472 @@
+"""Parameter sweeps: many scenes, run resumably, on one machine or a Dask cluster.
+
+A sweep file is TOML::
+
+    [scene]                    # the base scene (every Scene field)
+    dim = 1
+    size = 4096
+    t_end = 2000
+    realizations = 25          # one ensemble, one engine per point
+
+    [sweep]
+    mu = [2, 4, 8, 16, 32]     # every list is an axis of the grid (Cartesian product)
+    # points = [{mu = 2, size = 1024}, {mu = 8}]   # or an explicit list instead
+    checkpoint_interval = 500  # time between checkpoints of a running point
+
+    [sweep.steady]             # optional: run each point on until steady (UntilSteady)
+    window = 500
+    t_cap = 20000
+
+Each point is saved as a run directory (:meth:`taichi_slider.Run.save`) under
+``DIR/points/<key>``; a point whose run directory exists is finished and skipped.  A
+running point checkpoints into ``DIR/checkpoints/<key>.npz`` and resumes from it, bit
+for bit.  When all points are done the sweep writes ``DIR/results.csv`` and
+``DIR/results.nc`` (an xarray dataset over the grid's axes), the plots
+``DIR/cs_f.png`` and ``DIR/cluster_size.png`` (with a fitted power law) and
+``DIR/sweep.json`` (the sweep, the fits, how it ran).
+
+Execution: sequential, a local process pool (``workers``), or a Dask distributed
+scheduler (``scheduler``); each worker process initialises Taichi once.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import json
+import math
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .run import Run, UntilSteady, simulate
+from .scene import Scene, read_toml
+
+SWEEP_KEYS = {"points", "checkpoint_interval", "steady"}
+STEADY_KEYS = {f.name for f in dataclasses.fields(UntilSteady)}
+RESULTS_CSV = "results.csv"
+RESULTS_NC = "results.nc"
+#: Columns of the table besides the swept fields.
+COLUMNS = ("realizations", "cs_f_mean", "cs_f_std", "mean_cluster_size",
+           "transient_length", "steady_reached", "energy_change", "wall_seconds")
+
+
+class SweepError(ValueError):
+    """A bad sweep file: one line naming what is wrong."""
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a sweep: its key (directory name), overrides and scene."""
+
+    key: str
+    values: dict
+    scene: Scene
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: the base scene and the points; see the module docstring."""
+
+    base: dict
+    axes: dict           # name -> list of values (grid), empty for a list sweep
+    points: tuple        # of Point
+    until: UntilSteady | None = None
+    checkpoint_interval: float | None = None
+    source: str = ""
+
+    @property
+    def names(self) -> list[str]:
+        """The swept fields, in order."""
+        if self.axes:
+            return list(self.axes)
+        return list(dict.fromkeys(k for p in self.points for k in p.values))
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> "Sweep":
+        path = Path(path)
+        if not path.is_file():
+            raise SweepError(f"{path}: no such sweep file")
+        try:
+            data = read_toml(path)
+        except ValueError as error:
+            raise SweepError(str(error)) from None
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "sweep") -> "Sweep":
+        """Validate everything before anything runs; :class:`SweepError` otherwise."""
+        unknown = sorted(set(data) - {"scene", "sweep"})
+        if unknown:
+            raise SweepError(f"{source}: unknown table(s) {', '.join(unknown)}; "
+                             f"a sweep file has [scene] and [sweep]")
+        base = dict(data.get("scene", {}))
+        spec = dict(data.get("sweep", {}))
+        if not spec:
+            raise SweepError(f"{source}: no [sweep] table: nothing to sweep")
+        fields = {f.name for f in dataclasses.fields(Scene)}
+        for name in base:
+            if name not in fields:
+                raise SweepError(f"{source}: [scene] has unknown field {name!r}")
+        steady = spec.pop("steady", None)
+        interval = spec.pop("checkpoint_interval", None)
+        listed = spec.pop("points", None)
+        axes = {}
+        for name, values in spec.items():
+            if name not in fields:
+                raise SweepError(f"{source}: [sweep] has unknown field {name!r} (scene "
+                                 f"fields: {', '.join(sorted(fields))})")
+            if not isinstance(values, list):
+                raise SweepError(f"{source}: [sweep] {name} = {values!r}: must be a list "
+                                 f"of values (an axis of the grid)")
+            if not values:
+                raise SweepError(f"{source}: [sweep] {name} = []: empty grid")
+            axes[name] = values
+        if listed is not None and axes:
+            raise SweepError(f"{source}: [sweep] has both points and grid axes "
+                             f"({', '.join(axes)}): use one")
+        if listed is None and not axes:
+            raise SweepError(f"{source}: [sweep] names no field to sweep")
+        if listed is not None:
+            if not isinstance(listed, list) or not listed or \
+                    not all(isinstance(p, dict) for p in listed):
+                raise SweepError(f"{source}: [sweep] points must be a non-empty list of "
+                                 f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]")
+            for i, p in enumerate(listed):
+                for name in p:
+                    if name not in fields:
+                        raise SweepError(f"{source}: point {i} has unknown field {name!r}")
+            combos = [dict(p) for p in listed]
+        else:
+            combos = [dict(zip(axes, values)) for values in itertools.product(*axes.values())]
+        until = None
+        if steady is not None:
+            if not isinstance(steady, dict):
+                raise SweepError(f"{source}: [sweep.steady] must be a table")
+            bad = sorted(set(steady) - STEADY_KEYS)
+            if bad:
+                raise SweepError(f"{source}: [sweep.steady] has unknown key(s) "
+                                 f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}")
+            try:
+                until = UntilSteady(**steady)
+            except (TypeError, ValueError) as error:
+                raise SweepError(f"{source}: [sweep.steady]: {error}") from None
+        if interval is not None and not (isinstance(interval, (int, float))
+                                         and not isinstance(interval, bool) and interval > 0):
+            raise SweepError(f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
+                             f"be a number > 0")
+        points = []
+        for i, values in enumerate(combos):
+            try:
+                scene = Scene.from_dict({**base, **values})
+            except (TypeError, ValueError) as error:
+                raise SweepError(f"{source}: point {i} ({_describe(values)}): {error}") \
+                    from None
+            points.append(Point(_key(i, values), values, scene))
+        return cls(base=base, axes=axes, points=tuple(points), until=until,
+                   checkpoint_interval=interval, source=source)
+
+
+def _describe(values: dict) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in values.items())
+
+
+def _key(index: int, values: dict) -> str:
+    text = "-".join(f"{k}{v}" for k, v in values.items())
+    return f"p{index:03d}-" + re.sub(r"[^A-Za-z0-9._=+-]", "_", text)[:80]
+
+
+# ---------------------------------------------------------------------- one point
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs to run one point (picklable)."""
+
+    out: str
+    key: str
+    scene: dict
+    until: dict | None
+    checkpoint_interval: float | None
+    arch: str
+
+
+def run_point(task: Task) -> dict:
+    """Run one point (or find it done) and return its table row.
+
+    Runs in whichever process executes it: Taichi is initialised there once (later
+    points reuse it).  The run is saved atomically; its checkpoint is removed after.
+    """
+    from .runtime import ensure_initialized
+
+    out = Path(task.out)
+    done = out / "points" / task.key
+    if (done / "summary.json").exists():
+        return {"key": task.key, "status": "skipped"}
+    scene = Scene.from_dict(task.scene)
+    if scene.integrator != "exact":
+        ensure_initialized(task.arch)
+    checkpoint = out / "checkpoints" / f"{task.key}.npz"
+    resumed = checkpoint.exists()
+    until = UntilSteady(**task.until) if task.until else None
+    run = simulate(scene, until_steady=until, checkpoint=checkpoint,
+                   checkpoint_every=task.checkpoint_interval)
+    run.info["sweep_point"] = task.key
+    run.info["resumed_from_checkpoint"] = resumed
+    run.save(done, overwrite=True)
+    checkpoint.unlink(missing_ok=True)
+    return {"key": task.key, "status": "resumed" if resumed else "ran"}
+
+
+def point_row(point: Point, run: Run) -> dict:
+    """The table row of a finished point."""
+    from .observe import cluster_sizes, mean_cluster_size
+    from .observe.steady import transient_length
+
+    steady = run.info.get("steady")
+    if steady and steady.get("reached"):
+        cs_mean, cs_std = steady["stuck_fraction_mean"], steady["stuck_fraction_std"]
+        transient = steady["t_steady"]
+    else:
+        late = run.t >= 0.75 * run.t[-1]
+        per = run.stuck_fraction[:, late].mean(axis=1)
+        cs_mean, cs_std = float(per.mean()), float(per.std())
+        lengths = [transient_length(run.t, s, level) for s, level in
+                   zip(run.stuck_fraction, per)]
+        transient = float(np.nanmean(lengths)) if np.isfinite(lengths).any() else math.nan
+    sizes = cluster_sizes(run.state.slipping, point.scene.bc)
+    row = {name: point.values.get(name, getattr(point.scene, name))
+           for name in point.values}
+    row.update(key=point.key, realizations=point.scene.realizations,
+               cs_f_mean=cs_mean, cs_f_std=cs_std,
+               mean_cluster_size=mean_cluster_size(sizes),
+               transient_length=transient,
+               steady_reached=bool(steady and steady.get("reached")),
+               energy_change=run.energy_relative_change,
+               wall_seconds=run.wall_seconds)
+    return row
+
+
+# ---------------------------------------------------------------------- the sweep
+def _init_worker(arch: str) -> None:
+    from .runtime import ensure_initialized
+    ensure_initialized(arch)
+
+
+def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int = 1,
+              scheduler: str | None = None, arch: str = "cpu", progress: bool = False,
+              log: Callable[[str], None] | None = None) -> list[dict]:
+    """Run every unfinished point of ``sweep`` into ``out`` and write the results.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out : path
+        Sweep directory (created; reused to resume).
+    workers : int
+        Local worker processes (1: run here, sequentially).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:port``); the points
+        become tasks on its workers, which must see ``out`` (a shared filesystem).
+        Run the workers with one thread each (``dask worker --nthreads 1``).
+    arch : str
+        Taichi backend of every worker.
+    progress : bool
+        A progress bar over the points.
+    log : callable, optional
+        Called with one line per finished point.
+
+    Returns
+    -------
+    list of dict
+        The table, one row per point (also written to ``results.csv``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "points").mkdir(exist_ok=True)
+    tasks = [Task(str(out), p.key, p.scene.to_dict(),
+                  dataclasses.asdict(sweep.until) if sweep.until else None,
+                  sweep.checkpoint_interval, arch) for p in sweep.points]
+    log = log or (lambda line: None)
+    bar = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=len(tasks), unit="point", file=sys.stderr)
+        except ImportError:  # pragma: no cover
+            pass
+    started = time.perf_counter()
+
+    def finished(result):
+        log(f"{result['key']}: {result['status']}")
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if scheduler:
+            from dask.distributed import Client, as_completed
+
+            with Client(scheduler) as client:
+                futures = client.map(run_point, tasks, pure=False,
+                                     key=[f"taichi-slider-{t.key}" for t in tasks])
+                for future in as_completed(futures):
+                    finished(future.result())
+        elif workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                                     initargs=(arch,)) as pool:
+                for future in as_completed([pool.submit(run_point, t) for t in tasks]):
+                    finished(future.result())
+        else:
+            for task in tasks:
+                finished(run_point(task))
+    finally:
+        if bar is not None:
+            bar.close()
+    rows = [point_row(p, Run.load(out / "points" / p.key)) for p in sweep.points]
+    write_results(sweep, out, rows, seconds=time.perf_counter() - started,
+                  how={"workers": workers, "scheduler": scheduler, "arch": arch})
+    return rows
+
+
+# ---------------------------------------------------------------------- outputs
+def write_results(sweep: Sweep, out: Path, rows: list[dict], seconds: float,
+                  how: dict) -> None:
+    """``results.csv``, ``results.nc``, the plots and ``sweep.json``."""
+    names = sweep.names
+    columns = names + ["key"] + list(COLUMNS)
+    tmp = out / f".{RESULTS_CSV}.tmp"
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, out / RESULTS_CSV)
+    dataset_written = _write_dataset(sweep, out, rows)
+    fits = _plots(sweep, out, rows)
+    meta = {"source": sweep.source, "base": sweep.base, "axes": sweep.axes,
+            "points": [p.values for p in sweep.points],
+            "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
+            "checkpoint_interval": sweep.checkpoint_interval, "fits": fits,
+            "dataset": RESULTS_NC if dataset_written else None,
+            "seconds_this_invocation": seconds, **how,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+
+
+def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
+    """The table as an xarray dataset (netCDF), over the grid's axes or points."""
+    try:
+        import xarray as xr
+    except ImportError:
+        print("(install xarray, or taichi-slider[sweep], for results.nc)", file=sys.stderr)
+        return False
+    numeric = [c for c in COLUMNS]
+    if sweep.axes:
+        coords = {name: list(values) for name, values in sweep.axes.items()}
+        shape = tuple(len(v) for v in coords.values())
+        data = {c: np.full(shape, np.nan) for c in numeric}
+        for row in rows:
+            index = tuple(coords[n].index(row[n]) for n in coords)
+            for c in numeric:
+                data[c][index] = float(row[c])
+        dataset = xr.Dataset({c: (tuple(coords), data[c]) for c in numeric}, coords=coords)
+    else:
+        dataset = xr.Dataset(
+            {c: ("point", np.array([float(r[c]) for r in rows])) for c in numeric},
+            coords={"point": [r["key"] for r in rows],
+                    **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names}})
+    dataset.attrs["source"] = sweep.source
+    dataset.attrs["base_scene"] = json.dumps(sweep.base)
+    tmp = out / f".{RESULTS_NC}.tmp"
+    dataset.to_netcdf(tmp, engine="scipy")
+    os.replace(tmp, out / RESULTS_NC)
+    return True
+
+
+def power_law(x, y) -> dict | None:
+    """Least-squares fit ``y = a x^b`` in log-log; None with fewer than 2 positive points."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2:
+        return None
+    b, log_a = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
+    return {"prefactor": float(math.exp(log_a)), "exponent": float(b),
+            "points": int(ok.sum())}
+
+
+def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
+    """``Cs_f`` and mean cluster size against the first numeric swept field
+    (``mu`` when swept), one line per combination of the others."""
+    numeric = [n for n in sweep.names
+               if all(isinstance(r.get(n), (int, float)) and not isinstance(r.get(n), bool)
+                      for r in rows)]
+    if not numeric:
+        return {}
+    x_name = "mu" if "mu" in numeric else numeric[0]
+    others = [n for n in sweep.names if n != x_name]
+    groups: dict = {}
+    for row in rows:
+        groups.setdefault(tuple(row.get(n) for n in others), []).append(row)
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("(install matplotlib for the sweep's plots)", file=sys.stderr)
+        plt = None
+    fits = {}
+    figs = {}
+    if plt is not None:
+        figs = {"cs_f": plt.subplots(figsize=(5.5, 4)),
+                "cluster_size": plt.subplots(figsize=(5.5, 4))}
+    for label_values, group in groups.items():
+        group = sorted(group, key=lambda r: r[x_name])
+        x = np.array([r[x_name] for r in group], dtype=float)
+        cs = np.array([r["cs_f_mean"] for r in group])
+        cs_std = np.array([r["cs_f_std"] for r in group])
+        size = np.array([r["mean_cluster_size"] for r in group])
+        label = ", ".join(f"{n} = {v}" for n, v in zip(others, label_values)) or None
+        fit = power_law(x, size)
+        fits[label or "all"] = fit
+        if plt is None:
+            continue
+        ax = figs["cs_f"][1]
+        ax.errorbar(x, cs, cs_std, fmt="o-", capsize=3, label=label)
+        ax = figs["cluster_size"][1]
+        line, = ax.plot(x, size, "o", label=label)
+        if fit:
+            grid = np.geomspace(x[x > 0].min(), x.max(), 50)
+            ax.plot(grid, fit["prefactor"] * grid ** fit["exponent"], "-",
+                    color=line.get_color(),
+                    label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}")
+    if plt is not None:
+        fig, ax = figs["cs_f"]
+        ax.set(xlabel=x_name, ylabel="steady stuck fraction Cs_f (mean, std)",
+               xscale="log" if x_name == "mu" else "linear")
+        if len(groups) > 1:
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "cs_f.png", dpi=120)
+        fig, ax = figs["cluster_size"]
+        ax.set(xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log",
+               yscale="log")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "cluster_size.png", dpi=120)
+        for fig, _ in figs.values():
+            plt.close(fig)
+    return fits
+
+
+__all__ = ["Sweep", "SweepError", "Point", "Task", "run_point", "run_sweep", "point_row",
+           "power_law", "write_results"]
