@@ -146,6 +146,12 @@ def describe(scene, time: float | None = None, stuck: float | None = None,
     ``mu=2.5 T=6000 stuck 0.76``."""
     size = f"{scene.size}x{scene.size}" if scene.dim == 2 else f"{scene.size} blocks"
     head = f"{scene.dim}D {size} {scene.bc} mu={scene.mu:g}"
+    if scene.has_plate:
+        head += f" k_plate={scene.k_plate:g}"
+        if scene.v_plate:
+            head += f" v_plate={scene.v_plate:g}"
+    if scene.has_friction:
+        head += f" f_dyn={scene.f_dynamic:g}"
     tail = "" if time is None else f"T={time:g}"
     if stuck is not None:
         tail += f" stuck {stuck:.3f}"
