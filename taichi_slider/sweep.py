@@ -351,13 +351,21 @@ def write_results(sweep: Sweep, out: Path, rows: list[dict], seconds: float,
     os.replace(tmp, out / RESULTS_CSV)
     dataset_written = _write_dataset(sweep, out, rows)
     fits = _plots(sweep, out, rows)
+    # Every invocation (first run, resumptions, reruns that skip) is kept.
+    invocations = []
+    if (out / "sweep.json").exists():
+        try:
+            invocations = json.loads((out / "sweep.json").read_text()).get("invocations", [])
+        except ValueError:
+            invocations = []
+    invocations.append({"seconds": seconds, **how,
+                        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
     meta = {"source": sweep.source, "base": sweep.base, "axes": sweep.axes,
             "points": [p.values for p in sweep.points],
             "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
             "checkpoint_interval": sweep.checkpoint_interval, "fits": fits,
             "dataset": RESULTS_NC if dataset_written else None,
-            "seconds_this_invocation": seconds, **how,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            "invocations": invocations}
     (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
 
 
@@ -449,6 +457,10 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
                     color=line.get_color(),
                     label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}")
     if plt is not None:
+        from matplotlib.ticker import NullFormatter
+
+        for _, ax in figs.values():
+            ax.xaxis.set_minor_formatter(NullFormatter())
         fig, ax = figs["cs_f"]
         ax.set(xlabel=x_name, ylabel="steady stuck fraction Cs_f (mean, std)",
                xscale="log" if x_name == "mu" else "linear")
