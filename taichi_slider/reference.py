@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .initial import NUMPY_DTYPES, State, initial_state
-from .lattice import force, total_energy
+from .lattice import force, plate_force, scene_energy
 from .scene import Scene
 
 
@@ -82,8 +82,38 @@ def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
     return v, (slipping & ~sticks) | slips, shift
 
 
+def direction_of(v, f):
+    """Direction of motion in a step: sign of ``v``, or of ``f`` at rest (friction)."""
+    one = np.ones_like(v)
+    return np.where(v > 0, one, np.where(v < 0, -one, np.where(f >= 0, one, -one)))
+
+
+def friction_turns(x0, v0, x1, v1, sticks, turning, v, shift, dt, push):
+    """Dynamic friction at a turning point (docs/EXTENSIONS.md): a block that turns and
+    slips on felt the friction the wrong way after its turning point; correct its
+    velocity and displacement, and measure the step's path (for the dissipation).
+
+    Returns ``v, shift, path``."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(turning, v0 / np.where(turning, v0 - v1, 1), 0).astype(x1.dtype)
+    x_turn = hermite(frac, x0, v0, x1, v1, dt)
+    rest = (1 - frac) * dt
+    turns = turning & ~sticks
+    v = np.where(turns, v1 + 2 * push * rest, v).astype(x1.dtype)
+    shift = np.where(sticks, x_turn - x1,
+                     np.where(turns, push * rest * rest, 0)).astype(x1.dtype)
+    x_final = x1 + shift
+    path = np.where(turning, np.abs(x_turn - x0) + np.abs(x_final - x_turn),
+                    np.abs(x1 - x0))
+    return v, shift, path
+
+
 class ReferenceEngine:
     """Numpy twin of :class:`taichi_slider.Engine` (same state, same steps).
+
+    With a driver plate or dynamic friction (docs/EXTENSIONS.md) it follows the
+    engine's formulas too, and keeps the plate's work and the friction's dissipation
+    per block (``work``, ``dissipated``, float64).
 
     Parameters
     ----------
@@ -109,58 +139,99 @@ class ReferenceEngine:
         self.x = state.x.astype(self.dtype)
         self.v = state.v.astype(self.dtype)
         self.slipping = state.slipping.astype(bool)
-        self.f = self._force(self.x)
+        self.time = 0.0
+        self.work = np.zeros(self.x.shape)
+        self.dissipated = np.zeros(self.x.shape)
+        self.f = self._applied(self.x, 0.0)
         self.steps_done = 0
 
     def _force(self, x):
         return force(x, self.scene.bc, self.scene.dim)
+
+    def _applied(self, x, t):
+        """Springs, plus the plate's springs at time ``t`` (as the kernels: the
+        plate's position cast to the state's dtype)."""
+        f = self._force(x)
+        if self.scene.has_plate:
+            x_plate = self.dtype(self.scene.v_plate * t)
+            f = f - self.dtype(self.scene.k_plate) * (x - x_plate)
+        return f
 
     @property
     def state(self) -> State:
         return State(self.x.copy(), self.v.copy(), self.slipping.copy())
 
     def energy(self) -> np.ndarray:
-        """Total energy per realization, float64, shape ``(R,)``."""
-        return total_energy(self.x, self.v, self.scene.bc, self.scene.dim)
+        """Total energy per realization, float64, shape ``(R,)`` (with the plate's
+        springs)."""
+        return scene_energy(self.x, self.v, self.scene, self.time)
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps."""
-        for _ in range(n):
-            self._step()
+        start = self.time
+        for k in range(n):
+            self._step(start + k * self.scene.dt)
         self.steps_done += n
+        self.time = start + n * self.scene.dt
 
-    def _step(self) -> None:
-        dt = self.dtype(self.scene.dt)
+    def _step(self, t: float) -> None:
+        scene = self.scene
+        dt = self.dtype(scene.dt)
         s = self.slipping
         x, v, f0 = self.x, self.v, self.f
-        half = self.dtype(self.scene.dt * 0.5)
-        if self.scene.integrator == "verlet":
-            vh = np.where(s, v + half * f0, v)          # kick
+        half = self.dtype(scene.dt * 0.5)
+        t_half, t_end = t + 0.5 * scene.dt, t + scene.dt
+        fd = self.dtype(scene.f_dynamic)
+        friction = scene.has_friction
+        direction = direction_of(v, f0) if friction else None
+        drag = fd * direction if friction else 0
+        if scene.integrator == "verlet":
+            a0 = f0 - drag if friction else f0
+            vh = np.where(s, v + half * a0, v)          # kick
             x1 = np.where(s, x + dt * vh, x)             # drift
-            f1 = self._force(x1)
+            f1 = self._applied(x1, t_end)
             x0 = x1 - dt * vh                            # the step's start, as the
-            v0 = vh - half * f0                          # kernel reconstructs it
-            v1 = vh + half * f1                          # kick
+            v0 = vh - half * a0                          # kernel reconstructs it
+            v1 = vh + half * (f1 - drag if friction else f1)   # kick
         else:
             sixth = self.dtype(self.scene.dt / 6.0)
             x0, v0 = x, v
-            acc_x, acc_v = v0, f0
+            a0 = f0 - drag if friction else f0
+
+            def acceleration(p, t_stage):
+                k = self._applied(p, t_stage)
+                return k - drag if friction else k
+
+            acc_x, acc_v = v0, a0
             p = np.where(s, x0 + half * v0, x0)
-            w = v0 + half * f0
-            k_v = self._force(p)
+            w = v0 + half * a0
+            k_v = acceleration(p, t_half)
             acc_x, acc_v = acc_x + 2 * w, acc_v + 2 * k_v
             p = np.where(s, x0 + half * w, x0)
             w = v0 + half * k_v
-            k_v = self._force(p)
+            k_v = acceleration(p, t_half)
             acc_x, acc_v = acc_x + 2 * w, acc_v + 2 * k_v
             p = np.where(s, x0 + dt * w, x0)
             w = v0 + dt * k_v
-            k_v = self._force(p)
+            k_v = acceleration(p, t_end)
             x1 = np.where(s, x0 + sixth * (acc_x + w), x0)
             v1 = np.where(s, v0 + sixth * (acc_v + k_v), v0)
-            f1 = self._force(x1)
+            f1 = self._applied(x1, t_end)
         v_new, slipping, shift = self.rule(x0, v0, x1, v1, f0, f1, s, dt)
+        if friction:
+            turning = s & (v0 != 0) & (v0 * v1 <= 0)
+            sticks = turning & s & ~slipping
+            v_new, shift, path = friction_turns(x0, v0, x1, v1, sticks, turning, v_new,
+                                                shift, dt, fd * direction)
+            self.dissipated = self.dissipated + (fd * path).astype(np.float64)
+        if scene.has_plate:
+            x_end = (x1 + shift).astype(np.float64)
+            gap = (scene.v_plate * t - x0.astype(np.float64)) + (scene.v_plate * t_end - x_end)
+            self.work = self.work + 0.5 * scene.dt * scene.v_plate * scene.k_plate * gap
         self.x = x1 + shift
         self.v = v_new
-        self.f = f1 + self._force(shift)
+        correction = self._force(shift)
+        if scene.has_plate:
+            correction = correction + plate_force(shift, self.dtype(scene.k_plate), 0)
+        self.f = f1 + correction
         self.slipping = slipping
