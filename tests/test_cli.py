@@ -74,5 +74,20 @@ def test_existing_output_is_not_clobbered(ts, tmp_path, capsys):
 def test_help_lists_every_integrator(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
-    text = capsys.readouterr().out
-    assert "verlet" in text and "rk4" in text and "force evaluation" in text
+    text = " ".join(capsys.readouterr().out.split())
+    from taichi_slider.scene import INTEGRATOR_NOTES, INTEGRATORS
+
+    for name in INTEGRATORS:           # one line each, with its accuracy and cost
+        assert f"{name} {' '.join(INTEGRATOR_NOTES[name].split())}" in text, name
+
+
+def test_run_with_the_exact_integrator_reports_events(tmp_path, capsys):
+    out = tmp_path / "exact"
+    assert main(["run", "--integrator", "exact", "--size", "32", "--t-end", "10",
+                 "--dt", "0.5", "--out", str(out), "--no-progress"]) == 0
+    line = capsys.readouterr().out
+    assert "on numpy (events)" in line and "events in" in line
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scene"]["integrator"] == "exact"
+    assert summary["energy_relative_change"] < 1e-12
+    assert set(summary["events"]) >= {"stick", "slip", "searches"}
