@@ -106,7 +106,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
         while not list(checkpoint.glob("*.npz")) and time.time() < deadline:
             if proc.poll() is not None:
                 pytest.fail("the sweep finished before it could be killed")
-            time.sleep(0.05)
+            time.sleep(0.01)
         assert list(checkpoint.glob("*.npz")), "no checkpoint appeared"
         proc.send_signal(signal.SIGKILL)
     finally:
