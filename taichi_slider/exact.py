@@ -50,6 +50,11 @@ NONE = -2   # no neighbour beyond a free edge: no spring
 #: Brent's method tolerance on the event time (absolute, nondimensional time).
 ROOT_TOL = 1e-13
 
+#: Kinds of candidate events: a velocity sign change, a velocity that touches zero
+#: and turns back inside one sample interval, a stuck neighbour's |F| crossing 1,
+#: and |F| touching 1 inside one interval.
+STICK, STICK_TOUCH, SLIP, SLIP_TOUCH = range(4)
+
 #: A block slips once its |F| exceeds 1 by this much (rounding of F is ~1e-15).
 SLIP_MARGIN = 1e-12
 
@@ -116,11 +121,15 @@ class _Cluster:
         qv = -q0 * w * s + p0 * c
         return qd, qv, -w * w * qd
 
-    def at(self, t):
-        """``(x, v, a)`` of the cluster's blocks at time ``t`` (scalar or (M,))."""
+    def at(self, t, snap=False):
+        """``(x, v, a)`` of the cluster's blocks at time ``t`` (scalar or (M,)); with
+        ``snap``, also ``d2a/dT2`` (for the error of interpolating ``a``)."""
         qd, qv, qa = self.modal(np.asarray(t, dtype=np.float64) - self.t0)
         x = self.q @ qd
         x = x + (self.x_eq if x.ndim == 1 else self.x_eq[:, None])
+        if snap:
+            w2 = (self.omega * self.omega).reshape((-1,) + (1,) * (qa.ndim - 1))
+            return x, self.q @ qv, self.q @ qa, self.q @ (-w2 * qa)
         return x, self.q @ qv, self.q @ qa
 
 
@@ -281,22 +290,27 @@ class _ExactLattice:
         m = max(2, int(math.ceil(c.window / delta)))
         s = delta * np.arange(m + 1)
         times = t_from + s
-        x, v, a = c.at(times)
-        candidates = []  # (interval, kind, block-or-local, extra)
-        # Stick: V changes sign in the interval, |a| near or below 1 there.
+        x, v, a, snap = c.at(times, snap=True)
+        candidates = []  # (sample interval, kind, local block or boundary index)
+        # Stick: V changes sign in the interval and |a| may be below 1 there.  At the
+        # true root (anywhere in the interval), a differs from its linear interpolant
+        # at the estimated root by at most |a1 - a0| + delta^2/8 max|a''|; the margin
+        # takes that with twice the curvature term, so no stick is filtered out.
         v0, v1, a0, a1 = v[:, :-1], v[:, 1:], a[:, :-1], a[:, 1:]
         cross = (v0 * v1 < 0) | ((v1 == 0) & (v0 != 0))
         if cross.any():
             with np.errstate(invalid="ignore", divide="ignore"):
                 frac = np.where(cross, v0 / np.where(cross, v0 - v1, 1.0), 0.0)
             a_est = np.abs(a0 + frac * (a1 - a0))
-            near = cross & (a_est < 1.0 + 0.1 + np.abs(a1 - a0))
+            bend = np.maximum(np.abs(snap[:, :-1]), np.abs(snap[:, 1:]))
+            near = cross & (a_est < 1.0 + 1e-3 + np.abs(a1 - a0)
+                            + 0.25 * delta * delta * bend)
             for li, k in zip(*np.nonzero(near)):
-                candidates.append((int(k), 0, int(li), 0))
+                candidates.append((int(k), STICK, int(li)))
         touch = (a0 * a1 < 0) & ~cross & (v0 != 0) & (
             np.minimum(np.abs(v0), np.abs(v1)) < 2 * delta * np.maximum(np.abs(a0), np.abs(a1)))
         for li, k in zip(*np.nonzero(touch)):
-            candidates.append((int(k), 1, int(li), 0))
+            candidates.append((int(k), STICK_TOUCH, int(li)))
         # Slip: a stuck neighbour's |F| reaches 1.
         if c.boundary.size:
             f, df = self._boundary_forces(c, cid, x, v, times)
@@ -304,19 +318,19 @@ class _ExactLattice:
             g0, g1 = g[:, :-1], g[:, 1:]
             up = (g0 < 0) & (g1 >= 0)
             for bi, k in zip(*np.nonzero(up)):
-                candidates.append((int(k), 2, int(bi), 0))
+                candidates.append((int(k), SLIP, int(bi)))
             d0, d1 = df[:, :-1], df[:, 1:]
             bump = (d0 * d1 < 0) & (g0 < 0) & (g1 < 0) & (
                 np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
             for bi, k in zip(*np.nonzero(bump)):
-                candidates.append((int(k), 3, int(bi), 0))
+                candidates.append((int(k), SLIP_TOUCH, int(bi)))
         candidates.sort()
         best = None
         i = 0
         while i < len(candidates):
             k = candidates[i][0]
             while i < len(candidates) and candidates[i][0] == k:
-                _, kind, j, _ = candidates[i]
+                _, kind, j = candidates[i]
                 i += 1
                 found = self._refine(c, kind, j, times[k], times[k + 1])
                 if found is not None and (best is None or found[0] < best[0]):
@@ -390,10 +404,10 @@ class _ExactLattice:
     def _refine(self, c, kind, j, t_lo, t_hi):
         """Locate a candidate event in ``[t_lo, t_hi]``; ``(t, kind, block)`` or None."""
         self.counts["refinements"] += 1
-        if kind in (0, 1):                       # stick of local block j
+        if kind in (STICK, STICK_TOUCH):         # stick of local block j
             x = self._series([int(c.idx[j])])
             lo, hi = t_lo, t_hi
-            if kind == 1:                         # velocity touches zero inside
+            if kind == STICK_TOUCH:               # velocity touches zero inside
                 t_ext = self._root(lambda t: x.derivatives(t)[1], lo, hi)
                 if t_ext is None or x.derivatives(t_ext)[0] * x.derivatives(lo)[0] > 0:
                     return None
@@ -405,7 +419,7 @@ class _ExactLattice:
         block = int(c.boundary[j])               # slip of a stuck neighbour
         f = self._force_series(block)
         lo, hi = t_lo, t_hi
-        if kind == 3:
+        if kind == SLIP_TOUCH:                   # |F| touches 1 inside
             t_ext = self._root(lambda t: f.derivatives(t)[0], lo, hi)
             if t_ext is None or abs(f.value(t_ext)) < 1.0:
                 return None
