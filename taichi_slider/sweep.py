@@ -212,6 +212,10 @@ def run_point(task: Task) -> dict:
     if scene.integrator != "exact":
         ensure_initialized(task.arch)
     checkpoint = out / "checkpoints" / f"{task.key}.npz"
+    # A checkpoint being written when its process was killed never got its name:
+    # remove such leftovers, never read them.
+    for stale in checkpoint.parent.glob(f".{checkpoint.name}.tmp-*"):
+        stale.unlink(missing_ok=True)
     resumed = checkpoint.exists()
     until = UntilSteady(**task.until) if task.until else None
     run = simulate(scene, until_steady=until, checkpoint=checkpoint,

@@ -100,14 +100,15 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
     command = [sys.executable, "-m", "taichi_slider.cli", "sweep", str(path), "--out",
                str(out), "--no-progress"]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    checkpoint = out / "checkpoints"
+    # The checkpoint proper (its temporary file, while it is written, has another name).
+    checkpoint = out / "checkpoints" / "p000-seed7.npz"
     deadline = time.time() + 120
     try:
-        while not list(checkpoint.glob("*.npz")) and time.time() < deadline:
+        while not checkpoint.exists() and time.time() < deadline:
             if proc.poll() is not None:
                 pytest.fail("the sweep finished before it could be killed")
             time.sleep(0.01)
-        assert list(checkpoint.glob("*.npz")), "no checkpoint appeared"
+        assert checkpoint.exists(), "no checkpoint appeared"
         proc.send_signal(signal.SIGKILL)
     finally:
         proc.wait()
@@ -119,6 +120,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
     assert summary.info["resumed_from_checkpoint"] is True
     same_runs(reference, out, ["p000-seed7"])
     assert table(reference) == table(out)
+    assert not list((out / "checkpoints").iterdir())     # nothing left behind
 
 
 def test_local_pool_and_dask_cluster_give_the_sequential_table(ts, tmp_path):
