@@ -10,6 +10,8 @@ from taichi_slider.initial import mode_frequency, mode_shape
 from taichi_slider.lattice import force, total_energy
 from taichi_slider.reference import ReferenceEngine
 
+from oracle import step_with_oracle
+
 BOUNDARIES = ["periodic", "fixed", "free"]
 INTEGRATORS = ["verlet", "rk4"]
 STRATEGIES = ["ensemble", "lattice"]
@@ -41,17 +43,7 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
     assert engine.pipelined == (path == "sweep")
     assert engine.lanes == PATHS[path].get("lanes", 1)
     ref = ReferenceEngine(scene)
-    flags_before = ref.slipping.copy()
-    changed = 0
-    for _ in range(6):  # 300 steps, compared every 50
-        engine.advance(50)
-        ref.step(50)
-        state = engine.get_state()
-        np.testing.assert_array_equal(state.slipping, ref.slipping)
-        np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(state.v, ref.v, rtol=0, atol=1e-11)
-        changed += np.count_nonzero(ref.slipping != flags_before)
-        flags_before = ref.slipping.copy()
+    changed = step_with_oracle(engine, ref, rounds=6, steps=50, atol=1e-11)  # 300 steps
     energy, stuck = engine.measure()
     np.testing.assert_allclose(energy, ref.energy(), rtol=1e-12)
     np.testing.assert_allclose(stuck, 1 - ref.slipping.reshape(2, -1).mean(1))

@@ -182,6 +182,7 @@ def test_plate_lowers_the_stability_limit():
 @pytest.mark.parametrize("integrator", ["verlet", "rk4"])
 @pytest.mark.parametrize("dim,bc", [(1, "periodic"), (2, "fixed")])
 def test_engine_matches_the_numpy_oracle_with_plate_and_friction(ts, dim, bc, integrator):
+    from oracle import step_with_oracle
     from taichi_slider.reference import ReferenceEngine
 
     scene = Scene(dim=dim, size=28 if dim == 1 else 14, bc=bc, mu=2.0, dt=0.05,
@@ -189,17 +190,7 @@ def test_engine_matches_the_numpy_oracle_with_plate_and_friction(ts, dim, bc, in
                   k_plate=0.3, v_plate=0.05, f_dynamic=0.1)
     engine = ts.Engine(scene)
     ref = ReferenceEngine(scene)
-    flips = 0
-    before = ref.slipping.copy()
-    for _ in range(4):
-        engine.advance(50)
-        ref.step(50)
-        state = engine.get_state()
-        np.testing.assert_array_equal(state.slipping, ref.slipping)
-        np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(state.v, ref.v, rtol=0, atol=1e-10)
-        flips += np.count_nonzero(ref.slipping != before)
-        before = ref.slipping.copy()
+    flips = step_with_oracle(engine, ref, rounds=4, steps=50, atol=1e-10)
     work, lost = engine.energy_flows()
     shape = (scene.realizations, -1)
     np.testing.assert_allclose(work, ref.work.reshape(shape).sum(1), rtol=1e-10)
