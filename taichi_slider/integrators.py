@@ -239,13 +239,29 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
 
 # ---------------------------------------------------------------------- passes
 @ti.func
+def less_friction(eng: ti.template(), I, f):
+    """Acceleration under the force ``f``: ``f`` less the dynamic friction in the
+    step's direction of motion (``f`` itself without friction)."""
+    acc = f
+    if ti.static(eng.has_friction):
+        acc = f - friction(eng) * eng.direction[I]
+    return acc
+
+
+@ti.func
+def start_acceleration(eng: ti.template(), I, v, f):
+    """At a step's start: fix the step's direction of motion (for the friction) from
+    ``v`` and ``f``, and return the acceleration under ``f``."""
+    if ti.static(eng.has_friction):
+        eng.direction[I] = direction_of(v, f)
+    return less_friction(eng, I, f)
+
+
+@ti.func
 def stage_acceleration(eng: ti.template(), a: ti.template(), I, x_plate):
     """Acceleration of block ``I`` at the stage positions ``a``: the applied force,
     less the dynamic friction in the step's direction of motion."""
-    acc = applied_force(eng, a, I, x_plate)
-    if ti.static(eng.has_friction):
-        acc = acc - friction(eng) * eng.direction[I]
-    return acc
+    return less_friction(eng, I, applied_force(eng, a, I, x_plate))
 
 
 @ti.func
@@ -261,12 +277,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         # Kick by half a step with the stored force F(x0), then drift a full step.
         v = eng.v[I]
         x = eng.x[I]
-        acc = eng.force[I]
-        if ti.static(eng.has_friction):
-            direction = direction_of(v, acc)
-            eng.direction[I] = direction
-            acc = acc - friction(eng) * direction
-        v_half = v + half_dt * acc
+        v_half = v + half_dt * start_acceleration(eng, I, v, eng.force[I])
         eng.v[I] = ti.select(slipping, v_half, v)
         eng.x[I] = ti.select(slipping, x + dt * v_half, x)
     elif ti.static(eng.passes[p] == "rules"):
@@ -275,24 +286,18 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         f1 = applied_force(eng, eng.x, I, plate_at(eng, t_end))
         if ti.static(eng.scene.integrator == "verlet"):
             v_half = eng.v[I]
-            a0 = f0
-            a1 = f1
-            if ti.static(eng.has_friction):
-                a0 = f0 - friction(eng) * eng.direction[I]
-                a1 = f1 - friction(eng) * eng.direction[I]
             x0 = x1 - dt * v_half          # the step's start, reconstructed
-            v0 = v_half - half_dt * a0
-            v1 = v_half + half_dt * a1     # second half kick
+            v0 = v_half - half_dt * less_friction(eng, I, f0)
+            v1 = v_half + half_dt * less_friction(eng, I, f1)     # second half kick
             stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now)
         else:
             stick_slip(eng, I, eng.stage_b[I], eng.stage_w[I], x1, eng.v[I], f0, f1,
                        dt, threshold, t_now)
     elif ti.static(eng.passes[p] == "shifts"):
         # Blocks that stuck move to their turning points (shift is zero elsewhere);
-        # correct the forces on them and on their neighbours by the same amount.
-        correction = spring_sum(eng, eng.shift, I)
-        if ti.static(eng.has_plate):
-            correction = correction - ti.cast(eng.options[None][0], eng.dtype) * eng.shift[I]
+        # correct the forces on them and on their neighbours by the same amount: the
+        # force of the shifts themselves (with a plate, its springs' part as well).
+        correction = applied_force(eng, eng.shift, I, ti.cast(0, eng.dtype))
         eng.force[I] = eng.force[I] + correction
         eng.x[I] = eng.x[I] + eng.shift[I]
         flag = eng.flag[I]
@@ -300,11 +305,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
     elif ti.static(eng.passes[p] == "rk_stage1"):
         x0 = eng.x[I]
         v0 = eng.v[I]
-        f0 = eng.force[I]
-        if ti.static(eng.has_friction):
-            direction = direction_of(v0, f0)
-            eng.direction[I] = direction
-            f0 = f0 - friction(eng) * direction
+        f0 = start_acceleration(eng, I, v0, eng.force[I])
         eng.acc_x[I] = v0
         eng.acc_v[I] = f0
         eng.stage_a[I] = ti.select(slipping, x0 + half_dt * v0, x0)
