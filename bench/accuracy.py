@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider.observe.steady import transient_length
+from taichi_slider.observe.steady import late_stuck_fraction, transient_length
 from taichi_slider.run import AccuracyWarning
 
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
@@ -69,8 +69,7 @@ def random_start(args, integrator, dtype, dt):
         warnings.simplefilter("ignore", AccuracyWarning)
         run = ts.simulate(scene)
     t = run.t
-    last = t >= 0.75 * t[-1]
-    cs_f = run.stuck_fraction[:, last].mean(axis=1)
+    cs_f = late_stuck_fraction(t, run.stuck_fraction)
     trans = np.array([transient_length(t, s, c) for s, c in zip(run.stuck_fraction, cs_f)])
     return {
         "integrator": integrator, "dtype": dtype, "dt": dt,

@@ -21,7 +21,8 @@ import numpy as np
 
 import figcommon
 import taichi_slider as ts
-from taichi_slider.observe import ClusterLifetimes, cluster_sizes, mean_cluster_size
+from taichi_slider.observe import (ClusterLifetimes, cluster_sizes, late_stuck_fraction,
+                                   mean_cluster_size)
 
 
 def run_scene(scene, progress, tracker=None, track_from=0.0):
@@ -50,8 +51,7 @@ def main(argv=None):
     data, rows = {}, []
 
     def row(kind, value, run, **extra):
-        last = run.t >= 0.75 * run.t[-1]
-        cs = run.stuck_fraction[:, last].mean(axis=1)
+        cs = late_stuck_fraction(run.t, run.stuck_fraction)
         r = dict(sweep=kind, value=value, cs_f=round(float(cs.mean()), 4),
                  cs_f_std=round(float(cs.std()), 4),
                  energy_final_over_initial=round(float(

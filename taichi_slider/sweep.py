@@ -230,15 +230,14 @@ def run_point(task: Task) -> dict:
 def point_row(point: Point, run: Run) -> dict:
     """The table row of a finished point."""
     from .observe import cluster_sizes, mean_cluster_size
-    from .observe.steady import transient_length
+    from .observe.steady import late_stuck_fraction, transient_length
 
     steady = run.info.get("steady")
     if steady and steady.get("reached"):
         cs_mean, cs_std = steady["stuck_fraction_mean"], steady["stuck_fraction_std"]
         transient = steady["t_steady"]
     else:
-        late = run.t >= 0.75 * run.t[-1]
-        per = run.stuck_fraction[:, late].mean(axis=1)
+        per = late_stuck_fraction(run.t, run.stuck_fraction)
         cs_mean, cs_std = float(per.mean()), float(per.std())
         lengths = [transient_length(run.t, s, level) for s, level in
                    zip(run.stuck_fraction, per)]

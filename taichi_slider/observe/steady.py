@@ -126,3 +126,13 @@ def transient_length(t: np.ndarray, stuck_fraction: np.ndarray, level: float,
     smooth = np.convolve(stuck_fraction, np.ones(width) / width, mode="valid")
     close = np.flatnonzero(np.abs(smooth - level) <= tolerance)
     return float(t[close[0] + width - 1]) if close.size else float("nan")
+
+
+def late_stuck_fraction(t: np.ndarray, stuck_fraction: np.ndarray,
+                        tail: float = 0.25) -> np.ndarray:
+    """Mean of each realization's ``Cs(T)`` over the last ``tail`` of the record
+    (``T >= (1 - tail) T_end``): the late value of a run not tested for steadiness.
+    Shape ``(R,)`` from ``stuck_fraction`` of shape ``(R, nT)``."""
+    t = np.asarray(t, dtype=float)
+    late = t >= (1.0 - tail) * t[-1]
+    return np.asarray(stuck_fraction, dtype=float)[:, late].mean(axis=1)
