@@ -19,7 +19,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import shutil
 import sys
 import time
 import warnings
@@ -29,7 +28,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .checkpoint import Checkpointer
 from .initial import State
+from .outputs import (check_output, json_safe, remove_path, remove_stale_temporaries,
+                      replace_atomically, temporary_sibling)
 from .scene import Scene
 
 SUMMARY = "summary.json"
@@ -95,7 +97,8 @@ class Run:
     @property
     def energy_relative_change(self) -> float:
         """Max over realizations of ``|E(t_end)/E(0) - 1|``."""
-        return float(np.max(np.abs(self.energy[:, -1] / self.energy[:, 0] - 1)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.max(np.abs(self.energy[:, -1] / self.energy[:, 0] - 1)))
 
     @property
     def energy_balance(self) -> np.ndarray:
@@ -111,12 +114,14 @@ class Run:
     @property
     def energy_balance_error(self) -> float:
         """Max over realizations and samples of ``|balance| / E(0)``."""
-        return float(np.max(np.abs(self.energy_balance / self.energy[:, :1])))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.max(np.abs(self.energy_balance / self.energy[:, :1])))
 
     @property
     def energy_relative_excursion(self) -> float:
         """Max over realizations and recorded times of ``|E(t)/E(0) - 1|``."""
-        return float(np.max(np.abs(self.energy / self.energy[:, :1] - 1)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.max(np.abs(self.energy / self.energy[:, :1] - 1)))
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` content."""
@@ -140,49 +145,67 @@ class Run:
 
     # ------------------------------------------------------------------ files
     def save(self, directory: str | os.PathLike, overwrite: bool = False) -> Path:
-        """Write the run into ``directory`` (created); atomic: a temporary sibling
-        directory is filled, then renamed, so no half-written run is ever left.
+        """Write the run into ``directory``; atomic: a temporary sibling directory is
+        filled, then renamed into place, so no half-written run is ever left, and an
+        old run being replaced goes only once the new one is complete.
 
-        Raises ``FileExistsError`` if ``directory`` exists and is not empty, unless
-        ``overwrite``.
+        Raises :class:`~taichi_slider.outputs.OutputError` if ``directory`` exists
+        (and is not an empty folder), unless ``overwrite``; even then only a run
+        directory of ours is replaced (never a folder or file of the user's, ``.``,
+        a parent of the working folder or a symbolic link).
         """
-        directory = Path(directory)
-        if directory.exists() and not overwrite and (
-                not directory.is_dir() or any(directory.iterdir())):
-            raise FileExistsError(f"{directory} exists and is not empty "
-                                  f"(use overwrite / --overwrite)")
+        directory = check_output(directory, overwrite=overwrite, kind="run")
         directory.parent.mkdir(parents=True, exist_ok=True)
-        tmp = directory.parent / f".{directory.name}.tmp-{os.getpid()}"
-        if tmp.exists():
-            shutil.rmtree(tmp)
+        remove_stale_temporaries(directory.parent, directory.name)
+        tmp = temporary_sibling(directory)
         tmp.mkdir()
         try:
-            (tmp / SUMMARY).write_text(json.dumps(self.summary(), indent=2) + "\n")
+            (tmp / SUMMARY).write_text(summary_json(self.summary()))
             flows = {k: a for k, a in (("work", self.work), ("dissipated", self.dissipated))
                      if a is not None}
             np.savez_compressed(tmp / SERIES, t=self.t, stuck_fraction=self.stuck_fraction,
                                 energy=self.energy, **flows)
             np.savez_compressed(tmp / STATE, x=self.state.x, v=self.state.v,
                                 slipping=self.state.slipping)
-            if directory.exists():
-                shutil.rmtree(directory) if directory.is_dir() else directory.unlink()
-            tmp.rename(directory)
+            replace_atomically(tmp, directory)
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            remove_path(tmp)
             raise
         return directory
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Run":
-        """Read a run written by :meth:`save`."""
+        """Read a run written by :meth:`save`.
+
+        Raises :class:`RunFileError` (a ``ValueError``) naming the file when one is
+        missing, truncated or inconsistent.
+        """
         directory = Path(directory)
-        summary = json.loads((directory / SUMMARY).read_text())
-        with np.load(directory / SERIES) as series:
-            t, stuck, energy = series["t"], series["stuck_fraction"], series["energy"]
-            work = series["work"] if "work" in series.files else None
-            dissipated = series["dissipated"] if "dissipated" in series.files else None
-        with np.load(directory / STATE) as state:
-            final = State(state["x"], state["v"], state["slipping"])
+        try:
+            summary = json.loads((directory / SUMMARY).read_text())
+            scene = Scene.from_dict(summary["scene"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise RunFileError(f"{directory / SUMMARY}: cannot read: "
+                               f"{type(exc).__name__}: {exc}") from None
+        try:
+            with np.load(directory / SERIES) as series:
+                t, stuck, energy = series["t"], series["stuck_fraction"], series["energy"]
+                work = series["work"] if "work" in series.files else None
+                dissipated = series["dissipated"] if "dissipated" in series.files else None
+        except Exception as exc:  # numpy raises several kinds for damaged files
+            raise RunFileError(f"{directory / SERIES}: cannot read: "
+                               f"{type(exc).__name__}: {exc}") from None
+        try:
+            with np.load(directory / STATE) as state:
+                final = State(state["x"], state["v"], state["slipping"])
+        except Exception as exc:
+            raise RunFileError(f"{directory / STATE}: cannot read: "
+                               f"{type(exc).__name__}: {exc}") from None
+        n_t = len(t)
+        if stuck.shape != (scene.realizations, n_t) or energy.shape != stuck.shape \
+                or final.x.shape != scene.shape:
+            raise RunFileError(f"{directory}: the series and state do not fit the scene "
+                               f"(R = {scene.realizations}, shape {scene.shape})")
         known = {"scene", "version", "stuck_fraction_final_mean", "stuck_fraction_final_std",
                  "energy_relative_change", "energy_relative_excursion",
                  "energy_initial_mean", "energy_balance_error", "wall_seconds",
@@ -190,14 +213,34 @@ class Run:
                  "block_updates_per_second", "steps", "t_final"}
         info = {k: v for k, v in summary.items() if k not in known}
         info["version"] = summary.get("version")
-        return cls(scene=Scene.from_dict(summary["scene"]), t=t, stuck_fraction=stuck,
-                   energy=energy, state=final, wall_seconds=summary["wall_seconds"],
-                   stepping_seconds=summary["stepping_seconds"],
-                   block_updates_per_second=summary["block_updates_per_second"],
+        return cls(scene=scene, t=t, stuck_fraction=stuck,
+                   energy=energy, state=final,
+                   wall_seconds=summary.get("wall_seconds") or 0.0,
+                   stepping_seconds=summary.get("stepping_seconds") or 0.0,
+                   block_updates_per_second=summary.get("block_updates_per_second") or 0.0,
                    info=info, work=work, dissipated=dissipated)
 
 
-def _progress_bar(total: int, enabled: bool):
+class RunFileError(ValueError):
+    """A run directory whose files are missing, damaged or inconsistent."""
+
+
+def summary_json(summary: dict[str, Any]) -> str:
+    """``summary.json``'s text: always valid JSON.  A number that is undefined for the
+    run (NaN or Inf, e.g. a relative change of a zero energy) is written ``null``, and
+    ``undefined`` maps its key to the reason."""
+    reasons: dict[str, str] = {}
+    clean = json_safe(summary, reasons)
+    if summary.get("energy_initial_mean") == 0:
+        for key in reasons:
+            if key.startswith("energy_"):
+                reasons[key] = "E(0) = 0: a change relative to the initial energy is undefined"
+    if reasons:
+        clean["undefined"] = {**clean.get("undefined", {}), **reasons}
+    return json.dumps(clean, indent=2, allow_nan=False) + "\n"
+
+
+def progress_bar(total: int, enabled: bool):
     if not enabled:
         return None
     try:
@@ -248,6 +291,86 @@ def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto"
     return Engine(scene, state=state, stepping=stepping)
 
 
+class Recorder:
+    """The samples of a run: time, energy and stuck fraction per realization, the
+    energy flows (scenes with a plate or friction) and the flag turnover (runs that
+    go on until steady).  One :meth:`sample` per recorded time."""
+
+    def __init__(self, scene: Scene, turnover: bool,
+                 on_record: Callable[[Any], None] | None = None):
+        self.scene = scene
+        self.flows = scene.has_plate or scene.has_friction
+        self.track_turnover = turnover
+        self.on_record = on_record
+        self.lists: dict[str, list] = {name: [] for name in
+                                       ("times", "energy", "stuck", "turnover", "work",
+                                        "dissipated")}
+        self._flags: np.ndarray | None = None
+
+    def resume(self, record: dict[str, list], engine) -> None:
+        """Continue the lists of a checkpoint."""
+        for name in self.lists:
+            self.lists[name] = list(record[name])
+        if self.track_turnover:
+            self._flags = engine.get_slipping()
+
+    def sample(self, engine) -> None:
+        """Record the engine's present state (raises SimulationError if not finite)."""
+        e, c = engine.measure()
+        engine.check_finite(e)
+        lists = self.lists
+        lists["times"].append(engine.steps_done * self.scene.dt)
+        lists["energy"].append(e)
+        lists["stuck"].append(c)
+        if self.flows:
+            w, d = engine.energy_flows()
+            lists["work"].append(w)
+            lists["dissipated"].append(d)
+        if self.track_turnover:
+            from .observe.steady import flag_turnover
+
+            now = engine.get_slipping()
+            lists["turnover"].append(np.full(self.scene.realizations, np.nan)
+                                     if self._flags is None
+                                     else flag_turnover(self._flags, now))
+            self._flags = now
+        if self.on_record is not None:
+            self.on_record(engine)
+
+    def array(self, name: str) -> np.ndarray:
+        """A recorded series as (R, nT) (``times``: (nT,))."""
+        values = np.array(self.lists[name])
+        return values if name == "times" else values.T
+
+
+def _limits(scene: Scene, until: UntilSteady | None) -> tuple[int, int | None, int | None]:
+    """Steps to ``t_end``, the cap of a run until steady (None: no cap) and the
+    steps between steady-state checks."""
+    n_steps = scene.n_steps
+    if until is None:
+        return n_steps, n_steps, None
+    cap = max(n_steps, int(round(until.t_cap / scene.dt))) \
+        if np.isfinite(until.t_cap) else None
+    check = max(scene.record_steps,
+                int(round((until.check_every or until.window / 4) / scene.dt)))
+    return n_steps, cap, check
+
+
+def provenance(engine) -> dict[str, Any]:
+    """How and where a run was made (``summary.json``'s provenance keys)."""
+    return {
+        "version": _version(),
+        "arch": engine.arch,
+        "stepping": engine.stepping,
+        **({"events": engine.event_counts} if hasattr(engine, "event_counts") else {}),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "python": platform.python_version(),
+        "taichi": ".".join(map(str, __import__("taichi").__version__)),
+        "numpy": np.__version__,
+        "machine": f"{platform.machine()} {os.cpu_count()} cpus",
+    }
+
+
 def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
              state: State | None = None, progress: bool = False,
              on_record: Callable[[Any], None] | None = None,
@@ -277,8 +400,11 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         the recorded sample at or after each multiple).  If it exists when the run
         starts, the run resumes from it, and ends bit for bit as an uninterrupted
         run would (time-stepping engines; the exact integrator restarts from the
-        checkpointed state, equal to rounding).  Written atomically; the caller
-        removes it once the run is saved.
+        checkpointed state, equal to rounding).  A checkpoint that does not load or
+        does not agree with the scene (clock, steps, record lengths) is set aside
+        (renamed, one :class:`~taichi_slider.outputs.DamagedFileWarning`) and the
+        run starts afresh.  Written atomically; the caller removes it once the run
+        is saved.
     checkpoint_every : float, optional
         Time between checkpoints (default ``t_end / 10``).
 
@@ -296,66 +422,29 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     compile_start = time.perf_counter()
     engine.compile()
     compile_seconds = time.perf_counter() - compile_start
-    checkpoint = Path(checkpoint) if checkpoint is not None else None
+    n_steps, cap_steps, check_steps = _limits(scene, until_steady)
+    recorder = Recorder(scene, until_steady is not None, on_record)
+    ckpt = Checkpointer(checkpoint, scene) if checkpoint is not None else None
     ckpt_steps = max(scene.record_steps, int(round(
         (checkpoint_every or scene.t_end / 10) / scene.dt)))
-
     every = scene.record_steps
-    n_steps = scene.n_steps
-    cap_steps = n_steps
-    if until_steady is not None and np.isfinite(until_steady.t_cap):
-        cap_steps = max(n_steps, int(round(until_steady.t_cap / scene.dt)))
-    elif until_steady is not None:
-        cap_steps = None
-    check_steps = max(every, int(round((until_steady.check_every or until_steady.window / 4)
-                                       / scene.dt))) if until_steady else None
-    times, energy, stuck, turnover, work, dissipated = [], [], [], [], [], []
-    flows = scene.has_plate or scene.has_friction
-    flags = [None]
     # Progress updates come at least ~100 times a run, never one launch per step.
     chunk = max(1, min(every, n_steps // 100))
-    bar = _progress_bar(cap_steps or n_steps, progress)
-    stepping_seconds = 0.0
-    steady = None
-    next_check = n_steps
-    earlier_wall = 0.0
-    resumed = checkpoint is not None and checkpoint.exists()
-    if resumed:
-        saved = _read_checkpoint(checkpoint, scene, engine)
-        times, energy, stuck = saved["times"], saved["energy"], saved["stuck"]
-        turnover, work, dissipated = saved["turnover"], saved["work"], saved["dissipated"]
+    stepping_seconds, earlier_wall, next_check = 0.0, 0.0, n_steps
+    saved = ckpt.load(engine, cap_steps) if ckpt is not None else None
+    if saved is not None:
+        recorder.resume(saved, engine)
         next_check = saved["next_check"]
         stepping_seconds = saved["stepping_seconds"]
         earlier_wall = saved["wall_seconds"]
-        if until_steady is not None:
-            flags[0] = engine.get_slipping()
+    next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
+    steady = None
+    bar = progress_bar(cap_steps or n_steps, progress)
+    try:
         if bar is not None:
             bar.update(engine.steps_done)
-    next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
-
-    def record():
-        e, c = engine.measure()
-        engine.check_finite(e)
-        times.append(engine.steps_done * scene.dt)
-        energy.append(e)
-        stuck.append(c)
-        if flows:
-            w, d = engine.energy_flows()
-            work.append(w)
-            dissipated.append(d)
-        if until_steady is not None:
-            from .observe.steady import flag_turnover
-
-            now = engine.get_slipping()
-            turnover.append(np.full(scene.realizations, np.nan) if flags[0] is None
-                            else flag_turnover(flags[0], now))
-            flags[0] = now
-        if on_record is not None:
-            on_record(engine)
-
-    try:
-        if not resumed:
-            record()
+        if saved is None:
+            recorder.sample(engine)
         while True:
             limit = n_steps if until_steady is None or engine.steps_done < n_steps \
                 else cap_steps
@@ -371,115 +460,73 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
                 stepping_seconds += time.perf_counter() - t0
                 if bar is not None:
                     bar.update(n)
-            record()
+            recorder.sample(engine)
             if until_steady is not None and engine.steps_done >= next_check:
                 next_check = engine.steps_done + check_steps
-                steady = _check_steady(times, stuck, turnover, until_steady)
+                steady = _check_steady(recorder, until_steady)
                 if steady is not None and steady.reached:
                     break
-            if checkpoint is not None and engine.steps_done >= next_ckpt:
+            if ckpt is not None and engine.steps_done >= next_ckpt:
                 next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
-                _write_checkpoint(checkpoint, scene, engine, dict(
-                    times=times, energy=energy, stuck=stuck, turnover=turnover,
-                    work=work, dissipated=dissipated, next_check=next_check,
+                ckpt.write(engine, dict(
+                    recorder.lists, next_check=next_check,
                     stepping_seconds=stepping_seconds,
                     wall_seconds=earlier_wall + time.perf_counter() - start))
     finally:
         if bar is not None:
             bar.close()
-    updates = scene.realizations * scene.n_blocks * engine.steps_done
-    info = {
-        "version": _version(),
-        "arch": engine.arch,
-        "stepping": engine.stepping,
-        "compile_seconds": compile_seconds,
-        **({"events": engine.event_counts} if hasattr(engine, "event_counts") else {}),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "python": platform.python_version(),
-        "taichi": ".".join(map(str, __import__("taichi").__version__)),
-        "numpy": np.__version__,
-        "machine": f"{platform.machine()} {os.cpu_count()} cpus",
-    }
+    info = dict(provenance(engine), compile_seconds=compile_seconds)
     if until_steady is not None:
-        if steady is None:
-            steady = _check_steady(times, stuck, turnover, until_steady)
-        reached = bool(steady is not None and steady.reached)
-        info["steady"] = {
-            "reached": reached, "cap_hit": not reached,
-            "t_steady": steady.t_steady if reached else None,
-            "stuck_fraction_mean": steady.value_mean if reached else None,
-            "stuck_fraction_std": steady.value_std if reached else None,
-            "window": until_steady.window, "tolerance": until_steady.tolerance,
-            "t_cap": until_steady.t_cap if np.isfinite(until_steady.t_cap) else None,
-        }
-    run = Run(scene=scene, t=np.array(times), stuck_fraction=np.array(stuck).T,
-              energy=np.array(energy).T, state=engine.get_state(),
+        info["steady"] = _steady_info(steady or _check_steady(recorder, until_steady),
+                                      until_steady)
+    updates = scene.realizations * scene.n_blocks * engine.steps_done
+    run = Run(scene=scene, t=recorder.array("times"),
+              stuck_fraction=recorder.array("stuck"), energy=recorder.array("energy"),
+              state=engine.get_state(),
               wall_seconds=earlier_wall + time.perf_counter() - start,
               stepping_seconds=stepping_seconds,
               block_updates_per_second=updates / max(stepping_seconds, 1e-12),
               info=info,
-              work=np.array(work).T if flows and scene.has_plate else None,
-              dissipated=np.array(dissipated).T if flows and scene.has_friction else None)
-    # Without plate work or friction the energy is conserved; with them it balances.
-    excursion = run.energy_balance_error
-    if excursion > ENERGY_WARNING:
-        what = "energy moved" if scene.conservative else "energy balance E - E0 - W + D"
-        message = (f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
-                   f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
-                   f"the time step is too large for these results to be trusted")
-        info["warnings"] = [message]
-        warnings.warn(message, AccuracyWarning, stacklevel=2)
+              work=recorder.array("work") if scene.has_plate else None,
+              dissipated=recorder.array("dissipated") if scene.has_friction else None)
+    _warn_accuracy(run)
     return run
 
 
-def _write_checkpoint(path: Path, scene: Scene, engine, record: dict) -> None:
-    """Engine state and the record so far, in one ``.npz``, atomically."""
-    if not hasattr(engine, "checkpoint"):       # the exact solver: its state will do
-        state = engine.get_state()
-        arrays = {"x": state.x, "v": state.v, "slipping": state.slipping,
-                  "time": np.array(engine.time), "steps_done": np.array(engine.steps_done)}
-    else:
-        arrays = engine.checkpoint()
-    arrays = {f"engine_{k}": v for k, v in arrays.items()}
-    for name in ("times", "energy", "stuck", "turnover", "work", "dissipated"):
-        arrays[f"record_{name}"] = np.array(record[name])
-    meta = {"scene": scene.to_dict(), "next_check": record["next_check"],
-            "stepping_seconds": record["stepping_seconds"],
-            "wall_seconds": record["wall_seconds"], "version": _version()}
-    arrays["meta"] = np.array(json.dumps(meta))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+def _steady_info(steady, until: UntilSteady) -> dict[str, Any]:
+    """``run.info["steady"]``: whether the criterion held, when, and the value."""
+    reached = bool(steady is not None and steady.reached)
+    return {
+        "reached": reached, "cap_hit": not reached,
+        "t_steady": steady.t_steady if reached else None,
+        "stuck_fraction_mean": steady.value_mean if reached else None,
+        "stuck_fraction_std": steady.value_std if reached else None,
+        "window": until.window, "tolerance": until.tolerance,
+        "t_cap": until.t_cap if np.isfinite(until.t_cap) else None,
+    }
 
 
-def _read_checkpoint(path: Path, scene: Scene, engine) -> dict:
-    """Restore ``engine`` from a checkpoint and return the record so far."""
-    with np.load(path, allow_pickle=False) as data:
-        meta = json.loads(str(data["meta"]))
-        if meta["scene"] != scene.to_dict():
-            raise ValueError(f"checkpoint {path} belongs to another scene; remove it "
-                             f"to start afresh")
-        engine_data = {k[len("engine_"):]: data[k] for k in data.files
-                       if k.startswith("engine_")}
-        record = {k[len("record_"):]: list(data[k]) for k in data.files
-                  if k.startswith("record_")}
-    if hasattr(engine, "restore"):
-        engine.restore(engine_data)
-    else:
-        engine.set_state(State(engine_data["x"], engine_data["v"],
-                               engine_data["slipping"]), float(engine_data["time"]))
-    record.update(next_check=meta["next_check"],
-                  stepping_seconds=meta["stepping_seconds"],
-                  wall_seconds=meta["wall_seconds"])
-    return record
+def _warn_accuracy(run: Run) -> None:
+    """Flag (``AccuracyWarning``, and ``run.info["warnings"]``) a run whose energy
+    moved (or, with plate work or friction, whose energy balance failed) by more than
+    :data:`ENERGY_WARNING` of E(0)."""
+    scene = run.scene
+    excursion = run.energy_balance_error
+    if not excursion > ENERGY_WARNING:
+        return
+    what = "energy moved" if scene.conservative else "energy balance E - E0 - W + D"
+    message = (f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
+               f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
+               f"the time step is too large for these results to be trusted")
+    run.info["warnings"] = [message]
+    warnings.warn(message, AccuracyWarning, stacklevel=3)
 
 
-def _check_steady(times, stuck, turnover, until: UntilSteady):
+def _check_steady(recorder: Recorder, until: UntilSteady):
     from .observe.steady import detect_steady_state
 
-    t = np.array(times)
+    t = recorder.array("times")
     if t[-1] - t[0] < until.window:
         return None
-    return detect_steady_state(t, np.array(stuck).T, until.window, until.tolerance,
-                               np.array(turnover).T, until.turnover_tolerance)
+    return detect_steady_state(t, recorder.array("stuck"), until.window, until.tolerance,
+                               recorder.array("turnover"), until.turnover_tolerance)

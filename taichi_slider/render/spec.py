@@ -151,7 +151,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
     """
     from .. import __version__
     from ..engine import Engine
-    from ..run import _progress_bar
+    from ..run import progress_bar
     from ..runtime import ensure_initialized
     from .frames import Renderer, caption, describe, montage
 
@@ -180,7 +180,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
         return caption(image, text)
 
     if kind == "steady":
-        bar = _progress_bar(scene.n_steps * len(spec.mu), progress)
+        bar = progress_bar(scene.n_steps * len(spec.mu), progress)
         images = []
         for mu in spec.mu:
             sub = scene.replace(mu=mu)
@@ -194,7 +194,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
         return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
 
     engine = Engine(scene)
-    bar = _progress_bar(scene.n_steps, progress)
+    bar = progress_bar(scene.n_steps, progress)
     try:
         if kind == "spacetime":
             renderer = Renderer(engine, columns=spec.columns, **opts)
