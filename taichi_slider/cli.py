@@ -1,7 +1,9 @@
 """The ``taichi-slider`` command line: thin over the Python API.
 
-Exit codes: 0 success, 2 bad input (one line on stderr, nothing written),
-3 the simulation failed (non-finite state).
+Exit codes: 0 success; 2 bad input or an error of the file system (one line on
+stderr naming the field or path; nothing half-written); 3 the simulation failed
+(non-finite state); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM (one line;
+finished work and the last checkpoint kept, temporaries removed).
 """
 
 from __future__ import annotations
@@ -57,7 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="time between recorded samples")
     run.add_argument("--stepping", choices=("auto", "ensemble", "lattice"), default="auto",
                      help="engine stepping strategy (default auto)")
-    run.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace an existing --out, if it is a run directory")
+    run.add_argument("--checkpoint-every", dest="checkpoint_every", type=float,
+                     metavar="T", help="checkpoint every T time units into "
+                     "OUT.checkpoint.npz; the same command resumes a killed run from it, "
+                     "bit for bit (needs --out)")
     run.add_argument("--no-progress", dest="progress", action="store_false",
                      help="no progress bar")
 
@@ -71,7 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("scenes", nargs="+", help="scene TOML file(s)")
     rend.add_argument("--out", help="output file (.png, .gif, .mp4); one scene only")
     rend.add_argument("--out-dir", default="media",
-                      help="folder for the [render] output names (default media)")
+                      help="folder for the [render] output names (default media); a "
+                      "scene file cannot name a place outside it")
+    rend.add_argument("--overwrite", action="store_true",
+                      help="replace existing pictures (only those taichi-slider wrote)")
     _add_scene_flags(rend)
     rend.add_argument("--kind", choices=KINDS)
     rend.add_argument("--color", choices=MODES, help="stuck/slipping, velocity or energy")
@@ -97,7 +107,16 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", help="sweep directory (default runs/sweeps/<file name>)")
     sweep.add_argument("--workers", type=int, default=1,
                        help="local worker processes (default 1: sequential)")
-    sweep.add_argument("--scheduler", help="Dask scheduler address, tcp://host:port")
+    sweep.add_argument("--scheduler", help="Dask scheduler address: tcp://host:port "
+                       "(unencrypted, unauthenticated: a trusted network only) or "
+                       "tls://host:port (with --tls-* or Dask's TLS configuration)")
+    sweep.add_argument("--tls-ca-file", dest="tls_ca_file",
+                       help="CA certificate of a tls:// scheduler")
+    sweep.add_argument("--tls-cert", dest="tls_cert", help="client certificate (PEM)")
+    sweep.add_argument("--tls-key", dest="tls_key", help="client private key (PEM)")
+    sweep.add_argument("--overwrite", action="store_true",
+                       help="replace a sweep folder holding another sweep (the new one "
+                       "replaces it once complete)")
     sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
     sweep.add_argument("--no-progress", dest="progress", action="store_false")
 
@@ -163,27 +182,58 @@ def default_out(scene: Scene) -> Path:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .engine import SimulationError
-    from .run import simulate
+    from .outputs import OutputLock, check_output
     from .runtime import init
 
     scene = scene_from_args(args)
     out = Path(args.out) if args.out else default_out(scene)
-    if out.exists() and not args.overwrite and (not out.is_dir() or any(out.iterdir())):
-        raise CliError(f"{out} exists and is not empty (use --overwrite)")
-    arch = init(args.arch)
+    checkpoint = None
+    if args.checkpoint_every is not None:
+        if not 0 < args.checkpoint_every < float("inf"):
+            raise CliError(f"--checkpoint-every {args.checkpoint_every:g}: must be a "
+                           f"finite time > 0")
+        if not args.out:
+            raise CliError("--checkpoint-every needs --out: the same command must find "
+                           "the checkpoint again")
+        checkpoint = out.with_name(f"{out.name}.checkpoint.npz")
+    check_output(out, overwrite=args.overwrite, kind="run")   # before any work
+    with OutputLock(out):
+        arch = init(args.arch)
+        if checkpoint is not None and checkpoint.exists():
+            print(f"taichi-slider: resuming from {checkpoint}", file=sys.stderr)
+        try:
+            run = _simulate_quietly(scene, args, checkpoint)
+        except SimulationError as exc:
+            print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt as exc:
+            kept = (f"; {checkpoint} resumes it (same command)"
+                    if checkpoint is not None and checkpoint.exists()
+                    else "; nothing written (--checkpoint-every makes a run resumable)")
+            raise Interrupted(getattr(exc, "signal_name", "SIGINT"), kept) from None
+        run.info["command"] = " ".join(["taichi-slider"] + list(args.argv))
+        run.save(out, overwrite=args.overwrite)
+        if checkpoint is not None:
+            checkpoint.unlink(missing_ok=True)
+    _report_run(run, out, arch)
+    return 0
+
+
+def _simulate_quietly(scene: Scene, args: argparse.Namespace, checkpoint: Path | None):
+    """``simulate`` with the CLI's options; the accuracy warning is reported after."""
     import warnings
 
-    from .run import AccuracyWarning
+    from .run import AccuracyWarning, simulate
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", AccuracyWarning)
-            run = simulate(scene, stepping=args.stepping, progress=args.progress)
-    except SimulationError as exc:
-        print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
-        return 3
-    run.info["command"] = " ".join(["taichi-slider"] + list(args.argv))
-    run.save(out, overwrite=args.overwrite)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        return simulate(scene, stepping=args.stepping, progress=args.progress,
+                        checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
+
+
+def _report_run(run, out: Path, arch: str) -> None:
+    """The one line that says what was written, and the warnings."""
+    scene = run.scene
     s = run.summary()
     events = run.info.get("events")
     cost = (f"{events['stick'] + events['slip']} events in {s['stepping_seconds']:.1f} s"
@@ -196,7 +246,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{s['energy_relative_change']:.3g}; {cost}")
     for message in run.info.get("warnings", []):
         print(f"taichi-slider: warning: {message}", file=sys.stderr)
-    return 0
 
 
 RENDER_FLAGS = {"kind": "kind", "color": "color", "scale": "scale", "columns": "columns",
@@ -221,10 +270,11 @@ def _cmd_render(args: argparse.Namespace) -> int:
         if args.out:
             path = Path(args.out)
         elif spec.output:
-            path = Path(args.out_dir) / spec.output
+            path = _inside(Path(args.out_dir), spec.output, name)
         else:
             raise CliError(f"{name}: no [render] output name; give --out FILE")
         resolve_kind(scene, spec, path)  # every job is checked before any runs
+        _check_picture(path, args.overwrite, [p for _, _, p in jobs])
         jobs.append((scene, spec, path))
     init(args.arch)
     command = " ".join(["taichi-slider"] + list(args.argv))
@@ -232,6 +282,31 @@ def _cmd_render(args: argparse.Namespace) -> int:
         written = render(scene, spec, path, progress=args.progress, command=command)
         print(f"wrote {written}")
     return 0
+
+
+def _inside(folder: Path, name: str, source: str) -> Path:
+    """``folder / name``, refused unless it stays inside ``folder`` (a scene file
+    names its picture; it cannot send it elsewhere)."""
+    path = folder / name
+    root = folder.resolve()
+    if Path(name).is_absolute() or ".." in Path(name).parts or \
+            not path.resolve().is_relative_to(root):
+        raise CliError(f"{source}: [render] output = {name!r} is outside the output "
+                       f"folder {folder}: give a name inside it, or --out FILE")
+    return path
+
+
+def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
+    """An existing picture is replaced only with --overwrite and only if ours; two
+    scenes never write one file."""
+    from .outputs import check_output
+
+    if path.resolve() in {p.resolve() for p in earlier}:
+        raise CliError(f"{path}: two scenes render to the same file")
+    check_output(path, overwrite=overwrite, kind="picture")
+    sidecar = Path(f"{path}.json")
+    if path.suffix.lower() != ".png" and sidecar.exists() and not path.exists():
+        raise CliError(f"{sidecar} exists without its animation: move it away first")
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -251,48 +326,136 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args) -> int:
     from .engine import SimulationError
-    from .sweep import Sweep, run_sweep
+    from .outputs import OutputLock
+    from .sweep import Sweep, check_sweep_output, run_sweep
 
     if args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be >= 1")
     if args.workers > 1 and args.scheduler:
         raise CliError("--workers and --scheduler: give one")
+    security = _security(args)
     sweep = Sweep.from_toml(args.sweep_file)          # every point validated first
     out = Path(args.out or Path("runs") / "sweeps" / Path(args.sweep_file).stem)
+    check_sweep_output(sweep, out, args.overwrite)     # before anything is written
     print(f"sweep {args.sweep_file}: {len(sweep.points)} point(s) into {out}",
           file=sys.stderr)
-    try:
-        rows = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
-                         arch=args.arch, progress=args.progress,
-                         log=lambda line: print(line, file=sys.stderr))
-    except SimulationError as exc:
-        print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
-        return 3
+    with OutputLock(out):
+        try:
+            rows = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
+                             arch=args.arch, progress=args.progress,
+                             log=_sweep_log(args.progress), overwrite=args.overwrite,
+                             security=security)
+        except SimulationError as exc:
+            print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt as exc:
+            raise Interrupted(getattr(exc, "signal_name", "SIGINT"),
+                              f"; finished points and checkpoints kept in {out}: the "
+                              f"same command resumes") from None
     print(f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
           f"cluster_size.png")
     return 0
 
 
+def _sweep_log(progress: bool):
+    """One line per finished point, printed above the progress bar."""
+    def log(line: str) -> None:
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            print(line, file=sys.stderr)
+            return
+        tqdm.write(line, file=sys.stderr)
+    return log
+
+
+def _security(args):
+    """Dask's TLS settings from --tls-*, or None (Dask's own configuration)."""
+    given = [args.tls_ca_file, args.tls_cert, args.tls_key]
+    if not any(given):
+        return None
+    if not all(given):
+        raise CliError("--tls-ca-file, --tls-cert and --tls-key go together")
+    if not (args.scheduler or "").startswith("tls://"):
+        raise CliError("--tls-* need a tls:// --scheduler")
+    for name in given:
+        if not Path(name).is_file():
+            raise CliError(f"{name}: no such file")
+    from distributed import Security
+
+    return Security(tls_ca_file=args.tls_ca_file, tls_client_cert=args.tls_cert,
+                    tls_client_key=args.tls_key, require_encryption=True)
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM: reported in one line, exit 130 or 143."""
+
+    def __init__(self, signal_name: str, detail: str = ""):
+        super().__init__(f"interrupted ({signal_name}){detail}")
+        self.signal_name = signal_name
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so that cleanup runs as for Ctrl-C."""
+
+    signal_name = "SIGTERM"
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an error of the file system, naming the path."""
+    where = exc.filename if exc.filename is not None else ""
+    if exc.filename2 is not None:
+        where = f"{where} -> {exc.filename2}"
+    text = exc.strerror or str(exc)
+    return f"{where}: {text}" if where else " ".join(text.split())
+
+
+COMMANDS = {"run": "_cmd_run", "render": "_cmd_render", "view": "_cmd_view",
+            "sweep": "_cmd_sweep"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import signal
+
+    from .outputs import one_line_warnings
+
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv
+    one_line_warnings()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) \
+        if threading_is_main() else None
     try:
-        if args.command == "run":
-            return _cmd_run(args)
-        if args.command == "render":
-            return _cmd_render(args)
-        if args.command == "view":
-            return _cmd_view(args)
-        if args.command == "sweep":
-            return _cmd_sweep(args)
-    except (CliError, ValueError, FileExistsError, FileNotFoundError) as exc:
+        return globals()[COMMANDS[args.command]](args)
+    except Interrupted as exc:
+        print(f"taichi-slider: {exc}", file=sys.stderr)
+        return 143 if exc.signal_name == "SIGTERM" else 130
+    except KeyboardInterrupt as exc:
+        name = getattr(exc, "signal_name", "SIGINT")
+        print(f"taichi-slider: interrupted ({name})", file=sys.stderr)
+        return 143 if name == "SIGTERM" else 130
+    except (CliError, ValueError) as exc:
         message = " ".join(str(exc).split())
         print(f"taichi-slider: error: {message}", file=sys.stderr)
         return 2
-    parser.error(f"unknown command {args.command!r}")
-    return 2
+    except OSError as exc:
+        print(f"taichi-slider: error: {_os_error(exc)}", file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def threading_is_main() -> bool:
+    """Signal handlers can only be set from the main thread."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -68,8 +68,11 @@ def is_sweep_dir(path: Path) -> bool:
     if path.is_symlink() or not path.is_dir():
         return False
     names = {p.name for p in path.iterdir() if not p.name.startswith(".")}
-    return SWEEP_MARKER in names and names <= SWEEP_ENTRIES and \
-        _json_has(path / SWEEP_MARKER, "points")
+    if not names or not names <= SWEEP_ENTRIES:
+        return False
+    if SWEEP_MARKER in names:
+        return _json_has(path / SWEEP_MARKER, "points")
+    return (path / "points").is_dir()   # a sweep interrupted before it wrote sweep.json
 
 
 def is_our_picture(path: Path) -> bool:
@@ -304,6 +307,19 @@ class OutputLock:
         self.release()
 
 
+def one_line_warnings(prefix: str = "taichi-slider: warning: ") -> None:
+    """Print this process's warnings as one line each (``prefix`` + message), the
+    form the command line uses for everything it reports."""
+    import sys
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"{prefix}{text}", file=file or sys.stderr)
+
+    warnings.showwarning = show
+
+
 # ---------------------------------------------------------------------- JSON
 def json_safe(value: Any, reasons: dict[str, str] | None = None,
               where: str = "") -> Any:
@@ -324,4 +340,4 @@ def json_safe(value: Any, reasons: dict[str, str] | None = None,
 __all__ = ["OutputError", "OutputExists", "OutputLocked", "OutputLock", "DamagedFileWarning",
            "check_output", "replace_atomically", "remove_stale_temporaries",
            "set_aside", "is_run_dir", "is_sweep_dir", "is_our_picture", "json_safe",
-           "temporary_sibling", "pid_alive", "protected", "remove_path"]
+           "temporary_sibling", "pid_alive", "protected", "remove_path", "one_line_warnings"]

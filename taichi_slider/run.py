@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import sys
@@ -270,10 +271,22 @@ class UntilSteady:
     turnover_tolerance: float = 0.1
 
     def __post_init__(self):
-        if not self.window > 0:
-            raise ValueError(f"UntilSteady.window = {self.window!r}: must be > 0")
-        if not self.tolerance > 0:
-            raise ValueError(f"UntilSteady.tolerance = {self.tolerance!r}: must be > 0")
+        for name in ("window", "tolerance", "t_cap", "check_every", "turnover_tolerance"):
+            value = getattr(self, name)
+            if value is None and name == "check_every":
+                continue
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or \
+                    math.isnan(value):
+                raise ValueError(f"UntilSteady.{name} = {value!r}: must be a number")
+            object.__setattr__(self, name, float(value))
+        for name in ("window", "tolerance", "check_every", "turnover_tolerance"):
+            value = getattr(self, name)
+            if value is not None and not 0 < value < math.inf:
+                raise ValueError(f"UntilSteady.{name} = {value!r}: must be a finite "
+                                 f"number > 0")
+        if not self.t_cap > 0:
+            raise ValueError(f"UntilSteady.t_cap = {self.t_cap!r}: must be > 0 (inf: "
+                             f"no cap)")
 
 
 def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto",
@@ -476,6 +489,8 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         if bar is not None:
             bar.close()
     info = dict(provenance(engine), compile_seconds=compile_seconds)
+    if ckpt is not None:
+        info["resumed_from_checkpoint"] = saved is not None
     if until_steady is not None:
         info["steady"] = _steady_info(steady or _check_steady(recorder, until_steady),
                                       until_steady)

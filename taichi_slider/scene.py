@@ -70,11 +70,28 @@ def stability_limit(integrator: str, dim: int, k_plate: float = 0.0) -> float:
     return STABILITY_DT_OMEGA[integrator] / math.sqrt(OMEGA_MAX[dim] ** 2 + k_plate)
 
 
+#: Most time steps a scene may ask for (t_end / dt): ~1 year of stepping at 10^4
+#: steps/s; far beyond it is a typing error (dt = 1e-300), not a plan.
+MAX_STEPS = 1e12
+#: Most steps between recorded samples (one kernel launch takes at most 2^31 - 1).
+MAX_RECORD_STEPS = 2**31 - 1
+#: Largest mu in float32: sqrt(mu) displacements and mu energies stay far below
+#: float32's 3.4e38 (and their squares and sums below overflow).
+MAX_MU_F32 = 1e30
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
     """The tables of a TOML file; ``ValueError`` naming the file if it is malformed."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder, not a TOML file")
     try:
-        return tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text (byte {exc.start}): a TOML file is "
+                         f"UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: malformed TOML: {exc}") from None
 
@@ -241,6 +258,16 @@ class Scene:
                   f"limit of {self.integrator} in {self.dim}D{extra}")
         if self.t_end < self.dt:
             _fail("t_end", self.t_end, f"must be >= dt = {self.dt:g}")
+        if self.t_end / self.dt > MAX_STEPS:
+            _fail("dt", self.dt, f"t_end / dt = {self.t_end / self.dt:.3g} steps: more "
+                  f"than {MAX_STEPS:.0e}; use a larger dt (or a shorter t_end)")
+        if self.record_interval / self.dt > MAX_RECORD_STEPS:
+            _fail("record_interval", self.record_interval, f"{self.record_interval / self.dt:.3g} "
+                  f"steps between samples: at most {MAX_RECORD_STEPS}")
+        if self.dtype == "f32" and self.mu > MAX_MU_F32:
+            _fail("mu", self.mu, f"beyond float32's range (displacements ~ sqrt(mu), "
+                  f"energies ~ mu): at most {MAX_MU_F32:.0e} with dtype = 'f32'; use "
+                  f"dtype = 'f64'")
         if self.realizations < 1:
             _fail("realizations", self.realizations, "must be >= 1")
         if self.seed < 0:
@@ -352,6 +379,9 @@ class Scene:
         """
         path = Path(path)
         data = read_toml(path)
+        if not data:
+            raise ValueError(f"{path}: empty scene file (no fields); leave the file out "
+                             f"to run the default scene")
         if "scene" in data and isinstance(data["scene"], dict):
             data = data["scene"]
         else:

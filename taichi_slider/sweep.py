@@ -31,13 +31,16 @@ scheduler (``scheduler``); each worker process initialises Taichi once.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
+import io
 import itertools
 import json
 import math
 import os
 import re
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +49,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .outputs import (OutputError, check_output, is_sweep_dir, remove_path,
+                      remove_stale_temporaries, replace_atomically, set_aside,
+                      temporary_sibling)
 from .run import Run, UntilSteady, simulate
 from .scene import Scene, read_toml
 
@@ -53,6 +59,7 @@ SWEEP_KEYS = {"points", "checkpoint_interval", "steady"}
 STEADY_KEYS = {f.name for f in dataclasses.fields(UntilSteady)}
 RESULTS_CSV = "results.csv"
 RESULTS_NC = "results.nc"
+SWEEP_JSON = "sweep.json"
 #: Columns of the table besides the swept fields.
 COLUMNS = ("realizations", "cs_f_mean", "cs_f_std", "mean_cluster_size",
            "transient_length", "steady_reached", "energy_change", "wall_seconds")
@@ -98,7 +105,7 @@ class Sweep:
             data = read_toml(path)
         except ValueError as error:
             raise SweepError(str(error)) from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(_resolve_initial_files(data, path.parent), source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "sweep") -> "Sweep":
@@ -159,9 +166,10 @@ class Sweep:
             except (TypeError, ValueError) as error:
                 raise SweepError(f"{source}: [sweep.steady]: {error}") from None
         if interval is not None and not (isinstance(interval, (int, float))
-                                         and not isinstance(interval, bool) and interval > 0):
+                                         and not isinstance(interval, bool)
+                                         and 0 < interval < math.inf):
             raise SweepError(f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
-                             f"be a number > 0")
+                             f"be a finite number > 0")
         points = []
         for i, values in enumerate(combos):
             try:
@@ -170,8 +178,59 @@ class Sweep:
                 raise SweepError(f"{source}: point {i} ({_describe(values)}): {error}") \
                     from None
             points.append(Point(_key(i, values), values, scene))
+        _refuse_duplicates(points, source)
+        _check_initial_files(points, source)
         return cls(base=base, axes=axes, points=tuple(points), until=until,
                    checkpoint_interval=interval, source=source)
+
+
+def _resolve_initial_files(data: dict, folder: Path) -> dict:
+    """A relative ``initial_file`` (in ``[scene]`` or a point) is the sweep file's
+    neighbour, as in a scene file."""
+    def resolved(table):
+        name = table.get("initial_file") if isinstance(table, dict) else None
+        if isinstance(name, str) and name and not Path(name).is_absolute():
+            return dict(table, initial_file=str(folder / name))
+        return table
+
+    data = dict(data)
+    if isinstance(data.get("scene"), dict):
+        data["scene"] = resolved(data["scene"])
+    spec = data.get("sweep")
+    if isinstance(spec, dict):
+        spec = dict(spec)
+        if isinstance(spec.get("initial_file"), list):
+            spec["initial_file"] = [resolved({"initial_file": v})["initial_file"]
+                                    for v in spec["initial_file"]]
+        if isinstance(spec.get("points"), list):
+            spec["points"] = [resolved(p) for p in spec["points"]]
+        data["sweep"] = spec
+    return data
+
+
+def _refuse_duplicates(points: list[Point], source: str) -> None:
+    """Two points with the same scene would run twice and collide in the tables."""
+    seen: dict[str, int] = {}
+    for i, point in enumerate(points):
+        key = json.dumps(point.scene.to_dict(), sort_keys=True)
+        if key in seen:
+            raise SweepError(f"{source}: points {seen[key]} ({_describe(points[seen[key]].values)}) "
+                             f"and {i} ({_describe(point.values)}) are the same scene: "
+                             f"list each value once")
+        seen[key] = i
+
+
+def _check_initial_files(points: list[Point], source: str) -> None:
+    """Every ``initial = "file"`` point's file loads and fits its scene, now."""
+    from .initial import file_state
+
+    for i, point in enumerate(points):
+        if point.scene.initial == "file":
+            try:
+                file_state(point.scene)
+            except (OSError, ValueError) as error:
+                raise SweepError(f"{source}: point {i} ({_describe(point.values)}): "
+                                 f"{error}") from None
 
 
 def _describe(values: dict) -> str:
@@ -200,31 +259,44 @@ def run_point(task: Task) -> dict:
     """Run one point (or find it done) and return its table row.
 
     Runs in whichever process executes it: Taichi is initialised there once (later
-    points reuse it).  The run is saved atomically; its checkpoint is removed after.
+    points reuse it).  A finished point whose files do not load (or belong to another
+    scene) is set aside and run again; a damaged checkpoint is set aside and the point
+    restarts.  The run is saved atomically; its checkpoint is removed after.
     """
     from .runtime import ensure_initialized
 
     out = Path(task.out)
     done = out / "points" / task.key
-    if (done / "summary.json").exists():
-        return {"key": task.key, "status": "skipped"}
     scene = Scene.from_dict(task.scene)
+    if done.exists() or done.is_symlink():
+        why = _finished_point_problem(done, scene)
+        if why is None:
+            return {"key": task.key, "status": "skipped"}
+        set_aside(done, why)
     if scene.integrator != "exact":
         ensure_initialized(task.arch)
     checkpoint = out / "checkpoints" / f"{task.key}.npz"
-    # A checkpoint being written when its process was killed never got its name:
-    # remove such leftovers, never read them.
-    for stale in checkpoint.parent.glob(f".{checkpoint.name}.tmp-*"):
-        stale.unlink(missing_ok=True)
-    resumed = checkpoint.exists()
     until = UntilSteady(**task.until) if task.until else None
     run = simulate(scene, until_steady=until, checkpoint=checkpoint,
                    checkpoint_every=task.checkpoint_interval)
+    resumed = run.info.get("resumed_from_checkpoint", False)
     run.info["sweep_point"] = task.key
-    run.info["resumed_from_checkpoint"] = resumed
-    run.save(done, overwrite=True)
+    run.save(done)
     checkpoint.unlink(missing_ok=True)
     return {"key": task.key, "status": "resumed" if resumed else "ran"}
+
+
+def _finished_point_problem(done: Path, scene: Scene) -> str | None:
+    """Why a point's run directory cannot be used as finished, or None."""
+    if done.is_symlink() or not done.is_dir():
+        return "not a run directory"
+    try:
+        run = Run.load(done)
+    except ValueError as error:
+        return f"damaged run ({' '.join(str(error).split())})"
+    if run.scene != scene:
+        return "a run of another scene"
+    return None
 
 
 def point_row(point: Point, run: Run) -> dict:
@@ -256,53 +328,130 @@ def point_row(point: Point, run: Run) -> dict:
 
 
 # ---------------------------------------------------------------------- the sweep
-def _init_worker(arch: str) -> None:
+def _init_worker(arch: str, parent: int) -> None:
+    """A pool worker: ends with its parent (any signal, even SIGKILL), leaves Ctrl-C
+    to the parent, prints warnings in one line, and starts Taichi."""
+    from .outputs import one_line_warnings
     from .runtime import ensure_initialized
+
+    _die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_line_warnings()
     ensure_initialized(arch)
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this process when ``parent`` does: the kernel's parent-death signal where
+    Linux has it, and a watchdog thread everywhere (it sees the parent change)."""
+    import threading
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the watchdog alone
+        pass
+    if os.getppid() != parent:          # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="taichi-slider-watchdog").start()
 
 
 def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, arch: str = "cpu", progress: bool = False,
-              log: Callable[[str], None] | None = None) -> list[dict]:
+              log: Callable[[str], None] | None = None, overwrite: bool = False,
+              security: Any = None) -> list[dict]:
     """Run every unfinished point of ``sweep`` into ``out`` and write the results.
 
     Parameters
     ----------
     sweep : Sweep
     out : path
-        Sweep directory (created; reused to resume).
+        Sweep directory (created; reused to resume).  A folder that is not empty and
+        not a sweep directory is refused; so is a sweep directory of another sweep
+        (a point of the same name with another scene, or other steady-state rules),
+        unless ``overwrite``.
     workers : int
-        Local worker processes (1: run here, sequentially).
+        Local worker processes (1: run here, sequentially).  The workers end when
+        this process ends, whatever ends it.
     scheduler : str, optional
-        Address of a Dask distributed scheduler (``tcp://host:port``); the points
-        become tasks on its workers, which must see ``out`` (a shared filesystem).
-        Run the workers with one thread each (``dask worker --nthreads 1``).
+        Address of a Dask distributed scheduler (``tcp://host:port``, or
+        ``tls://host:port`` with ``security``); the points become tasks on its
+        workers, which must see ``out`` (a shared filesystem).  Run the workers with
+        one thread each (``dask worker --nthreads 1``).  Traffic to a ``tcp://``
+        scheduler is neither encrypted nor authenticated: anyone who reaches its port
+        can run code on the workers.
     arch : str
         Taichi backend of every worker.
     progress : bool
         A progress bar over the points.
     log : callable, optional
         Called with one line per finished point.
+    overwrite : bool
+        Replace ``out`` (a sweep directory) by a fresh run of ``sweep``: the new
+        sweep runs in a hidden sibling, which replaces ``out`` once complete.
+    security : distributed.Security, optional
+        Dask's TLS settings for a ``tls://`` scheduler (default: Dask's configuration).
 
     Returns
     -------
     list of dict
         The table, one row per point (also written to ``results.csv``).
+
+    Raises
+    ------
+    OutputError
+        ``out`` may not be used (see above).
+    KeyboardInterrupt
+        On Ctrl-C (or SIGTERM turned into it by the CLI): the workers are stopped,
+        temporaries removed; finished points and checkpoints stay.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "points").mkdir(exist_ok=True)
-    tasks = [Task(str(out), p.key, p.scene.to_dict(),
+    final = check_sweep_output(sweep, out, overwrite)
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(_connect(scheduler, security)) if scheduler else None
+        return _run_into(sweep, final, _target(sweep, final, overwrite, prepare=True),
+                         client=client, workers=workers, arch=arch, progress=progress,
+                         log=log, how={"workers": workers, "scheduler": scheduler,
+                                       "arch": arch})
+
+
+def check_sweep_output(sweep: Sweep, out: str | os.PathLike, overwrite: bool) -> Path:
+    """Check, before anything is written, that ``sweep`` may run into ``out``
+    (:class:`~taichi_slider.outputs.OutputError` otherwise); return it as a Path."""
+    final = check_output(out, overwrite=overwrite, kind="sweep")
+    _target(sweep, final, overwrite)
+    return final
+
+
+def _connect(scheduler: str, security: Any):
+    """A Dask client of ``scheduler`` (OSError if it cannot be reached in 5 s)."""
+    from dask.distributed import Client
+
+    if security is not None and not scheduler.startswith("tls://"):
+        raise SweepError(f"scheduler {scheduler!r}: TLS settings need a tls:// address")
+    return Client(scheduler, security=security, timeout="5s")
+
+
+def _run_into(sweep: Sweep, final: Path, target: Path, *, client: Any, workers: int,
+              arch: str, progress: bool, log: Callable[[str], None] | None,
+              how: dict) -> list[dict]:
+    """Run the points into ``target``, write the results, and put ``target`` at
+    ``final`` if it is a staging folder."""
+    (target / "points").mkdir(parents=True, exist_ok=True)
+    _write_definition(sweep, target)
+    tasks = [Task(str(target), p.key, p.scene.to_dict(),
                   dataclasses.asdict(sweep.until) if sweep.until else None,
                   sweep.checkpoint_interval, arch) for p in sweep.points]
     log = log or (lambda line: None)
-    bar = None
-    if progress:
-        try:
-            from tqdm.auto import tqdm
-            bar = tqdm(total=len(tasks), unit="point", file=sys.stderr)
-        except ImportError:  # pragma: no cover
-            pass
+    bar = _points_bar(len(tasks), progress)
     started = time.perf_counter()
 
     def finished(result):
@@ -311,33 +460,147 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int = 1,
             bar.update(1)
 
     try:
-        if scheduler:
-            from dask.distributed import Client, as_completed
-
-            with Client(scheduler) as client:
-                futures = client.map(run_point, tasks, pure=False,
-                                     key=[f"taichi-slider-{t.key}" for t in tasks])
-                for future in as_completed(futures):
-                    finished(future.result())
+        if client is not None:
+            _run_dask(tasks, client, finished)
         elif workers > 1:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                                     initargs=(arch,)) as pool:
-                for future in as_completed([pool.submit(run_point, t) for t in tasks]):
-                    finished(future.result())
+            _run_pool(tasks, workers, arch, finished)
         else:
             for task in tasks:
                 finished(run_point(task))
+    except BaseException:
+        _remove_temporaries(target)
+        raise
     finally:
         if bar is not None:
             bar.close()
-    rows = [point_row(p, Run.load(out / "points" / p.key)) for p in sweep.points]
-    write_results(sweep, out, rows, seconds=time.perf_counter() - started,
-                  how={"workers": workers, "scheduler": scheduler, "arch": arch})
+    rows = [point_row(p, Run.load(target / "points" / p.key)) for p in sweep.points]
+    write_results(sweep, target, rows, seconds=time.perf_counter() - started, how=how)
+    if target != final:
+        replace_atomically(target, final)
     return rows
+
+
+def _points_bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover
+        return None
+    return tqdm(total=total, unit="point", file=sys.stderr)
+
+
+def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) -> None:
+    from dask.distributed import as_completed
+
+    futures = client.map(run_point, tasks, pure=False,
+                         key=[f"taichi-slider-{t.key}" for t in tasks])
+    try:
+        for future in as_completed(futures):
+            finished(future.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+def _run_pool(tasks: list[Task], workers: int, arch: str,
+              finished: Callable[[dict], None]) -> None:
+    """The points on a local spawn pool whose workers end with this process."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                               initargs=(arch, os.getpid()))
+    try:
+        for future in as_completed([pool.submit(run_point, t) for t in tasks]):
+            finished(future.result())
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for child in multiprocessing.active_children():
+            child.terminate()
+        for child in multiprocessing.active_children():
+            child.join(timeout=10)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _remove_temporaries(target: Path) -> None:
+    """What interrupted writers left: temporary checkpoints, runs and tables."""
+    for folder in (target, target / "points", target / "checkpoints"):
+        remove_stale_temporaries(folder)
+
+
+def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> Path:
+    """The folder to run into: ``out`` itself, or with ``overwrite`` a hidden sibling
+    that replaces it at the end (``prepare``: a stale one of another sweep is
+    removed).  A sweep directory of another sweep is refused."""
+    fresh = not out.exists() or not any(out.iterdir())
+    if fresh:
+        return out
+    if overwrite:
+        stage = out.parent / f".{out.name}.overwrite"
+        if prepare and stage.exists() and (not is_sweep_dir(stage)
+                                           or _conflict(sweep, stage)):
+            remove_path(stage)
+        return stage
+    conflict = _conflict(sweep, out)
+    if conflict:
+        raise OutputError(f"{out} holds another sweep ({conflict}): use another --out, "
+                          f"or --overwrite to replace it")
+    return out
+
+
+def _definition(sweep: Sweep) -> dict:
+    return {"source": sweep.source, "base": sweep.base, "axes": sweep.axes,
+            "points": [p.values for p in sweep.points],
+            "point_scenes": {p.key: p.scene.to_dict() for p in sweep.points},
+            "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
+            "checkpoint_interval": sweep.checkpoint_interval}
+
+
+def _conflict(sweep: Sweep, out: Path) -> str | None:
+    """How the sweep recorded in ``out`` differs from ``sweep`` where it matters (a
+    point's scene, the steady-state rules), or None: then ``out`` is resumed."""
+    if not (out / SWEEP_JSON).exists():
+        return None                     # interrupted before sweep.json: points checked one by one
+    try:
+        old = json.loads((out / SWEEP_JSON).read_text())
+    except (OSError, ValueError):
+        return f"unreadable {SWEEP_JSON}"
+    until = dataclasses.asdict(sweep.until) if sweep.until else None
+    if json.loads(json.dumps(until)) != old.get("until_steady"):
+        return "other [sweep.steady] rules"
+    scenes = old.get("point_scenes", {})
+    for point in sweep.points:
+        if point.key in scenes and scenes[point.key] != point.scene.to_dict():
+            return f"point {point.key} has another scene"
+    return None
+
+
+def _write_definition(sweep: Sweep, target: Path) -> None:
+    """``sweep.json`` from the start: what the folder holds (results come at the end)."""
+    path = target / SWEEP_JSON
+    meta: dict = {}
+    if path.exists():
+        try:
+            meta = json.loads(path.read_text())
+        except ValueError:
+            meta = {}
+    meta.update(_definition(sweep))
+    meta.setdefault("invocations", [])
+    write_text_atomically(path, json.dumps(meta, indent=2, default=str) + "\n")
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary sibling, then rename it into place."""
+    tmp = temporary_sibling(path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        remove_path(tmp)
+        raise
 
 
 # ---------------------------------------------------------------------- outputs
@@ -346,30 +609,26 @@ def write_results(sweep: Sweep, out: Path, rows: list[dict], seconds: float,
     """``results.csv``, ``results.nc``, the plots and ``sweep.json``."""
     names = sweep.names
     columns = names + ["key"] + list(COLUMNS)
-    tmp = out / f".{RESULTS_CSV}.tmp"
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, out / RESULTS_CSV)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomically(out / RESULTS_CSV, buffer.getvalue())
     dataset_written = _write_dataset(sweep, out, rows)
     fits = _plots(sweep, out, rows)
     # Every invocation (first run, resumptions, reruns that skip) is kept.
     invocations = []
-    if (out / "sweep.json").exists():
+    if (out / SWEEP_JSON).exists():
         try:
-            invocations = json.loads((out / "sweep.json").read_text()).get("invocations", [])
+            invocations = json.loads((out / SWEEP_JSON).read_text()).get("invocations", [])
         except ValueError:
             invocations = []
     invocations.append({"seconds": seconds, **how,
                         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-    meta = {"source": sweep.source, "base": sweep.base, "axes": sweep.axes,
-            "points": [p.values for p in sweep.points],
-            "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
-            "checkpoint_interval": sweep.checkpoint_interval, "fits": fits,
+    meta = {**_definition(sweep), "fits": fits,
             "dataset": RESULTS_NC if dataset_written else None,
             "invocations": invocations}
-    (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    write_text_atomically(out / SWEEP_JSON, json.dumps(meta, indent=2, default=str) + "\n")
 
 
 def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
@@ -396,9 +655,13 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
                     **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names}})
     dataset.attrs["source"] = sweep.source
     dataset.attrs["base_scene"] = json.dumps(sweep.base)
-    tmp = out / f".{RESULTS_NC}.tmp"
-    dataset.to_netcdf(tmp, engine="scipy")
-    os.replace(tmp, out / RESULTS_NC)
+    tmp = temporary_sibling(out / RESULTS_NC)
+    try:
+        dataset.to_netcdf(tmp, engine="scipy")
+        os.replace(tmp, out / RESULTS_NC)
+    except BaseException:
+        remove_path(tmp)
+        raise
     return True
 
 
@@ -484,4 +747,5 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
 
 
 __all__ = ["Sweep", "SweepError", "Point", "Task", "run_point", "run_sweep", "point_row",
+           "check_sweep_output",
            "power_law", "write_results"]

@@ -92,7 +92,12 @@ class RenderSpec:
         if self.kind == "steady" and self.mu is None:
             _fail("mu", self.mu, "kind = 'steady' needs a list of mu")
         if self.output is not None:
+            if not isinstance(self.output, str) or not self.output:
+                _fail("output", self.output, "must be a file name")
             check_suffix(self.output)
+            if Path(self.output).is_absolute() or ".." in Path(self.output).parts:
+                _fail("output", self.output, "must be a name inside the output folder "
+                      "(no absolute path, no '..')")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -136,6 +141,9 @@ def resolve_kind(scene, spec: RenderSpec, path) -> str:
             raise ValueError(f"output {str(path)!r}: an animation needs .gif or .mp4")
         if kind != "animation" and suffix != ".png":
             raise ValueError(f"output {str(path)!r}: kind {kind!r} writes a .png")
+    if kind == "panels" and spec.times is not None and max(spec.times) > scene.t_end:
+        raise ValueError(f"RenderSpec.times = {spec.times}: beyond t_end = "
+                         f"{scene.t_end:g}; give times <= t_end (or a larger --t-end)")
     if spec.realization >= scene.realizations:
         raise ValueError(f"RenderSpec.realization = {spec.realization}: the scene has "
                          f"{scene.realizations} realization(s)")

@@ -104,6 +104,12 @@ def write_animation(path, frames: Iterable[np.ndarray], fps: float = 15,
     finally:
         tmp.unlink(missing_ok=True)
     if metadata is not None:
-        Path(str(path) + ".json").write_text(json.dumps(
-            dict(metadata, frames=count, fps=fps), indent=2) + "\n")
+        sidecar = Path(str(path) + ".json")
+        tmp = _tmp(sidecar)
+        try:
+            tmp.write_text(json.dumps(dict(metadata, frames=count, fps=fps), indent=2)
+                           + "\n")
+            tmp.replace(sidecar)
+        finally:
+            tmp.unlink(missing_ok=True)
     return path, count
