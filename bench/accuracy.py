@@ -10,7 +10,7 @@ For each integrator (verlet, rk4), dtype (f64, f32) and a ladder of ``dt`` it me
    against the finest setting (rk4, f64, smallest dt) with its standard error over the
    realizations: a difference is *significant* only beyond three standard errors
    (with some 25 comparisons, two would flag one or two by chance);
-2. **exact mode** (1D fixed chain of 16 with the 8-block cluster mode of MODEL.md):
+2. **exact mode** (1D fixed chain of 16 with the 8-block cluster mode of docs/MODEL.md):
    phase and amplitude error of the mode after T = 10^4;
 3. the **exact** (semianalytical) integrator on the random start, one realization:
    its energy change and cost (it is the reference the others are measured against).

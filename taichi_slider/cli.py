@@ -77,9 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "sets the defaults; flags override them.")
     rend.add_argument("scenes", nargs="+", help="scene TOML file(s)")
     rend.add_argument("--out", help="output file (.png, .gif, .mp4); one scene only")
-    rend.add_argument("--out-dir", default="media",
-                      help="folder for the [render] output names (default media); a "
-                      "scene file cannot name a place outside it")
+    rend.add_argument("--out-dir", default="out",
+                      help="folder for the [render] output names (default out, ignored "
+                      "by git; --out-dir media --overwrite refreshes the committed "
+                      "pictures); a scene file cannot name a place outside it")
     rend.add_argument("--overwrite", action="store_true",
                       help="replace existing pictures (only those taichi-slider wrote)")
     _add_scene_flags(rend)

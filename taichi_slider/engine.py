@@ -340,7 +340,7 @@ class Engine:
         return energy, stuck
 
     def block_energy(self) -> np.ndarray:
-        """Energy of every block (MODEL.md), float64, shape ``(R, N)`` or ``(R, L, L)``."""
+        """Energy of every block (docs/MODEL.md), float64, shape ``(R, N)`` or ``(R, L, L)``."""
         shape = self.field_shape + ((self.lanes,) if self.lanes > 1 else ())
         out = np.zeros(shape, dtype=np.float64)
         self._fill_block_energy(out)

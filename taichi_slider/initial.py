@@ -46,7 +46,7 @@ def realization_rng(seed: int, realization: int) -> np.random.Generator:
 
 
 def random_state(scene: Scene) -> State:
-    """MODEL.md's default: ``V = 0``, ``X`` i.i.d. Gaussian scaled so that the spring
+    """docs/MODEL.md's default: ``V = 0``, ``X`` i.i.d. Gaussian scaled so that the spring
     energy is exactly ``N * mu`` in every realization; ``|F| > 1`` slips (eq. 9)."""
     x = np.empty(scene.shape, dtype=np.float64)
     for r in range(scene.realizations):

@@ -1,4 +1,4 @@
-"""Plain numpy definitions of the lattice quantities of MODEL.md.
+"""Plain numpy definitions of the lattice quantities of docs/MODEL.md.
 
 Arrays are ensembles: shape ``(R, N)`` in 1D or ``(R, L, L)`` in 2D, axis 0 the
 realization.  These functions are the readable definitions; the Taichi engine
@@ -50,7 +50,7 @@ def force(x: np.ndarray, bc: str, dim: int) -> np.ndarray:
 
 
 def block_energy(x: np.ndarray, v: np.ndarray, bc: str, dim: int) -> np.ndarray:
-    """Energy of every block, float64 (MODEL.md).
+    """Energy of every block, float64 (docs/MODEL.md).
 
     ``E_i = V_i^2/2 + sum over springs of i of (dX)^2/4``: kinetic energy plus half
     of each adjacent spring's energy ``(dX)^2/2``.  A spring to a fixed edge (the

@@ -44,7 +44,7 @@ def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
 
 
 def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
-    """The stick and slip rules applied after one integrator step (MODEL.md).
+    """The stick and slip rules applied after one integrator step (docs/MODEL.md).
 
     A slipping block whose velocity changed sign turned at ``s = v0 / (v0 - v1)`` of
     the step; it sticks there if the force interpolated linearly to that instant,

@@ -65,7 +65,7 @@ class Run:
     stuck_fraction : ndarray, shape (R, nT)
         Fraction of stuck blocks ``Cs(T)`` per realization.
     energy : ndarray of float64, shape (R, nT)
-        Total energy per realization (MODEL.md's definition).
+        Total energy per realization (docs/MODEL.md's definition).
     state : State
         Final state.
     wall_seconds : float

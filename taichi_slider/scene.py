@@ -4,7 +4,7 @@ A :class:`Scene` says *what* to simulate (lattice, boundary, energy, time step,
 ensemble, initial condition, recording).  It never imports Taichi; how the scene is
 run (backend, stepping strategy) is the engine's business.
 
-Conventions follow ``shared/model/MODEL.md`` (nondimensional units of eq. 5 of
+Conventions follow ``docs/MODEL.md`` (nondimensional units of eq. 5 of
 Morein & Turcotte 1998: static friction 1, spring constant 1, mass 1).
 """
 
@@ -27,8 +27,8 @@ INTEGRATORS = ("verlet", "rk4", "exact")
 DTYPES = ("f32", "f64")
 INITIAL_CONDITIONS = ("random", "mode", "file")
 
-#: Highest angular frequency of the linear lattice, per dimension (MODEL.md,
-#: "Numerical integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
+#: Highest angular frequency of the linear lattice, per dimension (docs/MODEL.md,
+#: "Time integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
 #: have a lower maximum; the bound is the conservative one for every size.
 OMEGA_MAX = {1: 2.0, 2: 2.0 * math.sqrt(2.0)}
 
@@ -151,7 +151,7 @@ class Scene:
     dtype : {"f32", "f64"}
         Precision of the state. Energies are accumulated in f64 regardless.
     initial : {"random", "mode", "file"}
-        ``random``: MODEL.md's default (Gaussian X scaled to spring energy
+        ``random``: docs/MODEL.md's default (Gaussian X scaled to spring energy
         ``N * mu``, V = 0, blocks with ``|F| > 1`` slipping). ``mode``: the exact
         normal mode of a cluster of ``mode_size`` blocks (1D) or of a
         ``mode_size x mode_size`` patch (2D) among stuck blocks at ``X = 0``
@@ -162,7 +162,7 @@ class Scene:
     mode_index : int or None
         Mode number l (1D) or p = q (2D), ``1 <= l <= n``; default the highest, n.
     mode_amplitude : float or None
-        Amplitude; default MODEL.md's ``C_n = 1/(2 sin(pi/(n+1)))``.
+        Amplitude; default docs/MODEL.md's ``C_n = 1/(2 sin(pi/(n+1)))``.
     initial_file : str or None
         Path of the initial state for ``initial = "file"``.
     record_interval : float

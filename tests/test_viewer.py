@@ -21,7 +21,8 @@ def vulkan_available() -> bool:
 
 
 @pytest.fixture
-def gui(ts):
+def gui(ts, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)         # GGUI writes imgui.ini into the working folder
     if not vulkan_available():
         pytest.skip("no Vulkan driver here: GGUI cannot open (install Debian's "
                     "mesa-vulkan-drivers and libvulkan1, as .ci/run does)")

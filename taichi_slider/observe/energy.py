@@ -11,8 +11,8 @@ from .clusters import label_lattice
 def cluster_energies(x, v, slipping, bc: str, dim: int) -> list[dict[int, float]]:
     """Energy ``E_cl`` of every cluster, per realization: ``{label: energy}``.
 
-    A cluster's energy is the energy of its blocks (MODEL.md's block energy) plus the
-    halves of its edge springs that MODEL.md's bookkeeping gives to the stuck
+    A cluster's energy is the energy of its blocks (docs/MODEL.md's block energy) plus the
+    halves of its edge springs that docs/MODEL.md's bookkeeping gives to the stuck
     neighbours: every spring touching the cluster counts fully.  For the exact mode
     this is eq. 19.
     """
