@@ -280,7 +280,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     init(args.arch)
     command = " ".join(["taichi-slider"] + list(args.argv))
     for scene, spec, path in jobs:
-        written = render(scene, spec, path, progress=args.progress, command=command)
+        written = render(scene, spec, path, progress=args.progress, command=command,
+                         overwrite=args.overwrite)
         print(f"wrote {written}")
     return 0
 

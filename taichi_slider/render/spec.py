@@ -151,12 +151,17 @@ def resolve_kind(scene, spec: RenderSpec, path) -> str:
 
 
 def render(scene, spec: RenderSpec, path, progress: bool = False,
-           command: str | None = None) -> Path:
+           command: str | None = None, overwrite: bool = False) -> Path:
     """Run ``scene`` and write what ``spec`` asks for to ``path``.
 
     Returns the path written.  Raises ``ValueError`` for a kind that does not fit the
-    scene or the file type (before anything runs).
+    scene or the file type, and :class:`~taichi_slider.outputs.OutputError` for an
+    existing ``path`` (unless ``overwrite``, and then only a picture of ours is
+    replaced), before anything runs.
     """
+    from ..outputs import check_output
+
+    check_output(path, overwrite=overwrite, kind="picture")
     from .. import __version__
     from ..engine import Engine
     from ..run import progress_bar
