@@ -4,15 +4,18 @@ Importing the package has no side effects: call :func:`init` (or let
 :func:`simulate` do it) to start Taichi.
 """
 
-from .engine import Engine, SimulationError
+from .engine import Engine
 from .initial import State, initial_state, mode_frequency, mode_shape
+from .methods import METHODS
 from .reference import ReferenceEngine
 from .run import AccuracyWarning, Run, UntilSteady, simulate
 from .runtime import init
 from .scene import INTEGRATOR_NOTES, Scene, stability_limit
+from .solver import SOLVERS, SimulationError, Solver, make_engine
 
 __version__ = "0.1.0"
 
 __all__ = ["Engine", "ReferenceEngine", "Scene", "SimulationError", "State", "init",
            "initial_state", "mode_frequency", "mode_shape", "stability_limit",
-           "INTEGRATOR_NOTES", "AccuracyWarning", "Run", "UntilSteady", "simulate", "__version__"]
+           "INTEGRATOR_NOTES", "AccuracyWarning", "Run", "UntilSteady", "simulate",
+           "__version__", "METHODS", "SOLVERS", "Solver", "make_engine"]

@@ -182,7 +182,7 @@ def default_out(scene: Scene) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .engine import SimulationError
+    from .solver import SimulationError
     from .outputs import OutputLock, check_output
     from .runtime import init
 
@@ -327,7 +327,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .engine import SimulationError
+    from .solver import SimulationError
     from .outputs import OutputLock
     from .sweep import Sweep, check_sweep_output, run_sweep
 

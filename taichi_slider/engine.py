@@ -29,6 +29,7 @@ import numpy as np
 import taichi as ti
 
 from . import integrators
+from .solver import SimulationError
 from .initial import State, initial_state, state_from_arrays
 from .runtime import current_arch, ensure_initialized
 from .scene import Scene
@@ -44,10 +45,6 @@ STRATEGIES = ("auto", "ensemble", "lattice")
 #: of which every SPREAD-th does the work of one group: the groups spread over the
 #: threads while every other loop keeps Taichi's (vectorising) default.
 SPREAD = 512
-
-
-class SimulationError(RuntimeError):
-    """The state became non-finite (NaN or Inf)."""
 
 
 def choose_strategy(scene: Scene, arch: str) -> str:

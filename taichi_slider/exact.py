@@ -42,6 +42,7 @@ import numpy as np
 
 from .initial import State, initial_state
 from .lattice import force, total_energy
+from .solver import SimulationError
 from .scene import OMEGA_MAX, Scene
 
 WALL = -1   # neighbour beyond a fixed edge: the virtual block at X = 0
@@ -522,7 +523,7 @@ class ExactEngine:
     arch = "numpy"
     stepping = "events"
 
-    def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto"):
+    def __init__(self, scene: Scene, state: State | None = None):
         if scene.integrator != "exact":
             raise ValueError(f"ExactEngine needs integrator = 'exact', not "
                              f"{scene.integrator!r}")
@@ -609,8 +610,27 @@ class ExactEngine:
         x, v, _ = self._arrays()
         return block_energy(x, v, self.scene.bc, self.scene.dim)
 
+    def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
+        """No plate, no friction (the exact solver covers the paper's model): zeros."""
+        zeros = np.zeros(self.scene.realizations)
+        return zeros, zeros.copy()
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """State and clock: the exact trajectory restarts from them (equal to
+        rounding: the clusters' modes are recomputed)."""
+        state = self.get_state()
+        return {"x": state.x, "v": state.v, "slipping": state.slipping,
+                "time": np.array(self.time), "steps_done": np.array(self.steps_done)}
+
+    def restore(self, data: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`checkpoint` output."""
+        state = State(np.asarray(data["x"], dtype=np.float64),
+                      np.asarray(data["v"], dtype=np.float64),
+                      np.asarray(data["slipping"], dtype=bool))
+        self.steps_done = int(data["steps_done"])
+        self._load(state)
+
     def check_finite(self, energy: np.ndarray) -> None:
-        from .engine import SimulationError
         bad = np.flatnonzero(~np.isfinite(energy))
         if bad.size:
             raise SimulationError(f"non-finite state in realization(s) {bad.tolist()[:10]} "

@@ -14,18 +14,15 @@ twin of these passes is :mod:`taichi_slider.reference`.
 
 import taichi as ti
 
+from .methods import METHODS
+
 STUCK = 0
 SLIPPING = 1
 STICKING = 2  # stuck during this step; its shift is applied by the "shifts" pass
 
-#: The passes of one step, per integrator.
-PASSES = {
-    # velocity Verlet: kick + drift, then (force, kick, rules), then shifts.
-    "verlet": ("verlet_drift", "rules", "shifts"),
-    # classical RK4: four stages (three force evaluations here, the fourth is the
-    # stored force of the step's start), then (force, rules), then shifts.
-    "rk4": ("rk_stage1", "rk_stage2", "rk_stage3", "rk_stage4", "rules", "shifts"),
-}
+#: The passes of one step, per time-stepping integrator (the integrator table,
+#: :data:`taichi_slider.methods.METHODS`).
+PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
 
 
 # ---------------------------------------------------------------------- lattice

@@ -157,6 +157,83 @@ class ReferenceEngine:
             f = f - self.dtype(self.scene.k_plate) * (x - x_plate)
         return f
 
+    # ------------------------------------------------------------------ the contract
+    arch = "numpy"
+    stepping = "reference"
+
+    @property
+    def dt(self) -> float:
+        """The time step."""
+        return self.scene.dt
+
+    def compile(self) -> None:
+        """Nothing to compile (the solver contract)."""
+
+    def advance(self, n_steps: int) -> None:
+        """Advance ``n_steps`` steps (the contract's name for :meth:`step`)."""
+        self.step(int(n_steps))
+
+    def get_state(self) -> State:
+        return self.state
+
+    def set_state(self, state: State, time: float = 0.0) -> None:
+        """Load a state at ``time``; forces recomputed, flows and step count reset."""
+        self.x = np.asarray(state.x).astype(self.dtype)
+        self.v = np.asarray(state.v).astype(self.dtype)
+        self.slipping = np.asarray(state.slipping, dtype=bool).copy()
+        self.time = float(time)
+        self.steps_done = 0
+        self.work = np.zeros(self.x.shape)
+        self.dissipated = np.zeros(self.x.shape)
+        self.f = self._applied(self.x, self.time)
+
+    def get_slipping(self) -> np.ndarray:
+        return self.slipping.copy()
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Total energy (float64) and stuck fraction per realization, shape (R,) each."""
+        stuck = 1.0 - self.slipping.reshape(self.slipping.shape[0], -1).mean(axis=1)
+        return self.energy(), stuck
+
+    def block_energy(self) -> np.ndarray:
+        from .lattice import block_energy
+
+        return block_energy(self.x, self.v, self.scene.bc, self.scene.dim)
+
+    def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
+        shape = (self.scene.realizations, -1)
+        return (self.work.reshape(shape).sum(axis=1),
+                self.dissipated.reshape(shape).sum(axis=1))
+
+    def check_finite(self, energy: np.ndarray) -> None:
+        from .solver import SimulationError
+
+        bad = np.flatnonzero(~np.isfinite(energy))
+        if bad.size:
+            raise SimulationError(f"non-finite state in realization(s) "
+                                  f"{bad.tolist()[:10]} by step {self.steps_done} "
+                                  f"(T = {self.time:g}; numpy reference)")
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        return {"x": self.x.copy(), "v": self.v.copy(), "flag": self.slipping.copy(),
+                "force": self.f.copy(), "work": self.work.copy(),
+                "dissipated": self.dissipated.copy(),
+                "time": np.array(self.time), "steps_done": np.array(self.steps_done)}
+
+    def restore(self, data: dict[str, np.ndarray]) -> None:
+        for name in ("x", "v", "flag", "force"):
+            if np.shape(data[name]) != self.x.shape:
+                raise ValueError(f"checkpoint field {name!r} has shape "
+                                 f"{np.shape(data[name])}, expected {self.x.shape}")
+        self.x = np.array(data["x"], dtype=self.dtype)
+        self.v = np.array(data["v"], dtype=self.dtype)
+        self.slipping = np.array(data["flag"], dtype=bool)
+        self.f = np.array(data["force"], dtype=self.dtype)
+        self.work = np.array(data["work"], dtype=np.float64)
+        self.dissipated = np.array(data["dissipated"], dtype=np.float64)
+        self.time = float(data["time"])
+        self.steps_done = int(data["steps_done"])
+
     @property
     def state(self) -> State:
         return State(self.x.copy(), self.v.copy(), self.slipping.copy())

@@ -34,6 +34,7 @@ from .initial import State
 from .outputs import (check_output, json_safe, remove_path, remove_stale_temporaries,
                       replace_atomically, temporary_sibling)
 from .scene import Scene
+from .solver import make_engine
 
 SUMMARY = "summary.json"
 
@@ -287,21 +288,6 @@ class UntilSteady:
         if not self.t_cap > 0:
             raise ValueError(f"UntilSteady.t_cap = {self.t_cap!r}: must be > 0 (inf: "
                              f"no cap)")
-
-
-def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto",
-                arch: str | None = None):
-    """The engine that runs ``scene``: :class:`~taichi_slider.Engine` (Taichi) for the
-    time-stepping integrators, :class:`~taichi_slider.exact.ExactEngine` (numpy, event
-    driven) for ``integrator = "exact"``.  Both have the same interface."""
-    if scene.integrator == "exact":
-        from .exact import ExactEngine
-        return ExactEngine(scene, state=state)
-    from .engine import Engine
-    from .runtime import ensure_initialized
-
-    ensure_initialized(arch)
-    return Engine(scene, state=state, stepping=stepping)
 
 
 class Recorder:

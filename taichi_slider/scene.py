@@ -22,8 +22,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
+from .methods import METHODS
+
 BOUNDARIES = ("periodic", "fixed", "free")
-INTEGRATORS = ("verlet", "rk4", "exact")
+INTEGRATORS = tuple(METHODS)
 DTYPES = ("f32", "f64")
 INITIAL_CONDITIONS = ("random", "mode", "file")
 
@@ -33,21 +35,11 @@ INITIAL_CONDITIONS = ("random", "mode", "file")
 OMEGA_MAX = {1: 2.0, 2: 2.0 * math.sqrt(2.0)}
 
 #: Stability of each scheme on the harmonic oscillator, as the largest stable
-#: ``dt * omega``: velocity Verlet is stable for ``dt*omega < 2``, classical RK4 for
-#: ``dt*omega < 2*sqrt(2)`` (its stability region on the imaginary axis).
-#: The exact (semianalytical) solver has no time step, hence no limit.
-STABILITY_DT_OMEGA = {"verlet": 2.0, "rk4": 2.0 * math.sqrt(2.0), "exact": math.inf}
+#: ``dt * omega`` (the integrator table, :data:`taichi_slider.methods.METHODS`).
+STABILITY_DT_OMEGA = {name: m.stability_dt_omega for name, m in METHODS.items()}
 
 #: One line per integrator, for ``--help`` and the docs.
-INTEGRATOR_NOTES = {
-    "verlet": "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step; "
-    "the default (dt = 0.025: energy change 3e-4 over T = 2000 at mu = 2); fastest",
-    "rk4": "classical Runge-Kutta: 4th order, 4 force evaluations per step, about 4x "
-    "verlet's cost per step; dt = 0.0125 keeps energy to 7e-7 over T = 2000",
-    "exact": "semianalytical (the paper's): exact cluster normal modes between events "
-    "found by root finding; energy to 1e-13; numpy, one CPU core, cost grows with the "
-    "events (4096 blocks to T = 2000: ~4-6 min); dt is only the recording unit",
-}
+INTEGRATOR_NOTES = {name: m.note for name, m in METHODS.items()}
 
 
 def stability_limit(integrator: str, dim: int, k_plate: float = 0.0) -> float:

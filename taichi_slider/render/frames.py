@@ -1,7 +1,8 @@
 """Pictures of runs: 2D snapshots, 1D space-time diagrams, panels, captions.
 
-Everything here runs an :class:`~taichi_slider.Engine` and reads its state through
-the paint kernel (:mod:`.paint`); images are numpy ``uint8`` arrays (H, W, 3).
+Everything here runs a solver (:class:`~taichi_slider.Solver`: the Taichi engine, the
+exact solver, the numpy reference) and reads its state through the paint kernel
+(:mod:`.paint`); images are numpy ``uint8`` arrays (H, W, 3).
 """
 
 import math
@@ -9,6 +10,7 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
+from ..scene import stability_limit
 from .paint import Painter, default_slipping_white
 
 
@@ -40,6 +42,7 @@ class Renderer:
         if scale < 1:
             raise ValueError(f"scale = {scale}: must be >= 1")
         self.engine, self.scene = engine, scene
+        self._mirror = None
         self.realization, self.scale = realization, scale
         self.mode = mode
         self.mode_index = Painter.mode_index(mode)
@@ -62,7 +65,7 @@ class Renderer:
         if self.scene.dim != 2:
             raise ValueError("a snapshot needs a 2D scene; 1D scenes render as a "
                              "space-time diagram")
-        self.painter.paint_lattice(self.engine, self.realization, self.scale,
+        self.painter.paint_lattice(self.fields(), self.realization, self.scale,
                                    self.mode_index, self.vmax, int(self.slipping_white))
         return self.painter.to_numpy()
 
@@ -76,7 +79,7 @@ class Renderer:
         every = n_steps / max(1, self.columns - 1)
         for column in range(self.columns):
             self._advance_to(start + int(round(column * every)), progress)
-            self.painter.paint_column(self.engine, self.realization, column, self.scale,
+            self.painter.paint_column(self.fields(), self.realization, column, self.scale,
                                       self.mode_index, self.vmax,
                                       int(self.slipping_white))
         return self.painter.to_numpy()
@@ -89,6 +92,22 @@ class Renderer:
         for frame in range(n_frames):
             self._advance_to(start + int(round(frame * every)), progress)
             yield self.snapshot()
+
+    def fields(self):
+        """The Taichi engine whose fields the painter reads: the solver itself, or,
+        for a solver without Taichi fields (the exact solver, the numpy reference),
+        a mirror engine loaded with its present state."""
+        from ..engine import Engine
+
+        if isinstance(self.engine, Engine):
+            return self.engine
+        if self._mirror is None:
+            scene = self.scene
+            dt = min(scene.dt, 0.5 * stability_limit("verlet", scene.dim, scene.k_plate))
+            self._mirror = Engine(scene.replace(integrator="verlet", dt=dt,
+                                                t_end=max(scene.t_end, dt)))
+        self._mirror.set_state(self.engine.get_state(), self.engine.time)
+        return self._mirror
 
     def _advance_to(self, step: int, progress=None) -> None:
         """Advance the engine to step number ``step`` (if it is not there yet)."""

@@ -163,8 +163,8 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
 
     check_output(path, overwrite=overwrite, kind="picture")
     from .. import __version__
-    from ..engine import Engine
     from ..run import progress_bar
+    from ..solver import make_engine
     from ..runtime import ensure_initialized
     from .frames import Renderer, caption, describe, montage
 
@@ -197,7 +197,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
         images = []
         for mu in spec.mu:
             sub = scene.replace(mu=mu)
-            renderer = Renderer(Engine(sub), **opts)
+            renderer = Renderer(make_engine(sub), **opts)
             renderer.engine.advance(sub.n_steps)
             if bar is not None:
                 bar.update(sub.n_steps)
@@ -206,7 +206,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
             bar.close()
         return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
 
-    engine = Engine(scene)
+    engine = make_engine(scene)
     bar = progress_bar(scene.n_steps, progress)
     try:
         if kind == "spacetime":

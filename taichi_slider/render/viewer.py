@@ -39,8 +39,13 @@ class Viewer:
 
     def __init__(self, scene, show_window=True, scale=None, steps_per_frame=20,
                  controls=True, columns=800, mode="state", frames_dir="media/frames"):
-        from ..engine import Engine
+        from ..solver import make_engine
 
+        if scene.integrator == "exact":
+            raise ValueError("the live viewer steps a time-stepping integrator: use "
+                             "--integrator verlet or rk4 to watch, or render the exact "
+                             "solver offscreen (taichi-slider render SCENE --integrator "
+                             "exact --out FILE)")
         self.scene = scene
         self.scale = scale or (8 if scene.dim == 2 else 1)
         self.steps_per_frame = steps_per_frame
@@ -51,7 +56,7 @@ class Viewer:
         self.paused = False
         self.column = 0
         self.saved = []
-        self.engine = Engine(scene)
+        self.engine = make_engine(scene)
         self._renderer()
         height, width = self.renderer.painter.height, self.renderer.painter.width
         try:
@@ -75,13 +80,13 @@ class Viewer:
         if self.scene.dim == 2:
             r.snapshot()
         else:
-            r.painter.paint_column(self.engine, r.realization, self.column, r.scale,
+            r.painter.paint_column(r.fields(), r.realization, self.column, r.scale,
                                    r.mode_index, r.vmax, int(r.slipping_white))
             self.column = (self.column + 1) % self.columns
 
     def reset(self, seed=None, mu=None):
         """Restart from a new initial state (new seed and/or mu)."""
-        from ..engine import Engine
+        from ..solver import make_engine
 
         changes = {}
         if seed is not None:
@@ -89,7 +94,7 @@ class Viewer:
         if mu is not None:
             changes["mu"] = mu
         self.scene = self.scene.replace(**changes)
-        self.engine = Engine(self.scene)
+        self.engine = make_engine(self.scene)
         self.column = 0
         self._renderer()
         self._paint()
