@@ -56,15 +56,24 @@ from taichi_slider.run import AccuracyWarning
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 SETTINGS = [(integ, dtype) for integ in ("verlet", "rk4") for dtype in ("f64", "f32")]
 REFERENCE = ("rk4", "f64", min(LADDER))
-SIGNIFICANT = 3.0     # standard errors
-TIE = 1.10            # timings within 10% are equal
+SIGNIFICANT = 3.0  # standard errors
+TIE = 1.10  # timings within 10% are equal
 
 
 def random_start(args, integrator, dtype, dt):
-    scene = ts.Scene(dim=1, size=args.size, bc="periodic", mu=2.0, dt=dt, t_end=args.t_end,
-                     realizations=args.realizations if integrator != "exact" else 1,
-                     seed=0, integrator=integrator, dtype=dtype,
-                     record_interval=max(dt, 2.0) if integrator != "exact" else 2.0)
+    scene = ts.Scene(
+        dim=1,
+        size=args.size,
+        bc="periodic",
+        mu=2.0,
+        dt=dt,
+        t_end=args.t_end,
+        realizations=args.realizations if integrator != "exact" else 1,
+        seed=0,
+        integrator=integrator,
+        dtype=dtype,
+        record_interval=max(dt, 2.0) if integrator != "exact" else 2.0,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
         run = ts.simulate(scene)
@@ -72,19 +81,32 @@ def random_start(args, integrator, dtype, dt):
     cs_f = late_stuck_fraction(t, run.stuck_fraction)
     trans = np.array([transient_length(t, s, c) for s, c in zip(run.stuck_fraction, cs_f)])
     return {
-        "integrator": integrator, "dtype": dtype, "dt": dt,
-        "seconds": run.stepping_seconds, "compile_seconds": run.info.get("compile_seconds"),
+        "integrator": integrator,
+        "dtype": dtype,
+        "dt": dt,
+        "seconds": run.stepping_seconds,
+        "compile_seconds": run.info.get("compile_seconds"),
         "energy_change": run.energy_relative_change,
         "energy_excursion": run.energy_relative_excursion,
-        "stuck_final": cs_f.tolist(), "transient": trans.tolist(),
+        "stuck_final": cs_f.tolist(),
+        "transient": trans.tolist(),
         "events": run.info.get("events"),
     }
 
 
 def mode_errors(args, integrator, dtype, ladder):
     """Phase and amplitude error of the exact 8-block mode after ``args.mode_t``."""
-    scene = ts.Scene(dim=1, size=16, bc="fixed", initial="mode", mode_size=8,
-                     dt=ladder[0], t_end=args.mode_t, integrator=integrator, dtype=dtype)
+    scene = ts.Scene(
+        dim=1,
+        size=16,
+        bc="fixed",
+        initial="mode",
+        mode_size=8,
+        dt=ladder[0],
+        t_end=args.mode_t,
+        integrator=integrator,
+        dtype=dtype,
+    )
     omega = ts.mode_frequency(scene)
     shape = np.asarray(ts.mode_shape(scene), dtype=np.float64).reshape(-1)
     norm = float(shape @ shape)
@@ -106,14 +128,22 @@ def mode_errors(args, integrator, dtype, ladder):
             seconds += time.perf_counter() - t0
             done += n
             final = engine.get_state()
-            q = float(final.x[0] @ shape) / norm               # modal amplitude, from 1
+            q = float(final.x[0] @ shape) / norm  # modal amplitude, from 1
             p = float(final.v[0] @ shape) / norm
             wrapped = math.atan2(-p / omega, q) - omega * done * dt
             error += (wrapped - error + math.pi) % (2 * math.pi) - math.pi
-        out.append({"integrator": integrator, "dtype": dtype, "dt": dt, "t": done * dt,
-                    "phase_error": error,
-                    "amplitude_error": math.hypot(q, p / omega) - 1.0,
-                    "seconds": seconds, "stuck_blocks": int((~final.slipping).sum())})
+        out.append(
+            {
+                "integrator": integrator,
+                "dtype": dtype,
+                "dt": dt,
+                "t": done * dt,
+                "phase_error": error,
+                "amplitude_error": math.hypot(q, p / omega) - 1.0,
+                "seconds": seconds,
+                "stuck_blocks": int((~final.slipping).sum()),
+            }
+        )
     return out
 
 
@@ -124,23 +154,34 @@ def paired(rows, key, reference):
         d = np.array(row[key]) - base[: len(row[key])]
         d = d[np.isfinite(d)]
         row[key + "_diff"] = float(d.mean()) if d.size else math.nan
-        row[key + "_se"] = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
-        row[key + "_significant"] = bool(d.size > 1 and abs(d.mean()) > SIGNIFICANT *
-                                         row[key + "_se"])
+        row[key + "_se"] = (
+            float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+        )
+        row[key + "_significant"] = bool(
+            d.size > 1 and abs(d.mean()) > SIGNIFICANT * row[key + "_se"]
+        )
 
 
 def recommend(rows):
     candidates = [r for r in rows if r["integrator"] != "exact"]
     rules = {
-        "quick look": lambda r: r["energy_change"] < 1e-2 and not r["stuck_final_significant"],
-        "figure": lambda r: (r["energy_change"] < 1e-3 and not r["stuck_final_significant"]
-                             and not r["transient_significant"]),
+        "quick look": lambda r: (
+            r["energy_change"] < 1e-2 and not r["stuck_final_significant"]
+        ),
+        "figure": lambda r: (
+            r["energy_change"] < 1e-3
+            and not r["stuck_final_significant"]
+            and not r["transient_significant"]
+        ),
         "publication": lambda r: r["energy_change"] < 1e-6,
     }
     out = {}
     for use, ok in rules.items():
-        good = [r for r in rows if ok(r)] if use == "publication" else \
-            [r for r in candidates if ok(r)]
+        good = (
+            [r for r in rows if ok(r)]
+            if use == "publication"
+            else [r for r in candidates if ok(r)]
+        )
         if not good:
             out[use] = None
             continue
@@ -166,42 +207,92 @@ def plot(rows, modes, path):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
-    styles = {("verlet", "f64"): ("C0", "o-"), ("verlet", "f32"): ("C0", "s--"),
-              ("rk4", "f64"): ("C3", "o-"), ("rk4", "f32"): ("C3", "s--")}
+    styles = {
+        ("verlet", "f64"): ("C0", "o-"),
+        ("verlet", "f32"): ("C0", "s--"),
+        ("rk4", "f64"): ("C3", "o-"),
+        ("rk4", "f32"): ("C3", "s--"),
+    }
     markers = {"f64": "o", "f32": "s"}
     ax = axes[0]
     for (integ, dtype), (colour, style) in styles.items():
         sel = [r for r in rows if r["integrator"] == integ and r["dtype"] == dtype]
-        ax.plot([r["seconds"] for r in sel], [max(r["energy_change"], 1e-16) for r in sel],
-                style, color=colour, label=f"{integ} {dtype}", ms=4)
+        ax.plot(
+            [r["seconds"] for r in sel],
+            [max(r["energy_change"], 1e-16) for r in sel],
+            style,
+            color=colour,
+            label=f"{integ} {dtype}",
+            ms=4,
+        )
         for r in sel:
-            ax.annotate(f"{r['dt']:g}", (r["seconds"], max(r["energy_change"], 1e-16)),
-                        fontsize=6, xytext=(2, 2), textcoords="offset points")
+            ax.annotate(
+                f"{r['dt']:g}",
+                (r["seconds"], max(r["energy_change"], 1e-16)),
+                fontsize=6,
+                xytext=(2, 2),
+                textcoords="offset points",
+            )
     exact = [r for r in rows if r["integrator"] == "exact"]
     for r in exact:
-        ax.plot([r["seconds"]], [max(r["energy_change"], 1e-16)], "k*", ms=10,
-                label="exact (1 realization)")
+        ax.plot(
+            [r["seconds"]],
+            [max(r["energy_change"], 1e-16)],
+            "k*",
+            ms=10,
+            label="exact (1 realization)",
+        )
     front = pareto(rows, "energy_change")
-    ax.plot([r["seconds"] for r in front], [max(r["energy_change"], 1e-16) for r in front],
-            "-", color="0.6", lw=4, alpha=0.4, zorder=0, label="Pareto front")
+    ax.plot(
+        [r["seconds"] for r in front],
+        [max(r["energy_change"], 1e-16) for r in front],
+        "-",
+        color="0.6",
+        lw=4,
+        alpha=0.4,
+        zorder=0,
+        label="Pareto front",
+    )
     ax.axhline(1e-6, color="0.4", ls=":", lw=1)
-    ax.set(xscale="log", yscale="log", xlabel="stepping wall time (s)",
-           ylabel="relative energy change |E(T)/E(0) - 1|",
-           title=f"random start, 1D {rows[0]['size']} periodic, mu = 2, T = {rows[0]['t_end']:g}")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="stepping wall time (s)",
+        ylabel="relative energy change |E(T)/E(0) - 1|",
+        title=f"random start, 1D {rows[0]['size']} periodic, mu = 2, T = {rows[0]['t_end']:g}",
+    )
     ax.legend(fontsize=7)
     ax = axes[1]
     for (integ, dtype), (colour, style) in styles.items():
         sel = [m for m in modes if m["integrator"] == integ and m["dtype"] == dtype]
-        ax.plot([m["dt"] for m in sel], [max(abs(m["phase_error"]), 1e-16) for m in sel],
-                style, color=colour, label=f"{integ} {dtype} phase", ms=4)
-        ax.plot([m["dt"] for m in sel], [max(abs(m["amplitude_error"]), 1e-16) for m in sel],
-                marker=markers[dtype], ls=":", color=colour, alpha=0.5, ms=3,
-                label=f"{integ} {dtype} amplitude")
-    ax.set(xscale="log", yscale="log", xlabel="dt",
-           ylabel="|error| after T = %g" % modes[0]["t"],
-           title="exact 8-block cluster mode (phase in rad)")
+        ax.plot(
+            [m["dt"] for m in sel],
+            [max(abs(m["phase_error"]), 1e-16) for m in sel],
+            style,
+            color=colour,
+            label=f"{integ} {dtype} phase",
+            ms=4,
+        )
+        ax.plot(
+            [m["dt"] for m in sel],
+            [max(abs(m["amplitude_error"]), 1e-16) for m in sel],
+            marker=markers[dtype],
+            ls=":",
+            color=colour,
+            alpha=0.5,
+            ms=3,
+            label=f"{integ} {dtype} amplitude",
+        )
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="dt",
+        ylabel=f"|error| after T = {modes[0]['t']:g}",
+        title="exact 8-block cluster mode (phase in rad)",
+    )
     ax.legend(fontsize=6, ncol=2)
     from matplotlib.ticker import NullFormatter
+
     for ax in axes:
         ax.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
@@ -224,11 +315,16 @@ def main(argv=None):
     parser.add_argument("--skip-exact", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--plot", type=Path, default=Path("media/accuracy_pareto.png"))
-    parser.add_argument("--from-json", type=Path, default=None,
-                        help="re-derive tables, recommendations and plot from a saved run")
+    parser.add_argument(
+        "--from-json",
+        type=Path,
+        default=None,
+        help="re-derive tables, recommendations and plot from a saved run",
+    )
     args = parser.parse_args(argv)
-    args.size, args.t_end, args.realizations, args.mode_t = \
+    args.size, args.t_end, args.realizations, args.mode_t = (
         (512, 200.0, 2, 1000.0) if args.quick else (4096, 2000.0, 8, 1.0e4)
+    )
     if args.from_json:
         saved = json.loads(args.from_json.read_text())
         rows, modes = saved["random_start"], saved["mode"]
@@ -249,17 +345,22 @@ def measure(args):
             row = random_start(args, integ, dtype, dt)
             row.update(size=args.size, t_end=args.t_end)
             rows.append(row)
-            print(f"{integ:6s} {dtype} dt={dt:<7g} {row['seconds']:8.2f} s  "
-                  f"dE={row['energy_change']:.2e}  Cs_f={np.mean(row['stuck_final']):.4f}",
-                  flush=True)
+            print(
+                f"{integ:6s} {dtype} dt={dt:<7g} {row['seconds']:8.2f} s  "
+                f"dE={row['energy_change']:.2e}  Cs_f={np.mean(row['stuck_final']):.4f}",
+                flush=True,
+            )
         modes += mode_errors(args, integ, dtype, LADDER)
     modes += mode_errors(args, "exact", "f64", (1.0,))
     if not args.skip_exact:
         row = random_start(args, "exact", "f64", 1.0)
         row.update(size=args.size, t_end=args.t_end)
         rows.append(row)
-        print(f"exact  f64 {row['seconds']:8.2f} s  dE={row['energy_change']:.2e}  "
-              f"events={row['events']}", flush=True)
+        print(
+            f"exact  f64 {row['seconds']:8.2f} s  dE={row['energy_change']:.2e}  "
+            f"events={row['events']}",
+            flush=True,
+        )
     return rows, modes
 
 
@@ -269,46 +370,74 @@ def report(args, rows, modes):
     paired(rows, "transient", reference)
     best = recommend(rows)
 
-    print(f"\n### Random start: 1D {args.size} periodic, mu = 2, T = {args.t_end:g}, "
-          f"{args.realizations} realizations (exact: 1)\n")
-    print("| integrator | dtype | dt | stepping s | energy change | Cs_f - ref | "
-          "transient - ref |")
+    print(
+        f"\n### Random start: 1D {args.size} periodic, mu = 2, T = {args.t_end:g}, "
+        f"{args.realizations} realizations (exact: 1)\n"
+    )
+    print(
+        "| integrator | dtype | dt | stepping s | energy change | Cs_f - ref | "
+        "transient - ref |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         dt = "-" if r["integrator"] == "exact" else f"{r['dt']:g}"
-        print(f"| {r['integrator']} | {r['dtype']} | {dt} | {r['seconds']:.2f} | "
-              f"{r['energy_change']:.2e} | {fmt_diff(r, 'stuck_final', 4)} | "
-              f"{fmt_diff(r, 'transient', 1)} |")
-    print(f"\nref = {REFERENCE[0]} {REFERENCE[1]} dt = {REFERENCE[2]:g}: Cs_f = "
-          f"{np.mean(reference['stuck_final']):.4f}, transient "
-          f"{np.nanmean(reference['transient']):.0f}; * = beyond {SIGNIFICANT:g} standard errors")
+        print(
+            f"| {r['integrator']} | {r['dtype']} | {dt} | {r['seconds']:.2f} | "
+            f"{r['energy_change']:.2e} | {fmt_diff(r, 'stuck_final', 4)} | "
+            f"{fmt_diff(r, 'transient', 1)} |"
+        )
+    print(
+        f"\nref = {REFERENCE[0]} {REFERENCE[1]} dt = {REFERENCE[2]:g}: Cs_f = "
+        f"{np.mean(reference['stuck_final']):.4f}, transient "
+        f"{np.nanmean(reference['transient']):.0f}; * = beyond {SIGNIFICANT:g} standard errors"
+    )
     print(f"\n### Exact 8-block mode (1D fixed, 16 blocks), T = {args.mode_t:g}\n")
     print("| integrator | dtype | dt | phase error (rad) | amplitude error | wall s |")
     print("| --- | --- | --- | --- | --- | --- |")
     for m in modes:
-        print(f"| {m['integrator']} | {m['dtype']} | {m['dt']:g} | {m['phase_error']:+.2e} | "
-              f"{m['amplitude_error']:+.2e} | {m['seconds']:.2f} |")
+        print(
+            f"| {m['integrator']} | {m['dtype']} | {m['dt']:g} | {m['phase_error']:+.2e} | "
+            f"{m['amplitude_error']:+.2e} | {m['seconds']:.2f} |"
+        )
     print("\n### Recommended\n")
     for use, r in best.items():
         if r is None:
             print(f"- {use}: none of the settings qualifies")
         else:
             dt = "" if r["integrator"] == "exact" else f", dt = {r['dt']:g}"
-            print(f"- {use}: {r['integrator']} {r['dtype']}{dt} ({r['seconds']:.1f} s, "
-                  f"energy change {r['energy_change']:.1e})")
+            print(
+                f"- {use}: {r['integrator']} {r['dtype']}{dt} ({r['seconds']:.1f} s, "
+                f"energy change {r['energy_change']:.1e})"
+            )
     plot(rows, modes, args.plot)
     print(f"\nplot: {args.plot}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({
-            "machine": getattr(args, "machine", None) or
-            f"{platform.machine()} {os.cpu_count()} cpus, {platform.processor()}",
-            "python": platform.python_version(), "quick": args.quick,
-            "random_start": rows, "mode": modes,
-            "recommended": {k: (None if v is None else
-                                {"integrator": v["integrator"], "dtype": v["dtype"],
-                                 "dt": v["dt"]}) for k, v in best.items()},
-        }, indent=1))
+        args.json.write_text(
+            json.dumps(
+                {
+                    "machine": getattr(args, "machine", None)
+                    or f"{platform.machine()} {os.cpu_count()} cpus, {platform.processor()}",
+                    "python": platform.python_version(),
+                    "quick": args.quick,
+                    "random_start": rows,
+                    "mode": modes,
+                    "recommended": {
+                        k: (
+                            None
+                            if v is None
+                            else {
+                                "integrator": v["integrator"],
+                                "dtype": v["dtype"],
+                                "dt": v["dt"],
+                            }
+                        )
+                        for k, v in best.items()
+                    },
+                },
+                indent=1,
+            )
+        )
     return 0
 
 

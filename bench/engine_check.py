@@ -27,22 +27,32 @@ def main():
     parser.add_argument("--realizations", type=int, default=2)
     args = parser.parse_args()
     arch = ts.init("cpu")
-    print(f"# {platform.machine()}, {platform.processor() or '?'}, arch={arch}, "
-          f"taichi-slider {ts.__version__}")
-    print(f"# 1D N={args.size} periodic mu=2 T={args.t_end:g} "
-          f"R={args.realizations}")
+    print(
+        f"# {platform.machine()}, {platform.processor() or '?'}, arch={arch}, "
+        f"taichi-slider {ts.__version__}"
+    )
+    print(f"# 1D N={args.size} periodic mu=2 T={args.t_end:g} R={args.realizations}")
     print("| scheme | dt | energy change | final stuck fraction | M block-updates/s |")
     print("| --- | --- | --- | --- | --- |")
     for integrator in ("verlet", "rk4"):
         for dt in (0.1, 0.05, 0.025):
-            scene = ts.Scene(size=args.size, mu=2.0, dt=dt, t_end=args.t_end,
-                             realizations=args.realizations, seed=0,
-                             integrator=integrator)
+            scene = ts.Scene(
+                size=args.size,
+                mu=2.0,
+                dt=dt,
+                t_end=args.t_end,
+                realizations=args.realizations,
+                seed=0,
+                integrator=integrator,
+            )
             run = ts.simulate(scene)
-            print(f"| {integrator} (turning point) | {dt} | "
-                  f"{run.energy_relative_change:.3g} | "
-                  f"{run.stuck_fraction[:, -1].mean():.3f} | "
-                  f"{run.block_updates_per_second / 1e6:.0f} |", flush=True)
+            print(
+                f"| {integrator} (turning point) | {dt} | "
+                f"{run.energy_relative_change:.3g} | "
+                f"{run.stuck_fraction[:, -1].mean():.3f} | "
+                f"{run.block_updates_per_second / 1e6:.0f} |",
+                flush=True,
+            )
             if args.naive:
                 ref = ReferenceEngine(scene, stick_rule="naive")
                 e0 = ref.energy()
@@ -51,8 +61,11 @@ def main():
                 wall = time.perf_counter() - t0
                 change = np.max(np.abs(ref.energy() / e0 - 1))
                 speed = scene.realizations * scene.n_blocks * scene.n_steps / wall / 1e6
-                print(f"| {integrator} (naive, numpy) | {dt} | {change:.3g} | "
-                      f"{1 - ref.slipping.mean():.3f} | {speed:.0f} |", flush=True)
+                print(
+                    f"| {integrator} (naive, numpy) | {dt} | {change:.3g} | "
+                    f"{1 - ref.slipping.mean():.3f} | {speed:.0f} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

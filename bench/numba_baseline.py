@@ -20,8 +20,12 @@ def _rules(x0, v0, x1, v1, f0, f1, flag, threshold, dt):
         if v0 != 0 and v0 * v1 <= 0 and abs(v0 * f1 - v1 * f0) < threshold * abs(v0 - v1):
             s = v0 / (v0 - v1)
             om = 1 - s
-            x_turn = ((1 + 2 * s) * om * om * x0 + s * om * om * dt * v0
-                      + s * s * (3 - 2 * s) * x1 + s * s * (s - 1) * dt * v1)
+            x_turn = (
+                (1 + 2 * s) * om * om * x0
+                + s * om * om * dt * v0
+                + s * s * (3 - 2 * s) * x1
+                + s * s * (s - 1) * dt * v1
+            )
             return 0.0 * v1, x_turn - x1, STICKING
         return v1, 0.0 * v1, SLIPPING
     if abs(f1) > threshold:
@@ -43,8 +47,17 @@ def verlet_1d(x, v, f, flag, shift, n_steps, dt, threshold):
             for i in range(N):
                 f1 = xr[i - 1] + xr[(i + 1) % N] - 2 * xr[i]
                 vh = vr[i]
-                vr[i], sr[i], gr[i] = _rules(xr[i] - dt * vh, vh - half * fr[i], xr[i],
-                                             vh + half * f1, fr[i], f1, gr[i], threshold, dt)
+                vr[i], sr[i], gr[i] = _rules(
+                    xr[i] - dt * vh,
+                    vh - half * fr[i],
+                    xr[i],
+                    vh + half * f1,
+                    fr[i],
+                    f1,
+                    gr[i],
+                    threshold,
+                    dt,
+                )
                 fr[i] = f1
             for i in range(N):
                 fr[i] = fr[i] + sr[i - 1] + sr[(i + 1) % N] - 2 * sr[i]
@@ -72,15 +85,29 @@ def verlet_2d(x, v, f, flag, shift, n_steps, dt, threshold):
                     f1 = xr[im, j] + xr[ip, j] + xr[i, jm] + xr[i, jp] - 4 * xr[i, j]
                     vh = vr[i, j]
                     vr[i, j], sr[i, j], gr[i, j] = _rules(
-                        xr[i, j] - dt * vh, vh - half * fr[i, j], xr[i, j], vh + half * f1,
-                        fr[i, j], f1, gr[i, j], threshold, dt)
+                        xr[i, j] - dt * vh,
+                        vh - half * fr[i, j],
+                        xr[i, j],
+                        vh + half * f1,
+                        fr[i, j],
+                        f1,
+                        gr[i, j],
+                        threshold,
+                        dt,
+                    )
                     fr[i, j] = f1
             for i in range(L):
                 ip, im = (i + 1) % L, i - 1
                 for j in range(L):
                     jp, jm = (j + 1) % L, j - 1
-                    fr[i, j] = (fr[i, j] + sr[im, j] + sr[ip, j] + sr[i, jm] + sr[i, jp]
-                                - 4 * sr[i, j])
+                    fr[i, j] = (
+                        fr[i, j]
+                        + sr[im, j]
+                        + sr[ip, j]
+                        + sr[i, jm]
+                        + sr[i, jp]
+                        - 4 * sr[i, j]
+                    )
                     if gr[i, j] == STICKING:
                         xr[i, j] = xr[i, j] + sr[i, j]
                         gr[i, j] = STUCK
@@ -121,8 +148,9 @@ def rk4_1d(x, v, f, flag, shift, n_steps, dt, threshold):
                 wr[i] = v0
             for i in range(N):
                 f1 = xr[i - 1] + xr[(i + 1) % N] - 2 * xr[i]
-                vr[i], sr[i], gr[i] = _rules(b[i], wr[i], xr[i], vr[i], fr[i], f1, gr[i],
-                                             threshold, dt)
+                vr[i], sr[i], gr[i] = _rules(
+                    b[i], wr[i], xr[i], vr[i], fr[i], f1, gr[i], threshold, dt
+                )
                 fr[i] = f1
             for i in range(N):
                 fr[i] = fr[i] + sr[i - 1] + sr[(i + 1) % N] - 2 * sr[i]
@@ -144,7 +172,9 @@ def rk4_2d(x, v, f, flag, shift, n_steps, dt, threshold):
             for i in range(L):
                 for j in range(L):
                     axr[i, j], avr[i, j] = vr[i, j], fr[i, j]
-                    a[i, j] = xr[i, j] + half * vr[i, j] if gr[i, j] == SLIPPING else xr[i, j]
+                    a[i, j] = (
+                        xr[i, j] + half * vr[i, j] if gr[i, j] == SLIPPING else xr[i, j]
+                    )
                     wr[i, j] = vr[i, j] + half * fr[i, j]
             for stage in range(2):
                 src, dst = (a, b) if stage == 0 else (b, a)
@@ -153,11 +183,18 @@ def rk4_2d(x, v, f, flag, shift, n_steps, dt, threshold):
                     ip, im = (i + 1) % L, i - 1
                     for j in range(L):
                         jp, jm = (j + 1) % L, j - 1
-                        k = src[im, j] + src[ip, j] + src[i, jm] + src[i, jp] - 4 * src[i, j]
+                        k = (
+                            src[im, j]
+                            + src[ip, j]
+                            + src[i, jm]
+                            + src[i, jp]
+                            - 4 * src[i, j]
+                        )
                         axr[i, j] += 2 * wr[i, j]
                         avr[i, j] += 2 * k
-                        dst[i, j] = (xr[i, j] + step * wr[i, j] if gr[i, j] == SLIPPING
-                                     else xr[i, j])
+                        dst[i, j] = (
+                            xr[i, j] + step * wr[i, j] if gr[i, j] == SLIPPING else xr[i, j]
+                        )
                         wr[i, j] = vr[i, j] + step * k
             for i in range(L):
                 ip, im = (i + 1) % L, i - 1
@@ -175,22 +212,40 @@ def rk4_2d(x, v, f, flag, shift, n_steps, dt, threshold):
                     jp, jm = (j + 1) % L, j - 1
                     f1 = xr[im, j] + xr[ip, j] + xr[i, jm] + xr[i, jp] - 4 * xr[i, j]
                     vr[i, j], sr[i, j], gr[i, j] = _rules(
-                        b[i, j], wr[i, j], xr[i, j], vr[i, j], fr[i, j], f1, gr[i, j],
-                        threshold, dt)
+                        b[i, j],
+                        wr[i, j],
+                        xr[i, j],
+                        vr[i, j],
+                        fr[i, j],
+                        f1,
+                        gr[i, j],
+                        threshold,
+                        dt,
+                    )
                     fr[i, j] = f1
             for i in range(L):
                 ip, im = (i + 1) % L, i - 1
                 for j in range(L):
                     jp, jm = (j + 1) % L, j - 1
-                    fr[i, j] = (fr[i, j] + sr[im, j] + sr[ip, j] + sr[i, jm] + sr[i, jp]
-                                - 4 * sr[i, j])
+                    fr[i, j] = (
+                        fr[i, j]
+                        + sr[im, j]
+                        + sr[ip, j]
+                        + sr[i, jm]
+                        + sr[i, jp]
+                        - 4 * sr[i, j]
+                    )
                     if gr[i, j] == STICKING:
                         xr[i, j] = xr[i, j] + sr[i, j]
                         gr[i, j] = STUCK
 
 
-KERNELS = {("verlet", 1): verlet_1d, ("verlet", 2): verlet_2d,
-           ("rk4", 1): rk4_1d, ("rk4", 2): rk4_2d}
+KERNELS = {
+    ("verlet", 1): verlet_1d,
+    ("verlet", 2): verlet_2d,
+    ("rk4", 1): rk4_1d,
+    ("rk4", 2): rk4_2d,
+}
 
 
 class NumbaEngine:
@@ -213,5 +268,6 @@ class NumbaEngine:
         self.threshold = dtype(1.0)
 
     def step(self, n):
-        self.kernel(self.x, self.v, self.f, self.flag, self.shift, n, self.dt,
-                    self.threshold)
+        self.kernel(
+            self.x, self.v, self.f, self.flag, self.shift, n, self.dt, self.threshold
+        )

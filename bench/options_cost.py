@@ -27,9 +27,12 @@ SCENES = {
     "2D 64x64 x 25 verlet f64": dict(dim=2, size=64, realizations=25),
     "1D 4096 x 25 verlet f32": dict(dim=1, size=4096, realizations=25, dtype="f32"),
 }
-OPTIONS = {"plate": dict(k_plate=0.1), "moving plate": dict(k_plate=0.1, v_plate=0.01),
-           "friction": dict(f_dynamic=0.05),
-           "plate + friction": dict(k_plate=0.1, v_plate=0.01, f_dynamic=0.05)}
+OPTIONS = {
+    "plate": dict(k_plate=0.1),
+    "moving plate": dict(k_plate=0.1, v_plate=0.01),
+    "friction": dict(f_dynamic=0.05),
+    "plate + friction": dict(k_plate=0.1, v_plate=0.01, f_dynamic=0.05),
+}
 
 TIMER = r"""
 import json, sys, time
@@ -49,8 +52,14 @@ print(json.dumps(scene.realizations * scene.n_blocks * n / wall))
 
 def rate(tree: Path, kw: dict, seconds: float) -> float:
     env = {"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin", "HOME": str(Path.home())}
-    proc = subprocess.run([sys.executable, "-c", TIMER, json.dumps(kw), str(seconds)],
-                          capture_output=True, text=True, env=env, cwd=tree, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", TIMER, json.dumps(kw), str(seconds)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tree,
+        timeout=600,
+    )
     if proc.returncode:
         raise RuntimeError(proc.stderr[-2000:])
     return float(proc.stdout.strip().splitlines()[-1])
@@ -58,8 +67,12 @@ def rate(tree: Path, kw: dict, seconds: float) -> float:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", type=Path, required=True,
-                        help="checkout of the engine before the options")
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        required=True,
+        help="checkout of the engine before the options",
+    )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=2.0)
     args = parser.parse_args(argv)
@@ -71,8 +84,10 @@ def main(argv=None):
         for _ in range(args.repeats):
             base = max(base, rate(args.baseline, kw, args.seconds))
             here = max(here, rate(ROOT, kw, args.seconds))
-        print(f"| {name} | {base / 1e6:.0f} | {here / 1e6:.0f} | {here / base:.2f} |",
-              flush=True)
+        print(
+            f"| {name} | {base / 1e6:.0f} | {here / 1e6:.0f} | {here / base:.2f} |",
+            flush=True,
+        )
     print("\n### Options on, this tree (M block-updates/s; ratio to options off)\n")
     print("| scene | off | " + " | ".join(OPTIONS) + " |")
     print("| --- | --- | " + " | ".join("---" for _ in OPTIONS) + " |")

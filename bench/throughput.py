@@ -34,8 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import taichi_slider as ts  # noqa: E402
-from taichi_slider.reference import ReferenceEngine  # noqa: E402
+import taichi_slider as ts
+from taichi_slider.reference import ReferenceEngine
 
 SCENES = {
     "1D 4096 x 25": dict(dim=1, size=4096, realizations=25),
@@ -100,8 +100,9 @@ def copy_bandwidth(repeats=5):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="small scenes, verlet only, one repeat")
+    parser.add_argument(
+        "--quick", action="store_true", help="small scenes, verlet only, one repeat"
+    )
     parser.add_argument("--arch", default="cpu", choices=("cpu", "gpu", "cuda", "vulkan"))
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--repeats", type=int, default=3)
@@ -113,8 +114,9 @@ def main():
         args.repeats, args.seconds = 1, 0.5
     arch = ts.init(args.arch)
     try:
-        from numba_baseline import NumbaEngine
         import numba
+        from numba_baseline import NumbaEngine
+
         numba_version = numba.__version__
     except ImportError:
         NumbaEngine, numba_version = None, None
@@ -124,38 +126,57 @@ def main():
     import taichi as ti
 
     threads = ti.lang.impl.current_cfg().cpu_max_num_threads
-    info = {"machine": f"{platform.machine()} {os.cpu_count()} cpus, "
-                       f"{platform.processor() or 'cpu'}",
-            "arch": arch, "taichi_threads": threads, "python": platform.python_version(),
-            "taichi": ".".join(map(str, ti.__version__)), "numpy": np.__version__,
-            "numba": numba_version, "taichi_slider": ts.__version__}
+    info = {
+        "machine": f"{platform.machine()} {os.cpu_count()} cpus, "
+        f"{platform.processor() or 'cpu'}",
+        "arch": arch,
+        "taichi_threads": threads,
+        "python": platform.python_version(),
+        "taichi": ".".join(map(str, ti.__version__)),
+        "numpy": np.__version__,
+        "numba": numba_version,
+        "taichi_slider": ts.__version__,
+    }
     bandwidth = copy_bandwidth()
     limit_bytes = max(bandwidth.values())
     print(f"# {info}")
-    print(f"# copy bandwidth: numpy {bandwidth['numpy_copy'] / 1e9:.1f} GB/s, "
-          f"taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s (read + write)")
-    print("| scene | dtype | integrator | stepping | Taichi M/s | numpy M/s | numba M/s "
-          "| x numpy | x numba | of bandwidth limit |")
+    print(
+        f"# copy bandwidth: numpy {bandwidth['numpy_copy'] / 1e9:.1f} GB/s, "
+        f"taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s (read + write)"
+    )
+    print(
+        "| scene | dtype | integrator | stepping | Taichi M/s | numpy M/s | numba M/s "
+        "| x numpy | x numba | of bandwidth limit |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    names = args.scenes.split(",") if args.scenes else list(
-        SMALL if args.quick else SCENES)
+    names = args.scenes.split(",") if args.scenes else list(SMALL if args.quick else SCENES)
     rows = []
     for name in names:
         for dtype in ("f64", "f32"):
-            for integrator in (("verlet",) if args.quick else ("verlet", "rk4")):
-                scene = ts.Scene(bc="periodic", mu=2.0, dt=0.1, t_end=1000, seed=1,
-                                 dtype=dtype, integrator=integrator, **SCENES[name])
+            for integrator in ("verlet",) if args.quick else ("verlet", "rk4"):
+                scene = ts.Scene(
+                    bc="periodic",
+                    mu=2.0,
+                    dt=0.1,
+                    t_end=1000,
+                    seed=1,
+                    dtype=dtype,
+                    integrator=integrator,
+                    **SCENES[name],
+                )
                 state = ts.initial_state(scene)
                 per_step = scene.realizations * scene.n_blocks
                 engine = ts.Engine(scene, state=state)
                 engine.compile()
-                taichi_rate = best_rate(engine.advance, per_step, args.seconds,
-                                        args.repeats)
+                taichi_rate = best_rate(
+                    engine.advance, per_step, args.seconds, args.repeats
+                )
                 stepping = f"{engine.stepping}, {engine.lanes} lanes"
                 del engine
                 ref = ReferenceEngine(scene, state)
-                numpy_rate = best_rate(ref.step, per_step, args.seconds / 2,
-                                       min(2, args.repeats))
+                numpy_rate = best_rate(
+                    ref.step, per_step, args.seconds / 2, min(2, args.repeats)
+                )
                 del ref
                 numba_rate = float("nan")
                 if NumbaEngine is not None:
@@ -165,18 +186,30 @@ def main():
                     del nb
                 bytes_per_update = 2 * 4 * (8 if dtype == "f64" else 4)
                 fraction = taichi_rate * bytes_per_update / limit_bytes
-                row = dict(scene=name, dtype=dtype, integrator=integrator,
-                           stepping=stepping, taichi=taichi_rate, numpy=numpy_rate,
-                           numba=numba_rate, vs_numpy=taichi_rate / numpy_rate,
-                           vs_numba=taichi_rate / numba_rate, bandwidth_fraction=fraction)
+                row = dict(
+                    scene=name,
+                    dtype=dtype,
+                    integrator=integrator,
+                    stepping=stepping,
+                    taichi=taichi_rate,
+                    numpy=numpy_rate,
+                    numba=numba_rate,
+                    vs_numpy=taichi_rate / numpy_rate,
+                    vs_numba=taichi_rate / numba_rate,
+                    bandwidth_fraction=fraction,
+                )
                 rows.append(row)
-                print(f"| {name} | {dtype} | {integrator} | {stepping} | "
-                      f"{taichi_rate / 1e6:.0f} | {numpy_rate / 1e6:.0f} | "
-                      f"{numba_rate / 1e6:.0f} | {row['vs_numpy']:.1f} | "
-                      f"{row['vs_numba']:.2f} | {fraction:.2f} |", flush=True)
+                print(
+                    f"| {name} | {dtype} | {integrator} | {stepping} | "
+                    f"{taichi_rate / 1e6:.0f} | {numpy_rate / 1e6:.0f} | "
+                    f"{numba_rate / 1e6:.0f} | {row['vs_numpy']:.1f} | "
+                    f"{row['vs_numba']:.2f} | {fraction:.2f} |",
+                    flush=True,
+                )
     if args.json:
-        Path(args.json).write_text(json.dumps({"info": info, "bandwidth": bandwidth,
-                                               "rows": rows}, indent=2))
+        Path(args.json).write_text(
+            json.dumps({"info": info, "bandwidth": bandwidth, "rows": rows}, indent=2)
+        )
 
 
 if __name__ == "__main__":

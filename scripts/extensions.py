@@ -17,20 +17,26 @@ Writes ``extensions.png`` (+ .csv, .json, .npz) into ``--out-dir``.
     python scripts/extensions.py --quick    # seconds: small lattice, short runs
 """
 
+import figcommon
 import numpy as np
 
-import figcommon
 import taichi_slider as ts
-from taichi_slider.observe import (ClusterLifetimes, cluster_sizes, late_stuck_fraction,
-                                   mean_cluster_size)
+from taichi_slider.observe import (
+    ClusterLifetimes,
+    cluster_sizes,
+    late_stuck_fraction,
+    mean_cluster_size,
+)
 
 
 def run_scene(scene, progress, tracker=None, track_from=0.0):
     def observe(engine):
         if engine.time >= track_from:
             tracker.update(engine.time, engine.get_slipping())
-    return ts.simulate(scene, progress=progress,
-                       on_record=observe if tracker is not None else None)
+
+    return ts.simulate(
+        scene, progress=progress, on_record=observe if tracker is not None else None
+    )
 
 
 def main(argv=None):
@@ -44,20 +50,35 @@ def main(argv=None):
         ks = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
         vs = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1)
         fs = (0.0, 0.01, 0.03, 0.1, 0.3)
-    base = ts.Scene(dim=1, size=size, bc="periodic", mu=2.0, dt=0.05, t_end=t_end,
-                    realizations=reps, seed=0, record_interval=5.0)
+    base = ts.Scene(
+        dim=1,
+        size=size,
+        bc="periodic",
+        mu=2.0,
+        dt=0.05,
+        t_end=t_end,
+        realizations=reps,
+        seed=0,
+        record_interval=5.0,
+    )
     plt = figcommon.pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(15, 8))
     data, rows = {}, []
 
     def row(kind, value, run, **extra):
         cs = late_stuck_fraction(run.t, run.stuck_fraction)
-        r = dict(sweep=kind, value=value, cs_f=round(float(cs.mean()), 4),
-                 cs_f_std=round(float(cs.std()), 4),
-                 energy_final_over_initial=round(float(
-                     (run.energy[:, -1] / run.energy[:, 0]).mean()), 4),
-                 balance_error=float(f"{run.energy_balance_error:.2e}"),
-                 wall_seconds=round(run.wall_seconds, 1), **extra)
+        r = dict(
+            sweep=kind,
+            value=value,
+            cs_f=round(float(cs.mean()), 4),
+            cs_f_std=round(float(cs.std()), 4),
+            energy_final_over_initial=round(
+                float((run.energy[:, -1] / run.energy[:, 0]).mean()), 4
+            ),
+            balance_error=float(f"{run.energy_balance_error:.2e}"),
+            wall_seconds=round(run.wall_seconds, 1),
+            **extra,
+        )
         rows.append(r)
         print(r, flush=True)
         return r
@@ -75,42 +96,62 @@ def main(argv=None):
     axes[0, 0].legend(fontsize=7)
     k_arr = np.array(summary)
     ax = axes[0, 1]
-    ax.errorbar(np.maximum(k_arr[:, 0], 1e-3), k_arr[:, 1], k_arr[:, 2], fmt="o-",
-                label="Cs_f")
-    ax.set(xscale="log", xlabel="k_plate (0 drawn at 1e-3)", ylabel="Cs_f",
-           title="late stuck fraction and mean cluster size")
+    ax.errorbar(
+        np.maximum(k_arr[:, 0], 1e-3), k_arr[:, 1], k_arr[:, 2], fmt="o-", label="Cs_f"
+    )
+    ax.set(
+        xscale="log",
+        xlabel="k_plate (0 drawn at 1e-3)",
+        ylabel="Cs_f",
+        title="late stuck fraction and mean cluster size",
+    )
     twin = ax.twinx()
     twin.plot(np.maximum(k_arr[:, 0], 1e-3), k_arr[:, 3], "s--", color="C1")
     twin.set_ylabel("mean cluster size (blocks)", color="C1")
 
     # (c, d) moving plate
     # Lifetimes are followed over the second half of the run, past the transient.
-    moving = base.replace(k_plate=0.1, record_interval=0.5,
-                          realizations=max(1, reps // 2))
+    moving = base.replace(k_plate=0.1, record_interval=0.5, realizations=max(1, reps // 2))
     life = []
     for v in vs:
         tracker = ClusterLifetimes("periodic")
         run = run_scene(moving.replace(v_plate=v), args.progress, tracker, t_end / 2)
         lifetimes, ages = tracker.lifetimes(), tracker.ages()
         mean_life = float(lifetimes.mean()) if lifetimes.size else float("nan")
-        row("v_plate", v, run, clusters_ended=int(lifetimes.size),
+        row(
+            "v_plate",
+            v,
+            run,
+            clusters_ended=int(lifetimes.size),
             lifetime_mean=round(mean_life, 2),
-            lifetime_median=round(float(np.median(lifetimes)), 2) if lifetimes.size else None,
+            lifetime_median=round(float(np.median(lifetimes)), 2)
+            if lifetimes.size
+            else None,
             still_alive=int(ages.size),
-            alive_age_mean=round(float(ages.mean()), 1) if ages.size else None)
+            alive_age_mean=round(float(ages.mean()), 1) if ages.size else None,
+        )
         life.append((v, mean_life))
-        axes[1, 0].plot(run.t, (run.energy / run.energy[:, :1]).mean(axis=0),
-                        label=f"v = {v:g}")
+        axes[1, 0].plot(
+            run.t, (run.energy / run.energy[:, :1]).mean(axis=0), label=f"v = {v:g}"
+        )
         data[f"v{v:g}_t"], data[f"v{v:g}_energy"] = run.t, run.energy
         data[f"v{v:g}_lifetimes"] = lifetimes
     life = np.array(life)
     ax = axes[0, 2]
     ax.plot(np.maximum(life[:, 0], 1e-4), life[:, 1], "o-")
-    ax.set(xscale="log", yscale="log", xlabel="v_plate (0 drawn at 1e-4)",
-           ylabel="mean cluster lifetime (T)",
-           title="moving plate, k = 0.1: cluster lifetimes, 2nd half")
-    axes[1, 0].set(xlabel="T", ylabel="E(T) / E(0)", yscale="log",
-                   title="moving plate: energy fed by the plate's work")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="v_plate (0 drawn at 1e-4)",
+        ylabel="mean cluster lifetime (T)",
+        title="moving plate, k = 0.1: cluster lifetimes, 2nd half",
+    )
+    axes[1, 0].set(
+        xlabel="T",
+        ylabel="E(T) / E(0)",
+        yscale="log",
+        title="moving plate: energy fed by the plate's work",
+    )
     axes[1, 0].legend(fontsize=7)
 
     # (e, f) dynamic friction
@@ -125,13 +166,23 @@ def main(argv=None):
         data[f"f{f:g}_energy"] = run.energy
     axes[1, 1].set(xlabel="T", ylabel="stuck fraction Cs", title="dynamic friction")
     axes[1, 1].legend(fontsize=7)
-    axes[1, 2].set(xlabel="T", ylabel="E(T) / E(0)", yscale="log",
-                   title="dynamic friction: energy decay")
+    axes[1, 2].set(
+        xlabel="T",
+        ylabel="E(T) / E(0)",
+        yscale="log",
+        title="dynamic friction: energy decay",
+    )
     axes[1, 2].legend(fontsize=7)
     fig.suptitle(f"1D {size} periodic, mu = 2, verlet dt = 0.05, {reps} realizations")
     fig.tight_layout()
-    figcommon.save(fig, args.out_dir, "extensions", data, rows,
-                   meta=dict(scene=base.to_dict(), k_plate=ks, v_plate=vs, f_dynamic=fs))
+    figcommon.save(
+        fig,
+        args.out_dir,
+        "extensions",
+        data,
+        rows,
+        meta=dict(scene=base.to_dict(), k_plate=ks, v_plate=vs, f_dynamic=fs),
+    )
     return 0
 
 

@@ -8,6 +8,7 @@ Cs settles near 0.76 over a wide range of mu.
 """
 
 import figcommon
+
 import taichi_slider as ts
 
 
@@ -15,15 +16,37 @@ def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
     if args.quick:
-        size, reps, mus, t_end, until = 24, 2, [1.0, 2.0], 200, ts.UntilSteady(
-            window=300, tolerance=0.05, t_cap=1500)
+        size, reps, mus, t_end, until = (
+            24,
+            2,
+            [1.0, 2.0],
+            200,
+            ts.UntilSteady(window=300, tolerance=0.05, t_cap=1500),
+        )
     else:
-        size, reps, mus, t_end, until = 64, 8, [0.4, 0.8, 1, 1.5, 2, 3, 4], 2000, \
-            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=5e4)
+        size, reps, mus, t_end, until = (
+            64,
+            8,
+            [0.4, 0.8, 1, 1.5, 2, 3, 4],
+            2000,
+            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=5e4),
+        )
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    scenes = [ts.Scene(dim=2, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
-                       realizations=reps, seed=3, record_interval=5) for mu in mus]
+    scenes = [
+        ts.Scene(
+            dim=2,
+            size=size,
+            bc="periodic",
+            mu=mu,
+            dt=0.05,
+            t_end=t_end,
+            realizations=reps,
+            seed=3,
+            record_interval=5,
+        )
+        for mu in mus
+    ]
     data, rows = figcommon.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
     ax.axhline(0.76, color="k", ls="--", lw=1, label="paper: about 0.76")
@@ -32,8 +55,14 @@ def main():
     ax.set_ylabel("stuck fraction Cs")
     ax.set_title(f"2D, {size}x{size}, {reps} realizations (Fig. 11)")
     ax.legend(fontsize=8)
-    figcommon.save(fig, args.out_dir, "fig11_transient_2d", data, rows,
-                   {"scene": scene.to_dict(), "until_steady": until.__dict__})
+    figcommon.save(
+        fig,
+        args.out_dir,
+        "fig11_transient_2d",
+        data,
+        rows,
+        {"scene": scene.to_dict(), "until_steady": until.__dict__},
+    )
 
 
 if __name__ == "__main__":

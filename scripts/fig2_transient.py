@@ -8,6 +8,7 @@ The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
 """
 
 import figcommon
+
 import taichi_slider as ts
 
 
@@ -15,15 +16,37 @@ def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
     if args.quick:
-        size, reps, mus, t_end, until = 256, 4, [1.0, 2.0, 4.0], 200, ts.UntilSteady(
-            window=300, tolerance=0.03, t_cap=2000)
+        size, reps, mus, t_end, until = (
+            256,
+            4,
+            [1.0, 2.0, 4.0],
+            200,
+            ts.UntilSteady(window=300, tolerance=0.03, t_cap=2000),
+        )
     else:
-        size, reps, mus, t_end, until = 4096, 25, [0.5, 1, 2, 4, 8, 16], 2000, \
-            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5)
+        size, reps, mus, t_end, until = (
+            4096,
+            25,
+            [0.5, 1, 2, 4, 8, 16],
+            2000,
+            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5),
+        )
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    scenes = [ts.Scene(dim=1, size=size, bc="periodic", mu=mu, dt=0.05, t_end=t_end,
-                       realizations=reps, seed=1, record_interval=5) for mu in mus]
+    scenes = [
+        ts.Scene(
+            dim=1,
+            size=size,
+            bc="periodic",
+            mu=mu,
+            dt=0.05,
+            t_end=t_end,
+            realizations=reps,
+            seed=1,
+            record_interval=5,
+        )
+        for mu in mus
+    ]
     data, rows = figcommon.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
     ax.set_xscale("log")
@@ -31,8 +54,14 @@ def main():
     ax.set_ylabel("stuck fraction Cs")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 2)")
     ax.legend()
-    figcommon.save(fig, args.out_dir, "fig2_transient", data, rows,
-                   {"scene": scene.to_dict(), "until_steady": until.__dict__})
+    figcommon.save(
+        fig,
+        args.out_dir,
+        "fig2_transient",
+        data,
+        rows,
+        {"scene": scene.to_dict(), "until_steady": until.__dict__},
+    )
 
 
 if __name__ == "__main__":

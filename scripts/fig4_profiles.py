@@ -8,9 +8,9 @@ phase, peak energy growing with cluster size.
     python scripts/fig4_profiles.py [--quick] [--out-dir media]
 """
 
+import figcommon
 import numpy as np
 
-import figcommon
 import taichi_slider as ts
 from taichi_slider.lattice import block_energy
 from taichi_slider.observe import label_lattice
@@ -20,37 +20,62 @@ def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
     mus = [1.0, 4.0] if args.quick else [1.0, 8.0]
-    until = ts.UntilSteady(window=300, tolerance=0.05, t_cap=3000) if args.quick else \
-        ts.UntilSteady(window=2000, tolerance=0.02, t_cap=1e5)
+    until = (
+        ts.UntilSteady(window=300, tolerance=0.05, t_cap=3000)
+        if args.quick
+        else ts.UntilSteady(window=2000, tolerance=0.02, t_cap=1e5)
+    )
     plt = figcommon.pyplot()
     fig, axes = plt.subplots(2, len(mus), figsize=(10, 5.2), sharex=True)
     data, rows = {}, []
     for col, mu in enumerate(mus):
-        scene = ts.Scene(dim=1, size=256, bc="periodic", mu=mu, dt=0.05, t_end=1000,
-                         realizations=1, seed=4, record_interval=5)
+        scene = ts.Scene(
+            dim=1,
+            size=256,
+            bc="periodic",
+            mu=mu,
+            dt=0.05,
+            t_end=1000,
+            realizations=1,
+            seed=4,
+            record_interval=5,
+        )
         run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
         x, v, slipping = run.state.x, run.state.v, run.state.slipping
         energy = block_energy(x, v, "periodic", 1)[0]
         labels, k = label_lattice(slipping[0], "periodic")
         # Adjacent slipping blocks of a cluster move in antiphase (V_i V_i+1 < 0).
         pairs = (labels[:-1] > 0) & (labels[:-1] == labels[1:]) & (v[0, :-1] != 0)
-        antiphase = float(np.mean(v[0, :-1][pairs] * v[0, 1:][pairs] < 0)) if pairs.any() \
+        antiphase = (
+            float(np.mean(v[0, :-1][pairs] * v[0, 1:][pairs] < 0))
+            if pairs.any()
             else float("nan")
+        )
         axes[0, col].bar(np.arange(256), energy, width=1.0)
         axes[1, col].bar(np.arange(256), v[0], width=1.0, color="C1")
-        axes[0, col].set_title(f"mu = {mu:g}, T = {run.t[-1]:g}"
-                               + ("" if run.info["steady"]["reached"] else " (not steady)"))
+        axes[0, col].set_title(
+            f"mu = {mu:g}, T = {run.t[-1]:g}"
+            + ("" if run.info["steady"]["reached"] else " (not steady)")
+        )
         data[f"energy_mu{mu:g}"], data[f"v_mu{mu:g}"] = energy, v[0]
-        rows.append(dict(mu=mu, clusters=k, peak_energy=float(energy.max()),
-                         adjacent_antiphase_fraction=antiphase,
-                         steady=run.info["steady"]["reached"], t=float(run.t[-1])))
+        rows.append(
+            dict(
+                mu=mu,
+                clusters=k,
+                peak_energy=float(energy.max()),
+                adjacent_antiphase_fraction=antiphase,
+                steady=run.info["steady"]["reached"],
+                t=float(run.t[-1]),
+            )
+        )
         print(rows[-1], flush=True)
     axes[0, 0].set_ylabel("E_i")
     axes[1, 0].set_ylabel("V_i")
     for ax in axes[1]:
         ax.set_xlabel("block i")
-    figcommon.save(fig, args.out_dir, "fig4_profiles", data, rows,
-                   {"until_steady": until.__dict__})
+    figcommon.save(
+        fig, args.out_dir, "fig4_profiles", data, rows, {"until_steady": until.__dict__}
+    )
 
 
 if __name__ == "__main__":

@@ -10,9 +10,9 @@ highest (l = n) dominant by an order of magnitude or more.
     python scripts/fig5_spectrum.py [--quick] [--out-dir media]
 """
 
+import figcommon
 import numpy as np
 
-import figcommon
 import taichi_slider as ts
 from taichi_slider.observe import label_lattice, mode_frequencies, velocity_spectrum
 
@@ -26,8 +26,17 @@ def main():
     else:
         size, reps, mu, wanted, samples = 4096, 25, 8.0, (22, 32), 32768
         until = ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1.5e5)
-    scene = ts.Scene(dim=1, size=size, bc="periodic", mu=mu, dt=0.05, t_end=1000,
-                     realizations=reps, seed=6, record_interval=5)
+    scene = ts.Scene(
+        dim=1,
+        size=size,
+        bc="periodic",
+        mu=mu,
+        dt=0.05,
+        t_end=1000,
+        realizations=reps,
+        seed=6,
+        record_interval=5,
+    )
     run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
     clusters = []  # (size, realization, second block)
     for r in range(reps):
@@ -60,15 +69,27 @@ def main():
         ax.set_xlabel("omega")
         top = power[np.argmin(np.abs(omega - lines[-1]))]
         others = [power[np.argmin(np.abs(omega - w))] for w in lines[:-1]]
-        rows.append(dict(n=n, realization=r, block=k,
-                         peak_omega=float(omega[np.argmax(power)]),
-                         omega_n=float(lines[-1]),
-                         highest_over_next=float(top / max(others)) if others else None))
+        rows.append(
+            dict(
+                n=n,
+                realization=r,
+                block=k,
+                peak_omega=float(omega[np.argmax(power)]),
+                omega_n=float(lines[-1]),
+                highest_over_next=float(top / max(others)) if others else None,
+            )
+        )
         data[f"omega_n{n}"], data[f"power_n{n}"] = omega, power
         print(rows[-1], flush=True)
     axes[0].set_ylabel("power spectral density of V")
-    figcommon.save(fig, args.out_dir, "fig5_spectrum", data, rows,
-                   {"scene": scene.to_dict(), "until_steady": until.__dict__})
+    figcommon.save(
+        fig,
+        args.out_dir,
+        "fig5_spectrum",
+        data,
+        rows,
+        {"scene": scene.to_dict(), "until_steady": until.__dict__},
+    )
 
 
 if __name__ == "__main__":

@@ -10,17 +10,21 @@ E_kem = 1/(8 sin^2(pi/(2(n+1)))), which tends to n^2/(2 pi^2).
     python scripts/fig6_central_energy.py [--quick] [--out-dir media]
 """
 
+import figcommon
 import numpy as np
 
-import figcommon
 import taichi_slider as ts
-from taichi_slider.observe import (cluster_centres, cluster_energies, e_kem_theory,
-                                   label_lattice)
+from taichi_slider.observe import (
+    cluster_centres,
+    cluster_energies,
+    e_kem_theory,
+    label_lattice,
+)
 
-FULL = dict(size=4096, realizations=25, until=dict(window=2000, tolerance=0.01,
-                                                   t_cap=1.5e5))
-QUICK = dict(size=512, realizations=4, until=dict(window=300, tolerance=0.03,
-                                                  t_cap=3000))
+FULL = dict(
+    size=4096, realizations=25, until=dict(window=2000, tolerance=0.01, t_cap=1.5e5)
+)
+QUICK = dict(size=512, realizations=4, until=dict(window=300, tolerance=0.03, t_cap=3000))
 
 
 def cluster_samples(args, config, mus, window=12.0):
@@ -29,9 +33,17 @@ def cluster_samples(args, config, mus, window=12.0):
     until = ts.UntilSteady(**config["until"])
     out = {}
     for mu in mus:
-        scene = ts.Scene(dim=1, size=config["size"], bc="periodic", mu=mu, dt=0.05,
-                         t_end=1000, realizations=config["realizations"], seed=6,
-                         record_interval=5)
+        scene = ts.Scene(
+            dim=1,
+            size=config["size"],
+            bc="periodic",
+            mu=mu,
+            dt=0.05,
+            t_end=1000,
+            realizations=config["realizations"],
+            seed=6,
+            record_interval=5,
+        )
         run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
         state = run.state
         ecl = cluster_energies(state.x, state.v, state.slipping, "periodic", 1)
@@ -52,9 +64,13 @@ def cluster_samples(args, config, mus, window=12.0):
             engine.advance(1)
             v = engine.get_state().v[rs, ks]
             peak = np.maximum(peak, 0.5 * v * v)
-        out[mu] = dict(n_kem=np.array([c[2] for c in centres]), e_kem=peak,
-                       n_cl=np.array(n_cl), e_cl=np.array(e_cl),
-                       steady=run.info["steady"]["reached"])
+        out[mu] = dict(
+            n_kem=np.array([c[2] for c in centres]),
+            e_kem=peak,
+            n_cl=np.array(n_cl),
+            e_cl=np.array(e_cl),
+            steady=run.info["steady"]["reached"],
+        )
     return out
 
 
@@ -65,17 +81,30 @@ def energy_panel(ax, samples, key, theory, power, n_min, equation):
     for mu, s in samples.items():
         n, e = s[f"n_{key}"], s[f"e_{key}"]
         keep = n >= n_min
-        ax.plot(n[keep], e[keep] / (n[keep] + 1) ** power, ".", ms=4,
-                label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"))
+        ax.plot(
+            n[keep],
+            e[keep] / (n[keep] + 1) ** power,
+            ".",
+            ms=4,
+            label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"),
+        )
         data[f"n_mu{mu:g}"], data[f"e_{key}_mu{mu:g}"] = n, e
         ratio = e[keep] / theory(n[keep])
-        rows.append({"mu": mu, "clusters": int(keep.sum()), "steady": s["steady"],
-                     f"median_ratio_to_{equation}": float(np.median(ratio))
-                     if keep.any() else None})
+        rows.append(
+            {
+                "mu": mu,
+                "clusters": int(keep.sum()),
+                "steady": s["steady"],
+                f"median_ratio_to_{equation}": float(np.median(ratio))
+                if keep.any()
+                else None,
+            }
+        )
         print(rows[-1], flush=True)
     grid = np.arange(n_min, max(int(s[f"n_{key}"].max()) for s in samples.values()) + 1)
-    ax.plot(grid, theory(grid) / (grid + 1) ** power, "k-", lw=1,
-            label=f"eq. {equation[2:]}")
+    ax.plot(
+        grid, theory(grid) / (grid + 1) ** power, "k-", lw=1, label=f"eq. {equation[2:]}"
+    )
     return data, rows
 
 
@@ -87,9 +116,10 @@ def main():
     samples = cluster_samples(args, config, mus)
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    data, rows = energy_panel(ax, samples, "kem", e_kem_theory, power=2, n_min=3,
-                              equation="eq17")
-    ax.axhline(1 / (2 * np.pi ** 2), color="k", ls=":", lw=1, label="1/(2 pi^2)")
+    data, rows = energy_panel(
+        ax, samples, "kem", e_kem_theory, power=2, n_min=3, equation="eq17"
+    )
+    ax.axhline(1 / (2 * np.pi**2), color="k", ls=":", lw=1, label="1/(2 pi^2)")
     ax.set_xlabel("cluster size n (odd)")
     ax.set_ylabel("E_kem / (n+1)^2")
     ax.set_title("central-block energy (Fig. 6)")

@@ -9,11 +9,11 @@ E_cl = (n+1)/(16 sin^2(pi/(2(n+1)))), which tends to n^3/(4 pi^2).
     python scripts/fig7_cluster_energy.py [--quick] [--out-dir media]
 """
 
-import numpy as np
-
 import figcommon
-import taichi_slider as ts
+import numpy as np
 from fig6_central_energy import FULL, QUICK, cluster_samples, energy_panel
+
+import taichi_slider as ts
 from taichi_slider.observe import e_cl_theory
 
 
@@ -25,9 +25,10 @@ def main():
     samples = cluster_samples(args, config, mus, window=0.05)
     plt = figcommon.pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    data, rows = energy_panel(ax, samples, "cl", e_cl_theory, power=3, n_min=2,
-                              equation="eq19")
-    ax.axhline(1 / (4 * np.pi ** 2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
+    data, rows = energy_panel(
+        ax, samples, "cl", e_cl_theory, power=3, n_min=2, equation="eq19"
+    )
+    ax.axhline(1 / (4 * np.pi**2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
     ax.set_xlabel("cluster size n")
     ax.set_ylabel("E_cl / (n+1)^3")
     ax.set_title("cluster energy (Fig. 7)")

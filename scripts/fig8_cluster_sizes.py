@@ -9,16 +9,24 @@ paper's claim: a well-defined size holds most slipping blocks and grows with mu.
     python scripts/fig8_cluster_sizes.py [--quick] [--out-dir media]
 """
 
+import figcommon
 import numpy as np
 
-import figcommon
 import taichi_slider as ts
 from taichi_slider.observe import cluster_sizes, mean_cluster_size, size_distribution
 
-FULL = dict(size=4096, realizations=25, mus=[0.5, 1, 2, 4],
-            until=dict(window=2000, tolerance=0.01, t_cap=1e5))
-QUICK = dict(size=512, realizations=4, mus=[1, 2, 4],
-             until=dict(window=300, tolerance=0.03, t_cap=3000))
+FULL = dict(
+    size=4096,
+    realizations=25,
+    mus=[0.5, 1, 2, 4],
+    until=dict(window=2000, tolerance=0.01, t_cap=1e5),
+)
+QUICK = dict(
+    size=512,
+    realizations=4,
+    mus=[1, 2, 4],
+    until=dict(window=300, tolerance=0.03, t_cap=3000),
+)
 
 
 def steady_sizes(args, config, mus=None):
@@ -26,9 +34,17 @@ def steady_sizes(args, config, mus=None):
     until = ts.UntilSteady(**config["until"])
     out = []
     for mu in mus or config["mus"]:
-        scene = ts.Scene(dim=1, size=config["size"], bc="periodic", mu=mu, dt=0.05,
-                         t_end=1000, realizations=config["realizations"], seed=5,
-                         record_interval=5)
+        scene = ts.Scene(
+            dim=1,
+            size=config["size"],
+            bc="periodic",
+            mu=mu,
+            dt=0.05,
+            t_end=1000,
+            realizations=config["realizations"],
+            seed=5,
+            record_interval=5,
+        )
         run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
         out.append((mu, cluster_sizes(run.state.slipping, "periodic"), run))
     return out
@@ -45,19 +61,29 @@ def main():
         n, clusters, blocks = size_distribution(sizes)
         top.plot(n, blocks, label=f"mu = {mu:g}")
         bottom.plot(n, clusters, label=f"mu = {mu:g}")
-        data[f"n_mu{mu:g}"], data[f"clusters_mu{mu:g}"], data[f"blocks_mu{mu:g}"] = \
-            n, clusters, blocks
-        rows.append(dict(mu=mu, steady=run.info["steady"]["reached"],
-                         mean_size=mean_cluster_size(sizes),
-                         mode_size_by_blocks=int(n[np.argmax(blocks)]),
-                         mode_size_by_clusters=int(n[np.argmax(clusters)]),
-                         t_final=float(run.t[-1])))
+        data[f"n_mu{mu:g}"], data[f"clusters_mu{mu:g}"], data[f"blocks_mu{mu:g}"] = (
+            n,
+            clusters,
+            blocks,
+        )
+        rows.append(
+            dict(
+                mu=mu,
+                steady=run.info["steady"]["reached"],
+                mean_size=mean_cluster_size(sizes),
+                mode_size_by_blocks=int(n[np.argmax(blocks)]),
+                mode_size_by_clusters=int(n[np.argmax(clusters)]),
+                t_final=float(run.t[-1]),
+            )
+        )
         print(rows[-1], flush=True)
     top.set_ylabel("blocks in clusters of size n")
     bottom.set_ylabel("clusters of size n")
     bottom.set_xlabel("cluster size n")
-    top.set_title(f"1D, {config['size']} blocks, {config['realizations']} realizations "
-                  "(Fig. 8), per realization")
+    top.set_title(
+        f"1D, {config['size']} blocks, {config['realizations']} realizations "
+        "(Fig. 8), per realization"
+    )
     top.legend()
     figcommon.save(fig, args.out_dir, "fig8_cluster_sizes", data, rows, config)
 

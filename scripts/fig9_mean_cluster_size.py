@@ -8,11 +8,11 @@ n-bar ~ mu^0.53, theory (eq. 23) mu^0.5.
     python scripts/fig9_mean_cluster_size.py [--quick] [--out-dir media]
 """
 
-import numpy as np
-
 import figcommon
-import taichi_slider as ts
+import numpy as np
 from fig8_cluster_sizes import FULL, QUICK, steady_sizes
+
+import taichi_slider as ts
 
 
 def main():
@@ -23,10 +23,15 @@ def main():
     rows = []
     for mu, sizes, run in steady_sizes(args, config, mus):
         flat = np.concatenate(sizes)
-        rows.append(dict(mu=mu, steady=run.info["steady"]["reached"],
-                         mean_size=float(flat.mean()),
-                         mean_size_by_blocks=float((flat ** 2).sum() / flat.sum()),
-                         clusters=int(flat.size)))
+        rows.append(
+            dict(
+                mu=mu,
+                steady=run.info["steady"]["reached"],
+                mean_size=float(flat.mean()),
+                mean_size_by_blocks=float((flat**2).sum() / flat.sum()),
+                clusters=int(flat.size),
+            )
+        )
         print(rows[-1], flush=True)
     mu = np.array([r["mu"] for r in rows], float)
     nbar = np.array([r["mean_size"] for r in rows])
@@ -37,20 +42,35 @@ def main():
     fig, ax = plt.subplots(figsize=(5.6, 4.2))
     grid = np.geomspace(mu.min(), mu.max(), 50)
     ax.loglog(mu, nbar, "o", label=f"mean over clusters: slope {slope:.2f}")
-    ax.loglog(grid, np.exp(intercept) * grid ** slope, "C0-", lw=1)
+    ax.loglog(grid, np.exp(intercept) * grid**slope, "C0-", lw=1)
     ax.loglog(mu, nbar_b, "s", label=f"block-weighted: slope {slope_b:.2f}")
-    ax.loglog(grid, np.exp(intercept_b) * grid ** slope_b, "C1-", lw=1)
-    ax.loglog(grid, np.exp(intercept) * mu.min() ** slope * (grid / mu.min()) ** 0.5,
-              "k--", lw=1, label="slope 0.5 (eq. 23)")
+    ax.loglog(grid, np.exp(intercept_b) * grid**slope_b, "C1-", lw=1)
+    ax.loglog(
+        grid,
+        np.exp(intercept) * mu.min() ** slope * (grid / mu.min()) ** 0.5,
+        "k--",
+        lw=1,
+        label="slope 0.5 (eq. 23)",
+    )
     ax.set_xlabel("mu")
     ax.set_ylabel("mean cluster size")
     ax.set_title("1D steady state (Fig. 9); paper: slope 0.53")
     ax.legend(fontsize=8)
     print(f"fitted slope {slope:.3f} (clusters), {slope_b:.3f} (block-weighted)")
-    figcommon.save(fig, args.out_dir, "fig9_mean_cluster_size",
-                   dict(mu=mu, mean_size=nbar, mean_size_by_blocks=nbar_b,
-                        slope=slope, slope_by_blocks=slope_b), rows,
-                   dict(config, slope=slope, slope_by_blocks=slope_b))
+    figcommon.save(
+        fig,
+        args.out_dir,
+        "fig9_mean_cluster_size",
+        dict(
+            mu=mu,
+            mean_size=nbar,
+            mean_size_by_blocks=nbar_b,
+            slope=slope,
+            slope_by_blocks=slope_b,
+        ),
+        rows,
+        dict(config, slope=slope, slope_by_blocks=slope_b),
+    )
 
 
 if __name__ == "__main__":

@@ -14,16 +14,24 @@ import numpy as np
 
 
 def parser(doc: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog=doc)
-    p.add_argument("--quick", action="store_true",
-                   help="small sizes (seconds to minutes on 2 cores), for smoke tests")
+    p = argparse.ArgumentParser(
+        description=doc.strip().splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=doc,
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="small sizes (seconds to minutes on 2 cores), for smoke tests",
+    )
     p.add_argument("--out-dir", default="media", help="where the PNG and data go")
     p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", dest="progress", action="store_false")
-    p.add_argument("--cache", default="runs/cache",
-                   help="folder of cached steady runs, shared between figures")
+    p.add_argument(
+        "--cache",
+        default="runs/cache",
+        help="folder of cached steady runs, shared between figures",
+    )
     return p
 
 
@@ -43,8 +51,9 @@ def steady_run(scene, until, cache_dir="runs/cache", progress=True):
 
     import taichi_slider as ts
 
-    key = hashlib.sha1(json.dumps([scene.to_dict(), until.__dict__], sort_keys=True,
-                                  default=str).encode()).hexdigest()[:12]
+    key = hashlib.sha1(
+        json.dumps([scene.to_dict(), until.__dict__], sort_keys=True, default=str).encode()
+    ).hexdigest()[:12]
     path = Path(cache_dir) / f"{scene.dim}d-{scene.size}-mu{scene.mu:g}-{key}"
     if (path / "summary.json").exists():
         return ts.Run.load(path)
@@ -65,16 +74,29 @@ def transient_curves(ax, scenes, until, progress=True):
         ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"mu = {mu:g}")
         data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
         steady = run.info["steady"]
-        rows.append(dict(mu=mu, t_final=run.t[-1], steady=steady["reached"],
-                         t_steady=steady["t_steady"], cs_f=steady["stuck_fraction_mean"],
-                         cs_f_std=steady["stuck_fraction_std"],
-                         wall_seconds=round(run.wall_seconds, 1)))
+        rows.append(
+            dict(
+                mu=mu,
+                t_final=run.t[-1],
+                steady=steady["reached"],
+                t_steady=steady["t_steady"],
+                cs_f=steady["stuck_fraction_mean"],
+                cs_f_std=steady["stuck_fraction_std"],
+                wall_seconds=round(run.wall_seconds, 1),
+            )
+        )
         print(rows[-1], flush=True)
     return data, rows
 
 
-def save(fig, out_dir: str, name: str, data: dict, rows: list[dict] | None = None,
-         meta: dict | None = None) -> Path:
+def save(
+    fig,
+    out_dir: str,
+    name: str,
+    data: dict,
+    rows: list[dict] | None = None,
+    meta: dict | None = None,
+) -> Path:
     """Write ``name.png``, ``name.npz`` (arrays), ``name.csv`` (rows) and
     ``name.json`` (how it was made) into ``out_dir``; returns the PNG's path."""
     out = Path(out_dir)
@@ -89,8 +111,11 @@ def save(fig, out_dir: str, name: str, data: dict, rows: list[dict] | None = Non
             writer = csv.DictWriter(fh, fieldnames=fields)
             writer.writeheader()
             writer.writerows(rows)
-    meta = dict(meta or {}, command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]),
-                created=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    meta = dict(
+        meta or {},
+        command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]),
+        created=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    )
     (out / f"{name}.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
     print(f"wrote {png}")
     return png

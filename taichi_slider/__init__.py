@@ -15,7 +15,25 @@ from .solver import SOLVERS, SimulationError, Solver, make_engine
 
 __version__ = "0.1.0"
 
-__all__ = ["Engine", "ReferenceEngine", "Scene", "SimulationError", "State", "init",
-           "initial_state", "mode_frequency", "mode_shape", "stability_limit",
-           "INTEGRATOR_NOTES", "AccuracyWarning", "Run", "UntilSteady", "simulate",
-           "__version__", "METHODS", "SOLVERS", "Solver", "make_engine"]
+__all__ = [
+    "INTEGRATOR_NOTES",
+    "METHODS",
+    "SOLVERS",
+    "AccuracyWarning",
+    "Engine",
+    "ReferenceEngine",
+    "Run",
+    "Scene",
+    "SimulationError",
+    "Solver",
+    "State",
+    "UntilSteady",
+    "__version__",
+    "init",
+    "initial_state",
+    "make_engine",
+    "mode_frequency",
+    "mode_shape",
+    "simulate",
+    "stability_limit",
+]

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 from .render.paint import MODES
 from .render.spec import KINDS
@@ -20,9 +21,20 @@ from .scene import BOUNDARIES, DTYPES, INTEGRATOR_NOTES, INTEGRATORS, Scene
 
 # CLI flag -> Scene field, for the flags that set scene fields.
 SCENE_FLAGS = {
-    "dim": int, "size": int, "bc": str, "mu": float, "dt": float, "t_end": float,
-    "realizations": int, "seed": int, "integrator": str, "dtype": str,
-    "record_interval": float, "k_plate": float, "v_plate": float, "f_dynamic": float,
+    "dim": int,
+    "size": int,
+    "bc": str,
+    "mu": float,
+    "dt": float,
+    "t_end": float,
+    "realizations": int,
+    "seed": int,
+    "integrator": str,
+    "dtype": str,
+    "record_interval": float,
+    "k_plate": float,
+    "v_plate": float,
+    "f_dynamic": float,
 }
 
 
@@ -41,48 +53,81 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog="taichi-slider",
-        description="Energy-conserving slider-block lattices (Morein & Turcotte 1998).")
-    parser.add_argument("--version", action="version", version=f"taichi-slider {__version__}")
+        description="Energy-conserving slider-block lattices (Morein & Turcotte 1998).",
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"taichi-slider {__version__}"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser(
-        "run", help="simulate a scene and write its run directory",
+        "run",
+        help="simulate a scene and write its run directory",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Simulate a scene (a TOML file, flags, or both: flags override the "
-                    "file) and write summary.json, series.npz and state.npz into --out.",
-        epilog=_integrator_help())
+        "file) and write summary.json, series.npz and state.npz into --out.",
+        epilog=_integrator_help(),
+    )
     run.add_argument("scene", nargs="?", help="scene TOML file (optional)")
-    run.add_argument("--out", help="output directory (must not exist or be empty, "
-                     "unless --overwrite); default runs/<scene>-<date>")
+    run.add_argument(
+        "--out",
+        help="output directory (must not exist or be empty, "
+        "unless --overwrite); default runs/<scene>-<date>",
+    )
     _add_scene_flags(run)
-    run.add_argument("--record-interval", dest="record_interval", type=float,
-                     help="time between recorded samples")
-    run.add_argument("--stepping", choices=("auto", "ensemble", "lattice"), default="auto",
-                     help="engine stepping strategy (default auto)")
-    run.add_argument("--overwrite", action="store_true",
-                     help="replace an existing --out, if it is a run directory")
-    run.add_argument("--checkpoint-every", dest="checkpoint_every", type=float,
-                     metavar="T", help="checkpoint every T time units into "
-                     "OUT.checkpoint.npz; the same command resumes a killed run from it, "
-                     "bit for bit (needs --out)")
-    run.add_argument("--no-progress", dest="progress", action="store_false",
-                     help="no progress bar")
+    run.add_argument(
+        "--record-interval",
+        dest="record_interval",
+        type=float,
+        help="time between recorded samples",
+    )
+    run.add_argument(
+        "--stepping",
+        choices=("auto", "ensemble", "lattice"),
+        default="auto",
+        help="engine stepping strategy (default auto)",
+    )
+    run.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing --out, if it is a run directory",
+    )
+    run.add_argument(
+        "--checkpoint-every",
+        dest="checkpoint_every",
+        type=float,
+        metavar="T",
+        help="checkpoint every T time units into "
+        "OUT.checkpoint.npz; the same command resumes a killed run from it, "
+        "bit for bit (needs --out)",
+    )
+    run.add_argument(
+        "--no-progress", dest="progress", action="store_false", help="no progress bar"
+    )
 
     rend = sub.add_parser(
-        "render", help="render scenes to PNG / GIF / MP4 (offscreen, no display)",
+        "render",
+        help="render scenes to PNG / GIF / MP4 (offscreen, no display)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run each scene and write its picture: a space-time diagram (1D, "
-                    ".png), panels at several times or a steady state per mu (2D, .png), "
-                    "or an animation (2D, .gif / .mp4). A scene file's [render] table "
-                    "sets the defaults; flags override them.")
+        ".png), panels at several times or a steady state per mu (2D, .png), "
+        "or an animation (2D, .gif / .mp4). A scene file's [render] table "
+        "sets the defaults; flags override them.",
+    )
     rend.add_argument("scenes", nargs="+", help="scene TOML file(s)")
     rend.add_argument("--out", help="output file (.png, .gif, .mp4); one scene only")
-    rend.add_argument("--out-dir", default="out",
-                      help="folder for the [render] output names (default out, ignored "
-                      "by git; --out-dir media --overwrite refreshes the committed "
-                      "pictures); a scene file cannot name a place outside it")
-    rend.add_argument("--overwrite", action="store_true",
-                      help="replace existing pictures (only those taichi-slider wrote)")
+    rend.add_argument(
+        "--out-dir",
+        default="out",
+        help="folder for the [render] output names (default out, ignored "
+        "by git; --out-dir media --overwrite refreshes the committed "
+        "pictures); a scene file cannot name a place outside it",
+    )
+    rend.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace existing pictures (only those taichi-slider wrote)",
+    )
     _add_scene_flags(rend)
     rend.add_argument("--kind", choices=KINDS)
     rend.add_argument("--color", choices=MODES, help="stuck/slipping, velocity or energy")
@@ -91,33 +136,50 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("--frames", type=int, help="frames of an animation")
     rend.add_argument("--fps", type=float, help="frame rate of an animation")
     rend.add_argument("--times", type=_floats, help="panel times, comma-separated")
-    rend.add_argument("--mu-list", dest="mu_list", type=_floats,
-                      help="energies of the steady panels, comma-separated")
+    rend.add_argument(
+        "--mu-list",
+        dest="mu_list",
+        type=_floats,
+        help="energies of the steady panels, comma-separated",
+    )
     rend.add_argument("--realization", type=int)
     rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
     rend.add_argument("--no-progress", dest="progress", action="store_false")
 
     sweep = sub.add_parser(
-        "sweep", help="run a parameter sweep (resumable; local pool or Dask)",
+        "sweep",
+        help="run a parameter sweep (resumable; local pool or Dask)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run every point of a sweep file (a [scene] table and a [sweep] "
-                    "table of lists: the grid) into --out: one run directory per point, "
-                    "then results.csv, results.nc and plots. Rerunning skips finished "
-                    "points and resumes interrupted ones from their checkpoints.")
+        "table of lists: the grid) into --out: one run directory per point, "
+        "then results.csv, results.nc and plots. Rerunning skips finished "
+        "points and resumes interrupted ones from their checkpoints.",
+    )
     sweep.add_argument("sweep_file", help="sweep TOML file")
     sweep.add_argument("--out", help="sweep directory (default runs/sweeps/<file name>)")
-    sweep.add_argument("--workers", type=int, default=1,
-                       help="local worker processes (default 1: sequential)")
-    sweep.add_argument("--scheduler", help="Dask scheduler address: tcp://host:port "
-                       "(unencrypted, unauthenticated: a trusted network only) or "
-                       "tls://host:port (with --tls-* or Dask's TLS configuration)")
-    sweep.add_argument("--tls-ca-file", dest="tls_ca_file",
-                       help="CA certificate of a tls:// scheduler")
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local worker processes (default 1: sequential)",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        help="Dask scheduler address: tcp://host:port "
+        "(unencrypted, unauthenticated: a trusted network only) or "
+        "tls://host:port (with --tls-* or Dask's TLS configuration)",
+    )
+    sweep.add_argument(
+        "--tls-ca-file", dest="tls_ca_file", help="CA certificate of a tls:// scheduler"
+    )
     sweep.add_argument("--tls-cert", dest="tls_cert", help="client certificate (PEM)")
     sweep.add_argument("--tls-key", dest="tls_key", help="client private key (PEM)")
-    sweep.add_argument("--overwrite", action="store_true",
-                       help="replace a sweep folder holding another sweep (the new one "
-                       "replaces it once complete)")
+    sweep.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a sweep folder holding another sweep (the new one "
+        "replaces it once complete)",
+    )
     sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
     sweep.add_argument("--no-progress", dest="progress", action="store_false")
 
@@ -133,7 +195,9 @@ def _floats(text: str) -> list[float]:
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected numbers separated by commas")
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected numbers separated by commas"
+        ) from None
 
 
 def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
@@ -147,12 +211,22 @@ def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--integrator", choices=INTEGRATORS)
     parser.add_argument("--dtype", choices=DTYPES)
-    parser.add_argument("--k-plate", dest="k_plate", type=float,
-                        help="driver-plate spring stiffness (0: no plate)")
+    parser.add_argument(
+        "--k-plate",
+        dest="k_plate",
+        type=float,
+        help="driver-plate spring stiffness (0: no plate)",
+    )
     parser.add_argument("--v-plate", dest="v_plate", type=float, help="plate velocity")
-    parser.add_argument("--f-dynamic", dest="f_dynamic", type=float,
-                        help="dynamic friction, 0 <= f < 1 (0: none)")
-    parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
+    parser.add_argument(
+        "--f-dynamic",
+        dest="f_dynamic",
+        type=float,
+        help="dynamic friction, 0 <= f < 1 (0: none)",
+    )
+    parser.add_argument(
+        "--arch", choices=ARCHS, default="cpu", help="backend (default cpu)"
+    )
 
 
 def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
@@ -176,28 +250,33 @@ def default_out(scene: Scene) -> Path:
     import datetime
 
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / (f"{scene.dim}d-{'N' if scene.dim == 1 else 'L'}{scene.size}-"
-                           f"{scene.bc}-mu{scene.mu:g}-{scene.integrator}-seed{scene.seed}-"
-                           f"{stamp}")
+    return Path("runs") / (
+        f"{scene.dim}d-{'N' if scene.dim == 1 else 'L'}{scene.size}-"
+        f"{scene.bc}-mu{scene.mu:g}-{scene.integrator}-seed{scene.seed}-"
+        f"{stamp}"
+    )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .solver import SimulationError
     from .outputs import OutputLock, check_output
     from .runtime import init
+    from .solver import SimulationError
 
     scene = scene_from_args(args)
     out = Path(args.out) if args.out else default_out(scene)
     checkpoint = None
     if args.checkpoint_every is not None:
         if not 0 < args.checkpoint_every < float("inf"):
-            raise CliError(f"--checkpoint-every {args.checkpoint_every:g}: must be a "
-                           f"finite time > 0")
+            raise CliError(
+                f"--checkpoint-every {args.checkpoint_every:g}: must be a finite time > 0"
+            )
         if not args.out:
-            raise CliError("--checkpoint-every needs --out: the same command must find "
-                           "the checkpoint again")
+            raise CliError(
+                "--checkpoint-every needs --out: the same command must find "
+                "the checkpoint again"
+            )
         checkpoint = out.with_name(f"{out.name}.checkpoint.npz")
-    check_output(out, overwrite=args.overwrite, kind="run")   # before any work
+    check_output(out, overwrite=args.overwrite, kind="run")  # before any work
     with OutputLock(out):
         arch = init(args.arch)
         if checkpoint is not None and checkpoint.exists():
@@ -208,9 +287,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
             return 3
         except KeyboardInterrupt as exc:
-            kept = (f"; {checkpoint} resumes it (same command)"
-                    if checkpoint is not None and checkpoint.exists()
-                    else "; nothing written (--checkpoint-every makes a run resumable)")
+            kept = (
+                f"; {checkpoint} resumes it (same command)"
+                if checkpoint is not None and checkpoint.exists()
+                else "; nothing written (--checkpoint-every makes a run resumable)"
+            )
             raise Interrupted(getattr(exc, "signal_name", "SIGINT"), kept) from None
         run.info["command"] = " ".join(["taichi-slider"] + list(args.argv))
         run.save(out, overwrite=args.overwrite)
@@ -228,8 +309,13 @@ def _simulate_quietly(scene: Scene, args: argparse.Namespace, checkpoint: Path |
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
-        return simulate(scene, stepping=args.stepping, progress=args.progress,
-                        checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
+        return simulate(
+            scene,
+            stepping=args.stepping,
+            progress=args.progress,
+            checkpoint=checkpoint,
+            checkpoint_every=args.checkpoint_every,
+        )
 
 
 def _report_run(run, out: Path, arch: str) -> None:
@@ -237,21 +323,35 @@ def _report_run(run, out: Path, arch: str) -> None:
     scene = run.scene
     s = run.summary()
     events = run.info.get("events")
-    cost = (f"{events['stick'] + events['slip']} events in {s['stepping_seconds']:.1f} s"
-            if events else f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s")
+    cost = (
+        f"{events['stick'] + events['slip']} events in {s['stepping_seconds']:.1f} s"
+        if events
+        else f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s"
+    )
     where = "numpy" if events else arch
-    print(f"wrote {out}: {scene.dim}D size {scene.size} x {scene.realizations} "
-          f"realizations to T = {s['t_final']:g} on {where} ({run.info['stepping']}); "
-          f"stuck fraction {s['stuck_fraction_final_mean']:.4f} +- "
-          f"{s['stuck_fraction_final_std']:.4f}; energy change "
-          f"{s['energy_relative_change']:.3g}; {cost}")
+    print(
+        f"wrote {out}: {scene.dim}D size {scene.size} x {scene.realizations} "
+        f"realizations to T = {s['t_final']:g} on {where} ({run.info['stepping']}); "
+        f"stuck fraction {s['stuck_fraction_final_mean']:.4f} +- "
+        f"{s['stuck_fraction_final_std']:.4f}; energy change "
+        f"{s['energy_relative_change']:.3g}; {cost}"
+    )
     for message in run.info.get("warnings", []):
         print(f"taichi-slider: warning: {message}", file=sys.stderr)
 
 
-RENDER_FLAGS = {"kind": "kind", "color": "color", "scale": "scale", "columns": "columns",
-                "frames": "frames", "fps": "fps", "times": "times", "mu_list": "mu",
-                "realization": "realization", "caption": "caption"}
+RENDER_FLAGS = {
+    "kind": "kind",
+    "color": "color",
+    "scale": "scale",
+    "columns": "columns",
+    "frames": "frames",
+    "fps": "fps",
+    "times": "times",
+    "mu_list": "mu",
+    "realization": "realization",
+    "caption": "caption",
+}
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -261,12 +361,15 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     if args.out and len(args.scenes) > 1:
         raise CliError("--out names one file: give one scene, or use --out-dir")
-    jobs = []
+    jobs: list[tuple[Scene, Any, Path]] = []
     for name in args.scenes:
         scene = scene_from_args(args, name)
         spec = RenderSpec.from_toml(name)
-        changes = {field: getattr(args, flag) for flag, field in RENDER_FLAGS.items()
-                   if getattr(args, flag, None) is not None}
+        changes = {
+            field: getattr(args, flag)
+            for flag, field in RENDER_FLAGS.items()
+            if getattr(args, flag, None) is not None
+        }
         spec = spec.replace(**changes)
         if args.out:
             path = Path(args.out)
@@ -280,8 +383,14 @@ def _cmd_render(args: argparse.Namespace) -> int:
     init(args.arch)
     command = " ".join(["taichi-slider"] + list(args.argv))
     for scene, spec, path in jobs:
-        written = render(scene, spec, path, progress=args.progress, command=command,
-                         overwrite=args.overwrite)
+        written = render(
+            scene,
+            spec,
+            path,
+            progress=args.progress,
+            command=command,
+            overwrite=args.overwrite,
+        )
         print(f"wrote {written}")
     return 0
 
@@ -291,10 +400,15 @@ def _inside(folder: Path, name: str, source: str) -> Path:
     names its picture; it cannot send it elsewhere)."""
     path = folder / name
     root = folder.resolve()
-    if Path(name).is_absolute() or ".." in Path(name).parts or \
-            not path.resolve().is_relative_to(root):
-        raise CliError(f"{source}: [render] output = {name!r} is outside the output "
-                       f"folder {folder}: give a name inside it, or --out FILE")
+    if (
+        Path(name).is_absolute()
+        or ".." in Path(name).parts
+        or not path.resolve().is_relative_to(root)
+    ):
+        raise CliError(
+            f"{source}: [render] output = {name!r} is outside the output "
+            f"folder {folder}: give a name inside it, or --out FILE"
+        )
     return path
 
 
@@ -327,8 +441,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .solver import SimulationError
     from .outputs import OutputLock
+    from .solver import SimulationError
     from .sweep import Sweep, check_sweep_output, run_sweep
 
     if args.workers < 1:
@@ -336,31 +450,44 @@ def _cmd_sweep(args) -> int:
     if args.workers > 1 and args.scheduler:
         raise CliError("--workers and --scheduler: give one")
     security = _security(args)
-    sweep = Sweep.from_toml(args.sweep_file)          # every point validated first
+    sweep = Sweep.from_toml(args.sweep_file)  # every point validated first
     out = Path(args.out or Path("runs") / "sweeps" / Path(args.sweep_file).stem)
-    check_sweep_output(sweep, out, args.overwrite)     # before anything is written
-    print(f"sweep {args.sweep_file}: {len(sweep.points)} point(s) into {out}",
-          file=sys.stderr)
+    check_sweep_output(sweep, out, args.overwrite)  # before anything is written
+    print(
+        f"sweep {args.sweep_file}: {len(sweep.points)} point(s) into {out}", file=sys.stderr
+    )
     with OutputLock(out):
         try:
-            rows = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
-                             arch=args.arch, progress=args.progress,
-                             log=_sweep_log(args.progress), overwrite=args.overwrite,
-                             security=security)
+            rows = run_sweep(
+                sweep,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                arch=args.arch,
+                progress=args.progress,
+                log=_sweep_log(args.progress),
+                overwrite=args.overwrite,
+                security=security,
+            )
         except SimulationError as exc:
             print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
             return 3
         except KeyboardInterrupt as exc:
-            raise Interrupted(getattr(exc, "signal_name", "SIGINT"),
-                              f"; finished points and checkpoints kept in {out}: the "
-                              f"same command resumes") from None
-    print(f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
-          f"cluster_size.png")
+            raise Interrupted(
+                getattr(exc, "signal_name", "SIGINT"),
+                f"; finished points and checkpoints kept in {out}: the "
+                f"same command resumes",
+            ) from None
+    print(
+        f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
+        f"cluster_size.png"
+    )
     return 0
 
 
 def _sweep_log(progress: bool):
     """One line per finished point, printed above the progress bar."""
+
     def log(line: str) -> None:
         try:
             from tqdm import tqdm
@@ -368,6 +495,7 @@ def _sweep_log(progress: bool):
             print(line, file=sys.stderr)
             return
         tqdm.write(line, file=sys.stderr)
+
     return log
 
 
@@ -385,8 +513,12 @@ def _security(args):
             raise CliError(f"{name}: no such file")
     from distributed import Security
 
-    return Security(tls_ca_file=args.tls_ca_file, tls_client_cert=args.tls_cert,
-                    tls_client_key=args.tls_key, require_encryption=True)
+    return Security(
+        tls_ca_file=args.tls_ca_file,
+        tls_client_cert=args.tls_cert,
+        tls_client_key=args.tls_key,
+        require_encryption=True,
+    )
 
 
 class Interrupted(Exception):
@@ -416,8 +548,12 @@ def _os_error(exc: OSError) -> str:
     return f"{where}: {text}" if where else " ".join(text.split())
 
 
-COMMANDS = {"run": "_cmd_run", "render": "_cmd_render", "view": "_cmd_view",
-            "sweep": "_cmd_sweep"}
+COMMANDS = {
+    "run": "_cmd_run",
+    "render": "_cmd_render",
+    "view": "_cmd_view",
+    "sweep": "_cmd_sweep",
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -430,8 +566,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = argv
     one_line_warnings()
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) \
-        if threading_is_main() else None
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_is_main() else None
     try:
         return globals()[COMMANDS[args.command]](args)
     except Interrupted as exc:

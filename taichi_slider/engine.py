@@ -24,15 +24,14 @@ strategies run the same passes:
 Both give the numpy oracle's numbers; ``"auto"`` picks by backend and ensemble.
 """
 
-
 import numpy as np
 import taichi as ti
 
 from . import integrators
-from .solver import SimulationError
 from .initial import State, initial_state, state_from_arrays
 from .runtime import current_arch, ensure_initialized
 from .scene import Scene
+from .solver import SimulationError
 
 STUCK = integrators.STUCK
 SLIPPING = integrators.SLIPPING
@@ -94,32 +93,51 @@ class Engine:
     ``taichi_slider.init`` is called with ``arch="cpu"`` if Taichi is not running yet.
     """
 
-    def __init__(self, scene: Scene, state: State | None = None, stepping: str = "auto",
-                 lanes: int | None = None, pipeline: bool = True):
+    def __init__(
+        self,
+        scene: Scene,
+        state: State | None = None,
+        stepping: str = "auto",
+        lanes: int | None = None,
+        pipeline: bool = True,
+    ):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
         self.scene = scene
-        self.stepping = choose_strategy(scene, self.arch) if stepping == "auto" else stepping
+        self.stepping = (
+            choose_strategy(scene, self.arch) if stepping == "auto" else stepping
+        )
         if lanes is None:
             threads = ti.lang.impl.current_cfg().cpu_max_num_threads
             lanes = choose_lanes(scene, self.stepping, threads)
         if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping != "ensemble"):
-            raise ValueError(f"lanes = {lanes}: must be a power of two, and 1 unless "
-                             f"stepping = 'ensemble'")
+            raise ValueError(
+                f"lanes = {lanes}: must be a power of two, and 1 unless "
+                f"stepping = 'ensemble'"
+            )
         self.lanes = lanes
         self.groups = -(-scene.realizations // lanes)
         self.passes = integrators.PASSES[scene.integrator]
         # The single-sweep order needs room for the lag of every pass and for the
         # seam of a periodic lattice; tiny lattices run pass after pass.
         # A "line" is the unit of the sweep: a row in 2D, a tile of blocks in 1D.
-        self.line_length = scene.size if scene.dim == 2 else next(
-            t for t in (32, 16, 8, 4, 2, 1)
-            if scene.size % t == 0 and scene.size // t >= 2 * len(self.passes) + 2
-            or t == 1)
+        self.line_length = (
+            scene.size
+            if scene.dim == 2
+            else next(
+                t
+                for t in (32, 16, 8, 4, 2, 1)
+                if (scene.size % t == 0 and scene.size // t >= 2 * len(self.passes) + 2)
+                or t == 1
+            )
+        )
         self.n_lines = scene.size if scene.dim == 2 else scene.size // self.line_length
-        self.pipelined = (self.stepping == "ensemble" and pipeline
-                          and self.n_lines >= 2 * len(self.passes) + 2)
+        self.pipelined = (
+            self.stepping == "ensemble"
+            and pipeline
+            and self.n_lines >= 2 * len(self.passes) + 2
+        )
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
@@ -183,8 +201,9 @@ class Engine:
         The clock is set to ``time`` and the step count to 0.  Arrays of one
         realization's shape are used for every realization; ``ValueError`` for a wrong
         shape, NaN/Inf, or a stuck block with nonzero velocity."""
-        state = state_from_arrays(self.scene, state.x, state.v, state.slipping,
-                                  source="state")
+        state = state_from_arrays(
+            self.scene, state.x, state.v, state.slipping, source="state"
+        )
         np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
         self.x.from_numpy(self._to_fields(state.x.astype(np_dtype)))
         self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
@@ -219,8 +238,10 @@ class Engine:
         state, flags, the stored forces (updated incrementally, so not recomputable
         bit for bit), the energy flows and the clock.  :meth:`restore` continues
         from it exactly as if the run had not stopped."""
-        data = {name: self._from_fields(getattr(self, name).to_numpy())
-                for name in self._checkpoint_fields()}
+        data = {
+            name: self._from_fields(getattr(self, name).to_numpy())
+            for name in self._checkpoint_fields()
+        }
         data["time"] = np.array(self.time, dtype=np.float64)
         data["steps_done"] = np.array(self.steps_done, dtype=np.int64)
         return data
@@ -232,8 +253,10 @@ class Engine:
             value = np.asarray(data[name])
             expected = self._from_fields(field.to_numpy()).shape
             if value.shape != expected:
-                raise ValueError(f"checkpoint field {name!r} has shape {value.shape}, "
-                                 f"expected {expected}")
+                raise ValueError(
+                    f"checkpoint field {name!r} has shape {value.shape}, "
+                    f"expected {expected}"
+                )
             np_dtype = np.float32 if field.dtype == ti.f32 else np.float64
             field.from_numpy(self._to_fields(value.astype(np_dtype)))
         self.time = float(data["time"])
@@ -241,16 +264,18 @@ class Engine:
         self._set_plate_time()
 
     def _checkpoint_fields(self) -> tuple[str, ...]:
-        names = ("x", "v", "flag", "force")
+        names: tuple[str, ...] = ("x", "v", "flag", "force")
         if self.has_plate or self.has_friction:
             names += ("work", "dissipated")
         return names
 
     def get_state(self) -> State:
         """The current state as numpy arrays (copies)."""
-        return State(self._from_fields(self.x.to_numpy()),
-                     self._from_fields(self.v.to_numpy()),
-                     self._from_fields(self.flag.to_numpy()) == SLIPPING)
+        return State(
+            self._from_fields(self.x.to_numpy()),
+            self._from_fields(self.v.to_numpy()),
+            self._from_fields(self.flag.to_numpy()) == SLIPPING,
+        )
 
     def get_slipping(self) -> np.ndarray:
         """The stick flags alone (True: slipping), shape ``(R, ...)``."""
@@ -266,7 +291,7 @@ class Engine:
         if self.lanes == 1:
             return np.ascontiguousarray(a)
         padded = np.zeros((self.groups * self.lanes,) + a.shape[1:], dtype=a.dtype)
-        padded[:a.shape[0]] = a
+        padded[: a.shape[0]] = a
         grouped = padded.reshape((self.groups, self.lanes) + a.shape[1:])
         return np.ascontiguousarray(np.moveaxis(grouped, 1, -1))
 
@@ -276,7 +301,7 @@ class Engine:
             return a
         grouped = np.moveaxis(a, -1, 1)
         flat = grouped.reshape((self.groups * self.lanes,) + grouped.shape[2:])
-        return np.ascontiguousarray(flat[:self.scene.realizations])
+        return np.ascontiguousarray(flat[: self.scene.realizations])
 
     @property
     def dt(self) -> float:
@@ -289,8 +314,10 @@ class Engine:
     def dt(self, value: float) -> None:
         limit = self.scene.stability_limit
         if not 0 < value < limit:
-            raise ValueError(f"dt = {value!r}: must satisfy 0 < dt < {limit:.6g} "
-                             f"({self.scene.integrator}, {self.dim}D)")
+            raise ValueError(
+                f"dt = {value!r}: must satisfy 0 < dt < {limit:.6g} "
+                f"({self.scene.integrator}, {self.dim}D)"
+            )
         self._dt = float(value)
 
     # ------------------------------------------------------------------ stepping
@@ -337,21 +364,24 @@ class Engine:
         return energy, stuck
 
     def block_energy(self) -> np.ndarray:
-        """Energy of every block (docs/MODEL.md), float64, shape ``(R, N)`` or ``(R, L, L)``."""
+        """Energy of every block (docs/MODEL.md), float64, shape ``(R, N)`` or
+        ``(R, L, L)``."""
         shape = self.field_shape + ((self.lanes,) if self.lanes > 1 else ())
         out = np.zeros(shape, dtype=np.float64)
         self._fill_block_energy(out)
         return self._from_fields(out)
 
     def check_finite(self, energy: np.ndarray) -> None:
-        """Raise :class:`SimulationError` naming the realizations whose state is not finite."""
+        """Raise :class:`SimulationError` naming the realizations whose state is not
+        finite."""
         bad = np.flatnonzero(~np.isfinite(energy))
         if bad.size:
             raise SimulationError(
                 f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} "
                 f"by step {self.steps_done} (T = {self.time:g}); dt = {self._dt:g} "
                 f"with {self.scene.integrator} must stay below "
-                f"{self.scene.stability_limit:g}")
+                f"{self.scene.stability_limit:g}"
+            )
 
     # ------------------------------------------------------------------ kernels
     @ti.func
@@ -396,8 +426,9 @@ class Engine:
         integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.kernel
-    def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64,
-                          t_start: ti.f64):
+    def _advance_ensemble(
+        self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64, t_start: ti.f64
+    ):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
@@ -407,7 +438,7 @@ class Engine:
                 continue
             g = t // SPREAD
             for step in range(n_steps):
-                t_now = t_start + step * dt_arg    # time at the step's start (f64)
+                t_now = t_start + step * dt_arg  # time at the step's start (f64)
                 if ti.static(self.pipelined):
                     self._pipelined_step(g, dt, half_dt, sixth_dt, threshold, t_now)
                 else:
@@ -434,31 +465,36 @@ class Engine:
                 if j < n - 1:
                     need = need | self.line_sticks[g, j + 1]
             if ti.static(self.has_friction):
-                need = 1   # blocks that turn and slip on get a friction shift too
+                need = 1  # blocks that turn and slip on get a friction shift too
             if need:
                 self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
         elif ti.static(self.passes[p] == "rules"):
-            self.line_sticks[g, j] = self._run_line_blocks(p, g, j, dt, half_dt,
-                                                           sixth_dt, threshold, t_now)
+            self.line_sticks[g, j] = self._run_line_blocks(
+                p, g, j, dt, half_dt, sixth_dt, threshold, t_now
+            )
         else:
             self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
 
     @ti.func
-    def _run_line_blocks(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now):
+    def _run_line_blocks(
+        self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now
+    ):
         """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking."""
         sticking = 0
         if ti.static(self.dim == 1):
             for c in range(self.line_length):
                 I = ti.Vector([g, j * self.line_length + c])
                 self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
-                sticking = sticking | integrators.any_equal(self.flag, I,
-                                                            integrators.STICKING)
+                sticking = sticking | integrators.any_equal(
+                    self.flag, I, integrators.STICKING
+                )
         else:
             for c in range(self.size):
                 I = ti.Vector([g, j, c])
                 self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
-                sticking = sticking | integrators.any_equal(self.flag, I,
-                                                            integrators.STICKING)
+                sticking = sticking | integrators.any_equal(
+                    self.flag, I, integrators.STICKING
+                )
         return sticking
 
     @ti.func
@@ -484,12 +520,19 @@ class Engine:
         if ti.static(self.bc == "periodic"):
             for p in ti.static(range(1, k)):
                 for q in range(2 * p - 1):
-                    self._run_line(p, g, (n - (p - 1) + q) % n, dt, half_dt, sixth_dt,
-                                   threshold, t_now)
+                    self._run_line(
+                        p, g, (n - (p - 1) + q) % n, dt, half_dt, sixth_dt, threshold, t_now
+                    )
 
     @ti.kernel
-    def _pass_kernel(self, p: ti.template(), n_groups: ti.i32, dt_arg: ti.f64,
-                     threshold_arg: ti.f64, t_now: ti.f64):
+    def _pass_kernel(
+        self,
+        p: ti.template(),
+        n_groups: ti.i32,
+        dt_arg: ti.f64,
+        threshold_arg: ti.f64,
+        t_now: ti.f64,
+    ):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
@@ -500,8 +543,9 @@ class Engine:
     @ti.kernel
     def _init_force(self):
         for I in ti.grouped(self.x):
-            self.force[I] = integrators.applied_force(self, self.x, I,
-                                                      integrators.plate_now(self))
+            self.force[I] = integrators.applied_force(
+                self, self.x, I, integrators.plate_now(self)
+            )
             self.shift[I] = ti.cast(0, self.dtype)
 
     @ti.kernel
@@ -512,8 +556,13 @@ class Engine:
                 if t % SPREAD != 0:
                     continue
                 g = t // SPREAD
-                energy = ti.cast(self.x[self._index(g, ti.Vector([0] * self.dim))], ti.f64) * 0
-                stuck = ti.cast(self.flag[self._index(g, ti.Vector([0] * self.dim))], ti.i64) * 0
+                energy = (
+                    ti.cast(self.x[self._index(g, ti.Vector([0] * self.dim))], ti.f64) * 0
+                )
+                stuck = (
+                    ti.cast(self.flag[self._index(g, ti.Vector([0] * self.dim))], ti.i64)
+                    * 0
+                )
                 for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
                     I = self._index(g, J)
                     energy = energy + integrators.block_energy(self, I)
@@ -550,5 +599,11 @@ class Engine:
                         out[I[0], I[1], I[2], k] = energy[k]
 
 
-__all__ = ["Engine", "SimulationError", "choose_lanes", "choose_strategy", "STRATEGIES",
-           "current_arch"]
+__all__ = [
+    "STRATEGIES",
+    "Engine",
+    "SimulationError",
+    "choose_lanes",
+    "choose_strategy",
+    "current_arch",
+]

@@ -42,11 +42,11 @@ import numpy as np
 
 from .initial import State, initial_state
 from .lattice import force, total_energy
-from .solver import SimulationError
 from .scene import OMEGA_MAX, Scene
+from .solver import SimulationError
 
-WALL = -1   # neighbour beyond a fixed edge: the virtual block at X = 0
-NONE = -2   # no neighbour beyond a free edge: no spring
+WALL = -1  # neighbour beyond a fixed edge: the virtual block at X = 0
+NONE = -2  # no neighbour beyond a free edge: no spring
 
 #: Brent's method tolerance on the event time (absolute, nondimensional time).
 ROOT_TOL = 1e-13
@@ -81,14 +81,14 @@ def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
     or its neighbour's neighbour twice, as in the force of eq. 7.
     """
     shape = (size,) * dim
-    n = size ** dim
+    n = size**dim
     index = np.arange(n).reshape(shape)
     columns = []
     for axis in range(dim):
         for step in (-1, 1):
             nb = np.roll(index, -step, axis=axis)
             if bc != "periodic":
-                edge = [slice(None)] * dim
+                edge: list[slice | int] = [slice(None)] * dim
                 edge[axis] = -1 if step == 1 else 0
                 nb[tuple(edge)] = WALL if bc == "fixed" else NONE
             columns.append(nb.reshape(-1))
@@ -98,8 +98,18 @@ def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
 class _Cluster:
     """One cluster of slipping blocks and its exact trajectory from time ``t0``."""
 
-    __slots__ = ("idx", "t0", "q", "omega", "q0", "p0", "x_eq", "version", "window",
-                 "boundary")
+    __slots__ = (
+        "boundary",
+        "idx",
+        "omega",
+        "p0",
+        "q",
+        "q0",
+        "t0",
+        "version",
+        "window",
+        "x_eq",
+    )
 
     def __init__(self, idx, t0, q, omega, q0, p0, x_eq, boundary):
         self.idx, self.t0, self.q, self.omega = idx, t0, q, omega
@@ -134,7 +144,6 @@ class _Cluster:
         return x, self.q @ qv, self.q @ qa
 
 
-
 class _Series:
     """``const + sum_l A_l cos(w_l (t - t0_l)) + B_l sin(w_l (t - t0_l)) + C_l (t - t0_l)``:
     a sum of block displacements from exact cluster trajectories, cheap to evaluate at
@@ -162,8 +171,13 @@ class _Series:
         if self.w is None:
             return self.const
         phase = self.w * t - self.w_t0
-        return (self.const + self.a @ np.cos(phase) + self.b @ np.sin(phase)
-                + self.drift * t - self.drift_t0)
+        return (
+            self.const
+            + self.a @ np.cos(phase)
+            + self.b @ np.sin(phase)
+            + self.drift * t
+            - self.drift_t0
+        )
 
     def derivatives(self, t):
         """First and second time derivatives at ``t``."""
@@ -274,7 +288,7 @@ class _ExactLattice:
         nb = self.nbr[np.asarray(blocks, dtype=np.int64)].reshape(-1)
         nb = nb[nb >= 0]
         owners = self.owner[nb]
-        return set(int(c) for c in np.unique(owners[owners >= 0]))
+        return {int(c) for c in np.unique(owners[owners >= 0])}
 
     # ------------------------------------------------------------------ events
     def _push(self, t, cid, kind, block):
@@ -304,12 +318,20 @@ class _ExactLattice:
                 frac = np.where(cross, v0 / np.where(cross, v0 - v1, 1.0), 0.0)
             a_est = np.abs(a0 + frac * (a1 - a0))
             bend = np.maximum(np.abs(snap[:, :-1]), np.abs(snap[:, 1:]))
-            near = cross & (a_est < 1.0 + 1e-3 + np.abs(a1 - a0)
-                            + 0.25 * delta * delta * bend)
+            near = cross & (
+                a_est < 1.0 + 1e-3 + np.abs(a1 - a0) + 0.25 * delta * delta * bend
+            )
             for li, k in zip(*np.nonzero(near)):
                 candidates.append((int(k), STICK, int(li)))
-        touch = (a0 * a1 < 0) & ~cross & (v0 != 0) & (
-            np.minimum(np.abs(v0), np.abs(v1)) < 2 * delta * np.maximum(np.abs(a0), np.abs(a1)))
+        touch = (
+            (a0 * a1 < 0)
+            & ~cross
+            & (v0 != 0)
+            & (
+                np.minimum(np.abs(v0), np.abs(v1))
+                < 2 * delta * np.maximum(np.abs(a0), np.abs(a1))
+            )
+        )
         for li, k in zip(*np.nonzero(touch)):
             candidates.append((int(k), STICK_TOUCH, int(li)))
         # Slip: a stuck neighbour's |F| reaches 1.
@@ -321,8 +343,12 @@ class _ExactLattice:
             for bi, k in zip(*np.nonzero(up)):
                 candidates.append((int(k), SLIP, int(bi)))
             d0, d1 = df[:, :-1], df[:, 1:]
-            bump = (d0 * d1 < 0) & (g0 < 0) & (g1 < 0) & (
-                np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
+            bump = (
+                (d0 * d1 < 0)
+                & (g0 < 0)
+                & (g1 < 0)
+                & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
+            )
             for bi, k in zip(*np.nonzero(bump)):
                 candidates.append((int(k), SLIP_TOUCH, int(bi)))
         candidates.sort()
@@ -350,7 +376,7 @@ class _ExactLattice:
 
     def _boundary_forces(self, c, cid, x, v, times):
         """``F`` and ``dF/dT`` of the cluster's stuck neighbours on ``times``."""
-        nb = self.nbr[c.boundary]                            # (B, 2d)
+        nb = self.nbr[c.boundary]  # (B, 2d)
         pos = np.zeros(nb.shape + (times.size,))
         vel = np.zeros_like(pos)
         valid = (nb >= 0) & (nb != c.boundary[:, None])
@@ -371,7 +397,8 @@ class _ExactLattice:
         return f, vel.sum(axis=1)
 
     def _series(self, blocks):
-        """The exact ``sum of X`` over ``blocks`` (stuck or slipping) as a :class:`_Series`."""
+        """The exact ``sum of X`` over ``blocks`` (stuck or slipping) as a
+        :class:`_Series`."""
         const, parts = 0.0, []
         for block in blocks:
             if not self.slipping[block]:
@@ -405,10 +432,10 @@ class _ExactLattice:
     def _refine(self, c, kind, j, t_lo, t_hi):
         """Locate a candidate event in ``[t_lo, t_hi]``; ``(t, kind, block)`` or None."""
         self.counts["refinements"] += 1
-        if kind in (STICK, STICK_TOUCH):         # stick of local block j
+        if kind in (STICK, STICK_TOUCH):  # stick of local block j
             x = self._series([int(c.idx[j])])
             lo, hi = t_lo, t_hi
-            if kind == STICK_TOUCH:               # velocity touches zero inside
+            if kind == STICK_TOUCH:  # velocity touches zero inside
                 t_ext = self._root(lambda t: x.derivatives(t)[1], lo, hi)
                 if t_ext is None or x.derivatives(t_ext)[0] * x.derivatives(lo)[0] > 0:
                     return None
@@ -417,17 +444,20 @@ class _ExactLattice:
             if t_root is not None and abs(x.derivatives(t_root)[1]) < 1.0:
                 return t_root, "stick", int(c.idx[j])
             return None
-        block = int(c.boundary[j])               # slip of a stuck neighbour
+        block = int(c.boundary[j])  # slip of a stuck neighbour
         f = self._force_series(block)
         lo, hi = t_lo, t_hi
-        if kind == SLIP_TOUCH:                   # |F| touches 1 inside
+        if kind == SLIP_TOUCH:  # |F| touches 1 inside
             t_ext = self._root(lambda t: f.derivatives(t)[0], lo, hi)
             if t_ext is None or abs(f.value(t_ext)) < 1.0:
                 return None
             hi = t_ext
         level = math.copysign(1.0, f.value(hi))
-        t_root = self._root(lambda t: f.value(t) - level, lo, hi) \
-            if abs(f.value(lo)) < 1.0 else lo
+        t_root = (
+            self._root(lambda t: f.value(t) - level, lo, hi)
+            if abs(f.value(lo)) < 1.0
+            else lo
+        )
         if t_root is None:
             return None
         # Slip just past the root, where |F| > 1 beyond rounding: the block then
@@ -458,8 +488,11 @@ class _ExactLattice:
             self._search(other, t)
 
     def _slip(self, block, t):
-        merged_idx, merged_x, merged_v = [np.array([block])], [np.array([self.x_stuck[block]])], \
-            [np.zeros(1)]
+        merged_idx, merged_x, merged_v = (
+            [np.array([block])],
+            [np.array([self.x_stuck[block]])],
+            [np.zeros(1)],
+        )
         for other in self._neighbour_clusters([block]):
             c = self._drop(other)
             x, v, _ = c.at(t)
@@ -470,8 +503,9 @@ class _ExactLattice:
         order = np.argsort(idx)
         self.slipping[block] = True
         self.x_stuck[block] = 0.0
-        cid = self._make_cluster(idx[order], np.concatenate(merged_x)[order],
-                                 np.concatenate(merged_v)[order], t)
+        cid = self._make_cluster(
+            idx[order], np.concatenate(merged_x)[order], np.concatenate(merged_v)[order], t
+        )
         for other in self._neighbour_clusters(self.clusters[cid].boundary) | {cid}:
             self._search(other, t)
 
@@ -482,7 +516,7 @@ class _ExactLattice:
             t, _, cid, version, kind, block = heapq.heappop(heap)
             cluster = self.clusters.get(cid)
             if cluster is None or cluster.version != version:
-                continue                                   # superseded
+                continue  # superseded
             if kind == "search":
                 self._search(cid, t)
             elif kind == "stick":
@@ -525,8 +559,9 @@ class ExactEngine:
 
     def __init__(self, scene: Scene, state: State | None = None):
         if scene.integrator != "exact":
-            raise ValueError(f"ExactEngine needs integrator = 'exact', not "
-                             f"{scene.integrator!r}")
+            raise ValueError(
+                f"ExactEngine needs integrator = 'exact', not {scene.integrator!r}"
+            )
         self.scene = scene
         state = state if state is not None else initial_state(scene)
         nbr = neighbour_table(scene.dim, scene.size, scene.bc)
@@ -537,11 +572,20 @@ class ExactEngine:
 
     def _load(self, state: State) -> None:
         if state.x.shape != self.scene.shape:
-            raise ValueError(f"state of shape {state.x.shape} for a scene of shape "
-                             f"{self.scene.shape}")
-        self.lattices = [_ExactLattice(state.x[r], state.v[r], state.slipping[r], self._nbr,
-                                       self.scene.dim, self.time)
-                         for r in range(self.scene.realizations)]
+            raise ValueError(
+                f"state of shape {state.x.shape} for a scene of shape {self.scene.shape}"
+            )
+        self.lattices = [
+            _ExactLattice(
+                state.x[r],
+                state.v[r],
+                state.slipping[r],
+                self._nbr,
+                self.scene.dim,
+                self.time,
+            )
+            for r in range(self.scene.realizations)
+        ]
 
     @property
     def dt(self) -> float:
@@ -579,8 +623,11 @@ class ExactEngine:
     def _arrays(self):
         shape = self.scene.shape
         xs, vs, ss = zip(*(lat.state() for lat in self.lattices))
-        return (np.stack(xs).reshape(shape), np.stack(vs).reshape(shape),
-                np.stack(ss).reshape(shape))
+        return (
+            np.stack(xs).reshape(shape),
+            np.stack(vs).reshape(shape),
+            np.stack(ss).reshape(shape),
+        )
 
     def get_state(self) -> State:
         x, v, s = self._arrays()
@@ -607,6 +654,7 @@ class ExactEngine:
 
     def block_energy(self) -> np.ndarray:
         from .lattice import block_energy
+
         x, v, _ = self._arrays()
         return block_energy(x, v, self.scene.bc, self.scene.dim)
 
@@ -619,22 +667,31 @@ class ExactEngine:
         """State and clock: the exact trajectory restarts from them (equal to
         rounding: the clusters' modes are recomputed)."""
         state = self.get_state()
-        return {"x": state.x, "v": state.v, "slipping": state.slipping,
-                "time": np.array(self.time), "steps_done": np.array(self.steps_done)}
+        return {
+            "x": state.x,
+            "v": state.v,
+            "slipping": state.slipping,
+            "time": np.array(self.time),
+            "steps_done": np.array(self.steps_done),
+        }
 
     def restore(self, data: dict[str, np.ndarray]) -> None:
         """Continue from :meth:`checkpoint` output."""
-        state = State(np.asarray(data["x"], dtype=np.float64),
-                      np.asarray(data["v"], dtype=np.float64),
-                      np.asarray(data["slipping"], dtype=bool))
+        state = State(
+            np.asarray(data["x"], dtype=np.float64),
+            np.asarray(data["v"], dtype=np.float64),
+            np.asarray(data["slipping"], dtype=bool),
+        )
         self.steps_done = int(data["steps_done"])
         self._load(state)
 
     def check_finite(self, energy: np.ndarray) -> None:
         bad = np.flatnonzero(~np.isfinite(energy))
         if bad.size:
-            raise SimulationError(f"non-finite state in realization(s) {bad.tolist()[:10]} "
-                                  f"at T = {self.time:g} (exact integrator)")
+            raise SimulationError(
+                f"non-finite state in realization(s) {bad.tolist()[:10]} "
+                f"at T = {self.time:g} (exact integrator)"
+            )
 
 
 __all__ = ["ExactEngine", "neighbour_table"]

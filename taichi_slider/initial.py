@@ -36,7 +36,7 @@ class State:
     v: np.ndarray
     slipping: np.ndarray
 
-    def copy(self) -> "State":
+    def copy(self) -> State:
         return State(self.x.copy(), self.v.copy(), self.slipping.copy())
 
 
@@ -59,6 +59,13 @@ def random_state(scene: Scene) -> State:
     return _finish(scene, x, np.zeros_like(x), None)
 
 
+def cluster_size(scene: Scene) -> int:
+    """The exact mode's cluster size ``n`` (1D) or side ``m`` (2D)."""
+    if scene.mode_size is None:
+        raise ValueError("the scene has no exact mode (initial = 'mode' sets mode_size)")
+    return scene.mode_size
+
+
 def mode_frequency(scene: Scene) -> float:
     """Angular frequency of the exact mode of ``scene`` (``initial = "mode"``).
 
@@ -66,7 +73,7 @@ def mode_frequency(scene: Scene) -> float:
     patch: ``omega^2 = 8 sin^2(l pi / (2(m+1)))``.  With a driver plate,
     ``omega^2 + k_plate``.
     """
-    n = scene.mode_size
+    n = cluster_size(scene)
     index = scene.mode_index or n
     one = 2.0 * math.sin(index * math.pi / (2 * (n + 1)))
     omega = one if scene.dim == 1 else math.sqrt(2.0) * one
@@ -78,12 +85,12 @@ def mode_amplitude(scene: Scene) -> float:
     """Amplitude of the exact mode: ``C_n = 1 / (2 sin(pi/(n+1)))`` by default (eq. 15)."""
     if scene.mode_amplitude is not None:
         return scene.mode_amplitude
-    return 1.0 / (2.0 * math.sin(math.pi / (scene.mode_size + 1)))
+    return 1.0 / (2.0 * math.sin(math.pi / (cluster_size(scene) + 1)))
 
 
 def mode_offset(scene: Scene) -> int:
     """Index of the cluster's first block along each axis (the cluster is centred)."""
-    return (scene.size - scene.mode_size) // 2
+    return (scene.size - cluster_size(scene)) // 2
 
 
 def mode_shape(scene: Scene) -> np.ndarray:
@@ -92,7 +99,8 @@ def mode_shape(scene: Scene) -> np.ndarray:
     1D: ``X_k = C sin(l k pi / (n+1))`` for the cluster's blocks k = 1..n (eq. 13),
     zero elsewhere. 2D: ``X_ij = C sin(p pi i/(m+1)) sin(q pi j/(m+1))``, p = q = l.
     """
-    n, index = scene.mode_size, scene.mode_index or scene.mode_size
+    n = cluster_size(scene)
+    index = scene.mode_index or n
     k = np.arange(1, n + 1)
     profile = np.sin(index * k * math.pi / (n + 1))
     lattice = np.zeros(scene.lattice_shape)
@@ -111,10 +119,11 @@ def mode_state(scene: Scene) -> State:
     x = np.broadcast_to(shape, scene.shape).copy()
     slipping = np.zeros(scene.lattice_shape, dtype=bool)
     start = mode_offset(scene)
-    inside = slice(start, start + scene.mode_size)
+    inside = slice(start, start + cluster_size(scene))
     slipping[(inside,) * scene.dim] = True
-    return _finish(scene, x, np.zeros_like(x),
-                   np.broadcast_to(slipping, scene.shape).copy())
+    return _finish(
+        scene, x, np.zeros_like(x), np.broadcast_to(slipping, scene.shape).copy()
+    )
 
 
 def file_state(scene: Scene) -> State:
@@ -124,7 +133,7 @@ def file_state(scene: Scene) -> State:
     is then used for every realization.  Missing ``v`` is zero; missing ``slipping``
     is ``|F| > 1`` or ``V != 0``.
     """
-    path = Path(scene.initial_file)
+    path = Path(scene.initial_file or "")
     if not path.exists():
         raise ValueError(f"Scene.initial_file = {str(path)!r}: no such file")
     try:
@@ -134,9 +143,12 @@ def file_state(scene: Scene) -> State:
             with np.load(path) as data:
                 arrays = {k: data[k] for k in data.files}
     except Exception as exc:  # numpy raises several kinds for bad files
-        raise ValueError(f"Scene.initial_file = {str(path)!r}: cannot read: {exc}") from None
-    return state_from_arrays(scene, arrays.get("x"), arrays.get("v"),
-                             arrays.get("slipping"), source=str(path))
+        raise ValueError(
+            f"Scene.initial_file = {str(path)!r}: cannot read: {exc}"
+        ) from None
+    return state_from_arrays(
+        scene, arrays.get("x"), arrays.get("v"), arrays.get("slipping"), source=str(path)
+    )
 
 
 def state_from_arrays(scene: Scene, x, v=None, slipping=None, source="array") -> State:
@@ -145,13 +157,16 @@ def state_from_arrays(scene: Scene, x, v=None, slipping=None, source="array") ->
     Raises ``ValueError`` for a wrong shape, non-finite values, or a stuck block with
     nonzero velocity.
     """
+
     def shaped(name, value, dtype):
         if value is None:
             return None
         value = np.asarray(value)
         if value.shape not in (scene.shape, scene.lattice_shape):
-            raise ValueError(f"{source}: '{name}' has shape {value.shape}; expected "
-                             f"{scene.shape} or {scene.lattice_shape}")
+            raise ValueError(
+                f"{source}: '{name}' has shape {value.shape}; expected "
+                f"{scene.shape} or {scene.lattice_shape}"
+            )
         value = np.broadcast_to(value.astype(dtype), scene.shape).copy()
         if dtype is np.float64 and not np.all(np.isfinite(value)):
             raise ValueError(f"{source}: '{name}' holds NaN or Inf")

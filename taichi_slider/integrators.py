@@ -11,7 +11,6 @@ order or in parallel, and every stepping strategy gives the same numbers.  The n
 twin of these passes is :mod:`taichi_slider.reference`.
 """
 
-
 import taichi as ti
 
 from .methods import METHODS
@@ -205,9 +204,10 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
     starts = (slipping == 0) & (ti.abs(f1) > threshold)
     eng.v[I] = ti.select(keeps, v1, zero)
     eng.force[I] = f1
-    eng.flag[I] = ti.cast(ti.select(sticks, STICKING,
-                                    ti.select(keeps | starts, SLIPPING, STUCK)),
-                          eng.flag_dtype)
+    eng.flag[I] = ti.cast(
+        ti.select(sticks, STICKING, ti.select(keeps | starts, SLIPPING, STUCK)),
+        eng.flag_dtype,
+    )
     if ti.static(eng.has_friction):
         frac = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
         x_turn = hermite(frac, x0, v0, x1, v1, dt)
@@ -218,8 +218,9 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
         shift = ti.select(sticks, x_turn - x1, ti.select(turns, push * rest * rest, zero))
         eng.shift[I] = shift
         x_final = x1 + shift
-        path = ti.select(turning, ti.abs(x_turn - x0) + ti.abs(x_final - x_turn),
-                         ti.abs(x1 - x0))
+        path = ti.select(
+            turning, ti.abs(x_turn - x0) + ti.abs(x_final - x_turn), ti.abs(x1 - x0)
+        )
         eng.dissipated[I] = eng.dissipated[I] + ti.cast(friction(eng) * path, ti.f64)
     elif any_equal(eng.flag, I, STICKING):
         s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
@@ -262,8 +263,9 @@ def stage_acceleration(eng: ti.template(), a: ti.template(), I, x_plate):
 
 
 @ti.func
-def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold,
-             t_now):
+def run_pass(
+    eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold, t_now
+):
     """Run pass number ``p`` of the engine's integrator on block ``I`` (branch-free:
     a block or a vector of realizations); ``t_now`` is the time at the step's start
     (f64; used only by a moving plate)."""
@@ -283,13 +285,24 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         f1 = applied_force(eng, eng.x, I, plate_at(eng, t_end))
         if ti.static(eng.scene.integrator == "verlet"):
             v_half = eng.v[I]
-            x0 = x1 - dt * v_half          # the step's start, reconstructed
+            x0 = x1 - dt * v_half  # the step's start, reconstructed
             v0 = v_half - half_dt * less_friction(eng, I, f0)
-            v1 = v_half + half_dt * less_friction(eng, I, f1)     # second half kick
+            v1 = v_half + half_dt * less_friction(eng, I, f1)  # second half kick
             stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now)
         else:
-            stick_slip(eng, I, eng.stage_b[I], eng.stage_w[I], x1, eng.v[I], f0, f1,
-                       dt, threshold, t_now)
+            stick_slip(
+                eng,
+                I,
+                eng.stage_b[I],
+                eng.stage_w[I],
+                x1,
+                eng.v[I],
+                f0,
+                f1,
+                dt,
+                threshold,
+                t_now,
+            )
     elif ti.static(eng.passes[p] == "shifts"):
         # Blocks that stuck move to their turning points (shift is zero elsewhere);
         # correct the forces on them and on their neighbours by the same amount: the
@@ -328,7 +341,7 @@ def run_pass(eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, thr
         x0 = eng.x[I]
         v0 = eng.v[I]
         w = eng.stage_w[I]
-        eng.stage_b[I] = x0   # the step's start, kept for the rules pass
+        eng.stage_b[I] = x0  # the step's start, kept for the rules pass
         eng.stage_w[I] = v0
         eng.x[I] = ti.select(slipping, x0 + sixth_dt * (eng.acc_x[I] + w), x0)
         eng.v[I] = ti.select(slipping, v0 + sixth_dt * (eng.acc_v[I] + k_v), v0)

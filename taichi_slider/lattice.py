@@ -19,7 +19,7 @@ def _neighbours(x: np.ndarray, axis: int, step: int, bc: str) -> np.ndarray:
     if bc == "periodic":
         return np.roll(x, -step, axis=axis)
     nb = np.roll(x, -step, axis=axis)
-    edge = [slice(None)] * x.ndim
+    edge: list[slice | int] = [slice(None)] * x.ndim
     edge[axis] = -1 if step == 1 else 0
     nb[tuple(edge)] = 0.0 if bc == "fixed" else x[tuple(edge)]
     return nb
@@ -70,7 +70,7 @@ def block_energy(x: np.ndarray, v: np.ndarray, bc: str, dim: int) -> np.ndarray:
             dx = nb - x
             share = np.full(x.shape, 0.25)
             if bc == "fixed":
-                edge = [slice(None)] * x.ndim
+                edge: list[slice | int] = [slice(None)] * x.ndim
                 edge[axis] = -1 if step == 1 else 0
                 share[tuple(edge)] = 0.5
             e = e + share * dx * dx

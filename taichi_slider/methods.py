@@ -41,27 +41,49 @@ class Method:
     note: str
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    # velocity Verlet: kick + drift, then (force, kick, rules), then shifts; stable for
-    # dt*omega < 2.
-    Method("verlet", "taichi", 2, ("verlet_drift", "rules", "shifts"), 2.0, 1,
-           "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step; "
-           "the default (dt = 0.025: energy change 3e-4 over T = 2000 at mu = 2); "
-           "fastest"),
-    # classical RK4: four stages (three force evaluations, the fourth is the stored
-    # force of the step's start), then (force, rules), then shifts; stable for
-    # dt*omega < 2*sqrt(2) (its stability region on the imaginary axis).
-    Method("rk4", "taichi", 4,
-           ("rk_stage1", "rk_stage2", "rk_stage3", "rk_stage4", "rules", "shifts"),
-           2.0 * math.sqrt(2.0), 4,
-           "classical Runge-Kutta: 4th order, 4 force evaluations per step, about 4x "
-           "verlet's cost per step; dt = 0.0125 keeps energy to 7e-7 over T = 2000"),
-    # The paper's semianalytical method: no time step, hence no limit.
-    Method("exact", "exact", None, (), math.inf, 0,
-           "semianalytical (the paper's): exact cluster normal modes between events "
-           "found by root finding; energy to 1e-13; numpy, one CPU core, cost grows "
-           "with the events (4096 blocks to T = 2000: ~4-6 min); dt is only the "
-           "recording unit"),
-)}
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        # velocity Verlet: kick + drift, then (force, kick, rules), then shifts; stable for
+        # dt*omega < 2.
+        Method(
+            "verlet",
+            "taichi",
+            2,
+            ("verlet_drift", "rules", "shifts"),
+            2.0,
+            1,
+            "velocity Verlet: symplectic, 2nd order, 1 force evaluation per step; "
+            "the default (dt = 0.025: energy change 3e-4 over T = 2000 at mu = 2); "
+            "fastest",
+        ),
+        # classical RK4: four stages (three force evaluations, the fourth is the stored
+        # force of the step's start), then (force, rules), then shifts; stable for
+        # dt*omega < 2*sqrt(2) (its stability region on the imaginary axis).
+        Method(
+            "rk4",
+            "taichi",
+            4,
+            ("rk_stage1", "rk_stage2", "rk_stage3", "rk_stage4", "rules", "shifts"),
+            2.0 * math.sqrt(2.0),
+            4,
+            "classical Runge-Kutta: 4th order, 4 force evaluations per step, about 4x "
+            "verlet's cost per step; dt = 0.0125 keeps energy to 7e-7 over T = 2000",
+        ),
+        # The paper's semianalytical method: no time step, hence no limit.
+        Method(
+            "exact",
+            "exact",
+            None,
+            (),
+            math.inf,
+            0,
+            "semianalytical (the paper's): exact cluster normal modes between events "
+            "found by root finding; energy to 1e-13; numpy, one CPU core, cost grows "
+            "with the events (4096 blocks to T = 2000: ~4-6 min); dt is only the "
+            "recording unit",
+        ),
+    )
+}
 
-__all__ = ["Method", "METHODS"]
+__all__ = ["METHODS", "Method"]

@@ -24,15 +24,23 @@ import math
 import os
 import re
 import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 #: The files of a saved run (:meth:`taichi_slider.Run.save`).
 RUN_FILES = ("summary.json", "series.npz", "state.npz")
 #: What a sweep directory holds (:func:`taichi_slider.sweep.run_sweep`).
 SWEEP_MARKER = "sweep.json"
-SWEEP_ENTRIES = {"sweep.json", "points", "checkpoints", "results.csv", "results.nc",
-                 "cs_f.png", "cluster_size.png"}
+SWEEP_ENTRIES = {
+    "sweep.json",
+    "points",
+    "checkpoints",
+    "results.csv",
+    "results.nc",
+    "cs_f.png",
+    "cluster_size.png",
+}
 
 _TMP = re.compile(r"^\.(?P<name>.+)\.(?:tmp|old)-(?P<pid>\d+)")
 
@@ -72,7 +80,7 @@ def is_sweep_dir(path: Path) -> bool:
         return False
     if SWEEP_MARKER in names:
         return _json_has(path / SWEEP_MARKER, "points")
-    return (path / "points").is_dir()   # a sweep interrupted before it wrote sweep.json
+    return (path / "points").is_dir()  # a sweep interrupted before it wrote sweep.json
 
 
 def is_our_picture(path: Path) -> bool:
@@ -147,23 +155,30 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
             raise OutputError(f"{path}: {parent} is not a folder")
         return path
     recognise: dict[str, Callable[[Path], bool]] = {
-        "run": is_run_dir, "sweep": is_sweep_dir, "picture": is_our_picture}
+        "run": is_run_dir,
+        "sweep": is_sweep_dir,
+        "picture": is_our_picture,
+    }
     if kind in ("run", "sweep") and path.is_dir() and not any(path.iterdir()):
-        return path                     # an empty folder: nothing to lose
+        return path  # an empty folder: nothing to lose
     if kind == "picture" and path.is_dir():
         raise OutputError(f"{path} is a folder: give a file name (.png, .gif, .mp4)")
     if kind in ("run", "sweep") and not path.is_dir():
         raise OutputError(f"{path} is a file, not a {kind} folder: refusing to replace it")
     if kind == "sweep" and is_sweep_dir(path):
-        return path                     # resumed or replaced by the sweep itself
+        return path  # resumed or replaced by the sweep itself
     if not overwrite:
         raise OutputExists(f"{path} exists (use --overwrite to replace it)")
     if not recognise[kind](path):
-        what = {"run": "a run directory of taichi-slider",
-                "sweep": "a sweep directory of taichi-slider",
-                "picture": "a picture written by taichi-slider"}[kind]
-        raise OutputError(f"{path} exists and is not {what}: --overwrite replaces only "
-                          f"those; refusing to touch it")
+        what = {
+            "run": "a run directory of taichi-slider",
+            "sweep": "a sweep directory of taichi-slider",
+            "picture": "a picture written by taichi-slider",
+        }[kind]
+        raise OutputError(
+            f"{path} exists and is not {what}: --overwrite replaces only "
+            f"those; refusing to touch it"
+        )
     return path
 
 
@@ -216,7 +231,7 @@ def pid_alive(pid: int) -> bool:
 def remove_stale_temporaries(folder: Path, name: str | None = None) -> list[Path]:
     """Remove the temporaries (``.<name>.tmp-<pid>*``, ``.<name>.old-<pid>``) that
     processes no longer alive left in ``folder``; return what was removed."""
-    removed = []
+    removed: list[Path] = []
     if not folder.is_dir():
         return removed
     for entry in folder.iterdir():
@@ -264,7 +279,7 @@ class OutputLock:
         self.path = path.parent / f".{path.name}.lock"
         self._fd: int | None = None
 
-    def acquire(self) -> "OutputLock":
+    def acquire(self) -> OutputLock:
         import fcntl
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -276,10 +291,11 @@ class OutputLock:
             if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
                 raise
             holder = self._holder()
-            raise OutputLocked(f"{self.path.parent / self.path.name[1:-5]} is being "
-                               f"written by another taichi-slider process (pid "
-                               f"{holder}, lock {self.path}): wait for it, or stop it"
-                               ) from None
+            raise OutputLocked(
+                f"{self.path.parent / self.path.name[1:-5]} is being "
+                f"written by another taichi-slider process (pid "
+                f"{holder}, lock {self.path}): wait for it, or stop it"
+            ) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
@@ -300,7 +316,7 @@ class OutputLock:
             os.close(self._fd)
             self._fd = None
 
-    def __enter__(self) -> "OutputLock":
+    def __enter__(self) -> OutputLock:
         return self.acquire()
 
     def __exit__(self, *exc: object) -> None:
@@ -321,13 +337,14 @@ def one_line_warnings(prefix: str = "taichi-slider: warning: ") -> None:
 
 
 # ---------------------------------------------------------------------- JSON
-def json_safe(value: Any, reasons: dict[str, str] | None = None,
-              where: str = "") -> Any:
+def json_safe(value: Any, reasons: dict[str, str] | None = None, where: str = "") -> Any:
     """``value`` with every non-finite float replaced by None (JSON has no NaN);
     each replaced key is named in ``reasons`` (filled in place)."""
     if isinstance(value, dict):
-        return {k: json_safe(v, reasons, f"{where}.{k}" if where else str(k))
-                for k, v in value.items()}
+        return {
+            k: json_safe(v, reasons, f"{where}.{k}" if where else str(k))
+            for k, v in value.items()
+        }
     if isinstance(value, (list, tuple)):
         return [json_safe(v, reasons, f"{where}[{i}]") for i, v in enumerate(value)]
     if isinstance(value, float) and not math.isfinite(value):
@@ -337,7 +354,23 @@ def json_safe(value: Any, reasons: dict[str, str] | None = None,
     return value
 
 
-__all__ = ["OutputError", "OutputExists", "OutputLocked", "OutputLock", "DamagedFileWarning",
-           "check_output", "replace_atomically", "remove_stale_temporaries",
-           "set_aside", "is_run_dir", "is_sweep_dir", "is_our_picture", "json_safe",
-           "temporary_sibling", "pid_alive", "protected", "remove_path", "one_line_warnings"]
+__all__ = [
+    "DamagedFileWarning",
+    "OutputError",
+    "OutputExists",
+    "OutputLock",
+    "OutputLocked",
+    "check_output",
+    "is_our_picture",
+    "is_run_dir",
+    "is_sweep_dir",
+    "json_safe",
+    "one_line_warnings",
+    "pid_alive",
+    "protected",
+    "remove_path",
+    "remove_stale_temporaries",
+    "replace_atomically",
+    "set_aside",
+    "temporary_sibling",
+]

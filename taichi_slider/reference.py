@@ -100,11 +100,13 @@ def friction_turns(x0, v0, x1, v1, sticks, turning, v, shift, dt, push):
     rest = (1 - frac) * dt
     turns = turning & ~sticks
     v = np.where(turns, v1 + 2 * push * rest, v).astype(x1.dtype)
-    shift = np.where(sticks, x_turn - x1,
-                     np.where(turns, push * rest * rest, 0)).astype(x1.dtype)
+    shift = np.where(sticks, x_turn - x1, np.where(turns, push * rest * rest, 0)).astype(
+        x1.dtype
+    )
     x_final = x1 + shift
-    path = np.where(turning, np.abs(x_turn - x0) + np.abs(x_final - x_turn),
-                    np.abs(x1 - x0))
+    path = np.where(
+        turning, np.abs(x_turn - x0) + np.abs(x_final - x_turn), np.abs(x1 - x0)
+    )
     return v, shift, path
 
 
@@ -127,11 +129,13 @@ class ReferenceEngine:
 
     STICK_RULES = {"turning-point": stick_slip, "naive": stick_slip_naive}
 
-    def __init__(self, scene: Scene, state: State | None = None,
-                 stick_rule: str = "turning-point"):
+    def __init__(
+        self, scene: Scene, state: State | None = None, stick_rule: str = "turning-point"
+    ):
         if stick_rule not in self.STICK_RULES:
-            raise ValueError(f"stick_rule = {stick_rule!r}: allowed: "
-                             f"{', '.join(self.STICK_RULES)}")
+            raise ValueError(
+                f"stick_rule = {stick_rule!r}: allowed: {', '.join(self.STICK_RULES)}"
+            )
         self.rule = self.STICK_RULES[stick_rule]
         self.scene = scene
         self.dtype = NUMPY_DTYPES[scene.dtype]
@@ -202,29 +206,41 @@ class ReferenceEngine:
 
     def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
         shape = (self.scene.realizations, -1)
-        return (self.work.reshape(shape).sum(axis=1),
-                self.dissipated.reshape(shape).sum(axis=1))
+        return (
+            self.work.reshape(shape).sum(axis=1),
+            self.dissipated.reshape(shape).sum(axis=1),
+        )
 
     def check_finite(self, energy: np.ndarray) -> None:
         from .solver import SimulationError
 
         bad = np.flatnonzero(~np.isfinite(energy))
         if bad.size:
-            raise SimulationError(f"non-finite state in realization(s) "
-                                  f"{bad.tolist()[:10]} by step {self.steps_done} "
-                                  f"(T = {self.time:g}; numpy reference)")
+            raise SimulationError(
+                f"non-finite state in realization(s) "
+                f"{bad.tolist()[:10]} by step {self.steps_done} "
+                f"(T = {self.time:g}; numpy reference)"
+            )
 
     def checkpoint(self) -> dict[str, np.ndarray]:
-        return {"x": self.x.copy(), "v": self.v.copy(), "flag": self.slipping.copy(),
-                "force": self.f.copy(), "work": self.work.copy(),
-                "dissipated": self.dissipated.copy(),
-                "time": np.array(self.time), "steps_done": np.array(self.steps_done)}
+        return {
+            "x": self.x.copy(),
+            "v": self.v.copy(),
+            "flag": self.slipping.copy(),
+            "force": self.f.copy(),
+            "work": self.work.copy(),
+            "dissipated": self.dissipated.copy(),
+            "time": np.array(self.time),
+            "steps_done": np.array(self.steps_done),
+        }
 
     def restore(self, data: dict[str, np.ndarray]) -> None:
         for name in ("x", "v", "flag", "force"):
             if np.shape(data[name]) != self.x.shape:
-                raise ValueError(f"checkpoint field {name!r} has shape "
-                                 f"{np.shape(data[name])}, expected {self.x.shape}")
+                raise ValueError(
+                    f"checkpoint field {name!r} has shape "
+                    f"{np.shape(data[name])}, expected {self.x.shape}"
+                )
         self.x = np.array(data["x"], dtype=self.dtype)
         self.v = np.array(data["v"], dtype=self.dtype)
         self.slipping = np.array(data["flag"], dtype=bool)
@@ -264,12 +280,12 @@ class ReferenceEngine:
         drag = fd * direction if friction else 0
         if scene.integrator == "verlet":
             a0 = f0 - drag if friction else f0
-            vh = np.where(s, v + half * a0, v)          # kick
-            x1 = np.where(s, x + dt * vh, x)             # drift
+            vh = np.where(s, v + half * a0, v)  # kick
+            x1 = np.where(s, x + dt * vh, x)  # drift
             f1 = self._applied(x1, t_end)
-            x0 = x1 - dt * vh                            # the step's start, as the
-            v0 = vh - half * a0                          # kernel reconstructs it
-            v1 = vh + half * (f1 - drag if friction else f1)   # kick
+            x0 = x1 - dt * vh  # the step's start, as the
+            v0 = vh - half * a0  # kernel reconstructs it
+            v1 = vh + half * (f1 - drag if friction else f1)  # kick
         else:
             sixth = self.dtype(self.scene.dt / 6.0)
             x0, v0 = x, v
@@ -298,12 +314,15 @@ class ReferenceEngine:
         if friction:
             turning = s & (v0 != 0) & (v0 * v1 <= 0)
             sticks = turning & s & ~slipping
-            v_new, shift, path = friction_turns(x0, v0, x1, v1, sticks, turning, v_new,
-                                                shift, dt, fd * direction)
+            v_new, shift, path = friction_turns(
+                x0, v0, x1, v1, sticks, turning, v_new, shift, dt, fd * direction
+            )
             self.dissipated = self.dissipated + (fd * path).astype(np.float64)
         if scene.has_plate:
             x_end = (x1 + shift).astype(np.float64)
-            gap = (scene.v_plate * t - x0.astype(np.float64)) + (scene.v_plate * t_end - x_end)
+            gap = (scene.v_plate * t - x0.astype(np.float64)) + (
+                scene.v_plate * t_end - x_end
+            )
             self.work = self.work + 0.5 * scene.dt * scene.v_plate * scene.k_plate * gap
         self.x = x1 + shift
         self.v = v_new

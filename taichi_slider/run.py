@@ -23,16 +23,23 @@ import platform
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from .checkpoint import Checkpointer
 from .initial import State
-from .outputs import (check_output, json_safe, remove_path, remove_stale_temporaries,
-                      replace_atomically, temporary_sibling)
+from .outputs import (
+    check_output,
+    json_safe,
+    remove_path,
+    remove_stale_temporaries,
+    replace_atomically,
+    temporary_sibling,
+)
 from .scene import Scene
 from .solver import make_engine
 
@@ -45,12 +52,15 @@ ENERGY_WARNING = 0.05
 
 class AccuracyWarning(UserWarning):
     """The run conserved energy poorly: its numbers are not to be trusted."""
+
+
 SERIES = "series.npz"
 STATE = "state.npz"
 
 
 def _version() -> str:
     from . import __version__
+
     return __version__
 
 
@@ -163,12 +173,21 @@ class Run:
         tmp.mkdir()
         try:
             (tmp / SUMMARY).write_text(summary_json(self.summary()))
-            flows = {k: a for k, a in (("work", self.work), ("dissipated", self.dissipated))
-                     if a is not None}
-            np.savez_compressed(tmp / SERIES, t=self.t, stuck_fraction=self.stuck_fraction,
-                                energy=self.energy, **flows)
-            np.savez_compressed(tmp / STATE, x=self.state.x, v=self.state.v,
-                                slipping=self.state.slipping)
+            flows = {
+                k: a
+                for k, a in (("work", self.work), ("dissipated", self.dissipated))
+                if a is not None
+            }
+            np.savez_compressed(
+                tmp / SERIES,
+                t=self.t,
+                stuck_fraction=self.stuck_fraction,
+                energy=self.energy,
+                **flows,  # type: ignore[arg-type]
+            )
+            np.savez_compressed(
+                tmp / STATE, x=self.state.x, v=self.state.v, slipping=self.state.slipping
+            )
             replace_atomically(tmp, directory)
         except BaseException:
             remove_path(tmp)
@@ -176,7 +195,7 @@ class Run:
         return directory
 
     @classmethod
-    def load(cls, directory: str | os.PathLike) -> "Run":
+    def load(cls, directory: str | os.PathLike) -> Run:
         """Read a run written by :meth:`save`.
 
         Raises :class:`RunFileError` (a ``ValueError``) naming the file when one is
@@ -187,40 +206,65 @@ class Run:
             summary = json.loads((directory / SUMMARY).read_text())
             scene = Scene.from_dict(summary["scene"])
         except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise RunFileError(f"{directory / SUMMARY}: cannot read: "
-                               f"{type(exc).__name__}: {exc}") from None
+            raise RunFileError(
+                f"{directory / SUMMARY}: cannot read: {type(exc).__name__}: {exc}"
+            ) from None
         try:
             with np.load(directory / SERIES) as series:
                 t, stuck, energy = series["t"], series["stuck_fraction"], series["energy"]
                 work = series["work"] if "work" in series.files else None
                 dissipated = series["dissipated"] if "dissipated" in series.files else None
         except Exception as exc:  # numpy raises several kinds for damaged files
-            raise RunFileError(f"{directory / SERIES}: cannot read: "
-                               f"{type(exc).__name__}: {exc}") from None
+            raise RunFileError(
+                f"{directory / SERIES}: cannot read: {type(exc).__name__}: {exc}"
+            ) from None
         try:
             with np.load(directory / STATE) as state:
                 final = State(state["x"], state["v"], state["slipping"])
         except Exception as exc:
-            raise RunFileError(f"{directory / STATE}: cannot read: "
-                               f"{type(exc).__name__}: {exc}") from None
+            raise RunFileError(
+                f"{directory / STATE}: cannot read: {type(exc).__name__}: {exc}"
+            ) from None
         n_t = len(t)
-        if stuck.shape != (scene.realizations, n_t) or energy.shape != stuck.shape \
-                or final.x.shape != scene.shape:
-            raise RunFileError(f"{directory}: the series and state do not fit the scene "
-                               f"(R = {scene.realizations}, shape {scene.shape})")
-        known = {"scene", "version", "stuck_fraction_final_mean", "stuck_fraction_final_std",
-                 "energy_relative_change", "energy_relative_excursion",
-                 "energy_initial_mean", "energy_balance_error", "wall_seconds",
-                 "stepping_seconds",
-                 "block_updates_per_second", "steps", "t_final"}
+        if (
+            stuck.shape != (scene.realizations, n_t)
+            or energy.shape != stuck.shape
+            or final.x.shape != scene.shape
+        ):
+            raise RunFileError(
+                f"{directory}: the series and state do not fit the scene "
+                f"(R = {scene.realizations}, shape {scene.shape})"
+            )
+        known = {
+            "scene",
+            "version",
+            "stuck_fraction_final_mean",
+            "stuck_fraction_final_std",
+            "energy_relative_change",
+            "energy_relative_excursion",
+            "energy_initial_mean",
+            "energy_balance_error",
+            "wall_seconds",
+            "stepping_seconds",
+            "block_updates_per_second",
+            "steps",
+            "t_final",
+        }
         info = {k: v for k, v in summary.items() if k not in known}
         info["version"] = summary.get("version")
-        return cls(scene=scene, t=t, stuck_fraction=stuck,
-                   energy=energy, state=final,
-                   wall_seconds=summary.get("wall_seconds") or 0.0,
-                   stepping_seconds=summary.get("stepping_seconds") or 0.0,
-                   block_updates_per_second=summary.get("block_updates_per_second") or 0.0,
-                   info=info, work=work, dissipated=dissipated)
+        return cls(
+            scene=scene,
+            t=t,
+            stuck_fraction=stuck,
+            energy=energy,
+            state=final,
+            wall_seconds=summary.get("wall_seconds") or 0.0,
+            stepping_seconds=summary.get("stepping_seconds") or 0.0,
+            block_updates_per_second=summary.get("block_updates_per_second") or 0.0,
+            info=info,
+            work=work,
+            dissipated=dissipated,
+        )
 
 
 class RunFileError(ValueError):
@@ -236,7 +280,9 @@ def summary_json(summary: dict[str, Any]) -> str:
     if summary.get("energy_initial_mean") == 0:
         for key in reasons:
             if key.startswith("energy_"):
-                reasons[key] = "E(0) = 0: a change relative to the initial energy is undefined"
+                reasons[key] = (
+                    "E(0) = 0: a change relative to the initial energy is undefined"
+                )
     if reasons:
         clean["undefined"] = {**clean.get("undefined", {}), **reasons}
     return json.dumps(clean, indent=2, allow_nan=False) + "\n"
@@ -250,8 +296,9 @@ def progress_bar(total: int, enabled: bool):
     except ImportError:  # pragma: no cover - tqdm is in the cli extra
         print("(install tqdm, or taichi-slider[cli], for a progress bar)", file=sys.stderr)
         return None
-    return tqdm(total=total, unit="step", unit_scale=True, dynamic_ncols=True,
-                file=sys.stderr)
+    return tqdm(
+        total=total, unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr
+    )
 
 
 @dataclass(frozen=True)
@@ -276,18 +323,23 @@ class UntilSteady:
             value = getattr(self, name)
             if value is None and name == "check_every":
                 continue
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or \
-                    math.isnan(value):
+            if (
+                not isinstance(value, (int, float))
+                or isinstance(value, bool)
+                or math.isnan(value)
+            ):
                 raise ValueError(f"UntilSteady.{name} = {value!r}: must be a number")
             object.__setattr__(self, name, float(value))
         for name in ("window", "tolerance", "check_every", "turnover_tolerance"):
             value = getattr(self, name)
             if value is not None and not 0 < value < math.inf:
-                raise ValueError(f"UntilSteady.{name} = {value!r}: must be a finite "
-                                 f"number > 0")
+                raise ValueError(
+                    f"UntilSteady.{name} = {value!r}: must be a finite number > 0"
+                )
         if not self.t_cap > 0:
-            raise ValueError(f"UntilSteady.t_cap = {self.t_cap!r}: must be > 0 (inf: "
-                             f"no cap)")
+            raise ValueError(
+                f"UntilSteady.t_cap = {self.t_cap!r}: must be > 0 (inf: no cap)"
+            )
 
 
 class Recorder:
@@ -295,15 +347,17 @@ class Recorder:
     energy flows (scenes with a plate or friction) and the flag turnover (runs that
     go on until steady).  One :meth:`sample` per recorded time."""
 
-    def __init__(self, scene: Scene, turnover: bool,
-                 on_record: Callable[[Any], None] | None = None):
+    def __init__(
+        self, scene: Scene, turnover: bool, on_record: Callable[[Any], None] | None = None
+    ):
         self.scene = scene
         self.flows = scene.has_plate or scene.has_friction
         self.track_turnover = turnover
         self.on_record = on_record
-        self.lists: dict[str, list] = {name: [] for name in
-                                       ("times", "energy", "stuck", "turnover", "work",
-                                        "dissipated")}
+        self.lists: dict[str, list] = {
+            name: []
+            for name in ("times", "energy", "stuck", "turnover", "work", "dissipated")
+        }
         self._flags: np.ndarray | None = None
 
     def resume(self, record: dict[str, list], engine) -> None:
@@ -329,9 +383,11 @@ class Recorder:
             from .observe.steady import flag_turnover
 
             now = engine.get_slipping()
-            lists["turnover"].append(np.full(self.scene.realizations, np.nan)
-                                     if self._flags is None
-                                     else flag_turnover(self._flags, now))
+            lists["turnover"].append(
+                np.full(self.scene.realizations, np.nan)
+                if self._flags is None
+                else flag_turnover(self._flags, now)
+            )
             self._flags = now
         if self.on_record is not None:
             self.on_record(engine)
@@ -348,10 +404,14 @@ def _limits(scene: Scene, until: UntilSteady | None) -> tuple[int, int | None, i
     n_steps = scene.n_steps
     if until is None:
         return n_steps, n_steps, None
-    cap = max(n_steps, int(round(until.t_cap / scene.dt))) \
-        if np.isfinite(until.t_cap) else None
-    check = max(scene.record_steps,
-                int(round((until.check_every or until.window / 4) / scene.dt)))
+    cap = (
+        max(n_steps, int(round(until.t_cap / scene.dt)))
+        if np.isfinite(until.t_cap)
+        else None
+    )
+    check = max(
+        scene.record_steps, int(round((until.check_every or until.window / 4) / scene.dt))
+    )
     return n_steps, cap, check
 
 
@@ -370,12 +430,18 @@ def provenance(engine) -> dict[str, Any]:
     }
 
 
-def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
-             state: State | None = None, progress: bool = False,
-             on_record: Callable[[Any], None] | None = None,
-             until_steady: UntilSteady | None = None,
-             checkpoint: str | os.PathLike | None = None,
-             checkpoint_every: float | None = None) -> Run:
+def simulate(
+    scene: Scene,
+    *,
+    arch: str | None = None,
+    stepping: str = "auto",
+    state: State | None = None,
+    progress: bool = False,
+    on_record: Callable[[Any], None] | None = None,
+    until_steady: UntilSteady | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: float | None = None,
+) -> Run:
     """Run ``scene`` to ``t_end`` and record stuck fraction and energy.
 
     Parameters
@@ -424,8 +490,9 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     n_steps, cap_steps, check_steps = _limits(scene, until_steady)
     recorder = Recorder(scene, until_steady is not None, on_record)
     ckpt = Checkpointer(checkpoint, scene) if checkpoint is not None else None
-    ckpt_steps = max(scene.record_steps, int(round(
-        (checkpoint_every or scene.t_end / 10) / scene.dt)))
+    ckpt_steps = max(
+        scene.record_steps, int(round((checkpoint_every or scene.t_end / 10) / scene.dt))
+    )
     every = scene.record_steps
     # Progress updates come at least ~100 times a run, never one launch per step.
     chunk = max(1, min(every, n_steps // 100))
@@ -445,8 +512,11 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
         if saved is None:
             recorder.sample(engine)
         while True:
-            limit = n_steps if until_steady is None or engine.steps_done < n_steps \
+            limit = (
+                n_steps
+                if until_steady is None or engine.steps_done < n_steps
                 else cap_steps
+            )
             if limit is not None and engine.steps_done >= limit:
                 break
             target = (engine.steps_done // every + 1) * every
@@ -461,16 +531,22 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
                     bar.update(n)
             recorder.sample(engine)
             if until_steady is not None and engine.steps_done >= next_check:
+                assert check_steps is not None  # set whenever until_steady is
                 next_check = engine.steps_done + check_steps
                 steady = _check_steady(recorder, until_steady)
                 if steady is not None and steady.reached:
                     break
             if ckpt is not None and engine.steps_done >= next_ckpt:
                 next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
-                ckpt.write(engine, dict(
-                    recorder.lists, next_check=next_check,
-                    stepping_seconds=stepping_seconds,
-                    wall_seconds=earlier_wall + time.perf_counter() - start))
+                ckpt.write(
+                    engine,
+                    dict(
+                        recorder.lists,
+                        next_check=next_check,
+                        stepping_seconds=stepping_seconds,
+                        wall_seconds=earlier_wall + time.perf_counter() - start,
+                    ),
+                )
     finally:
         if bar is not None:
             bar.close()
@@ -478,18 +554,23 @@ def simulate(scene: Scene, *, arch: str | None = None, stepping: str = "auto",
     if ckpt is not None:
         info["resumed_from_checkpoint"] = saved is not None
     if until_steady is not None:
-        info["steady"] = _steady_info(steady or _check_steady(recorder, until_steady),
-                                      until_steady)
+        info["steady"] = _steady_info(
+            steady or _check_steady(recorder, until_steady), until_steady
+        )
     updates = scene.realizations * scene.n_blocks * engine.steps_done
-    run = Run(scene=scene, t=recorder.array("times"),
-              stuck_fraction=recorder.array("stuck"), energy=recorder.array("energy"),
-              state=engine.get_state(),
-              wall_seconds=earlier_wall + time.perf_counter() - start,
-              stepping_seconds=stepping_seconds,
-              block_updates_per_second=updates / max(stepping_seconds, 1e-12),
-              info=info,
-              work=recorder.array("work") if scene.has_plate else None,
-              dissipated=recorder.array("dissipated") if scene.has_friction else None)
+    run = Run(
+        scene=scene,
+        t=recorder.array("times"),
+        stuck_fraction=recorder.array("stuck"),
+        energy=recorder.array("energy"),
+        state=engine.get_state(),
+        wall_seconds=earlier_wall + time.perf_counter() - start,
+        stepping_seconds=stepping_seconds,
+        block_updates_per_second=updates / max(stepping_seconds, 1e-12),
+        info=info,
+        work=recorder.array("work") if scene.has_plate else None,
+        dissipated=recorder.array("dissipated") if scene.has_friction else None,
+    )
     _warn_accuracy(run)
     return run
 
@@ -498,11 +579,13 @@ def _steady_info(steady, until: UntilSteady) -> dict[str, Any]:
     """``run.info["steady"]``: whether the criterion held, when, and the value."""
     reached = bool(steady is not None and steady.reached)
     return {
-        "reached": reached, "cap_hit": not reached,
+        "reached": reached,
+        "cap_hit": not reached,
         "t_steady": steady.t_steady if reached else None,
         "stuck_fraction_mean": steady.value_mean if reached else None,
         "stuck_fraction_std": steady.value_std if reached else None,
-        "window": until.window, "tolerance": until.tolerance,
+        "window": until.window,
+        "tolerance": until.tolerance,
         "t_cap": until.t_cap if np.isfinite(until.t_cap) else None,
     }
 
@@ -516,9 +599,11 @@ def _warn_accuracy(run: Run) -> None:
     if not excursion > ENERGY_WARNING:
         return
     what = "energy moved" if scene.conservative else "energy balance E - E0 - W + D"
-    message = (f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
-               f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
-               f"the time step is too large for these results to be trusted")
+    message = (
+        f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
+        f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
+        f"the time step is too large for these results to be trusted"
+    )
     run.info["warnings"] = [message]
     warnings.warn(message, AccuracyWarning, stacklevel=3)
 
@@ -529,5 +614,11 @@ def _check_steady(recorder: Recorder, until: UntilSteady):
     t = recorder.array("times")
     if t[-1] - t[0] < until.window:
         return None
-    return detect_steady_state(t, recorder.array("stuck"), until.window, until.tolerance,
-                               recorder.array("turnover"), until.turnover_tolerance)
+    return detect_steady_state(
+        t,
+        recorder.array("stuck"),
+        until.window,
+        until.tolerance,
+        recorder.array("turnover"),
+        until.turnover_tolerance,
+    )

@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import taichi as ti
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")
 
-_state = {"arch": None, "options": None}
+_state: dict[str, Any] = {"arch": None, "options": None}
 
 
-def init(arch: str = "cpu", *, fast_math: bool = True, debug: bool = False,
-         offline_cache: bool = True, **kwargs) -> str:
+def init(
+    arch: str = "cpu",
+    *,
+    fast_math: bool = True,
+    debug: bool = False,
+    offline_cache: bool = True,
+    **kwargs,
+) -> str:
     """Initialise Taichi for taichi_slider.
 
     Parameters
@@ -40,9 +48,14 @@ def init(arch: str = "cpu", *, fast_math: bool = True, debug: bool = False,
     options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
     if _state["options"] == options:
         return _state["arch"]
-    ti.init(arch=getattr(ti, arch), fast_math=fast_math, debug=debug,
-            offline_cache=offline_cache, log_level=kwargs.pop("log_level", ti.WARN),
-            **kwargs)
+    ti.init(
+        arch=getattr(ti, arch),
+        fast_math=fast_math,
+        debug=debug,
+        offline_cache=offline_cache,
+        log_level=kwargs.pop("log_level", ti.WARN),
+        **kwargs,
+    )
     _state["arch"] = current_arch()
     _state["options"] = options
     return _state["arch"]
@@ -63,9 +76,11 @@ def ensure_initialized(arch: str | None = None) -> str:
         return init(arch or "cpu")
     running = _state["arch"]
     if arch is not None and not _matches(arch, running):
-        raise RuntimeError(f"Taichi already runs on {running!r}; cannot switch to "
-                           f"{arch!r} in this process (call taichi_slider.init again "
-                           f"to re-initialise)")
+        raise RuntimeError(
+            f"Taichi already runs on {running!r}; cannot switch to "
+            f"{arch!r} in this process (call taichi_slider.init again "
+            f"to re-initialise)"
+        )
     return running
 
 

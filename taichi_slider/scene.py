@@ -13,9 +13,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, NoReturn
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -80,8 +81,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     try:
         text = path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not UTF-8 text (byte {exc.start}): a TOML file is "
-                         f"UTF-8") from None
+        raise ValueError(
+            f"{path}: not UTF-8 text (byte {exc.start}): a TOML file is UTF-8"
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -93,12 +95,14 @@ def from_fields(cls, data: Mapping[str, Any], what: str):
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ValueError(f"unknown {what} field(s): {', '.join(unknown)}; "
-                         f"known: {', '.join(sorted(known))}")
+        raise ValueError(
+            f"unknown {what} field(s): {', '.join(unknown)}; "
+            f"known: {', '.join(sorted(known))}"
+        )
     return cls(**dict(data))
 
 
-def _fail(name: str, value: Any, allowed: str) -> None:
+def _fail(name: str, value: Any, allowed: str) -> NoReturn:
     raise ValueError(f"Scene.{name} = {value!r}: {allowed}")
 
 
@@ -107,8 +111,11 @@ def _is_int(value: Any) -> bool:
 
 
 def _is_number(value: Any) -> bool:
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value))
+    return (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
 
 
 @dataclass(frozen=True)
@@ -197,8 +204,16 @@ class Scene:
 
     def __post_init__(self) -> None:
         # Normalise numbers first (ints are accepted where floats are meant).
-        for name in ("mu", "dt", "t_end", "record_interval", "mode_amplitude", "k_plate",
-                     "v_plate", "f_dynamic"):
+        for name in (
+            "mu",
+            "dt",
+            "t_end",
+            "record_interval",
+            "mode_amplitude",
+            "k_plate",
+            "v_plate",
+            "f_dynamic",
+        ):
             value = getattr(self, name)
             if value is None and name == "mode_amplitude":
                 continue
@@ -228,38 +243,68 @@ class Scene:
         if self.initial not in INITIAL_CONDITIONS:
             _fail("initial", self.initial, f"allowed: {', '.join(INITIAL_CONDITIONS)}")
         if self.integrator == "exact" and self.dtype != "f64":
-            _fail("dtype", self.dtype, "the exact integrator computes in float64: "
-                  "use dtype = 'f64'")
+            _fail(
+                "dtype",
+                self.dtype,
+                "the exact integrator computes in float64: use dtype = 'f64'",
+            )
         if self.mu <= 0:
             _fail("mu", self.mu, "must be > 0 (energy per block)")
         if self.k_plate < 0:
             _fail("k_plate", self.k_plate, "must be >= 0 (a spring stiffness; 0: no plate)")
         if self.v_plate != 0 and self.k_plate == 0:
-            _fail("v_plate", self.v_plate, "a moving plate needs its springs: set "
-                  "k_plate > 0, or v_plate = 0")
+            _fail(
+                "v_plate",
+                self.v_plate,
+                "a moving plate needs its springs: set k_plate > 0, or v_plate = 0",
+            )
         if not 0 <= self.f_dynamic < 1:
-            _fail("f_dynamic", self.f_dynamic, "must satisfy 0 <= f_dynamic < 1 (below "
-                  "the static threshold; 0: no dynamic friction)")
+            _fail(
+                "f_dynamic",
+                self.f_dynamic,
+                "must satisfy 0 <= f_dynamic < 1 (below "
+                "the static threshold; 0: no dynamic friction)",
+            )
         if self.integrator == "exact" and (self.has_plate or self.has_friction):
-            _fail("integrator", self.integrator, "the exact solver covers the paper's "
-                  "model only: use verlet or rk4 with k_plate or f_dynamic")
+            _fail(
+                "integrator",
+                self.integrator,
+                "the exact solver covers the paper's "
+                "model only: use verlet or rk4 with k_plate or f_dynamic",
+            )
         limit = self.stability_limit
         if not 0 < self.dt < limit:
             extra = f" with k_plate = {self.k_plate:g}" if self.has_plate else ""
-            _fail("dt", self.dt, f"must satisfy 0 < dt < {limit:.6g}, the stability "
-                  f"limit of {self.integrator} in {self.dim}D{extra}")
+            _fail(
+                "dt",
+                self.dt,
+                f"must satisfy 0 < dt < {limit:.6g}, the stability "
+                f"limit of {self.integrator} in {self.dim}D{extra}",
+            )
         if self.t_end < self.dt:
             _fail("t_end", self.t_end, f"must be >= dt = {self.dt:g}")
         if self.t_end / self.dt > MAX_STEPS:
-            _fail("dt", self.dt, f"t_end / dt = {self.t_end / self.dt:.3g} steps: more "
-                  f"than {MAX_STEPS:.0e}; use a larger dt (or a shorter t_end)")
+            _fail(
+                "dt",
+                self.dt,
+                f"t_end / dt = {self.t_end / self.dt:.3g} steps: more "
+                f"than {MAX_STEPS:.0e}; use a larger dt (or a shorter t_end)",
+            )
         if self.record_interval / self.dt > MAX_RECORD_STEPS:
-            _fail("record_interval", self.record_interval, f"{self.record_interval / self.dt:.3g} "
-                  f"steps between samples: at most {MAX_RECORD_STEPS}")
+            _fail(
+                "record_interval",
+                self.record_interval,
+                f"{self.record_interval / self.dt:.3g} "
+                f"steps between samples: at most {MAX_RECORD_STEPS}",
+            )
         if self.dtype == "f32" and self.mu > MAX_MU_F32:
-            _fail("mu", self.mu, f"beyond float32's range (displacements ~ sqrt(mu), "
-                  f"energies ~ mu): at most {MAX_MU_F32:.0e} with dtype = 'f32'; use "
-                  f"dtype = 'f64'")
+            _fail(
+                "mu",
+                self.mu,
+                f"beyond float32's range (displacements ~ sqrt(mu), "
+                f"energies ~ mu): at most {MAX_MU_F32:.0e} with dtype = 'f32'; use "
+                f"dtype = 'f64'",
+            )
         if self.realizations < 1:
             _fail("realizations", self.realizations, "must be >= 1")
         if self.seed < 0:
@@ -267,17 +312,25 @@ class Scene:
         if self.record_interval <= 0:
             _fail("record_interval", self.record_interval, "must be > 0")
         if self.initial == "random" and self.n_springs == 0 and not self.has_plate:
-            _fail("size", self.size, f"a {self.bc} lattice of size {self.size} has no "
-                  "spring of nonzero length, so the random initial state cannot hold "
-                  "energy mu; use size >= 2 (periodic needs >= 2, free >= 2)")
+            _fail(
+                "size",
+                self.size,
+                f"a {self.bc} lattice of size {self.size} has no "
+                "spring of nonzero length, so the random initial state cannot hold "
+                "energy mu; use size >= 2 (periodic needs >= 2, free >= 2)",
+            )
         if self.initial == "mode":
             n = self.mode_size
             if n is None or n < 1:
                 _fail("mode_size", n, "must be an integer >= 1 when initial = 'mode'")
             room = n if self.bc == "fixed" else n + 2
             if self.size < room:
-                _fail("mode_size", n, f"must leave stuck neighbours around the cluster: "
-                      f"size must be >= {room} with bc = '{self.bc}'")
+                _fail(
+                    "mode_size",
+                    n,
+                    f"must leave stuck neighbours around the cluster: "
+                    f"size must be >= {room} with bc = '{self.bc}'",
+                )
             if self.mode_index is not None and not 1 <= self.mode_index <= n:
                 _fail("mode_index", self.mode_index, f"allowed: 1 .. mode_size = {n}")
             if self.mode_amplitude is not None and self.mode_amplitude == 0:
@@ -288,8 +341,11 @@ class Scene:
                     _fail(name, getattr(self, name), "only used with initial = 'mode'")
         if self.initial == "file":
             if not self.initial_file:
-                _fail("initial_file", self.initial_file,
-                      "must name a .npz or .npy file when initial = 'file'")
+                _fail(
+                    "initial_file",
+                    self.initial_file,
+                    "must name a .npz or .npy file when initial = 'file'",
+                )
         elif self.initial_file is not None:
             _fail("initial_file", self.initial_file, "only used with initial = 'file'")
 
@@ -307,7 +363,7 @@ class Scene:
     @property
     def n_blocks(self) -> int:
         """Blocks per realization: N or L*L."""
-        return self.size ** self.dim
+        return self.size**self.dim
 
     @property
     def n_springs(self) -> int:
@@ -357,12 +413,12 @@ class Scene:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Scene":
+    def from_dict(cls, data: Mapping[str, Any]) -> Scene:
         """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
         return from_fields(cls, data, "scene")
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "Scene":
+    def from_toml(cls, path: str | Path) -> Scene:
         """Load a scene from a TOML file (top-level keys, or a ``[scene]`` table).
 
         A relative ``initial_file`` is resolved against the TOML file's folder.
@@ -372,8 +428,10 @@ class Scene:
         path = Path(path)
         data = read_toml(path)
         if not data:
-            raise ValueError(f"{path}: empty scene file (no fields); leave the file out "
-                             f"to run the default scene")
+            raise ValueError(
+                f"{path}: empty scene file (no fields); leave the file out "
+                f"to run the default scene"
+            )
         if "scene" in data and isinstance(data["scene"], dict):
             data = data["scene"]
         else:
@@ -386,10 +444,17 @@ class Scene:
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
 
-    def replace(self, **changes: Any) -> "Scene":
+    def replace(self, **changes: Any) -> Scene:
         """A copy with ``changes`` applied and validated."""
         return dataclasses.replace(self, **changes)
 
 
-__all__ = ["Scene", "stability_limit", "BOUNDARIES", "INTEGRATORS", "DTYPES",
-           "INITIAL_CONDITIONS", "INTEGRATOR_NOTES"]
+__all__ = [
+    "BOUNDARIES",
+    "DTYPES",
+    "INITIAL_CONDITIONS",
+    "INTEGRATORS",
+    "INTEGRATOR_NOTES",
+    "Scene",
+    "stability_limit",
+]

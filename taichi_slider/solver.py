@@ -10,7 +10,8 @@ names it in the integrator table (:data:`taichi_slider.methods.METHODS`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -115,8 +116,9 @@ def _exact(scene: Scene, state: State | None, stepping: str, arch: str | None) -
     return ExactEngine(scene, state=state)
 
 
-def _reference(scene: Scene, state: State | None, stepping: str,
-               arch: str | None) -> Solver:
+def _reference(
+    scene: Scene, state: State | None, stepping: str, arch: str | None
+) -> Solver:
     from .reference import ReferenceEngine
 
     return ReferenceEngine(scene, state=state)
@@ -126,11 +128,19 @@ def _reference(scene: Scene, state: State | None, stepping: str,
 #: integrator table names the solver of each integrator; ``reference`` (the numpy
 #: oracle of verlet and rk4) is chosen explicitly.
 SOLVERS: dict[str, Callable[..., Solver]] = {
-    "taichi": _taichi, "exact": _exact, "reference": _reference}
+    "taichi": _taichi,
+    "exact": _exact,
+    "reference": _reference,
+}
 
 
-def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto",
-                arch: str | None = None, solver: str | None = None) -> Solver:
+def make_engine(
+    scene: Scene,
+    state: State | None = None,
+    stepping: str = "auto",
+    arch: str | None = None,
+    solver: str | None = None,
+) -> Solver:
     """The solver that runs ``scene``: the one constructor of every front door.
 
     Parameters
@@ -158,9 +168,10 @@ def make_engine(scene: Scene, state: State | None = None, stepping: str = "auto"
     if name in ("taichi", "reference") and scene.integrator == "exact":
         raise ValueError(f"solver {name!r} cannot run integrator 'exact'")
     if name == "exact" and scene.integrator != "exact":
-        raise ValueError(f"the exact solver needs integrator = 'exact', not "
-                         f"{scene.integrator!r}")
+        raise ValueError(
+            f"the exact solver needs integrator = 'exact', not {scene.integrator!r}"
+        )
     return SOLVERS[name](scene, state, stepping, arch)
 
 
-__all__ = ["Solver", "SimulationError", "SOLVERS", "make_engine"]
+__all__ = ["SOLVERS", "SimulationError", "Solver", "make_engine"]

@@ -43,15 +43,23 @@ import re
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from .outputs import (OutputError, check_output, is_sweep_dir, remove_path,
-                      remove_stale_temporaries, replace_atomically, set_aside,
-                      temporary_sibling)
+from .outputs import (
+    OutputError,
+    check_output,
+    is_sweep_dir,
+    remove_path,
+    remove_stale_temporaries,
+    replace_atomically,
+    set_aside,
+    temporary_sibling,
+)
 from .run import Run, UntilSteady, simulate
 from .scene import Scene, read_toml
 
@@ -61,8 +69,16 @@ RESULTS_CSV = "results.csv"
 RESULTS_NC = "results.nc"
 SWEEP_JSON = "sweep.json"
 #: Columns of the table besides the swept fields.
-COLUMNS = ("realizations", "cs_f_mean", "cs_f_std", "mean_cluster_size",
-           "transient_length", "steady_reached", "energy_change", "wall_seconds")
+COLUMNS = (
+    "realizations",
+    "cs_f_mean",
+    "cs_f_std",
+    "mean_cluster_size",
+    "transient_length",
+    "steady_reached",
+    "energy_change",
+    "wall_seconds",
+)
 
 
 class SweepError(ValueError):
@@ -83,8 +99,8 @@ class Sweep:
     """A validated sweep: the base scene and the points; see the module docstring."""
 
     base: dict
-    axes: dict           # name -> list of values (grid), empty for a list sweep
-    points: tuple        # of Point
+    axes: dict  # name -> list of values (grid), empty for a list sweep
+    points: tuple  # of Point
     until: UntilSteady | None = None
     checkpoint_interval: float | None = None
     source: str = ""
@@ -97,7 +113,7 @@ class Sweep:
         return list(dict.fromkeys(k for p in self.points for k in p.values))
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> "Sweep":
+    def from_toml(cls, path: str | os.PathLike) -> Sweep:
         path = Path(path)
         if not path.is_file():
             raise SweepError(f"{path}: no such sweep file")
@@ -108,12 +124,14 @@ class Sweep:
         return cls.from_dict(_resolve_initial_files(data, path.parent), source=str(path))
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "sweep") -> "Sweep":
+    def from_dict(cls, data: dict, source: str = "sweep") -> Sweep:
         """Validate everything before anything runs; :class:`SweepError` otherwise."""
         unknown = sorted(set(data) - {"scene", "sweep"})
         if unknown:
-            raise SweepError(f"{source}: unknown table(s) {', '.join(unknown)}; "
-                             f"a sweep file has [scene] and [sweep]")
+            raise SweepError(
+                f"{source}: unknown table(s) {', '.join(unknown)}; "
+                f"a sweep file has [scene] and [sweep]"
+            )
         base = dict(data.get("scene", {}))
         spec = dict(data.get("sweep", {}))
         if not spec:
@@ -128,65 +146,92 @@ class Sweep:
         axes = {}
         for name, values in spec.items():
             if name not in fields:
-                raise SweepError(f"{source}: [sweep] has unknown field {name!r} (scene "
-                                 f"fields: {', '.join(sorted(fields))})")
+                raise SweepError(
+                    f"{source}: [sweep] has unknown field {name!r} (scene "
+                    f"fields: {', '.join(sorted(fields))})"
+                )
             if not isinstance(values, list):
-                raise SweepError(f"{source}: [sweep] {name} = {values!r}: must be a list "
-                                 f"of values (an axis of the grid)")
+                raise SweepError(
+                    f"{source}: [sweep] {name} = {values!r}: must be a list "
+                    f"of values (an axis of the grid)"
+                )
             if not values:
                 raise SweepError(f"{source}: [sweep] {name} = []: empty grid")
             axes[name] = values
         if listed is not None and axes:
-            raise SweepError(f"{source}: [sweep] has both points and grid axes "
-                             f"({', '.join(axes)}): use one")
+            raise SweepError(
+                f"{source}: [sweep] has both points and grid axes "
+                f"({', '.join(axes)}): use one"
+            )
         if listed is None and not axes:
             raise SweepError(f"{source}: [sweep] names no field to sweep")
         if listed is not None:
-            if not isinstance(listed, list) or not listed or \
-                    not all(isinstance(p, dict) for p in listed):
-                raise SweepError(f"{source}: [sweep] points must be a non-empty list of "
-                                 f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]")
+            if (
+                not isinstance(listed, list)
+                or not listed
+                or not all(isinstance(p, dict) for p in listed)
+            ):
+                raise SweepError(
+                    f"{source}: [sweep] points must be a non-empty list of "
+                    f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]"
+                )
             for i, p in enumerate(listed):
                 for name in p:
                     if name not in fields:
                         raise SweepError(f"{source}: point {i} has unknown field {name!r}")
             combos = [dict(p) for p in listed]
         else:
-            combos = [dict(zip(axes, values)) for values in itertools.product(*axes.values())]
+            combos = [
+                dict(zip(axes, values)) for values in itertools.product(*axes.values())
+            ]
         until = None
         if steady is not None:
             if not isinstance(steady, dict):
                 raise SweepError(f"{source}: [sweep.steady] must be a table")
             bad = sorted(set(steady) - STEADY_KEYS)
             if bad:
-                raise SweepError(f"{source}: [sweep.steady] has unknown key(s) "
-                                 f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}")
+                raise SweepError(
+                    f"{source}: [sweep.steady] has unknown key(s) "
+                    f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}"
+                )
             try:
                 until = UntilSteady(**steady)
             except (TypeError, ValueError) as error:
                 raise SweepError(f"{source}: [sweep.steady]: {error}") from None
-        if interval is not None and not (isinstance(interval, (int, float))
-                                         and not isinstance(interval, bool)
-                                         and 0 < interval < math.inf):
-            raise SweepError(f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
-                             f"be a finite number > 0")
+        if interval is not None and not (
+            isinstance(interval, (int, float))
+            and not isinstance(interval, bool)
+            and 0 < interval < math.inf
+        ):
+            raise SweepError(
+                f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
+                f"be a finite number > 0"
+            )
         points = []
         for i, values in enumerate(combos):
             try:
                 scene = Scene.from_dict({**base, **values})
             except (TypeError, ValueError) as error:
-                raise SweepError(f"{source}: point {i} ({_describe(values)}): {error}") \
-                    from None
+                raise SweepError(
+                    f"{source}: point {i} ({_describe(values)}): {error}"
+                ) from None
             points.append(Point(_key(i, values), values, scene))
         _refuse_duplicates(points, source)
         _check_initial_files(points, source)
-        return cls(base=base, axes=axes, points=tuple(points), until=until,
-                   checkpoint_interval=interval, source=source)
+        return cls(
+            base=base,
+            axes=axes,
+            points=tuple(points),
+            until=until,
+            checkpoint_interval=interval,
+            source=source,
+        )
 
 
 def _resolve_initial_files(data: dict, folder: Path) -> dict:
     """A relative ``initial_file`` (in ``[scene]`` or a point) is the sweep file's
     neighbour, as in a scene file."""
+
     def resolved(table):
         name = table.get("initial_file") if isinstance(table, dict) else None
         if isinstance(name, str) and name and not Path(name).is_absolute():
@@ -200,8 +245,9 @@ def _resolve_initial_files(data: dict, folder: Path) -> dict:
     if isinstance(spec, dict):
         spec = dict(spec)
         if isinstance(spec.get("initial_file"), list):
-            spec["initial_file"] = [resolved({"initial_file": v})["initial_file"]
-                                    for v in spec["initial_file"]]
+            spec["initial_file"] = [
+                resolved({"initial_file": v})["initial_file"] for v in spec["initial_file"]
+            ]
         if isinstance(spec.get("points"), list):
             spec["points"] = [resolved(p) for p in spec["points"]]
         data["sweep"] = spec
@@ -214,9 +260,11 @@ def _refuse_duplicates(points: list[Point], source: str) -> None:
     for i, point in enumerate(points):
         key = json.dumps(point.scene.to_dict(), sort_keys=True)
         if key in seen:
-            raise SweepError(f"{source}: points {seen[key]} ({_describe(points[seen[key]].values)}) "
-                             f"and {i} ({_describe(point.values)}) are the same scene: "
-                             f"list each value once")
+            raise SweepError(
+                f"{source}: points {seen[key]} ({_describe(points[seen[key]].values)}) "
+                f"and {i} ({_describe(point.values)}) are the same scene: "
+                f"list each value once"
+            )
         seen[key] = i
 
 
@@ -229,8 +277,9 @@ def _check_initial_files(points: list[Point], source: str) -> None:
             try:
                 file_state(point.scene)
             except (OSError, ValueError) as error:
-                raise SweepError(f"{source}: point {i} ({_describe(point.values)}): "
-                                 f"{error}") from None
+                raise SweepError(
+                    f"{source}: point {i} ({_describe(point.values)}): {error}"
+                ) from None
 
 
 def _describe(values: dict) -> str:
@@ -277,8 +326,12 @@ def run_point(task: Task) -> dict:
         ensure_initialized(task.arch)
     checkpoint = out / "checkpoints" / f"{task.key}.npz"
     until = UntilSteady(**task.until) if task.until else None
-    run = simulate(scene, until_steady=until, checkpoint=checkpoint,
-                   checkpoint_every=task.checkpoint_interval)
+    run = simulate(
+        scene,
+        until_steady=until,
+        checkpoint=checkpoint,
+        checkpoint_every=task.checkpoint_interval,
+    )
     resumed = run.info.get("resumed_from_checkpoint", False)
     run.info["sweep_point"] = task.key
     run.save(done)
@@ -311,19 +364,25 @@ def point_row(point: Point, run: Run) -> dict:
     else:
         per = late_stuck_fraction(run.t, run.stuck_fraction)
         cs_mean, cs_std = float(per.mean()), float(per.std())
-        lengths = [transient_length(run.t, s, level) for s, level in
-                   zip(run.stuck_fraction, per)]
+        lengths = [
+            transient_length(run.t, s, level) for s, level in zip(run.stuck_fraction, per)
+        ]
         transient = float(np.nanmean(lengths)) if np.isfinite(lengths).any() else math.nan
     sizes = cluster_sizes(run.state.slipping, point.scene.bc)
-    row = {name: point.values.get(name, getattr(point.scene, name))
-           for name in point.values}
-    row.update(key=point.key, realizations=point.scene.realizations,
-               cs_f_mean=cs_mean, cs_f_std=cs_std,
-               mean_cluster_size=mean_cluster_size(sizes),
-               transient_length=transient,
-               steady_reached=bool(steady and steady.get("reached")),
-               energy_change=run.energy_relative_change,
-               wall_seconds=run.wall_seconds)
+    row = {
+        name: point.values.get(name, getattr(point.scene, name)) for name in point.values
+    }
+    row.update(
+        key=point.key,
+        realizations=point.scene.realizations,
+        cs_f_mean=cs_mean,
+        cs_f_std=cs_std,
+        mean_cluster_size=mean_cluster_size(sizes),
+        transient_length=transient,
+        steady_reached=bool(steady and steady.get("reached")),
+        energy_change=run.energy_relative_change,
+        wall_seconds=run.wall_seconds,
+    )
     return row
 
 
@@ -353,7 +412,7 @@ def _die_with_parent(parent: int) -> None:
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     except (OSError, AttributeError):  # not Linux: the watchdog alone
         pass
-    if os.getppid() != parent:          # the parent died before the signal was armed
+    if os.getppid() != parent:  # the parent died before the signal was armed
         os._exit(1)
 
     def watch() -> None:
@@ -365,10 +424,18 @@ def _die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="taichi-slider-watchdog").start()
 
 
-def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int = 1,
-              scheduler: str | None = None, arch: str = "cpu", progress: bool = False,
-              log: Callable[[str], None] | None = None, overwrite: bool = False,
-              security: Any = None) -> list[dict]:
+def run_sweep(
+    sweep: Sweep,
+    out: str | os.PathLike,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    arch: str = "cpu",
+    progress: bool = False,
+    log: Callable[[str], None] | None = None,
+    overwrite: bool = False,
+    security: Any = None,
+) -> list[dict]:
     """Run every unfinished point of ``sweep`` into ``out`` and write the results.
 
     Parameters
@@ -417,10 +484,17 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int = 1,
     final = check_sweep_output(sweep, out, overwrite)
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(_connect(scheduler, security)) if scheduler else None
-        return _run_into(sweep, final, _target(sweep, final, overwrite, prepare=True),
-                         client=client, workers=workers, arch=arch, progress=progress,
-                         log=log, how={"workers": workers, "scheduler": scheduler,
-                                       "arch": arch})
+        return _run_into(
+            sweep,
+            final,
+            _target(sweep, final, overwrite, prepare=True),
+            client=client,
+            workers=workers,
+            arch=arch,
+            progress=progress,
+            log=log,
+            how={"workers": workers, "scheduler": scheduler, "arch": arch},
+        )
 
 
 def check_sweep_output(sweep: Sweep, out: str | os.PathLike, overwrite: bool) -> Path:
@@ -440,16 +514,33 @@ def _connect(scheduler: str, security: Any):
     return Client(scheduler, security=security, timeout="5s")
 
 
-def _run_into(sweep: Sweep, final: Path, target: Path, *, client: Any, workers: int,
-              arch: str, progress: bool, log: Callable[[str], None] | None,
-              how: dict) -> list[dict]:
+def _run_into(
+    sweep: Sweep,
+    final: Path,
+    target: Path,
+    *,
+    client: Any,
+    workers: int,
+    arch: str,
+    progress: bool,
+    log: Callable[[str], None] | None,
+    how: dict,
+) -> list[dict]:
     """Run the points into ``target``, write the results, and put ``target`` at
     ``final`` if it is a staging folder."""
     (target / "points").mkdir(parents=True, exist_ok=True)
     _write_definition(sweep, target)
-    tasks = [Task(str(target), p.key, p.scene.to_dict(),
-                  dataclasses.asdict(sweep.until) if sweep.until else None,
-                  sweep.checkpoint_interval, arch) for p in sweep.points]
+    tasks = [
+        Task(
+            str(target),
+            p.key,
+            p.scene.to_dict(),
+            dataclasses.asdict(sweep.until) if sweep.until else None,
+            sweep.checkpoint_interval,
+            arch,
+        )
+        for p in sweep.points
+    ]
     log = log or (lambda line: None)
     bar = _points_bar(len(tasks), progress)
     started = time.perf_counter()
@@ -493,8 +584,9 @@ def _points_bar(total: int, enabled: bool):
 def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) -> None:
     from dask.distributed import as_completed
 
-    futures = client.map(run_point, tasks, pure=False,
-                         key=[f"taichi-slider-{t.key}" for t in tasks])
+    futures = client.map(
+        run_point, tasks, pure=False, key=[f"taichi-slider-{t.key}" for t in tasks]
+    )
     try:
         for future in as_completed(futures):
             finished(future.result())
@@ -503,15 +595,17 @@ def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) 
         raise
 
 
-def _run_pool(tasks: list[Task], workers: int, arch: str,
-              finished: Callable[[dict], None]) -> None:
+def _run_pool(
+    tasks: list[Task], workers: int, arch: str, finished: Callable[[dict], None]
+) -> None:
     """The points on a local spawn pool whose workers end with this process."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                               initargs=(arch, os.getpid()))
+    pool = ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_init_worker, initargs=(arch, os.getpid())
+    )
     try:
         for future in as_completed([pool.submit(run_point, t) for t in tasks]):
             finished(future.result())
@@ -540,30 +634,39 @@ def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> 
         return out
     if overwrite:
         stage = out.parent / f".{out.name}.overwrite"
-        if prepare and stage.exists() and (not is_sweep_dir(stage)
-                                           or _conflict(sweep, stage)):
+        if (
+            prepare
+            and stage.exists()
+            and (not is_sweep_dir(stage) or _conflict(sweep, stage))
+        ):
             remove_path(stage)
         return stage
     conflict = _conflict(sweep, out)
     if conflict:
-        raise OutputError(f"{out} holds another sweep ({conflict}): use another --out, "
-                          f"or --overwrite to replace it")
+        raise OutputError(
+            f"{out} holds another sweep ({conflict}): use another --out, "
+            f"or --overwrite to replace it"
+        )
     return out
 
 
 def _definition(sweep: Sweep) -> dict:
-    return {"source": sweep.source, "base": sweep.base, "axes": sweep.axes,
-            "points": [p.values for p in sweep.points],
-            "point_scenes": {p.key: p.scene.to_dict() for p in sweep.points},
-            "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
-            "checkpoint_interval": sweep.checkpoint_interval}
+    return {
+        "source": sweep.source,
+        "base": sweep.base,
+        "axes": sweep.axes,
+        "points": [p.values for p in sweep.points],
+        "point_scenes": {p.key: p.scene.to_dict() for p in sweep.points},
+        "until_steady": dataclasses.asdict(sweep.until) if sweep.until else None,
+        "checkpoint_interval": sweep.checkpoint_interval,
+    }
 
 
 def _conflict(sweep: Sweep, out: Path) -> str | None:
     """How the sweep recorded in ``out`` differs from ``sweep`` where it matters (a
     point's scene, the steady-state rules), or None: then ``out`` is resumed."""
     if not (out / SWEEP_JSON).exists():
-        return None                     # interrupted before sweep.json: points checked one by one
+        return None  # interrupted before sweep.json: points checked one by one
     try:
         old = json.loads((out / SWEEP_JSON).read_text())
     except (OSError, ValueError):
@@ -604,8 +707,9 @@ def write_text_atomically(path: Path, text: str) -> None:
 
 
 # ---------------------------------------------------------------------- outputs
-def write_results(sweep: Sweep, out: Path, rows: list[dict], seconds: float,
-                  how: dict) -> None:
+def write_results(
+    sweep: Sweep, out: Path, rows: list[dict], seconds: float, how: dict
+) -> None:
     """``results.csv``, ``results.nc``, the plots and ``sweep.json``."""
     names = sweep.names
     columns = names + ["key"] + list(COLUMNS)
@@ -623,11 +727,15 @@ def write_results(sweep: Sweep, out: Path, rows: list[dict], seconds: float,
             invocations = json.loads((out / SWEEP_JSON).read_text()).get("invocations", [])
         except ValueError:
             invocations = []
-    invocations.append({"seconds": seconds, **how,
-                        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-    meta = {**_definition(sweep), "fits": fits,
-            "dataset": RESULTS_NC if dataset_written else None,
-            "invocations": invocations}
+    invocations.append(
+        {"seconds": seconds, **how, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    )
+    meta = {
+        **_definition(sweep),
+        "fits": fits,
+        "dataset": RESULTS_NC if dataset_written else None,
+        "invocations": invocations,
+    }
     write_text_atomically(out / SWEEP_JSON, json.dumps(meta, indent=2, default=str) + "\n")
 
 
@@ -638,7 +746,7 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
     except ImportError:
         print("(install xarray, or taichi-slider[sweep], for results.nc)", file=sys.stderr)
         return False
-    numeric = [c for c in COLUMNS]
+    numeric = list(COLUMNS)
     if sweep.axes:
         coords = {name: list(values) for name, values in sweep.axes.items()}
         shape = tuple(len(v) for v in coords.values())
@@ -651,8 +759,11 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
     else:
         dataset = xr.Dataset(
             {c: ("point", np.array([float(r[c]) for r in rows])) for c in numeric},
-            coords={"point": [r["key"] for r in rows],
-                    **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names}})
+            coords={
+                "point": [r["key"] for r in rows],
+                **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names},
+            },
+        )
     dataset.attrs["source"] = sweep.source
     dataset.attrs["base_scene"] = json.dumps(sweep.base)
     tmp = temporary_sibling(out / RESULTS_NC)
@@ -666,22 +777,31 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
 
 
 def power_law(x, y) -> dict | None:
-    """Least-squares fit ``y = a x^b`` in log-log; None with fewer than 2 positive points."""
+    """Least-squares fit ``y = a x^b`` in log-log; None with fewer than 2 positive
+    points."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
     if ok.sum() < 2:
         return None
     b, log_a = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
-    return {"prefactor": float(math.exp(log_a)), "exponent": float(b),
-            "points": int(ok.sum())}
+    return {
+        "prefactor": float(math.exp(log_a)),
+        "exponent": float(b),
+        "points": int(ok.sum()),
+    }
 
 
 def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     """``Cs_f`` and mean cluster size against the first numeric swept field
     (``mu`` when swept), one line per combination of the others."""
-    numeric = [n for n in sweep.names
-               if all(isinstance(r.get(n), (int, float)) and not isinstance(r.get(n), bool)
-                      for r in rows)]
+    numeric = [
+        n
+        for n in sweep.names
+        if all(
+            isinstance(r.get(n), (int, float)) and not isinstance(r.get(n), bool)
+            for r in rows
+        )
+    ]
     if not numeric:
         return {}
     x_name = "mu" if "mu" in numeric else numeric[0]
@@ -689,6 +809,7 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     groups: dict = {}
     for row in rows:
         groups.setdefault(tuple(row.get(n) for n in others), []).append(row)
+    plt: Any
     try:
         import matplotlib
 
@@ -700,8 +821,10 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     fits = {}
     figs = {}
     if plt is not None:
-        figs = {"cs_f": plt.subplots(figsize=(5.5, 4)),
-                "cluster_size": plt.subplots(figsize=(5.5, 4))}
+        figs = {
+            "cs_f": plt.subplots(figsize=(5.5, 4)),
+            "cluster_size": plt.subplots(figsize=(5.5, 4)),
+        }
     for label_values, group in groups.items():
         group = sorted(group, key=lambda r: r[x_name])
         x = np.array([r[x_name] for r in group], dtype=float)
@@ -716,27 +839,35 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
         ax = figs["cs_f"][1]
         ax.errorbar(x, cs, cs_std, fmt="o-", capsize=3, label=label)
         ax = figs["cluster_size"][1]
-        line, = ax.plot(x, size, "o", label=label)
+        (line,) = ax.plot(x, size, "o", label=label)
         if fit:
             grid = np.geomspace(x[x > 0].min(), x.max(), 50)
-            ax.plot(grid, fit["prefactor"] * grid ** fit["exponent"], "-",
-                    color=line.get_color(),
-                    label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}")
+            ax.plot(
+                grid,
+                fit["prefactor"] * grid ** fit["exponent"],
+                "-",
+                color=line.get_color(),
+                label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}",
+            )
     if plt is not None:
         from matplotlib.ticker import NullFormatter
 
         for _, ax in figs.values():
             ax.xaxis.set_minor_formatter(NullFormatter())
         fig, ax = figs["cs_f"]
-        ax.set(xlabel=x_name, ylabel="steady stuck fraction Cs_f (mean, std)",
-               xscale="log" if x_name == "mu" else "linear")
+        ax.set(
+            xlabel=x_name,
+            ylabel="steady stuck fraction Cs_f (mean, std)",
+            xscale="log" if x_name == "mu" else "linear",
+        )
         if len(groups) > 1:
             ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(out / "cs_f.png", dpi=120)
         fig, ax = figs["cluster_size"]
-        ax.set(xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log",
-               yscale="log")
+        ax.set(
+            xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log", yscale="log"
+        )
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
         fig.tight_layout()
@@ -746,6 +877,15 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     return fits
 
 
-__all__ = ["Sweep", "SweepError", "Point", "Task", "run_point", "run_sweep", "point_row",
-           "check_sweep_output",
-           "power_law", "write_results"]
+__all__ = [
+    "Point",
+    "Sweep",
+    "SweepError",
+    "Task",
+    "check_sweep_output",
+    "point_row",
+    "power_law",
+    "run_point",
+    "run_sweep",
+    "write_results",
+]

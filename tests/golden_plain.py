@@ -14,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-CASES = [dict(dim=1, size=64, bc="periodic", integrator="verlet", dtype="f64"),
-         dict(dim=1, size=64, bc="fixed", integrator="rk4", dtype="f64"),
-         dict(dim=2, size=12, bc="free", integrator="verlet", dtype="f32"),
-         dict(dim=2, size=12, bc="periodic", integrator="rk4", dtype="f32")]
+CASES = [
+    dict(dim=1, size=64, bc="periodic", integrator="verlet", dtype="f64"),
+    dict(dim=1, size=64, bc="fixed", integrator="rk4", dtype="f64"),
+    dict(dim=2, size=12, bc="free", integrator="verlet", dtype="f32"),
+    dict(dim=2, size=12, bc="periodic", integrator="rk4", dtype="f32"),
+]
 STEPS = 400
 
 
@@ -32,8 +34,13 @@ def fingerprint(case):
     for a in (state.x, state.v, state.slipping.astype(np.uint8)):
         digest.update(np.ascontiguousarray(a).tobytes())
     energy, _ = engine.measure()
-    return {"case": case, "steps": STEPS, "sha256": digest.hexdigest(),
-            "energy": energy.tolist(), "x_sum": float(np.sum(state.x, dtype=np.float64))}
+    return {
+        "case": case,
+        "steps": STEPS,
+        "sha256": digest.hexdigest(),
+        "energy": energy.tolist(),
+        "x_sum": float(np.sum(state.x, dtype=np.float64)),
+    }
 
 
 def cpu_model():
@@ -50,8 +57,11 @@ if __name__ == "__main__":
     import taichi_slider as ts
 
     ts.init("cpu")
-    out = {"cpu": cpu_model(), "machine": platform.machine(),
-           "cases": [fingerprint(c) for c in CASES]}
+    out = {
+        "cpu": cpu_model(),
+        "machine": platform.machine(),
+        "cases": [fingerprint(c) for c in CASES],
+    }
     path = Path(__file__).parent / "data" / "golden_plain.json"
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {path}")

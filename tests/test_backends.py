@@ -12,8 +12,10 @@ import textwrap
 
 import pytest
 
-PROBE = "import taichi as ti; ti.init(arch=ti.gpu, log_level=ti.ERROR); " \
-        "print(ti.lang.impl.current_cfg().arch.name)"
+PROBE = (
+    "import taichi as ti; ti.init(arch=ti.gpu, log_level=ti.ERROR); "
+    "print(ti.lang.impl.current_cfg().arch.name)"
+)
 
 COMPARE = textwrap.dedent("""
     import json, sys
@@ -54,10 +56,12 @@ def gpu_arch():
 def test_gpu_matches_numpy_oracle(dtype, tol):
     arch = gpu_arch()
     if arch is None:
-        pytest.skip("no GPU backend (CUDA or Vulkan) in this machine: Taichi fell back "
-                    "to the CPU")
-    proc = subprocess.run([sys.executable, "-c", COMPARE, dtype], capture_output=True,
-                          text=True)
+        pytest.skip(
+            "no GPU backend (CUDA or Vulkan) in this machine: Taichi fell back to the CPU"
+        )
+    proc = subprocess.run(
+        [sys.executable, "-c", COMPARE, dtype], capture_output=True, text=True
+    )
     if dtype == "f64" and proc.returncode != 0 and "f64" in proc.stderr:
         pytest.skip(f"{arch} has no f64 support")
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -12,11 +12,39 @@ from taichi_slider.cli import main
 def test_console_script_end_to_end(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "taichi_slider.cli", "run", "--dim", "1", "--size", "32",
-         "--mu", "2", "--t-end", "5", "--realizations", "2", "--seed", "1",
-         "--integrator", "rk4", "--dtype", "f32", "--bc", "free", "--dt", "0.1",
-         "--arch", "cpu", "--out", str(out)],
-        capture_output=True, text=True)
+        [
+            sys.executable,
+            "-m",
+            "taichi_slider.cli",
+            "run",
+            "--dim",
+            "1",
+            "--size",
+            "32",
+            "--mu",
+            "2",
+            "--t-end",
+            "5",
+            "--realizations",
+            "2",
+            "--seed",
+            "1",
+            "--integrator",
+            "rk4",
+            "--dtype",
+            "f32",
+            "--bc",
+            "free",
+            "--dt",
+            "0.1",
+            "--arch",
+            "cpu",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "stuck fraction" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -28,7 +56,7 @@ def test_console_script_end_to_end(tmp_path):
 
 def test_toml_with_flag_override(ts, tmp_path, capsys):
     scene = tmp_path / "scene.toml"
-    scene.write_text('dim = 2\nsize = 6\nmu = 2.5\nt_end = 3\nrealizations = 2\n')
+    scene.write_text("dim = 2\nsize = 6\nmu = 2.5\nt_end = 3\nrealizations = 2\n")
     out = tmp_path / "run"
     assert main(["run", str(scene), "--mu", "1.5", "--out", str(out), "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
@@ -36,12 +64,15 @@ def test_toml_with_flag_override(ts, tmp_path, capsys):
     assert summary["energy_initial_mean"] == pytest.approx(36 * 1.5)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--mu", "-1"], "Scene.mu = -1.0: must be > 0"),
-    (["--size", "0"], "Scene.size = 0: must be >= 1"),
-    (["--dt", "2"], "Scene.dt = 2.0: must satisfy"),
-    (["--t-end", "0.01"], "Scene.t_end = 0.01: must be >= dt"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--mu", "-1"], "Scene.mu = -1.0: must be > 0"),
+        (["--size", "0"], "Scene.size = 0: must be >= 1"),
+        (["--dt", "2"], "Scene.dt = 2.0: must satisfy"),
+        (["--t-end", "0.01"], "Scene.t_end = 0.01: must be >= dt"),
+    ],
+)
 def test_bad_values_exit_nonzero_with_one_line(ts, tmp_path, capsys, args, message):
     out = tmp_path / "run"
     assert main(["run", "--out", str(out), "--no-progress"] + args) == 2
@@ -77,14 +108,31 @@ def test_help_lists_every_integrator(capsys):
     text = " ".join(capsys.readouterr().out.split())
     from taichi_slider.scene import INTEGRATOR_NOTES, INTEGRATORS
 
-    for name in INTEGRATORS:           # one line each, with its accuracy and cost
+    for name in INTEGRATORS:  # one line each, with its accuracy and cost
         assert f"{name} {' '.join(INTEGRATOR_NOTES[name].split())}" in text, name
 
 
 def test_run_with_the_exact_integrator_reports_events(tmp_path, capsys):
     out = tmp_path / "exact"
-    assert main(["run", "--integrator", "exact", "--size", "32", "--t-end", "10",
-                 "--dt", "0.5", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--integrator",
+                "exact",
+                "--size",
+                "32",
+                "--t-end",
+                "10",
+                "--dt",
+                "0.5",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     line = capsys.readouterr().out
     assert "on numpy (events)" in line and "events in" in line
     summary = json.loads((out / "summary.json").read_text())

@@ -21,8 +21,16 @@ SOLVER_CASES = [
     ("reference-rk4", "reference", {"integrator": "rk4", "bc": "free"}),
 ]
 
-BASE = dict(dim=1, size=24, bc="periodic", mu=2.0, dt=0.05, t_end=10.0, realizations=3,
-            record_interval=1.0)
+BASE = dict(
+    dim=1,
+    size=24,
+    bc="periodic",
+    mu=2.0,
+    dt=0.05,
+    t_end=10.0,
+    realizations=3,
+    record_interval=1.0,
+)
 
 
 @pytest.fixture(params=SOLVER_CASES, ids=[c[0] for c in SOLVER_CASES])
@@ -33,8 +41,10 @@ def case(request, ts):
 
 
 def test_every_registered_solver_has_a_case():
-    named = {c[1] or ("exact" if c[2]["integrator"] == "exact" else "taichi")
-             for c in SOLVER_CASES}
+    named = {
+        c[1] or ("exact" if c[2]["integrator"] == "exact" else "taichi")
+        for c in SOLVER_CASES
+    }
     assert named == set(SOLVERS)
 
 
@@ -84,13 +94,14 @@ def test_measure_block_energy_and_flows(case):
     assert np.all((stuck >= 0) & (stuck <= 1))
     blocks = solver.block_energy()
     assert blocks.shape == scene.shape
-    assert np.allclose(blocks.reshape(scene.realizations, -1).sum(axis=1), energy,
-                       rtol=1e-6)
+    assert np.allclose(
+        blocks.reshape(scene.realizations, -1).sum(axis=1), energy, rtol=1e-6
+    )
     work, lost = solver.energy_flows()
     assert work.shape == lost.shape == (scene.realizations,)
     assert np.all(work == 0) and np.all(lost == 0)
     solver.advance(100)
-    assert np.allclose(solver.measure()[0], energy, rtol=2e-2)    # conserved
+    assert np.allclose(solver.measure()[0], energy, rtol=2e-2)  # conserved
 
 
 def test_check_finite_names_the_realization(case):
@@ -114,7 +125,7 @@ def test_checkpoint_restore_continues_the_same_trajectory(case):
     assert other.steps_done == 40
     other.advance(60)
     got = other.get_state()
-    exact = scene.integrator == "exact"      # restarts from its state: equal to rounding
+    exact = scene.integrator == "exact"  # restarts from its state: equal to rounding
     for name in ("x", "v"):
         a, b = getattr(expected, name), getattr(got, name)
         assert np.allclose(a, b, rtol=0, atol=1e-9) if exact else np.array_equal(a, b)

@@ -4,13 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from oracle import step_with_oracle
 
 from taichi_slider import Scene, State
 from taichi_slider.initial import mode_frequency, mode_shape
 from taichi_slider.lattice import force, total_energy
 from taichi_slider.reference import ReferenceEngine
-
-from oracle import step_with_oracle
 
 BOUNDARIES = ["periodic", "fixed", "free"]
 INTEGRATORS = ["verlet", "rk4"]
@@ -20,17 +19,30 @@ STRATEGIES = ["ensemble", "lattice"]
 def small_scene(dim, bc, integrator, dtype="f64", **kw):
     # Big enough for the single-sweep order (14 lines for RK4: 1D tiles of 2 blocks).
     size = 28 if dim == 1 else 14
-    return Scene(dim=dim, size=size, bc=bc, mu=2.0, dt=0.05, t_end=15,
-                 realizations=2, seed=3, integrator=integrator, dtype=dtype, **kw)
+    return Scene(
+        dim=dim,
+        size=size,
+        bc=bc,
+        mu=2.0,
+        dt=0.05,
+        t_end=15,
+        realizations=2,
+        seed=3,
+        integrator=integrator,
+        dtype=dtype,
+        **kw,
+    )
 
 
 # ---------------------------------------------------------------- oracle agreement
 # Every stepping path: the single sweep with vector lanes (the CPU default; 4 lanes
 # for 2 realizations, so padding lanes too), pass after pass with lanes, and the
 # lattice-parallel strategy (the GPU default).
-PATHS = {"sweep": dict(stepping="ensemble", lanes=4),
-         "passes": dict(stepping="ensemble", lanes=2, pipeline=False),
-         "lattice": dict(stepping="lattice")}
+PATHS = {
+    "sweep": dict(stepping="ensemble", lanes=4),
+    "passes": dict(stepping="ensemble", lanes=2, pipeline=False),
+    "lattice": dict(stepping="lattice"),
+}
 
 
 @pytest.mark.parametrize("path", list(PATHS))
@@ -78,8 +90,12 @@ def test_strategies_are_bitwise_equal(ts):
 
 
 # ---------------------------------------------------------------- exact normal modes
-MODE_CASES = [(1, "periodic", 2, 6), (1, "fixed", 5, 5), (1, "free", 8, 12),
-              (2, "periodic", 4, 8)]
+MODE_CASES = [
+    (1, "periodic", 2, 6),
+    (1, "fixed", 5, 5),
+    (1, "free", 8, 12),
+    (2, "periodic", 4, 8),
+]
 
 
 def mode_error(engine, scene, t_end, check_every):
@@ -91,11 +107,11 @@ def mode_error(engine, scene, t_end, check_every):
     if scene.dim == 1:
         start = (scene.size - scene.mode_size) // 2
         cluster = np.zeros(scene.lattice_shape, bool)
-        cluster[start:start + scene.mode_size] = True
+        cluster[start : start + scene.mode_size] = True
     else:
         start = (scene.size - scene.mode_size) // 2
         cluster = np.zeros(scene.lattice_shape, bool)
-        cluster[start:start + scene.mode_size, start:start + scene.mode_size] = True
+        cluster[start : start + scene.mode_size, start : start + scene.mode_size] = True
     n = int(round(t_end / engine.dt))
     done = 0
     while done < n:
@@ -114,10 +130,19 @@ def mode_error(engine, scene, t_end, check_every):
 
 @pytest.mark.parametrize("integrator, order", [("verlet", 2), ("rk4", 4)])
 @pytest.mark.parametrize("dim, bc, n, size", MODE_CASES)
-def test_exact_mode_phase_and_amplitude_converge_at_order(ts, dim, bc, n, size,
-                                                          integrator, order):
-    scene = Scene(dim=dim, size=size, bc=bc, initial="mode", mode_size=n, dt=0.1,
-                  t_end=60, integrator=integrator)
+def test_exact_mode_phase_and_amplitude_converge_at_order(
+    ts, dim, bc, n, size, integrator, order
+):
+    scene = Scene(
+        dim=dim,
+        size=size,
+        bc=bc,
+        initial="mode",
+        mode_size=n,
+        dt=0.1,
+        t_end=60,
+        integrator=integrator,
+    )
     engine = ts.Engine(scene)
     initial = engine.get_state()
     errors = []
@@ -129,7 +154,7 @@ def test_exact_mode_phase_and_amplitude_converge_at_order(ts, dim, bc, n, size,
     bound = {"verlet": 0.15, "rk4": 0.01}[integrator]
     assert errors[1] < bound
     ratio = errors[0] / errors[1]
-    assert ratio > 0.75 * 2 ** order, f"errors {errors}: ratio {ratio:.2f}"
+    assert ratio > 0.75 * 2**order, f"errors {errors}: ratio {ratio:.2f}"
 
 
 # ---------------------------------------------------------------- energy
@@ -138,16 +163,28 @@ def test_exact_mode_phase_and_amplitude_converge_at_order(ts, dim, bc, n, size,
 # this configuration: verlet 8.4e-3 / 1.8e-3, rk4 9.3e-3 / 3.0e-4 (dt 0.1 / 0.05),
 # the same within 1e-5 in f32.
 ENERGY_BOUNDS = {
-    ("verlet", 0.1): 1.5e-2, ("verlet", 0.05): 4e-3,
-    ("rk4", 0.1): 2e-2, ("rk4", 0.05): 1e-3,
+    ("verlet", 0.1): 1.5e-2,
+    ("verlet", 0.05): 4e-3,
+    ("rk4", 0.1): 2e-2,
+    ("rk4", 0.05): 1e-3,
 }
 
 
-@pytest.mark.parametrize("integrator, dtype", [("verlet", "f64"), ("rk4", "f64"),
-                                               ("verlet", "f32"), ("rk4", "f32")])
+@pytest.mark.parametrize(
+    "integrator, dtype",
+    [("verlet", "f64"), ("rk4", "f64"), ("verlet", "f32"), ("rk4", "f32")],
+)
 def test_energy_change_bounded_and_tightens_with_dt(ts, integrator, dtype):
-    scene = Scene(size=128, mu=2.0, dt=0.1, t_end=1200, realizations=3, seed=11,
-                  integrator=integrator, dtype=dtype)
+    scene = Scene(
+        size=128,
+        mu=2.0,
+        dt=0.1,
+        t_end=1200,
+        realizations=3,
+        seed=11,
+        integrator=integrator,
+        dtype=dtype,
+    )
     engine = ts.Engine(scene)
     initial = engine.get_state()
     changes = {}
@@ -172,12 +209,15 @@ def test_stick_and_slip_rules_on_five_blocks(ts, bc):
     scene = Scene(size=5, bc=bc, realizations=3, dt=0.05, t_end=1)
     x = np.zeros((3, 5))
     slipping = np.zeros((3, 5), bool)
-    x[0, 2], slipping[0, 2] = 0.4, True    # turns with |F| = 0.8 < 1: sticks
-    x[1, 2], slipping[1, 2] = 0.8, True    # turns with |F| = 1.6: slips on
-    x[2] = [1.0, 2.0, 3.0, 4.0, 5.0]        # flags from |F| > 1 (eq. 9)
+    x[0, 2], slipping[0, 2] = 0.4, True  # turns with |F| = 0.8 < 1: sticks
+    x[1, 2], slipping[1, 2] = 0.8, True  # turns with |F| = 1.6: slips on
+    x[2] = [1.0, 2.0, 3.0, 4.0, 5.0]  # flags from |F| > 1 (eq. 9)
     slipping[2] = np.abs(force(x[2:], bc, 1)[0]) > 1
-    expected_force = {"periodic": [5, 0, 0, 0, -5], "fixed": [0, 0, 0, 0, -6],
-                      "free": [1, 0, 0, 0, -1]}[bc]
+    expected_force = {
+        "periodic": [5, 0, 0, 0, -5],
+        "fixed": [0, 0, 0, 0, -6],
+        "free": [1, 0, 0, 0, -1],
+    }[bc]
     engine = ts.Engine(scene, state=State(x, np.zeros_like(x), slipping))
     np.testing.assert_array_equal(engine.get_force()[2], expected_force)
     np.testing.assert_array_equal(slipping[2], np.abs(expected_force) > 1)
@@ -189,16 +229,16 @@ def test_stick_and_slip_rules_on_five_blocks(ts, bc):
     s = engine.get_state()
     assert not s.slipping[0, 2] and s.v[0, 2] == 0
     assert s.x[0, 2] == pytest.approx(-0.4, abs=1e-4)  # stuck at its turning point
-    assert not s.slipping[0, [0, 1, 3, 4]].any()        # |F| = 0.4: stay stuck
+    assert not s.slipping[0, [0, 1, 3, 4]].any()  # |F| = 0.4: stay stuck
     np.testing.assert_array_equal(s.x[0, [0, 1, 3, 4]], 0)
-    assert s.slipping[1, 2] and s.v[1, 2] != 0          # turned and slips on
+    assert s.slipping[1, 2] and s.v[1, 2] != 0  # turned and slips on
     e1, _ = engine.measure()
     assert e1[0] == pytest.approx(e0[0], rel=1e-4)
     # A stuck block with |F| > 1 starts slipping from rest, one step later.
     engine.set_state(State(x, np.zeros_like(x), np.zeros_like(slipping)))
     engine.advance(1)
     s = engine.get_state()
-    np.testing.assert_array_equal(s.x[2], x[2])                  # nothing moved yet
+    np.testing.assert_array_equal(s.x[2], x[2])  # nothing moved yet
     np.testing.assert_array_equal(s.slipping[2], np.abs(expected_force) > 1)
     np.testing.assert_array_equal(s.slipping[0], np.zeros(5, bool))  # |F| < 1 stays
 
@@ -225,8 +265,9 @@ def test_block_energy_sums_to_total(ts):
     e_blocks = engine.block_energy()
     energy, _ = engine.measure()
     np.testing.assert_allclose(e_blocks.reshape(2, -1).sum(1), energy, rtol=1e-12)
-    np.testing.assert_allclose(energy, total_energy(state.x, state.v, "fixed", 2),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        energy, total_energy(state.x, state.v, "fixed", 2), rtol=1e-12
+    )
 
 
 def test_bad_state_and_arguments_are_clear_errors(ts):

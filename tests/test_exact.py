@@ -25,8 +25,9 @@ def one_block(x0, v0):
 
 @pytest.mark.parametrize("dim,size,mode", [(1, 14, 8), (2, 7, 3)])
 def test_cluster_mode_is_exact_after_long_time(dim, size, mode):
-    scene = exact_scene(dim=dim, size=size, bc="fixed", initial="mode", mode_size=mode,
-                        dt=1.0, t_end=1000)
+    scene = exact_scene(
+        dim=dim, size=size, bc="fixed", initial="mode", mode_size=mode, dt=1.0, t_end=1000
+    )
     engine = ExactEngine(scene)
     start = engine.get_state()
     engine.advance(1000)
@@ -40,12 +41,12 @@ def test_cluster_mode_is_exact_after_long_time(dim, size, mode):
 def test_single_block_between_walls_sticks_at_its_turning_point():
     # x'' = -2x: amplitude A = sqrt(x0^2 + v0^2/2); |F| = 2A < 1 there, so it sticks.
     x0, v0 = 0.3, 0.5
-    amplitude = math.sqrt(x0 ** 2 + v0 ** 2 / 2)
+    amplitude = math.sqrt(x0**2 + v0**2 / 2)
     t_turn = (math.pi / 2 - math.atan2(-v0 / math.sqrt(2), x0) * -1) / math.sqrt(2)
     scene, state = one_block(x0, v0)
     engine = ExactEngine(scene, state=state)
     e0, _ = engine.measure()
-    engine.advance(20)                                   # T = 10
+    engine.advance(20)  # T = 10
     final = engine.get_state()
     assert not final.slipping[0, 0]
     assert final.x[0, 0] == pytest.approx(amplitude, abs=1e-12)
@@ -58,7 +59,7 @@ def test_single_block_between_walls_sticks_at_its_turning_point():
 
 
 def test_single_block_over_the_threshold_never_sticks():
-    scene, state = one_block(0.8, 0.0)                   # |F| = 1.6 at every turning point
+    scene, state = one_block(0.8, 0.0)  # |F| = 1.6 at every turning point
     engine = ExactEngine(scene, state=state)
     engine.advance(20)
     final = engine.get_state()
@@ -69,8 +70,9 @@ def test_single_block_over_the_threshold_never_sticks():
 @pytest.mark.parametrize("bc", ["periodic", "fixed", "free"])
 @pytest.mark.parametrize("dim,size", [(1, 48), (2, 6)])
 def test_energy_is_conserved_to_rounding_through_many_events(dim, size, bc):
-    scene = exact_scene(dim=dim, size=size, bc=bc, mu=2.0, realizations=2, seed=1,
-                        t_end=30.0, dt=1.0)
+    scene = exact_scene(
+        dim=dim, size=size, bc=bc, mu=2.0, realizations=2, seed=1, t_end=30.0, dt=1.0
+    )
     engine = ExactEngine(scene)
     e0, _ = engine.measure()
     engine.advance(30)
@@ -91,7 +93,7 @@ def test_fine_rk4_converges_to_it_before_chaos():
     # event falls): a quarter of the time step gives well under two thirds the difference.
     scene = exact_scene(dim=1, size=64, bc="periodic", mu=2.0, seed=0, dt=0.5, t_end=4)
     engine = ExactEngine(scene)
-    engine.advance(6)                                    # T = 3
+    engine.advance(6)  # T = 3
     state = engine.get_state()
     counts = engine.event_counts
     assert counts["stick"] >= 1 and counts["slip"] >= 5
@@ -110,21 +112,31 @@ def test_neighbour_table_matches_the_force_of_the_lattice():
     for dim, size in [(1, 1), (1, 2), (1, 5), (2, 1), (2, 2), (2, 4)]:
         for bc in ("periodic", "fixed", "free"):
             nbr = neighbour_table(dim, size, bc)
-            x = rng.standard_normal(size ** dim)
+            x = rng.standard_normal(size**dim)
             own = np.arange(x.size)[:, None]
             valid = (nbr >= 0) & (nbr != own)
             degree = ((nbr == -1) | valid).sum(axis=1)
             f = np.where(valid, x[np.where(valid, nbr, 0)], 0).sum(axis=1) - degree * x
             expected = force(x.reshape((1,) + (size,) * dim), bc, dim).reshape(-1)
-            np.testing.assert_allclose(f, expected, atol=1e-12, err_msg=f"{dim} {size} {bc}")
+            np.testing.assert_allclose(
+                f, expected, atol=1e-12, err_msg=f"{dim} {size} {bc}"
+            )
 
 
 def test_simulate_and_set_state_with_the_exact_integrator(tmp_path):
     from taichi_slider import simulate
     from taichi_slider.run import Run
 
-    scene = exact_scene(dim=1, size=32, bc="fixed", mu=2.0, realizations=2, t_end=5,
-                        dt=0.5, record_interval=1.0)
+    scene = exact_scene(
+        dim=1,
+        size=32,
+        bc="fixed",
+        mu=2.0,
+        realizations=2,
+        t_end=5,
+        dt=0.5,
+        record_interval=1.0,
+    )
     run = simulate(scene)
     assert run.t.tolist() == [0, 1, 2, 3, 4, 5]
     assert run.energy_relative_change < 1e-12
@@ -140,7 +152,7 @@ def test_simulate_and_set_state_with_the_exact_integrator(tmp_path):
 def test_scene_rules_for_the_exact_integrator():
     with pytest.raises(ValueError, match="dtype.*float64"):
         exact_scene(dtype="f32")
-    scene = exact_scene(dt=50.0, t_end=100.0)           # no stability limit
+    scene = exact_scene(dt=50.0, t_end=100.0)  # no stability limit
     assert scene.stability_limit == math.inf
     with pytest.raises(ValueError, match="integrator"):
         ExactEngine(scene.replace(integrator="verlet", dt=0.1))

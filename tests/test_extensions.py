@@ -32,8 +32,14 @@ def test_options_off_reproduce_the_plain_engine_bit_for_bit(ts):
 
     golden = json.loads(GOLDEN.read_text())
     for entry in golden["cases"]:
-        scene = Scene(mu=2.0, dt=0.05, t_end=entry["steps"] * 0.05, realizations=3,
-                      seed=5, **entry["case"])
+        scene = Scene(
+            mu=2.0,
+            dt=0.05,
+            t_end=entry["steps"] * 0.05,
+            realizations=3,
+            seed=5,
+            **entry["case"],
+        )
         engine = ts.Engine(scene)
         engine.advance(entry["steps"])
         state = engine.get_state()
@@ -46,12 +52,13 @@ def test_options_off_reproduce_the_plain_engine_bit_for_bit(ts):
         # On another CPU the compiler may contract differently: the numbers must
         # still agree to rounding.
         np.testing.assert_allclose(energy, entry["energy"], rtol=1e-6)
-        assert float(np.sum(state.x, dtype=np.float64)) == pytest.approx(entry["x_sum"],
-                                                                        rel=1e-6)
+        assert float(np.sum(state.x, dtype=np.float64)) == pytest.approx(
+            entry["x_sum"], rel=1e-6
+        )
 
 
 def test_single_free_block_on_a_stationary_plate_oscillates_at_sqrt_k(ts):
-    k, amplitude = 4.0, 0.6                       # |F| = k A = 2.4 > 1: never sticks
+    k, amplitude = 4.0, 0.6  # |F| = k A = 2.4 > 1: never sticks
     scene, engine = single_block(ts, amplitude, 0.002, 20.0, bc="free", k_plate=k)
     engine.advance(scene.n_steps)
     state = engine.get_state()
@@ -59,13 +66,22 @@ def test_single_free_block_on_a_stationary_plate_oscillates_at_sqrt_k(ts):
     expected = amplitude * math.cos(math.sqrt(k) * 20.0)
     assert state.x[0, 0] == pytest.approx(expected, abs=1e-4)
     energy, _ = engine.measure()
-    assert energy[0] == pytest.approx(0.5 * k * amplitude ** 2, rel=1e-5)  # Verlet
+    assert energy[0] == pytest.approx(0.5 * k * amplitude**2, rel=1e-5)  # Verlet
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "rk4"])
 def test_cluster_mode_with_a_plate_has_frequency_sqrt_omega2_plus_k(ts, integrator):
-    scene = Scene(dim=1, size=12, bc="fixed", initial="mode", mode_size=6, k_plate=0.5,
-                  dt=0.005, t_end=30.0, integrator=integrator)
+    scene = Scene(
+        dim=1,
+        size=12,
+        bc="fixed",
+        initial="mode",
+        mode_size=6,
+        k_plate=0.5,
+        dt=0.005,
+        t_end=30.0,
+        integrator=integrator,
+    )
     omega = mode_frequency(scene)
     assert omega == pytest.approx(math.sqrt(4 * math.sin(6 * math.pi / 14) ** 2 + 0.5))
     engine = ts.Engine(scene)
@@ -83,9 +99,10 @@ def test_dynamic_friction_shrinks_the_amplitude_until_the_block_sticks(ts, integ
     f_dyn, x0 = 0.2, 3.0
     half_period = math.pi / math.sqrt(2.0)
     turning = [x0 - n * f_dyn for n in range(20)]
-    n_stick = next(n for n, a in enumerate(turning) if 2 * a < 1)   # 13: |x| = 0.4
-    scene, engine = single_block(ts, x0, 0.001, 40.0, f_dynamic=f_dyn,
-                                 integrator=integrator)
+    n_stick = next(n for n, a in enumerate(turning) if 2 * a < 1)  # 13: |x| = 0.4
+    scene, engine = single_block(
+        ts, x0, 0.001, 40.0, f_dynamic=f_dyn, integrator=integrator
+    )
     # Just before the sticking turning point: still slipping, at the previous one's
     # amplitude less one decrement, on the right side.
     engine.advance(int((n_stick - 0.5) * half_period / 0.001))
@@ -96,7 +113,7 @@ def test_dynamic_friction_shrinks_the_amplitude_until_the_block_sticks(ts, integ
     assert state.x[0, 0] == pytest.approx((-1) ** n_stick * turning[n_stick], abs=2e-3)
     energy, _ = engine.measure()
     _, lost = engine.energy_flows()
-    assert energy[0] + lost[0] == pytest.approx(x0 ** 2, rel=1e-5)     # E0 = x0^2
+    assert energy[0] + lost[0] == pytest.approx(x0**2, rel=1e-5)  # E0 = x0^2
 
 
 def test_dynamic_friction_amplitude_per_half_period(ts):
@@ -123,19 +140,32 @@ BALANCE = {
 def test_energy_balance_holds_to_the_integrators_tolerance(ts, case, integrator):
     from taichi_slider import simulate
 
-    scene = Scene(dim=1, size=64, bc="periodic", mu=2.0, dt=0.02, t_end=60.0,
-                  realizations=2, seed=2, integrator=integrator, record_interval=5.0,
-                  **BALANCE[case])
+    scene = Scene(
+        dim=1,
+        size=64,
+        bc="periodic",
+        mu=2.0,
+        dt=0.02,
+        t_end=60.0,
+        realizations=2,
+        seed=2,
+        integrator=integrator,
+        record_interval=5.0,
+        **BALANCE[case],
+    )
     run = simulate(scene)
-    flows = (run.work if run.work is not None else 0) + \
-        (run.dissipated if run.dissipated is not None else 0)
+    flows = (run.work if run.work is not None else 0) + (
+        run.dissipated if run.dissipated is not None else 0
+    )
     assert run.energy_balance_error < (2e-3 if integrator == "verlet" else 5e-4)
     if scene.has_friction:
         assert run.dissipated[:, -1].min() > 0.05 * run.energy[:, 0].min()
     if scene.v_plate:
         # The plate's work is no rounding matter: it dwarfs the balance's residual.
-        assert np.abs(run.work[:, -1]).min() > 100 * run.energy_balance_error * \
-            run.energy[:, 0].max()
+        assert (
+            np.abs(run.work[:, -1]).min()
+            > 100 * run.energy_balance_error * run.energy[:, 0].max()
+        )
     if case == "stationary plate":
         np.testing.assert_array_equal(run.work, 0.0)
     assert np.isfinite(flows).all()
@@ -146,11 +176,25 @@ def test_energy_balance_holds_to_the_integrators_tolerance(ts, case, integrator)
 
 
 def test_every_stepping_path_agrees_with_the_options_on(ts):
-    scene = Scene(dim=2, size=14, bc="fixed", mu=2.0, dt=0.05, t_end=10.0,
-                  realizations=2, seed=1, k_plate=0.3, v_plate=0.02, f_dynamic=0.1)
+    scene = Scene(
+        dim=2,
+        size=14,
+        bc="fixed",
+        mu=2.0,
+        dt=0.05,
+        t_end=10.0,
+        realizations=2,
+        seed=1,
+        k_plate=0.3,
+        v_plate=0.02,
+        f_dynamic=0.1,
+    )
     results = []
-    for kw in (dict(stepping="ensemble", lanes=2), dict(stepping="lattice"),
-               dict(stepping="ensemble", lanes=2, pipeline=False)):
+    for kw in (
+        dict(stepping="ensemble", lanes=2),
+        dict(stepping="lattice"),
+        dict(stepping="ensemble", lanes=2, pipeline=False),
+    ):
         engine = ts.Engine(scene, **kw)
         engine.advance(200)
         results.append((engine.get_state(), engine.energy_flows()))
@@ -159,14 +203,17 @@ def test_every_stepping_path_agrees_with_the_options_on(ts):
         np.testing.assert_allclose(flows, results[0][1], rtol=1e-9)
 
 
-@pytest.mark.parametrize("bad,match", [
-    (dict(k_plate=-1.0), "k_plate"),
-    (dict(f_dynamic=1.0), "f_dynamic"),
-    (dict(f_dynamic=-0.1), "f_dynamic"),
-    (dict(v_plate=0.1), "v_plate.*k_plate"),
-    (dict(k_plate=1.0, integrator="exact", dt=1.0), "exact"),
-    (dict(k_plate=1.0, dt=0.95), "stability limit.*k_plate"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (dict(k_plate=-1.0), "k_plate"),
+        (dict(f_dynamic=1.0), "f_dynamic"),
+        (dict(f_dynamic=-0.1), "f_dynamic"),
+        (dict(v_plate=0.1), "v_plate.*k_plate"),
+        (dict(k_plate=1.0, integrator="exact", dt=1.0), "exact"),
+        (dict(k_plate=1.0, dt=0.95), "stability limit.*k_plate"),
+    ],
+)
 def test_bad_option_values_are_clear_errors(bad, match):
     kw = dict(dim=1, size=16, dt=0.05)
     kw.update(bad)
@@ -183,11 +230,23 @@ def test_plate_lowers_the_stability_limit():
 @pytest.mark.parametrize("dim,bc", [(1, "periodic"), (2, "fixed")])
 def test_engine_matches_the_numpy_oracle_with_plate_and_friction(ts, dim, bc, integrator):
     from oracle import step_with_oracle
+
     from taichi_slider.reference import ReferenceEngine
 
-    scene = Scene(dim=dim, size=28 if dim == 1 else 14, bc=bc, mu=2.0, dt=0.05,
-                  t_end=10.0, realizations=2, seed=3, integrator=integrator,
-                  k_plate=0.3, v_plate=0.05, f_dynamic=0.1)
+    scene = Scene(
+        dim=dim,
+        size=28 if dim == 1 else 14,
+        bc=bc,
+        mu=2.0,
+        dt=0.05,
+        t_end=10.0,
+        realizations=2,
+        seed=3,
+        integrator=integrator,
+        k_plate=0.3,
+        v_plate=0.05,
+        f_dynamic=0.1,
+    )
     engine = ts.Engine(scene)
     ref = ReferenceEngine(scene)
     flips = step_with_oracle(engine, ref, rounds=4, steps=50, atol=1e-10)

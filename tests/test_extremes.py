@@ -51,15 +51,40 @@ def test_stable_but_inaccurate_dt_is_flagged_not_silent(ts, integrator, tmp_path
     from taichi_slider.cli import main
 
     dt = 0.99 * stability_limit(integrator, 1)
-    scene = Scene(size=32, mu=2.0, dt=dt, t_end=500, realizations=2, seed=3,
-                  integrator=integrator, record_interval=10)
+    scene = Scene(
+        size=32,
+        mu=2.0,
+        dt=dt,
+        t_end=500,
+        realizations=2,
+        seed=3,
+        integrator=integrator,
+        record_interval=10,
+    )
     with pytest.warns(AccuracyWarning, match="energy moved by"):
         run = simulate(scene)
     assert np.all(np.isfinite(run.state.x))  # stable: no NaN ...
     assert run.energy_relative_excursion > 0.5  # ... but the energy is garbage
     assert run.summary()["warnings"]
-    assert main(["run", "--size", "32", "--dt", f"{dt}", "--integrator", integrator,
-                 "--t-end", "500", "--no-progress", "--out", str(tmp_path / "r")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--size",
+                "32",
+                "--dt",
+                f"{dt}",
+                "--integrator",
+                integrator,
+                "--t-end",
+                "500",
+                "--no-progress",
+                "--out",
+                str(tmp_path / "r"),
+            ]
+        )
+        == 0
+    )
     assert "taichi-slider: warning: energy moved by" in capsys.readouterr().err
 
 
@@ -68,8 +93,16 @@ def test_f32_long_run_energy_bound(ts):
     # to Verlet's own bounded offset (measured 2.46e-3 in f32 and in f64).
     import warnings
 
-    scene = Scene(size=64, mu=2.0, dt=0.05, t_end=20000, realizations=2, seed=3,
-                  dtype="f32", record_interval=50)
+    scene = Scene(
+        size=64,
+        mu=2.0,
+        dt=0.05,
+        t_end=20000,
+        realizations=2,
+        seed=3,
+        dtype="f32",
+        record_interval=50,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no accuracy warning either
         f32 = simulate(scene)

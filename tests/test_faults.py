@@ -23,8 +23,20 @@ from taichi_slider.run import Run
 from taichi_slider.scene import Scene
 from taichi_slider.sweep import Sweep, SweepError, run_sweep
 
-RUN = ["run", "--size", "32", "--t-end", "5", "--dt", "0.05", "--realizations", "2",
-       "--record-interval", "1", "--no-progress"]
+RUN = [
+    "run",
+    "--size",
+    "32",
+    "--t-end",
+    "5",
+    "--dt",
+    "0.05",
+    "--realizations",
+    "2",
+    "--record-interval",
+    "1",
+    "--no-progress",
+]
 
 SWEEP = """
 [scene]
@@ -58,8 +70,11 @@ checkpoint_interval = 200
 
 def one_error_line(err: str, *words: str) -> str:
     """The only line on stderr, an error naming ``words``."""
-    lines = [line for line in err.strip().splitlines()
-             if line and not (line.startswith("sweep ") and "point(s) into" in line)]
+    lines = [
+        line
+        for line in err.strip().splitlines()
+        if line and not (line.startswith("sweep ") and "point(s) into" in line)
+    ]
     assert len(lines) == 1, lines
     assert lines[0].startswith("taichi-slider: error:"), lines[0]
     for word in words:
@@ -69,8 +84,10 @@ def one_error_line(err: str, *words: str) -> str:
 
 def snapshot(folder: Path) -> dict:
     """Every file under ``folder`` with its bytes (to show nothing was touched)."""
-    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
-            for p in sorted(folder.rglob("*"))}
+    return {
+        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
+        for p in sorted(folder.rglob("*"))
+    }
 
 
 def temporaries(folder: Path) -> list[Path]:
@@ -92,9 +109,14 @@ def saved_run(ts, tmp_path_factory):
 
 
 def cli(*args, cwd=None, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "taichi_slider.cli", *args], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            **kwargs)
+    return subprocess.Popen(
+        [sys.executable, "-m", "taichi_slider.cli", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
 
 
 # ---------------------------------------------------------------------- --overwrite
@@ -147,8 +169,9 @@ def test_existing_output_refused_before_any_work(ts, in_tmp, saved_run, capsys):
     assert snapshot(saved_run) == before
 
 
-def test_overwrite_replaces_a_run_only_once_the_new_one_is_complete(ts, in_tmp,
-                                                                     monkeypatch, capsys):
+def test_overwrite_replaces_a_run_only_once_the_new_one_is_complete(
+    ts, in_tmp, monkeypatch, capsys
+):
     out = in_tmp / "run"
     assert main(RUN + ["--out", "run"]) == 0
     old = snapshot(out)
@@ -168,7 +191,7 @@ def test_overwrite_replaces_a_run_only_once_the_new_one_is_complete(ts, in_tmp,
 
 
 def test_killed_save_leaves_a_temporary_that_the_next_save_removes(ts, in_tmp):
-    stale = in_tmp / ".run.tmp-999999999"          # a pid that does not exist
+    stale = in_tmp / ".run.tmp-999999999"  # a pid that does not exist
     stale.mkdir()
     (stale / "summary.json").write_text("{")
     assert main(RUN + ["--out", "run"]) == 0
@@ -182,8 +205,9 @@ def tmpfs(path: Path, options: str):
     path.mkdir()
     if os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root (the injected-error tests cover it)")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)],
-                          capture_output=True)
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True
+    )
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
     try:
@@ -194,9 +218,27 @@ def tmpfs(path: Path, options: str):
 
 def test_disk_full_gives_one_line_and_leaves_nothing(ts, tmp_path, capsys):
     with tmpfs(tmp_path / "small", "size=48k") as disk:
-        assert main(RUN[:1] + ["--size", "4096", "--t-end", "20", "--dt", "0.05",
-                               "--realizations", "4", "--record-interval", "0.05",
-                               "--no-progress", "--out", str(disk / "run")]) == 2
+        assert (
+            main(
+                RUN[:1]
+                + [
+                    "--size",
+                    "4096",
+                    "--t-end",
+                    "20",
+                    "--dt",
+                    "0.05",
+                    "--realizations",
+                    "4",
+                    "--record-interval",
+                    "0.05",
+                    "--no-progress",
+                    "--out",
+                    str(disk / "run"),
+                ]
+            )
+            == 2
+        )
         one_error_line(capsys.readouterr().err, "No space left on device")
         assert list(disk.iterdir()) == []
 
@@ -223,13 +265,18 @@ def test_unreadable_scene_file_names_it(ts, in_tmp, monkeypatch, capsys):
     assert not (in_tmp / "x").exists()
 
 
-@pytest.mark.parametrize("flags,words", [
-    (["--dt", "1e-300"], ["Scene.dt", "steps"]),
-    (["--mu", "1e80", "--dtype", "f32"], ["Scene.mu", "float32"]),
-])
+@pytest.mark.parametrize(
+    "flags,words",
+    [
+        (["--dt", "1e-300"], ["Scene.dt", "steps"]),
+        (["--mu", "1e80", "--dtype", "f32"], ["Scene.mu", "float32"]),
+    ],
+)
 def test_odd_values_give_one_line(ts, in_tmp, capsys, flags, words):
-    assert main(["run", "--size", "16", "--t-end", "5", "--no-progress", "--out", "x",
-                 *flags]) == 2
+    assert (
+        main(["run", "--size", "16", "--t-end", "5", "--no-progress", "--out", "x", *flags])
+        == 2
+    )
     one_error_line(capsys.readouterr().err, *words)
     assert not (in_tmp / "x").exists()
 
@@ -257,15 +304,17 @@ def test_damaged_summary_is_named_when_loading(saved_run, tmp_path):
 
 def test_summary_is_valid_json_for_a_zero_energy_state(ts, in_tmp):
     np.save(in_tmp / "zero.npy", np.zeros(16))
-    (in_tmp / "s.toml").write_text('size = 16\nt_end = 2\ninitial = "file"\n'
-                                   'initial_file = "zero.npy"\n')
+    (in_tmp / "s.toml").write_text(
+        'size = 16\nt_end = 2\ninitial = "file"\ninitial_file = "zero.npy"\n'
+    )
     assert main(["run", "s.toml", "--out", "run", "--no-progress"]) == 0
 
     def no_constants(name):
         raise AssertionError(f"{name} in summary.json")
 
-    summary = json.loads((in_tmp / "run" / "summary.json").read_text(),
-                         parse_constant=no_constants)
+    summary = json.loads(
+        (in_tmp / "run" / "summary.json").read_text(), parse_constant=no_constants
+    )
     assert summary["energy_relative_change"] is None
     assert "E(0) = 0" in summary["undefined"]["energy_relative_change"]
 
@@ -302,8 +351,9 @@ def test_render_refuses_existing_files_and_replaces_only_its_own(ts, in_tmp, cap
 
     Image.new("RGB", (4, 4)).save(in_tmp / "mine.png")
     mine = (in_tmp / "mine.png").read_bytes()
-    assert main(["render", "s.toml", "--out", "mine.png", "--overwrite",
-                 "--no-progress"]) == 2
+    assert (
+        main(["render", "s.toml", "--out", "mine.png", "--overwrite", "--no-progress"]) == 2
+    )
     one_error_line(capsys.readouterr().err, "mine.png", "not a picture written")
     assert (in_tmp / "mine.png").read_bytes() == mine
 
@@ -314,8 +364,10 @@ def test_render_out_a_folder_and_times_beyond_t_end(ts, in_tmp, capsys):
     assert main(["render", "s.toml", "--out", "folder.png", "--no-progress"]) == 2
     one_error_line(capsys.readouterr().err, "folder.png", "is a folder")
     (in_tmp / "p.toml").write_text("dim = 2\nsize = 8\nt_end = 5\ndt = 0.05\n")
-    assert main(["render", "p.toml", "--out", "p.png", "--times", "1,50",
-                 "--no-progress"]) == 2
+    assert (
+        main(["render", "p.toml", "--out", "p.png", "--times", "1,50", "--no-progress"])
+        == 2
+    )
     one_error_line(capsys.readouterr().err, "times", "t_end")
     assert not (in_tmp / "p.png").exists()
 
@@ -327,19 +379,30 @@ def write(folder: Path, text: str, name="sweep.toml") -> Path:
     return path
 
 
-@pytest.mark.parametrize("text,match", [
-    (SWEEP.replace("mu = [2, 8]", "mu = [2, 2]"), "same scene"),
-    (SWEEP.replace("mu = [2, 8]", "points = [{mu = 2}, {mu = 2.0}]"), "same scene"),
-    (SWEEP.replace("checkpoint_interval = 10", "checkpoint_interval = inf"),
-     "checkpoint_interval"),
-    (SWEEP + "[sweep.steady]\nwindow = 'long'\n", r"steady.*window"),
-    (SWEEP + "[sweep.steady]\nwindow = 50\nt_cap = [1]\n", r"steady.*t_cap"),
-    (SWEEP + "[sweep.steady]\nwindow = 50\ntolerance = true\n", r"steady.*tolerance"),
-    (SWEEP.replace("record_interval = 1.0", 'record_interval = 1.0\ninitial = "file"\n'
-                   'initial_file = "missing.npy"'), "missing.npy"),
-])
-def test_bad_sweep_files_are_refused_before_anything_is_written(ts, in_tmp, capsys,
-                                                                text, match):
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        (SWEEP.replace("mu = [2, 8]", "mu = [2, 2]"), "same scene"),
+        (SWEEP.replace("mu = [2, 8]", "points = [{mu = 2}, {mu = 2.0}]"), "same scene"),
+        (
+            SWEEP.replace("checkpoint_interval = 10", "checkpoint_interval = inf"),
+            "checkpoint_interval",
+        ),
+        (SWEEP + "[sweep.steady]\nwindow = 'long'\n", r"steady.*window"),
+        (SWEEP + "[sweep.steady]\nwindow = 50\nt_cap = [1]\n", r"steady.*t_cap"),
+        (SWEEP + "[sweep.steady]\nwindow = 50\ntolerance = true\n", r"steady.*tolerance"),
+        (
+            SWEEP.replace(
+                "record_interval = 1.0",
+                'record_interval = 1.0\ninitial = "file"\ninitial_file = "missing.npy"',
+            ),
+            "missing.npy",
+        ),
+    ],
+)
+def test_bad_sweep_files_are_refused_before_anything_is_written(
+    ts, in_tmp, capsys, text, match
+):
     import re
 
     path = write(in_tmp, text)
@@ -354,8 +417,13 @@ def test_initial_file_is_relative_to_the_sweep_file(ts, tmp_path, monkeypatch):
     folder = tmp_path / "study"
     folder.mkdir()
     np.save(folder / "start.npy", np.linspace(-2, 2, 64))
-    path = write(folder, SWEEP.replace("record_interval = 1.0", 'record_interval = 1.0\n'
-                                       'initial = "file"\ninitial_file = "start.npy"'))
+    path = write(
+        folder,
+        SWEEP.replace(
+            "record_interval = 1.0",
+            'record_interval = 1.0\ninitial = "file"\ninitial_file = "start.npy"',
+        ),
+    )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
@@ -383,8 +451,7 @@ def test_sweep_refuses_another_sweeps_folder_unless_overwrite(ts, in_tmp, capsys
     assert main(["sweep", str(other), "--out", "out", "--no-progress"]) == 2
     one_error_line(capsys.readouterr().err, "another sweep", "--overwrite")
     assert snapshot(in_tmp / "out") == before
-    assert main(["sweep", str(other), "--out", "out", "--no-progress",
-                 "--overwrite"]) == 0
+    assert main(["sweep", str(other), "--out", "out", "--no-progress", "--overwrite"]) == 0
     assert Run.load(next((in_tmp / "out" / "points").iterdir())).scene.t_end == 30
     assert sorted(p.name for p in in_tmp.iterdir()) == ["other.toml", "out", "sweep.toml"]
 
@@ -409,8 +476,10 @@ def test_truncated_checkpoint_is_set_aside_and_the_point_recovers(ts, tmp_path):
         run_sweep(sweep, out)
     assert not ckpt.exists() and list((out / "checkpoints").glob(f"{key}.npz.damaged-*"))
     for name in ("t", "stuck_fraction", "energy"):
-        assert np.array_equal(getattr(Run.load(out / "points" / key), name),
-                              getattr(Run.load(reference / "points" / key), name))
+        assert np.array_equal(
+            getattr(Run.load(out / "points" / key), name),
+            getattr(Run.load(reference / "points" / key), name),
+        )
 
 
 def test_truncated_point_file_is_set_aside_and_rerun(ts, tmp_path):
@@ -465,18 +534,32 @@ def edited(path: Path, **changes) -> None:
     np.savez(path, **arrays)
 
 
-@pytest.mark.parametrize("change,reason", [
-    ({"engine_steps_done": np.array(600, dtype=np.int64)}, "clock"),
-    ({"engine_steps_done": np.array(600, dtype=np.int64),
-      "engine_time": np.array(30.0)}, "last recorded time"),
-    ({"engine_steps_done": np.array(10**9, dtype=np.int64),
-      "engine_time": np.array(10**9 * 0.05)}, "past the run's end"),
-    ({"record_energy": np.zeros((3, 2))}, "record 'energy'"),
-    ({"meta_next_check": None}, "next_check"),
-    ({"meta_scene": {"size": 64}}, "another scene"),
-])
-def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(ts, tmp_path,
-                                                                  change, reason):
+@pytest.mark.parametrize(
+    "change,reason",
+    [
+        ({"engine_steps_done": np.array(600, dtype=np.int64)}, "clock"),
+        (
+            {
+                "engine_steps_done": np.array(600, dtype=np.int64),
+                "engine_time": np.array(30.0),
+            },
+            "last recorded time",
+        ),
+        (
+            {
+                "engine_steps_done": np.array(10**9, dtype=np.int64),
+                "engine_time": np.array(10**9 * 0.05),
+            },
+            "past the run's end",
+        ),
+        ({"record_energy": np.zeros((3, 2))}, "record 'energy'"),
+        ({"meta_next_check": None}, "next_check"),
+        ({"meta_scene": {"size": 64}}, "another scene"),
+    ],
+)
+def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(
+    ts, tmp_path, change, reason
+):
     from taichi_slider.run import simulate
 
     scene, path = make_checkpoint(ts, tmp_path)
@@ -491,18 +574,21 @@ def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(ts, tmp_path,
 
 
 # ---------------------------------------------------------------------- locks
-HOLD_LOCK = ("import sys, time; from taichi_slider.outputs import OutputLock; "
-             "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
-             "time.sleep(60)")
+HOLD_LOCK = (
+    "import sys, time; from taichi_slider.outputs import OutputLock; "
+    "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
+    "time.sleep(60)"
+)
 
 
 @contextlib.contextmanager
 def lock_held_elsewhere(path: Path):
-    proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(path)],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(path)], stdout=subprocess.PIPE, text=True
+    )
     try:
         while (line := proc.stdout.readline()) and line.strip() != "held":
-            pass                        # (Taichi's banner comes first)
+            pass  # (Taichi's banner comes first)
         assert line.strip() == "held"
         yield proc.pid
     finally:
@@ -510,8 +596,9 @@ def lock_held_elsewhere(path: Path):
         proc.wait()
 
 
-def test_a_second_run_or_sweep_on_one_output_is_refused_naming_the_holder(ts, in_tmp,
-                                                                         capsys):
+def test_a_second_run_or_sweep_on_one_output_is_refused_naming_the_holder(
+    ts, in_tmp, capsys
+):
     with lock_held_elsewhere(in_tmp / "run") as pid:
         assert main(RUN + ["--out", "run"]) == 2
         one_error_line(capsys.readouterr().err, f"pid {pid}")
@@ -565,10 +652,21 @@ def wait_for(condition, timeout: float, what: str) -> None:
 def start_pooled_sweep(tmp_path):
     path = write(tmp_path, LONG_SWEEP)
     out = tmp_path / "out"
-    proc = cli("sweep", str(path), "--out", str(out), "--workers", "2", "--no-progress",
-               start_new_session=True)
-    wait_for(lambda: len(list((out / "checkpoints").glob("*.npz"))) >= 1, 180,
-             "a checkpoint of a pooled sweep")
+    proc = cli(
+        "sweep",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--no-progress",
+        start_new_session=True,
+    )
+    wait_for(
+        lambda: len(list((out / "checkpoints").glob("*.npz"))) >= 1,
+        180,
+        "a checkpoint of a pooled sweep",
+    )
     workers = [p for p in children(proc.pid) if alive(p)]
     assert len(workers) >= 2, workers
     return proc, out, workers
@@ -593,15 +691,28 @@ def test_ctrl_c_and_sigterm_stop_a_pooled_sweep_in_one_line(ts, tmp_path, signum
     assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
     wait_for(lambda: not any(alive(p) for p in workers), 15, "the workers to end")
     assert not temporaries(out)
-    assert list((out / "checkpoints").glob("*.npz"))       # kept, to resume from
+    assert list((out / "checkpoints").glob("*.npz"))  # kept, to resume from
     assert not (tmp_path / ".out.lock").exists()
 
 
 @pytest.mark.slow
 def test_killed_run_resumes_bit_for_bit_with_the_same_command(ts, tmp_path):
-    args = ["run", "--size", "256", "--t-end", "12000", "--dt", "0.05",
-            "--realizations", "4", "--record-interval", "5", "--no-progress",
-            "--checkpoint-every", "400"]
+    args = [
+        "run",
+        "--size",
+        "256",
+        "--t-end",
+        "12000",
+        "--dt",
+        "0.05",
+        "--realizations",
+        "4",
+        "--record-interval",
+        "5",
+        "--no-progress",
+        "--checkpoint-every",
+        "400",
+    ]
     assert main(args + ["--out", str(tmp_path / "reference")]) == 0
     out = tmp_path / "run"
     proc = cli(*args, "--out", str(out))
@@ -625,9 +736,22 @@ def test_killed_run_resumes_bit_for_bit_with_the_same_command(ts, tmp_path):
 
 @pytest.mark.slow
 def test_sigint_of_a_run_is_one_line_and_leaves_no_temporary(ts, tmp_path):
-    proc = cli("run", "--size", "256", "--t-end", "100000", "--dt", "0.05",
-               "--realizations", "4", "--no-progress", "--out", str(tmp_path / "run"),
-               "--checkpoint-every", "200")
+    proc = cli(
+        "run",
+        "--size",
+        "256",
+        "--t-end",
+        "100000",
+        "--dt",
+        "0.05",
+        "--realizations",
+        "4",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "run"),
+        "--checkpoint-every",
+        "200",
+    )
     wait_for((tmp_path / "run.checkpoint.npz").exists, 180, "a checkpoint")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -642,8 +766,20 @@ def test_sigint_of_a_run_is_one_line_and_leaves_no_temporary(ts, tmp_path):
 def test_unreachable_scheduler_is_one_line(ts, in_tmp, capsys):
     pytest.importorskip("dask.distributed")
     path = write(in_tmp, SWEEP)
-    assert main(["sweep", str(path), "--out", "out", "--no-progress", "--scheduler",
-                 "tcp://127.0.0.1:9"]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                str(path),
+                "--out",
+                "out",
+                "--no-progress",
+                "--scheduler",
+                "tcp://127.0.0.1:9",
+            ]
+        )
+        == 2
+    )
     one_error_line(capsys.readouterr().err, "127.0.0.1:9")
 
 
@@ -654,16 +790,27 @@ def test_sweep_on_a_tls_secured_scheduler(tmp_path):
     from distributed.security import Security
 
     security = Security.temporary()
-    text = SWEEP.replace("dt = 0.05", 'integrator = "exact"\ndt = 0.05').replace(
-        "t_end = 40", "t_end = 5").replace("size = 64", "size = 16")
+    text = (
+        SWEEP.replace("dt = 0.05", 'integrator = "exact"\ndt = 0.05')
+        .replace("t_end = 40", "t_end = 5")
+        .replace("size = 64", "size = 16")
+    )
     sweep = Sweep.from_toml(write(tmp_path, text))
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  protocol="tls://", host="127.0.0.1", security=security,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tls://",
+        host="127.0.0.1",
+        security=security,
+        dashboard_address=None,
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tls://")
-        rows = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
-                         security=security)
+        rows = run_sweep(
+            sweep, tmp_path / "out", scheduler=cluster.scheduler_address, security=security
+        )
     assert len(rows) == 2 and (tmp_path / "out" / "results.csv").exists()
     with pytest.raises(SweepError, match="tls://"):
-        run_sweep(sweep, tmp_path / "out2", scheduler="tcp://127.0.0.1:9",
-                  security=security)
+        run_sweep(
+            sweep, tmp_path / "out2", scheduler="tcp://127.0.0.1:9", security=security
+        )

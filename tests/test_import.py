@@ -22,6 +22,7 @@ def test_import_does_not_initialise_taichi():
 
 def test_init_rejects_unknown_arch():
     import pytest
+
     import taichi_slider
 
     with pytest.raises(ValueError, match="arch = 'tpu'"):

@@ -9,14 +9,24 @@ from taichi_slider import Scene
 from taichi_slider.initial import mode_frequency, mode_state
 
 scipy = pytest.importorskip("scipy")
-from scipy import ndimage  # noqa: E402
+from scipy import ndimage
 
-from taichi_slider.observe import (cluster_centres, cluster_energies,  # noqa: E402
-                                   cluster_sizes, detect_steady_state, e_cl_theory,
-                                   e_kem_theory, energy_fraction_in_clusters,
-                                   label_lattice, max_kinetic_energy, mean_cluster_size,
-                                   mode_frequencies, resolution, size_distribution,
-                                   velocity_spectrum)
+from taichi_slider.observe import (
+    cluster_centres,
+    cluster_energies,
+    cluster_sizes,
+    detect_steady_state,
+    e_cl_theory,
+    e_kem_theory,
+    energy_fraction_in_clusters,
+    label_lattice,
+    max_kinetic_energy,
+    mean_cluster_size,
+    mode_frequencies,
+    resolution,
+    size_distribution,
+    velocity_spectrum,
+)
 
 
 # ---------------------------------------------------------------- labelling
@@ -36,9 +46,9 @@ def test_1d_runs_wrap_only_when_periodic():
 
 def test_2d_patch_touching_all_four_edges_is_one_cluster():
     s = np.zeros((6, 6), bool)
-    s[0, 2] = s[5, 2] = True      # top and bottom edge, same column
-    s[3, 0] = s[3, 5] = True      # left and right edge, same row
-    s[1, 2] = s[3, 1] = True      # not touching each other
+    s[0, 2] = s[5, 2] = True  # top and bottom edge, same column
+    s[3, 0] = s[3, 5] = True  # left and right edge, same row
+    s[1, 2] = s[3, 1] = True  # not touching each other
     labels, k = label_lattice(s, "periodic")
     assert k == 2
     assert labels[0, 2] == labels[5, 2] == labels[1, 2]
@@ -110,11 +120,18 @@ def test_exact_mode_cluster_energy_is_eq19(n):
 
 @pytest.mark.parametrize("n", [3, 7, 11])
 def test_exact_mode_central_kinetic_energy_is_eq17(ts, n):
-    scene = Scene(size=n + 4, bc="periodic", initial="mode", mode_size=n, dt=0.01,
-                  t_end=10, integrator="rk4")
+    scene = Scene(
+        size=n + 4,
+        bc="periodic",
+        initial="mode",
+        mode_size=n,
+        dt=0.01,
+        t_end=10,
+        integrator="rk4",
+    )
     engine = ts.Engine(scene)
     centre = cluster_centres(label_lattice(engine.get_state().slipping[0])[0])
-    (k,), = centre.values()
+    ((k,),) = centre.values()
     period = 2 * math.pi / mode_frequency(scene)
     samples = []
     for _ in range(int(period / scene.dt) + 2):
@@ -175,7 +192,7 @@ def test_steady_state_needs_settled_flags_when_turnover_is_given():
 
     t = np.arange(0, 4000, 10.0)
     flat_low = np.full((3, t.size), 0.01)  # the early phase: low and flat
-    churning = np.full((3, t.size), 2.0)    # ... but every stuck block renewed
+    churning = np.full((3, t.size), 2.0)  # ... but every stuck block renewed
     settled = np.full((3, t.size), 0.01)
     assert not detect_steady_state(t, flat_low, 1000, 0.01, churning).reached
     assert detect_steady_state(t, flat_low, 1000, 0.01, settled).reached
@@ -189,16 +206,16 @@ def test_cluster_lifetimes_follow_identical_block_sets():
 
     tracker = ClusterLifetimes("periodic")
     frames = [
-        [1, 1, 0, 0, 0, 1, 0, 0],   # t=0: clusters present from the start: untimed
-        [1, 1, 0, 1, 0, 1, 0, 0],   # t=1: {3} born
-        [1, 1, 0, 1, 1, 0, 0, 0],   # t=2: {3} ends (1), {3,4} born, {5} ends (untimed)
-        [0, 1, 0, 1, 1, 0, 0, 1],   # t=3: {0,1} ends (untimed), {1} and {7} born
-        [0, 1, 0, 0, 0, 0, 1, 1],   # t=4: {3,4} ends (2), {6,7} born, {7} ends (1)
+        [1, 1, 0, 0, 0, 1, 0, 0],  # t=0: clusters present from the start: untimed
+        [1, 1, 0, 1, 0, 1, 0, 0],  # t=1: {3} born
+        [1, 1, 0, 1, 1, 0, 0, 0],  # t=2: {3} ends (1), {3,4} born, {5} ends (untimed)
+        [0, 1, 0, 1, 1, 0, 0, 1],  # t=3: {0,1} ends (untimed), {1} and {7} born
+        [0, 1, 0, 0, 0, 0, 1, 1],  # t=4: {3,4} ends (2), {6,7} born, {7} ends (1)
     ]
     for t, frame in enumerate(frames):
         tracker.update(float(t), np.array([frame], dtype=bool))
     assert sorted(tracker.lifetimes().tolist()) == [1.0, 1.0, 2.0]
-    assert sorted(tracker.ages().tolist()) == [0.0, 1.0]      # {6,7} and {1}
+    assert sorted(tracker.ages().tolist()) == [0.0, 1.0]  # {6,7} and {1}
     # Periodic wrap: blocks 7 and 0 form one cluster.
     wrap = ClusterLifetimes("periodic")
     wrap.update(0.0, np.array([[1, 0, 0, 1]], dtype=bool))

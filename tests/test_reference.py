@@ -10,8 +10,11 @@ from taichi_slider.reference import ReferenceEngine, hermite, stick_slip
 
 X4 = np.array([[1.0, 2.0, 3.0, 4.0]])
 # Hand-computed forces F_i = sum_j (X_j - X_i) on the chain X = 1, 2, 3, 4.
-F4 = {"periodic": [4.0, 0.0, 0.0, -4.0], "fixed": [0.0, 0.0, 0.0, -5.0],
-      "free": [1.0, 0.0, 0.0, -1.0]}
+F4 = {
+    "periodic": [4.0, 0.0, 0.0, -4.0],
+    "fixed": [0.0, 0.0, 0.0, -5.0],
+    "free": [1.0, 0.0, 0.0, -1.0],
+}
 # Spring energies: periodic (1,1,1,9)/2; fixed adds walls 1 and 16; free (1,1,1)/2.
 E4 = {"periodic": 6.0, "fixed": 1.5 + 8.5, "free": 1.5}
 
@@ -53,7 +56,7 @@ def test_hermite_is_exact_for_cubics():
     # x(t) = t^3 - t on [0, 1]: endpoints and slopes fix the cubic.
     s = np.linspace(0, 1, 7)
     x = hermite(s, 0.0, -1.0, 0.0, 2.0, 1.0)
-    np.testing.assert_allclose(x, s ** 3 - s, atol=1e-15)
+    np.testing.assert_allclose(x, s**3 - s, atol=1e-15)
 
 
 def test_stick_slip_rules():
@@ -85,8 +88,12 @@ def test_reference_conserves_energy_roughly():
 
 def test_initial_state_from_file_validates(tmp_path):
     scene = Scene(size=4, bc="fixed", initial="file", initial_file=str(tmp_path / "s.npz"))
-    np.savez(tmp_path / "s.npz", x=np.array([0.0, 2.0, 0.0, 0.0]),
-             v=np.array([0.0, 0.0, 0.0, 1.0]), slipping=np.array([0, 1, 0, 0], bool))
+    np.savez(
+        tmp_path / "s.npz",
+        x=np.array([0.0, 2.0, 0.0, 0.0]),
+        v=np.array([0.0, 0.0, 0.0, 1.0]),
+        slipping=np.array([0, 1, 0, 0], bool),
+    )
     with pytest.raises(ValueError, match="stuck blocks .* v = 0"):
         initial_state(scene)
     np.savez(tmp_path / "s.npz", x=np.zeros(5))
@@ -115,8 +122,9 @@ def test_turning_point_rule_leaks_far_less_than_naive():
     # RK4 at dt = 0.05 through 600 time units of transient: the naive rule (V = 0 at
     # the step's end, the paper's MD) loses ~1.3e-3 of the energy, the turning-point
     # rule ~1.4e-4 (its rest is RK4's own error).
-    scene = Scene(size=128, mu=2.0, dt=0.05, t_end=600, realizations=3, seed=11,
-                  integrator="rk4")
+    scene = Scene(
+        size=128, mu=2.0, dt=0.05, t_end=600, realizations=3, seed=11, integrator="rk4"
+    )
     changes = {}
     for rule in ("turning-point", "naive"):
         ref = ReferenceEngine(scene, stick_rule=rule)

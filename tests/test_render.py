@@ -45,8 +45,9 @@ def test_1d_spacetime_columns_match_flags(ts, slipping_white):
 
     scene = Scene(size=40, bc="fixed", mu=2.0, realizations=2, t_end=20, seed=2)
     engine = ts.Engine(scene)
-    renderer = Renderer(engine, realization=1, scale=2, columns=5,
-                        slipping_white=slipping_white)
+    renderer = Renderer(
+        engine, realization=1, scale=2, columns=5, slipping_white=slipping_white
+    )
     # Paint the initial column, then compare with the flags at the last column.
     first_flags = engine.get_state().slipping[1]
     image = renderer.spacetime(200)
@@ -78,18 +79,23 @@ def test_colour_modes_and_bad_options(engine2d):
 def test_offscreen_files_decode(engine2d, tmp_path):
     import imageio.v3 as iio
 
-    from taichi_slider.render import (Renderer, caption, read_png_metadata,
-                                      write_animation, write_png)
+    from taichi_slider.render import (
+        Renderer,
+        caption,
+        read_png_metadata,
+        write_animation,
+        write_png,
+    )
 
     renderer = Renderer(engine2d, scale=4)
     # Captioned with the time, as the render command does: a GIF merges identical
     # consecutive frames (Pillow), and captioned frames never are.
-    frames = [caption(frame, f"T={k}") for k, frame in
-              enumerate(renderer.frames(20, 5))]
+    frames = [caption(frame, f"T={k}") for k, frame in enumerate(renderer.frames(20, 5))]
     height = frames[0].shape[0]
     for suffix in (".gif", ".mp4"):
-        path, count = write_animation(tmp_path / f"a{suffix}", iter(frames), fps=10,
-                                      metadata={"scene": "test"})
+        path, count = write_animation(
+            tmp_path / f"a{suffix}", iter(frames), fps=10, metadata={"scene": "test"}
+        )
         assert count == 5
         back = iio.imread(path)
         assert back.shape == (5, height, 48, 3)
@@ -98,42 +104,97 @@ def test_offscreen_files_decode(engine2d, tmp_path):
     assert iio.imread(png).shape == (height, 48, 3)
     assert read_png_metadata(png) == {"made": "here"}
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "a.gif", "a.gif.json", "a.mp4", "a.mp4.json", "f.png"]
+        "a.gif",
+        "a.gif.json",
+        "a.mp4",
+        "a.mp4.json",
+        "f.png",
+    ]
 
 
 def test_render_cli_writes_each_kind(ts, tmp_path, capsys):
     import imageio.v3 as iio
 
     scene = tmp_path / "s.toml"
-    scene.write_text('dim = 2\nsize = 8\nmu = 2.5\nt_end = 4\n'
-                     '[render]\noutput = "anim.gif"\nframes = 4\nscale = 2\n')
-    assert main(["render", str(scene), "--out-dir", str(tmp_path / "media"),
-                 "--no-progress"]) == 0
+    scene.write_text(
+        "dim = 2\nsize = 8\nmu = 2.5\nt_end = 4\n"
+        '[render]\noutput = "anim.gif"\nframes = 4\nscale = 2\n'
+    )
+    assert (
+        main(["render", str(scene), "--out-dir", str(tmp_path / "media"), "--no-progress"])
+        == 0
+    )
     assert iio.imread(tmp_path / "media" / "anim.gif").shape[0] == 4
-    assert main(["render", str(scene), "--out", str(tmp_path / "p.png"),
-                 "--times", "0,2,4", "--no-progress"]) == 0
-    assert main(["render", str(scene), "--out", str(tmp_path / "st.png"), "--kind",
-                 "steady", "--mu-list", "1,2", "--no-progress"]) == 0
-    assert main(["render", str(scene), "--dim", "1", "--size", "16", "--columns", "10",
-                 "--out", str(tmp_path / "line.png"), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(scene),
+                "--out",
+                str(tmp_path / "p.png"),
+                "--times",
+                "0,2,4",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "render",
+                str(scene),
+                "--out",
+                str(tmp_path / "st.png"),
+                "--kind",
+                "steady",
+                "--mu-list",
+                "1,2",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "render",
+                str(scene),
+                "--dim",
+                "1",
+                "--size",
+                "16",
+                "--columns",
+                "10",
+                "--out",
+                str(tmp_path / "line.png"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     line = iio.imread(tmp_path / "line.png")
     assert line.shape[1] == 10 and line.shape[0] > 16  # 16 block rows + caption
     out = capsys.readouterr().out
     assert out.count("wrote") == 4
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--out", "x.txt"], "unknown suffix '.txt'"),
-    (["--out", "x"], "unknown suffix"),
-    (["--dim", "1", "--out", "x.gif"], "space-time diagram: use .png"),
-    (["--kind", "animation", "--out", "x.png"], "needs .gif or .mp4"),
-    (["--kind", "steady", "--out", "x.png"], "needs a list of mu"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--out", "x.txt"], "unknown suffix '.txt'"),
+        (["--out", "x"], "unknown suffix"),
+        (["--dim", "1", "--out", "x.gif"], "space-time diagram: use .png"),
+        (["--kind", "animation", "--out", "x.png"], "needs .gif or .mp4"),
+        (["--kind", "steady", "--out", "x.png"], "needs a list of mu"),
+    ],
+)
 def test_render_cli_bad_output_is_one_clear_line(ts, tmp_path, capsys, args, message):
     scene = tmp_path / "s.toml"
-    scene.write_text('dim = 2\nsize = 8\nt_end = 2\n')
-    argv = ["render", str(scene)] + [str(tmp_path / a) if a.startswith("x") else a
-                                     for a in args]
+    scene.write_text("dim = 2\nsize = 8\nt_end = 2\n")
+    argv = ["render", str(scene)] + [
+        str(tmp_path / a) if a.startswith("x") else a for a in args
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1

@@ -7,14 +7,29 @@ import pytest
 
 from taichi_slider import Run, Scene, SimulationError, State, simulate
 
-SUMMARY_KEYS = {"scene", "version", "stuck_fraction_final_mean", "stuck_fraction_final_std",
-                "energy_relative_change", "wall_seconds", "block_updates_per_second"}
+SUMMARY_KEYS = {
+    "scene",
+    "version",
+    "stuck_fraction_final_mean",
+    "stuck_fraction_final_std",
+    "energy_relative_change",
+    "wall_seconds",
+    "block_updates_per_second",
+}
 
 
 @pytest.fixture(scope="module")
 def run(ts):
-    scene = Scene(dim=2, size=8, mu=2.5, dt=0.05, t_end=20, realizations=3, seed=2,
-                  record_interval=0.7)
+    scene = Scene(
+        dim=2,
+        size=8,
+        mu=2.5,
+        dt=0.05,
+        t_end=20,
+        realizations=3,
+        seed=2,
+        record_interval=0.7,
+    )
     return simulate(scene)
 
 
@@ -49,7 +64,9 @@ def test_summary_and_files_roundtrip(run, tmp_path):
     assert back.scene == run.scene
     np.testing.assert_array_equal(back.energy, run.energy)
     np.testing.assert_array_equal(back.state.slipping, run.state.slipping)
-    assert back.summary()["stuck_fraction_final_mean"] == summary["stuck_fraction_final_mean"]
+    assert (
+        back.summary()["stuck_fraction_final_mean"] == summary["stuck_fraction_final_mean"]
+    )
 
 
 def test_save_refuses_to_clobber_and_leaves_no_temporary(run, tmp_path):
@@ -76,8 +93,15 @@ def test_nan_stops_the_run_naming_realization(ts):
 
 
 def test_mode_run_conserves_energy(ts):
-    scene = Scene(size=12, bc="fixed", initial="mode", mode_size=6, dt=0.05, t_end=30,
-                  integrator="rk4")
+    scene = Scene(
+        size=12,
+        bc="fixed",
+        initial="mode",
+        mode_size=6,
+        dt=0.05,
+        t_end=30,
+        integrator="rk4",
+    )
     run = simulate(scene)
     # RK4 damps an oscillator by (w dt)^6 / 72 in energy per step: 600 steps at
     # w dt = 0.099 give 7.8e-6.
@@ -88,17 +112,18 @@ def test_mode_run_conserves_energy(ts):
 def test_until_steady_stops_when_steady_or_at_the_cap(ts):
     from taichi_slider import UntilSteady
 
-    scene = Scene(size=128, mu=2.0, dt=0.1, t_end=100, realizations=3, seed=11,
-                  record_interval=5)
-    run = simulate(scene, until_steady=UntilSteady(window=400, tolerance=0.03,
-                                                   t_cap=6000))
+    scene = Scene(
+        size=128, mu=2.0, dt=0.1, t_end=100, realizations=3, seed=11, record_interval=5
+    )
+    run = simulate(scene, until_steady=UntilSteady(window=400, tolerance=0.03, t_cap=6000))
     steady = run.info["steady"]
     assert steady["reached"] and not steady["cap_hit"]
     assert 100 < steady["t_steady"] < run.t[-1] < 6000
     assert 0.4 < steady["stuck_fraction_mean"] < 0.6
     assert run.summary()["steps"] == round(run.t[-1] / scene.dt)
-    capped = simulate(scene, until_steady=UntilSteady(window=150, tolerance=1e-4,
-                                                      t_cap=300))
+    capped = simulate(
+        scene, until_steady=UntilSteady(window=150, tolerance=1e-4, t_cap=300)
+    )
     assert capped.info["steady"]["cap_hit"] and capped.t[-1] == pytest.approx(300)
     with pytest.raises(ValueError, match="window"):
         UntilSteady(window=0)

@@ -25,9 +25,15 @@ def test_derived_quantities():
     assert Scene(dim=2, size=4, bc="periodic").n_springs == 32
 
 
-@pytest.mark.parametrize("integrator, dim, limit", [
-    ("verlet", 1, 1.0), ("verlet", 2, 1 / math.sqrt(2)),
-    ("rk4", 1, math.sqrt(2)), ("rk4", 2, 1.0)])
+@pytest.mark.parametrize(
+    "integrator, dim, limit",
+    [
+        ("verlet", 1, 1.0),
+        ("verlet", 2, 1 / math.sqrt(2)),
+        ("rk4", 1, math.sqrt(2)),
+        ("rk4", 2, 1.0),
+    ],
+)
 def test_stability_limits(integrator, dim, limit):
     assert stability_limit(integrator, dim) == pytest.approx(limit)
     Scene(dim=dim, integrator=integrator, dt=0.99 * limit, t_end=10)  # just inside
@@ -36,32 +42,39 @@ def test_stability_limits(integrator, dim, limit):
             Scene(dim=dim, integrator=integrator, dt=dt, t_end=10)
 
 
-@pytest.mark.parametrize("changes, field, hint", [
-    ({"mu": 0}, "mu", "> 0"),
-    ({"mu": -1.5}, "mu", "> 0"),
-    ({"mu": float("nan")}, "mu", "finite"),
-    ({"size": 0}, "size", ">= 1"),
-    ({"dim": 3}, "dim", "1 .*or 2"),
-    ({"bc": "open"}, "bc", "periodic, fixed, free"),
-    ({"dt": 0}, "dt", "0 < dt"),
-    ({"dt": -0.1}, "dt", "0 < dt"),
-    ({"t_end": 0.01, "dt": 0.05}, "t_end", ">= dt"),
-    ({"realizations": 0}, "realizations", ">= 1"),
-    ({"seed": -1}, "seed", ">= 0"),
-    ({"integrator": "euler"}, "integrator", "verlet, rk4"),
-    ({"dtype": "f16"}, "dtype", "f32, f64"),
-    ({"size": 2.5}, "size", "integer"),
-    ({"realizations": True}, "realizations", "integer"),
-    ({"record_interval": 0}, "record_interval", "> 0"),
-    ({"initial": "sine"}, "initial", "random, mode, file"),
-    ({"initial": "mode"}, "mode_size", ">= 1"),
-    ({"initial": "mode", "mode_size": 10, "size": 11}, "mode_size", ">= 12"),
-    ({"initial": "mode", "mode_size": 4, "size": 8, "mode_index": 5}, "mode_index", "1 .. "),
-    ({"mode_size": 4}, "mode_size", "only used"),
-    ({"initial": "file"}, "initial_file", ".npz"),
-    ({"size": 1, "bc": "periodic"}, "size", "no spring"),
-    ({"size": 1, "bc": "free"}, "size", "no spring"),
-])
+@pytest.mark.parametrize(
+    "changes, field, hint",
+    [
+        ({"mu": 0}, "mu", "> 0"),
+        ({"mu": -1.5}, "mu", "> 0"),
+        ({"mu": float("nan")}, "mu", "finite"),
+        ({"size": 0}, "size", ">= 1"),
+        ({"dim": 3}, "dim", "1 .*or 2"),
+        ({"bc": "open"}, "bc", "periodic, fixed, free"),
+        ({"dt": 0}, "dt", "0 < dt"),
+        ({"dt": -0.1}, "dt", "0 < dt"),
+        ({"t_end": 0.01, "dt": 0.05}, "t_end", ">= dt"),
+        ({"realizations": 0}, "realizations", ">= 1"),
+        ({"seed": -1}, "seed", ">= 0"),
+        ({"integrator": "euler"}, "integrator", "verlet, rk4"),
+        ({"dtype": "f16"}, "dtype", "f32, f64"),
+        ({"size": 2.5}, "size", "integer"),
+        ({"realizations": True}, "realizations", "integer"),
+        ({"record_interval": 0}, "record_interval", "> 0"),
+        ({"initial": "sine"}, "initial", "random, mode, file"),
+        ({"initial": "mode"}, "mode_size", ">= 1"),
+        ({"initial": "mode", "mode_size": 10, "size": 11}, "mode_size", ">= 12"),
+        (
+            {"initial": "mode", "mode_size": 4, "size": 8, "mode_index": 5},
+            "mode_index",
+            "1 .. ",
+        ),
+        ({"mode_size": 4}, "mode_size", "only used"),
+        ({"initial": "file"}, "initial_file", ".npz"),
+        ({"size": 1, "bc": "periodic"}, "size", "no spring"),
+        ({"size": 1, "bc": "free"}, "size", "no spring"),
+    ],
+)
 def test_bad_values_name_the_field(changes, field, hint):
     with pytest.raises(ValueError, match=rf"Scene\.{field} = .*{hint}"):
         Scene(**changes)
@@ -79,7 +92,13 @@ def test_toml_roundtrip(tmp_path):
     path = tmp_path / "scene.toml"
     path.write_text('dim = 2\nsize = 16\nbc = "fixed"\nmu = 2.5\nt_end = 100\n')
     scene = Scene.from_toml(path)
-    assert (scene.dim, scene.size, scene.bc, scene.mu, scene.t_end) == (2, 16, "fixed", 2.5, 100.0)
+    assert (scene.dim, scene.size, scene.bc, scene.mu, scene.t_end) == (
+        2,
+        16,
+        "fixed",
+        2.5,
+        100.0,
+    )
     assert Scene.from_dict(scene.to_dict()) == scene
 
 

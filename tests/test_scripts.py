@@ -10,18 +10,37 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("scipy")
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ["fig2_transient", "fig3_steady_vs_mu", "fig4_profiles", "fig5_spectrum",
-           "fig6_central_energy",
-           "fig7_cluster_energy", "fig8_cluster_sizes", "fig9_mean_cluster_size",
-           "fig11_transient_2d", "extensions"]
+SCRIPTS = [
+    "fig2_transient",
+    "fig3_steady_vs_mu",
+    "fig4_profiles",
+    "fig5_spectrum",
+    "fig6_central_energy",
+    "fig7_cluster_energy",
+    "fig8_cluster_sizes",
+    "fig9_mean_cluster_size",
+    "fig11_transient_2d",
+    "extensions",
+]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
 def test_figure_script_quick(name, tmp_path):
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"),
-                           "--quick", "--no-progress", "--out-dir", str(tmp_path),
-                           "--cache", str(tmp_path / "cache")],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / f"{name}.py"),
+            "--quick",
+            "--no-progress",
+            "--out-dir",
+            str(tmp_path),
+            "--cache",
+            str(tmp_path / "cache"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     png = tmp_path / f"{name}.png"
     assert png.exists(), proc.stdout[-2000:]
@@ -34,13 +53,24 @@ def test_accuracy_bench_quick_derives_recommendations(tmp_path):
     """bench/accuracy.py re-derives its tables, recommendations and plot from saved
     results (the full measurement is the benchmark itself, not a test)."""
     saved = ROOT / "bench" / "results" / "accuracy.json"
-    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "accuracy.py"), "--from-json",
-                           str(saved), "--plot", str(tmp_path / "pareto.png")],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "bench" / "accuracy.py"),
+            "--from-json",
+            str(saved),
+            "--plot",
+            str(tmp_path / "pareto.png"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "- figure: verlet f64, dt = 0.025" in proc.stdout
     assert "- publication: rk4 f64, dt = 0.0125" in proc.stdout
     assert (tmp_path / "pareto.png").stat().st_size > 10000
     # The package's default follows the figure row.
     from taichi_slider import Scene
+
     assert (Scene().integrator, Scene().dtype, Scene().dt) == ("verlet", "f64", 0.025)

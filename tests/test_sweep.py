@@ -1,6 +1,5 @@
 """Sweeps: table, dataset and plots; resuming after a kill; Dask; bad sweep files."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -73,8 +72,7 @@ def test_small_sweep_writes_table_dataset_plots_and_rerun_skips(ts, tmp_path, ca
     path = write(tmp_path, SMALL)
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 0
-    for name in ("results.csv", "results.nc", "cs_f.png", "cluster_size.png",
-                 "sweep.json"):
+    for name in ("results.csv", "results.nc", "cs_f.png", "cluster_size.png", "sweep.json"):
         assert (out / name).is_file(), name
     rows = table(out)
     assert rows[0][:3] == ["mu", "key", "realizations"] and len(rows) == 3
@@ -88,7 +86,9 @@ def test_small_sweep_writes_table_dataset_plots_and_rerun_skips(ts, tmp_path, ca
     assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 0
     err = capsys.readouterr().err
     assert err.count("skipped") == 2 and "ran" not in err
-    assert {p: p.stat().st_mtime_ns for p in (out / "points").rglob("summary.json")} == before
+    assert {
+        p: p.stat().st_mtime_ns for p in (out / "points").rglob("summary.json")
+    } == before
     assert not list((out / "checkpoints").glob("*.npz"))
 
 
@@ -97,8 +97,16 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
     reference = tmp_path / "reference"
     run_sweep(Sweep.from_toml(path), reference)
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "taichi_slider.cli", "sweep", str(path), "--out",
-               str(out), "--no-progress"]
+    command = [
+        sys.executable,
+        "-m",
+        "taichi_slider.cli",
+        "sweep",
+        str(path),
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     # The checkpoint proper (its temporary file, while it is written, has another name).
     checkpoint = out / "checkpoints" / "p000-seed7.npz"
@@ -120,7 +128,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
     assert summary.info["resumed_from_checkpoint"] is True
     same_runs(reference, out, ["p000-seed7"])
     assert table(reference) == table(out)
-    assert not list((out / "checkpoints").iterdir())     # nothing left behind
+    assert not list((out / "checkpoints").iterdir())  # nothing left behind
 
 
 def test_local_pool_and_dask_cluster_give_the_sequential_table(ts, tmp_path):
@@ -129,8 +137,13 @@ def test_local_pool_and_dask_cluster_give_the_sequential_table(ts, tmp_path):
     sweep = Sweep.from_toml(path)
     run_sweep(sweep, tmp_path / "sequential")
     run_sweep(sweep, tmp_path / "pool", workers=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
         run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address)
     keys = [p.key for p in sweep.points]
     for other in ("pool", "dask"):
@@ -138,18 +151,21 @@ def test_local_pool_and_dask_cluster_give_the_sequential_table(ts, tmp_path):
         same_runs(tmp_path / "sequential", tmp_path / other, keys)
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[scene]\nsize = 64\n[sweep]\nmoo = [1, 2]\n", "unknown field 'moo'"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = []\n", "empty grid"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = 2\n", "must be a list"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = ['a', 2]\n", "point 0.*mu"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = [2, -1]\n", "point 1.*mu = -1"),
-    ("[scene]\nsize = 64\nbogus = 1\n[sweep]\nmu = [2]\n", r"\[scene\] has unknown"),
-    ("[scene]\nsize = 64\n", "no \\[sweep\\]"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = [2]\n[sweep.steady]\nwindow = -5\n", "window"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = [2]\ncheckpoint_interval = 0\n", "checkpoint"),
-    ("[scene]\nsize = 64\n[sweep]\nmu = [2]\npoints = [{mu = 3}]\n", "both points"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[scene]\nsize = 64\n[sweep]\nmoo = [1, 2]\n", "unknown field 'moo'"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = []\n", "empty grid"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = 2\n", "must be a list"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = ['a', 2]\n", "point 0.*mu"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = [2, -1]\n", "point 1.*mu = -1"),
+        ("[scene]\nsize = 64\nbogus = 1\n[sweep]\nmu = [2]\n", r"\[scene\] has unknown"),
+        ("[scene]\nsize = 64\n", "no \\[sweep\\]"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = [2]\n[sweep.steady]\nwindow = -5\n", "window"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = [2]\ncheckpoint_interval = 0\n", "checkpoint"),
+        ("[scene]\nsize = 64\n[sweep]\nmu = [2]\npoints = [{mu = 3}]\n", "both points"),
+    ],
+)
 def test_bad_sweep_files_fail_before_any_run_with_one_line(tmp_path, capsys, text, match):
     import re
 
@@ -165,10 +181,11 @@ def test_bad_sweep_files_fail_before_any_run_with_one_line(tmp_path, capsys, tex
 
 
 def test_point_lists_and_power_law_fit(tmp_path):
-    sweep = Sweep.from_dict({"scene": {"size": 32}, "sweep": {
-        "points": [{"mu": 2.0}, {"mu": 4.0, "size": 64}]}})
+    sweep = Sweep.from_dict(
+        {"scene": {"size": 32}, "sweep": {"points": [{"mu": 2.0}, {"mu": 4.0, "size": 64}]}}
+    )
     assert [p.scene.size for p in sweep.points] == [32, 64]
     assert sweep.names == ["mu", "size"]
-    fit = power_law([1, 2, 4, 8], [3, 3 * 2 ** 0.5, 6, 6 * 2 ** 0.5])
+    fit = power_law([1, 2, 4, 8], [3, 3 * 2**0.5, 6, 6 * 2**0.5])
     assert fit["exponent"] == pytest.approx(0.5) and fit["prefactor"] == pytest.approx(3)
     assert power_law([1], [2]) is None

@@ -10,8 +10,10 @@ import pytest
 
 from taichi_slider import Scene
 
-PROBE = ("import taichi as ti; ti.init(arch=ti.cpu, log_level=ti.ERROR); "
-         "ti.ui.Window('probe', (8, 8), show_window=False); print('vulkan ok')")
+PROBE = (
+    "import taichi as ti; ti.init(arch=ti.cpu, log_level=ti.ERROR); "
+    "ti.ui.Window('probe', (8, 8), show_window=False); print('vulkan ok')"
+)
 
 
 @functools.lru_cache(maxsize=1)
@@ -22,10 +24,12 @@ def vulkan_available() -> bool:
 
 @pytest.fixture
 def gui(ts, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)         # GGUI writes imgui.ini into the working folder
+    monkeypatch.chdir(tmp_path)  # GGUI writes imgui.ini into the working folder
     if not vulkan_available():
-        pytest.skip("no Vulkan driver here: GGUI cannot open (install Debian's "
-                    "mesa-vulkan-drivers and libvulkan1, as .ci/run does)")
+        pytest.skip(
+            "no Vulkan driver here: GGUI cannot open (install Debian's "
+            "mesa-vulkan-drivers and libvulkan1, as .ci/run does)"
+        )
     from taichi_slider.render import viewer
 
     return viewer
@@ -40,8 +44,9 @@ def test_ggui_offscreen_frame_equals_offscreen_writer(gui, tmp_path):
     from taichi_slider.render import Renderer
 
     scene = Scene(dim=2, size=16, mu=2.5, t_end=10, seed=3)
-    view = gui.Viewer(scene, show_window=False, scale=4, controls=False,
-                      frames_dir=tmp_path)
+    view = gui.Viewer(
+        scene, show_window=False, scale=4, controls=False, frames_dir=tmp_path
+    )
     view.frame()  # advances one frame's steps, then draws
     written = Renderer(view.engine, scale=4).snapshot()  # the offscreen path
     np.testing.assert_array_equal(as_image(view.image()), written)

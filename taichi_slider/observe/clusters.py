@@ -48,7 +48,7 @@ def label_lattice(slipping: np.ndarray, bc: str = "periodic") -> tuple[np.ndarra
     structure = ndimage.generate_binary_structure(slipping.ndim, 1)  # 4-connected
     labels, k = ndimage.label(slipping, structure=structure)
     if bc == "periodic" and k > 1:
-        pairs = []
+        pairs: list = []
         for axis in range(slipping.ndim):
             first = np.take(labels, 0, axis=axis)
             last = np.take(labels, -1, axis=axis)
@@ -117,6 +117,6 @@ def cluster_centres(labels: np.ndarray) -> dict[int, tuple]:
         # Order the blocks along the run, unwrapping a run through the seam.
         if idx.size < n and idx[0] == 0 and idx[-1] == n - 1:
             gap = np.flatnonzero(np.diff(idx) > 1)[0]
-            idx = np.concatenate([idx[gap + 1:], idx[:gap + 1]])
+            idx = np.concatenate([idx[gap + 1 :], idx[: gap + 1]])
         centres[lab] = (int(idx[idx.size // 2]),)
     return centres

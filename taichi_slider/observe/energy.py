@@ -25,16 +25,17 @@ def cluster_energies(x, v, slipping, bc: str, dim: int) -> list[dict[int, float]
         # Half of each spring between a cluster block and a stuck neighbour.
         for axis in range(dim):
             for step in (-1, 1):
-                nb_x = _neighbours(x[r:r + 1], axis + 1, step, bc)[0]
+                nb_x = _neighbours(x[r : r + 1], axis + 1, step, bc)[0]
                 nb_lab = _neighbours(labels[None].astype(float), axis + 1, step, bc)[0]
                 if bc != "periodic":
-                    edge = [slice(None)] * dim
+                    edge: list[slice | int] = [slice(None)] * dim
                     edge[axis] = -1 if step == 1 else 0
                     nb_lab[tuple(edge)] = -1  # walls are not stuck blocks
                 stuck_nb = (labels > 0) & (nb_lab == 0)
                 half = 0.25 * (nb_x - x[r]) ** 2
-                sums += np.bincount(labels[stuck_nb], weights=half[stuck_nb],
-                                    minlength=k + 1)
+                sums += np.bincount(
+                    labels[stuck_nb], weights=half[stuck_nb], minlength=k + 1
+                )
         out.append({lab: float(sums[lab]) for lab in range(1, k + 1)})
     return out
 

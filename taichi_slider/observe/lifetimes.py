@@ -39,7 +39,7 @@ class ClusterLifetimes:
         flat = labels.reshape(-1)
         order = np.argsort(flat, kind="stable")
         bounds = np.searchsorted(flat[order], np.arange(1, k + 2))
-        return {order[bounds[i]:bounds[i + 1]].tobytes() for i in range(k)}
+        return {order[bounds[i] : bounds[i + 1]].tobytes() for i in range(k)}
 
     def update(self, t: float, slipping: np.ndarray) -> None:
         """Add the sample at time ``t``: flags of shape ``(R, ...)``."""
@@ -48,7 +48,7 @@ class ClusterLifetimes:
         if self._alive is None:
             self._first_t = t
             # Clusters present at the first sample were born before it: not timed.
-            self._alive = [{key: None for key in c} for c in current]
+            self._alive = [dict.fromkeys(c) for c in current]
         else:
             for alive, now in zip(self._alive, current):
                 for key in [k for k in alive if k not in now]:
@@ -68,5 +68,11 @@ class ClusterLifetimes:
         """Ages at the last sample of the clusters born after the first one and alive."""
         if self._alive is None:
             return np.array([])
-        return np.array([self._last_t - born for alive in self._alive
-                         for born in alive.values() if born is not None])
+        return np.array(
+            [
+                self._last_t - born
+                for alive in self._alive
+                for born in alive.values()
+                if born is not None
+            ]
+        )

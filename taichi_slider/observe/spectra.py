@@ -27,8 +27,14 @@ def velocity_spectrum(v: np.ndarray, sample_interval: float, segments: int = 1):
     """
     v = np.asarray(v, dtype=np.float64)
     nperseg = max(8, v.size // segments)
-    f, p = signal.welch(v, fs=1.0 / sample_interval, window="hann", nperseg=nperseg,
-                        detrend="constant", scaling="density")
+    f, p = signal.welch(
+        v,
+        fs=1.0 / sample_interval,
+        window="hann",
+        nperseg=nperseg,
+        detrend="constant",
+        scaling="density",
+    )
     return 2 * math.pi * f, p / (2 * math.pi)
 
 

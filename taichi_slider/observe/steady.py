@@ -70,8 +70,14 @@ def window_drifts(t: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
     return out
 
 
-def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.01,
-                        turnover=None, turnover_tolerance: float = 0.1) -> SteadyState:
+def detect_steady_state(
+    t,
+    stuck_fraction,
+    window: float,
+    tolerance: float = 0.01,
+    turnover=None,
+    turnover_tolerance: float = 0.1,
+) -> SteadyState:
     """Apply the criterion (module docstring) to a record.
 
     Parameters
@@ -91,8 +97,9 @@ def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.0
     cs = np.atleast_2d(np.asarray(stuck_fraction, dtype=np.float64))
     t = np.asarray(t, dtype=np.float64)
     if window <= 0 or window > t[-1] - t[0]:
-        raise ValueError(f"window = {window}: must be in (0, {t[-1] - t[0]:g}], the "
-                         "length of the record")
+        raise ValueError(
+            f"window = {window}: must be in (0, {t[-1] - t[0]:g}], the length of the record"
+        )
     drifts = window_drifts(t, cs.mean(axis=0), window)
     valid = np.flatnonzero(~np.isnan(drifts))
     good = drifts[valid] < tolerance
@@ -101,21 +108,38 @@ def detect_steady_state(t, stuck_fraction, window: float, tolerance: float = 0.0
         churn = np.where(np.isnan(churn), 0.0, churn).mean(axis=0)  # no change at t0
         churn[0] = churn[1] if churn.size > 1 else 0.0
         end = np.searchsorted(t, t + window, side="right")
-        settled = np.array([churn[i:end[i]].mean() < turnover_tolerance for i in valid])
+        settled = np.array([churn[i : end[i]].mean() < turnover_tolerance for i in valid])
         good &= settled
     bad = valid[~good]
     last_valid = valid[-1]
     if bad.size and bad[-1] == last_valid:
-        return SteadyState(False, float("nan"), float("nan"), float("nan"),
-                           np.full(cs.shape[0], np.nan), float(drifts[last_valid]))
+        return SteadyState(
+            False,
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            np.full(cs.shape[0], np.nan),
+            float(drifts[last_valid]),
+        )
     start = valid[0] if not bad.size else bad[-1] + 1
     per = cs[:, start:].mean(axis=1)
-    return SteadyState(True, float(t[start]), float(per.mean()), float(per.std()), per,
-                       float(np.nanmax(drifts[start:])))
+    return SteadyState(
+        True,
+        float(t[start]),
+        float(per.mean()),
+        float(per.std()),
+        per,
+        float(np.nanmax(drifts[start:])),
+    )
 
 
-def transient_length(t: np.ndarray, stuck_fraction: np.ndarray, level: float,
-                     window: float = 20.0, tolerance: float = 0.02) -> float:
+def transient_length(
+    t: np.ndarray,
+    stuck_fraction: np.ndarray,
+    level: float,
+    window: float = 20.0,
+    tolerance: float = 0.02,
+) -> float:
     """First time the running mean of one realization's ``Cs(T)`` (over ``window``,
     the time of the window's last sample) is within ``tolerance`` of ``level`` (its
     late value); ``nan`` if it never is.  Assumes evenly spaced ``t``."""
@@ -128,8 +152,9 @@ def transient_length(t: np.ndarray, stuck_fraction: np.ndarray, level: float,
     return float(t[close[0] + width - 1]) if close.size else float("nan")
 
 
-def late_stuck_fraction(t: np.ndarray, stuck_fraction: np.ndarray,
-                        tail: float = 0.25) -> np.ndarray:
+def late_stuck_fraction(
+    t: np.ndarray, stuck_fraction: np.ndarray, tail: float = 0.25
+) -> np.ndarray:
     """Mean of each realization's ``Cs(T)`` over the last ``tail`` of the record
     (``T >= (1 - tail) T_end``): the late value of a run not tested for steadiness.
     Shape ``(R,)`` from ``stuck_fraction`` of shape ``(R, nT)``."""

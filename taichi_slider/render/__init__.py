@@ -7,5 +7,17 @@ from .paint import MODES, Painter
 from .spec import KINDS, RenderSpec, render
 from .writer import read_png_metadata, write_animation, write_png
 
-__all__ = ["Painter", "Renderer", "RenderSpec", "render", "caption", "describe", "montage",
-           "write_png", "write_animation", "read_png_metadata", "MODES", "KINDS"]
+__all__ = [
+    "KINDS",
+    "MODES",
+    "Painter",
+    "RenderSpec",
+    "Renderer",
+    "caption",
+    "describe",
+    "montage",
+    "read_png_metadata",
+    "render",
+    "write_animation",
+    "write_png",
+]

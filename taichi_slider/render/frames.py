@@ -6,7 +6,7 @@ exact solver, the numpy reference) and reads its state through the paint kernel
 """
 
 import math
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -33,12 +33,21 @@ class Renderer:
         Width of a 1D space-time diagram, in samples.
     """
 
-    def __init__(self, engine, realization=0, scale=4, mode="state", vmax=None,
-                 slipping_white=None, columns=1000):
+    def __init__(
+        self,
+        engine,
+        realization=0,
+        scale=4,
+        mode="state",
+        vmax=None,
+        slipping_white=None,
+        columns=1000,
+    ):
         scene = engine.scene
         if not 0 <= realization < scene.realizations:
-            raise ValueError(f"realization = {realization}: allowed 0 .. "
-                             f"{scene.realizations - 1}")
+            raise ValueError(
+                f"realization = {realization}: allowed 0 .. {scene.realizations - 1}"
+            )
         if scale < 1:
             raise ValueError(f"scale = {scale}: must be >= 1")
         self.engine, self.scene = engine, scene
@@ -49,8 +58,11 @@ class Renderer:
         if vmax is None:
             vmax = 2 * math.sqrt(2 * scene.mu) if mode == "velocity" else 4 * scene.mu
         self.vmax = float(vmax)
-        self.slipping_white = (default_slipping_white(scene.dim) if slipping_white is None
-                               else bool(slipping_white))
+        self.slipping_white = (
+            default_slipping_white(scene.dim)
+            if slipping_white is None
+            else bool(slipping_white)
+        )
         if scene.dim == 2:
             side = scene.size * scale
             self.painter = Painter(side, side)
@@ -63,10 +75,17 @@ class Renderer:
     def snapshot(self) -> np.ndarray:
         """The current state of a 2D lattice, (L*scale, L*scale, 3) uint8."""
         if self.scene.dim != 2:
-            raise ValueError("a snapshot needs a 2D scene; 1D scenes render as a "
-                             "space-time diagram")
-        self.painter.paint_lattice(self.fields(), self.realization, self.scale,
-                                   self.mode_index, self.vmax, int(self.slipping_white))
+            raise ValueError(
+                "a snapshot needs a 2D scene; 1D scenes render as a space-time diagram"
+            )
+        self.painter.paint_lattice(
+            self.fields(),
+            self.realization,
+            self.scale,
+            self.mode_index,
+            self.vmax,
+            int(self.slipping_white),
+        )
         return self.painter.to_numpy()
 
     def spacetime(self, n_steps: int, progress=None) -> np.ndarray:
@@ -79,9 +98,15 @@ class Renderer:
         every = n_steps / max(1, self.columns - 1)
         for column in range(self.columns):
             self._advance_to(start + int(round(column * every)), progress)
-            self.painter.paint_column(self.fields(), self.realization, column, self.scale,
-                                      self.mode_index, self.vmax,
-                                      int(self.slipping_white))
+            self.painter.paint_column(
+                self.fields(),
+                self.realization,
+                column,
+                self.scale,
+                self.mode_index,
+                self.vmax,
+                int(self.slipping_white),
+            )
         return self.painter.to_numpy()
 
     def frames(self, n_steps: int, n_frames: int, progress=None) -> Iterator[np.ndarray]:
@@ -104,8 +129,9 @@ class Renderer:
         if self._mirror is None:
             scene = self.scene
             dt = min(scene.dt, 0.5 * stability_limit("verlet", scene.dim, scene.k_plate))
-            self._mirror = Engine(scene.replace(integrator="verlet", dt=dt,
-                                                t_end=max(scene.t_end, dt)))
+            self._mirror = Engine(
+                scene.replace(integrator="verlet", dt=dt, t_end=max(scene.t_end, dt))
+            )
         self._mirror.set_state(self.engine.get_state(), self.engine.time)
         return self._mirror
 
@@ -139,8 +165,9 @@ def caption(image: np.ndarray, text: str, height: int | None = None) -> np.ndarr
     return np.concatenate([image, np.asarray(strip)], axis=0)
 
 
-def montage(images: Sequence[np.ndarray], columns: int = 3, gap: int = 4,
-            background: int = 150) -> np.ndarray:
+def montage(
+    images: Sequence[np.ndarray], columns: int = 3, gap: int = 4, background: int = 150
+) -> np.ndarray:
     """Images in a grid, ``columns`` wide, separated by grey gaps (grey, so that both
     colour conventions show where a panel ends)."""
     if not images:
@@ -149,17 +176,19 @@ def montage(images: Sequence[np.ndarray], columns: int = 3, gap: int = 4,
     w = max(im.shape[1] for im in images)
     rows = -(-len(images) // columns)
     cols = min(columns, len(images))
-    out = np.full((rows * h + (rows - 1) * gap, cols * w + (cols - 1) * gap, 3),
-                  background, np.uint8)
+    out = np.full(
+        (rows * h + (rows - 1) * gap, cols * w + (cols - 1) * gap, 3), background, np.uint8
+    )
     for k, im in enumerate(images):
         r, c = divmod(k, columns)
         y, x = r * (h + gap), c * (w + gap)
-        out[y:y + im.shape[0], x:x + im.shape[1]] = im
+        out[y : y + im.shape[0], x : x + im.shape[1]] = im
     return out
 
 
-def describe(scene, time: float | None = None, stuck: float | None = None,
-             what: str = "full") -> str:
+def describe(
+    scene, time: float | None = None, stuck: float | None = None, what: str = "full"
+) -> str:
     """A caption: ``full`` ``2D 64x64 periodic mu=2.5 T=1200 stuck 0.743``, ``scene``
     (without time and stuck fraction), ``time`` ``T=1200 stuck 0.743`` or ``mu``
     ``mu=2.5 T=6000 stuck 0.76``."""

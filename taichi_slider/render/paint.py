@@ -44,11 +44,13 @@ def _colour(mode, slipping, value, vmax, slipping_white):
         if t < 1.0 / 3.0:
             rgb = _lerp(ti.Vector([0.0, 0.0, 0.02]), ti.Vector([0.47, 0.11, 0.43]), 3 * t)
         elif t < 2.0 / 3.0:
-            rgb = _lerp(ti.Vector([0.47, 0.11, 0.43]), ti.Vector([0.93, 0.41, 0.14]),
-                        3 * t - 1)
+            rgb = _lerp(
+                ti.Vector([0.47, 0.11, 0.43]), ti.Vector([0.93, 0.41, 0.14]), 3 * t - 1
+            )
         else:
-            rgb = _lerp(ti.Vector([0.93, 0.41, 0.14]), ti.Vector([0.99, 1.0, 0.64]),
-                        3 * t - 2)
+            rgb = _lerp(
+                ti.Vector([0.93, 0.41, 0.14]), ti.Vector([0.99, 1.0, 0.64]), 3 * t - 2
+            )
     return rgb
 
 
@@ -92,23 +94,40 @@ class Painter:
         self.canvas[q, self.height - 1 - p] = ti.cast(byte, ti.f32) / 255.0
 
     @ti.kernel
-    def paint_lattice(self, engine: ti.template(), r: ti.i32, scale: ti.i32,
-                      mode: ti.i32, vmax: ti.f32, slipping_white: ti.i32):
+    def paint_lattice(
+        self,
+        engine: ti.template(),
+        r: ti.i32,
+        scale: ti.i32,
+        mode: ti.i32,
+        vmax: ti.f32,
+        slipping_white: ti.i32,
+    ):
         """2D: block (i, j) of realization ``r`` fills pixels
         ``[i*scale:(i+1)*scale, j*scale:(j+1)*scale]`` (crisp, no smoothing)."""
         for p, q in ti.ndrange(engine.size * scale, engine.size * scale):
-            rgb = self._block_colour(engine, r, ti.Vector([p // scale, q // scale]),
-                                     mode, vmax, slipping_white)
+            rgb = self._block_colour(
+                engine, r, ti.Vector([p // scale, q // scale]), mode, vmax, slipping_white
+            )
             self._put(p, q, rgb)
 
     @ti.kernel
-    def paint_column(self, engine: ti.template(), r: ti.i32, column: ti.i32,
-                     scale: ti.i32, mode: ti.i32, vmax: ti.f32, slipping_white: ti.i32):
+    def paint_column(
+        self,
+        engine: ti.template(),
+        r: ti.i32,
+        column: ti.i32,
+        scale: ti.i32,
+        mode: ti.i32,
+        vmax: ti.f32,
+        slipping_white: ti.i32,
+    ):
         """1D: block i of realization ``r`` fills rows ``[i*scale:(i+1)*scale]`` of
         image column ``column`` (a space-time diagram grows column by column)."""
         for p in range(engine.size * scale):
-            rgb = self._block_colour(engine, r, ti.Vector([p // scale]), mode, vmax,
-                                     slipping_white)
+            rgb = self._block_colour(
+                engine, r, ti.Vector([p // scale]), mode, vmax, slipping_white
+            )
             self._put(p, column, rgb)
 
     def to_numpy(self) -> np.ndarray:

@@ -4,9 +4,10 @@ file), and :func:`render`, which runs the scene and writes the picture or animat
 
 import dataclasses
 import datetime as _dt
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from ..scene import from_fields, read_toml
 from .paint import MODES
@@ -81,8 +82,11 @@ class RenderSpec:
         for name in ("times", "mu"):
             value = getattr(self, name)
             if value is not None:
-                if (not isinstance(value, (list, tuple)) or not value
-                        or not all(isinstance(v, (int, float)) for v in value)):
+                if (
+                    not isinstance(value, (list, tuple))
+                    or not value
+                    or not all(isinstance(v, (int, float)) for v in value)
+                ):
                     _fail(name, value, "must be a non-empty list of numbers")
                 object.__setattr__(self, name, [float(v) for v in value])
         if self.times is not None and min(self.times) < 0:
@@ -96,8 +100,11 @@ class RenderSpec:
                 _fail("output", self.output, "must be a file name")
             check_suffix(self.output)
             if Path(self.output).is_absolute() or ".." in Path(self.output).parts:
-                _fail("output", self.output, "must be a name inside the output folder "
-                      "(no absolute path, no '..')")
+                _fail(
+                    "output",
+                    self.output,
+                    "must be a name inside the output folder (no absolute path, no '..')",
+                )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -125,33 +132,50 @@ def resolve_kind(scene, spec: RenderSpec, path) -> str:
     suffix = check_suffix(path)
     kind = spec.kind
     if kind == "auto":
-        kind = "spacetime" if scene.dim == 1 else (
-            "panels" if suffix == ".png" else "animation")
+        kind = (
+            "spacetime"
+            if scene.dim == 1
+            else ("panels" if suffix == ".png" else "animation")
+        )
     if kind == "spacetime":
         if scene.dim != 1:
             raise ValueError("kind 'spacetime' needs a 1D scene (dim = 1)")
         if suffix != ".png":
-            raise ValueError(f"output {str(path)!r}: a 1D scene renders as a space-time "
-                             "diagram: use .png")
+            raise ValueError(
+                f"output {str(path)!r}: a 1D scene renders as a space-time "
+                "diagram: use .png"
+            )
     elif kind in ("panels", "steady", "animation"):
         if scene.dim != 2:
-            raise ValueError(f"kind {kind!r} needs a 2D scene (dim = 2); a 1D scene "
-                             "renders as a space-time diagram (.png)")
+            raise ValueError(
+                f"kind {kind!r} needs a 2D scene (dim = 2); a 1D scene "
+                "renders as a space-time diagram (.png)"
+            )
         if kind == "animation" and suffix == ".png":
             raise ValueError(f"output {str(path)!r}: an animation needs .gif or .mp4")
         if kind != "animation" and suffix != ".png":
             raise ValueError(f"output {str(path)!r}: kind {kind!r} writes a .png")
     if kind == "panels" and spec.times is not None and max(spec.times) > scene.t_end:
-        raise ValueError(f"RenderSpec.times = {spec.times}: beyond t_end = "
-                         f"{scene.t_end:g}; give times <= t_end (or a larger --t-end)")
+        raise ValueError(
+            f"RenderSpec.times = {spec.times}: beyond t_end = "
+            f"{scene.t_end:g}; give times <= t_end (or a larger --t-end)"
+        )
     if spec.realization >= scene.realizations:
-        raise ValueError(f"RenderSpec.realization = {spec.realization}: the scene has "
-                         f"{scene.realizations} realization(s)")
+        raise ValueError(
+            f"RenderSpec.realization = {spec.realization}: the scene has "
+            f"{scene.realizations} realization(s)"
+        )
     return kind
 
 
-def render(scene, spec: RenderSpec, path, progress: bool = False,
-           command: str | None = None, overwrite: bool = False) -> Path:
+def render(
+    scene,
+    spec: RenderSpec,
+    path,
+    progress: bool = False,
+    command: str | None = None,
+    overwrite: bool = False,
+) -> Path:
     """Run ``scene`` and write what ``spec`` asks for to ``path``.
 
     Returns the path written.  Raises ``ValueError`` for a kind that does not fit the
@@ -164,24 +188,29 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
     check_output(path, overwrite=overwrite, kind="picture")
     from .. import __version__
     from ..run import progress_bar
-    from ..solver import make_engine
     from ..runtime import ensure_initialized
+    from ..solver import make_engine
     from .frames import Renderer, caption, describe, montage
 
     path = Path(path)
     kind = resolve_kind(scene, spec, path)
     ensure_initialized()
     scale = spec.scale or (4 if scene.dim == 2 else 1)
-    metadata = {"scene": scene.to_dict(), "render": dict(spec.to_dict(), kind=kind),
-                "version": __version__, "command": command,
-                "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+    metadata = {
+        "scene": scene.to_dict(),
+        "render": dict(spec.to_dict(), kind=kind),
+        "version": __version__,
+        "command": command,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
     opts = dict(realization=spec.realization, scale=scale, mode=spec.color)
 
     def label(image, renderer, time, what="full"):
         if not spec.caption:
             return image
-        return caption(image, describe(renderer.scene, time, renderer.stuck_fraction(),
-                                       what))
+        return caption(
+            image, describe(renderer.scene, time, renderer.stuck_fraction(), what)
+        )
 
     def titled(image):
         """A montage's caption: the scene (its mu left out when panels differ in mu)."""
@@ -193,6 +222,7 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
         return caption(image, text)
 
     if kind == "steady":
+        assert spec.mu is not None  # RenderSpec: kind 'steady' needs mu
         bar = progress_bar(scene.n_steps * len(spec.mu), progress)
         images = []
         for mu in spec.mu:
@@ -227,8 +257,10 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
                 images.append(label(renderer.snapshot(), renderer, engine.time, "time"))
             metadata["render"]["times"] = sorted(times)
             return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
-        frames = (label(frame, renderer, engine.time, "mu")
-                  for frame in renderer.frames(scene.n_steps, spec.frames, progress=bar))
+        frames = (
+            label(frame, renderer, engine.time, "mu")
+            for frame in renderer.frames(scene.n_steps, spec.frames, progress=bar)
+        )
         written, _ = write_animation(path, frames, spec.fps, metadata)
         return written
     finally:
@@ -236,4 +268,4 @@ def render(scene, spec: RenderSpec, path, progress: bool = False,
             bar.close()
 
 
-__all__ = ["RenderSpec", "render", "resolve_kind", "KINDS"]
+__all__ = ["KINDS", "RenderSpec", "render", "resolve_kind"]

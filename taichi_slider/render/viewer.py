@@ -37,15 +37,26 @@ class Viewer:
         Width of the scrolling 1D space-time diagram.
     """
 
-    def __init__(self, scene, show_window=True, scale=None, steps_per_frame=20,
-                 controls=True, columns=800, mode="state", frames_dir="media/frames"):
+    def __init__(
+        self,
+        scene,
+        show_window=True,
+        scale=None,
+        steps_per_frame=20,
+        controls=True,
+        columns=800,
+        mode="state",
+        frames_dir="media/frames",
+    ):
         from ..solver import make_engine
 
         if scene.integrator == "exact":
-            raise ValueError("the live viewer steps a time-stepping integrator: use "
-                             "--integrator verlet or rk4 to watch, or render the exact "
-                             "solver offscreen (taichi-slider render SCENE --integrator "
-                             "exact --out FILE)")
+            raise ValueError(
+                "the live viewer steps a time-stepping integrator: use "
+                "--integrator verlet or rk4 to watch, or render the exact "
+                "solver offscreen (taichi-slider render SCENE --integrator "
+                "exact --out FILE)"
+            )
         self.scene = scene
         self.scale = scale or (8 if scene.dim == 2 else 1)
         self.steps_per_frame = steps_per_frame
@@ -60,28 +71,38 @@ class Viewer:
         self._renderer()
         height, width = self.renderer.painter.height, self.renderer.painter.width
         try:
-            self.window = ti.ui.Window("taichi-slider", (width, height),
-                                       show_window=show_window, vsync=show_window)
+            self.window = ti.ui.Window(
+                "taichi-slider", (width, height), show_window=show_window, vsync=show_window
+            )
         except Exception as exc:  # Taichi raises RuntimeError without a Vulkan driver
             raise VulkanMissing(
                 f"the live viewer needs Vulkan, which is not available here ({exc}); "
                 f"render offscreen instead: taichi-slider render SCENE.toml --out "
-                f"FILE.gif (or .mp4, .png)") from None
+                f"FILE.gif (or .mp4, .png)"
+            ) from None
         self.canvas = self.window.get_canvas()
         self.gui = self.window.get_gui()
         self._paint()
 
     def _renderer(self):
-        self.renderer = Renderer(self.engine, scale=self.scale, mode=self.mode,
-                                 columns=self.columns)
+        self.renderer = Renderer(
+            self.engine, scale=self.scale, mode=self.mode, columns=self.columns
+        )
 
     def _paint(self):
         r = self.renderer
         if self.scene.dim == 2:
             r.snapshot()
         else:
-            r.painter.paint_column(r.fields(), r.realization, self.column, r.scale,
-                                   r.mode_index, r.vmax, int(r.slipping_white))
+            r.painter.paint_column(
+                r.fields(),
+                r.realization,
+                self.column,
+                r.scale,
+                r.mode_index,
+                r.vmax,
+                int(r.slipping_white),
+            )
             self.column = (self.column + 1) % self.columns
 
     def reset(self, seed=None, mu=None):
@@ -106,10 +127,15 @@ class Viewer:
 
     def save_frame(self) -> Path:
         """The current picture as a PNG in ``frames_dir``."""
-        path = self.frames_dir / f"frame-{self.scene.dim}d-mu{self.scene.mu:g}-" \
-                                 f"T{self.engine.time:08.1f}.png"
-        write_png(path, self.renderer.painter.to_numpy(),
-                  {"scene": self.scene.to_dict(), "time": self.engine.time})
+        path = (
+            self.frames_dir / f"frame-{self.scene.dim}d-mu{self.scene.mu:g}-"
+            f"T{self.engine.time:08.1f}.png"
+        )
+        write_png(
+            path,
+            self.renderer.painter.to_numpy(),
+            {"scene": self.scene.to_dict(), "time": self.engine.time},
+        )
         self.saved.append(path)
         return path
 
@@ -121,8 +147,9 @@ class Viewer:
                 self.paused = not self.paused
             if self.paused and w.button("step"):
                 self.step()
-            self.steps_per_frame = w.slider_int("steps / frame", self.steps_per_frame,
-                                                1, 500)
+            self.steps_per_frame = w.slider_int(
+                "steps / frame", self.steps_per_frame, 1, 500
+            )
             mu = w.slider_float("mu", self.scene.mu, 0.1, 32.0)
             if w.button("reset (new seed)"):
                 self.reset(seed=self.scene.seed + 1, mu=mu)

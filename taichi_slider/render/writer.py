@@ -7,8 +7,8 @@ interrupted render leaves nothing half-written.  PNGs carry their provenance in 
 
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
@@ -19,8 +19,10 @@ def check_suffix(path) -> str:
     """The output kind from the file name; ``ValueError`` for anything else."""
     suffix = Path(path).suffix.lower()
     if suffix not in SUFFIXES:
-        raise ValueError(f"output {str(path)!r}: unknown suffix {suffix or '(none)'!r}; "
-                         f"allowed: {', '.join(SUFFIXES)}")
+        raise ValueError(
+            f"output {str(path)!r}: unknown suffix {suffix or '(none)'!r}; "
+            f"allowed: {', '.join(SUFFIXES)}"
+        )
     return suffix
 
 
@@ -63,8 +65,13 @@ def _even(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def write_animation(path, frames: Iterable[np.ndarray], fps: float = 15,
-                    metadata: dict | None = None, progress=None) -> tuple[Path, int]:
+def write_animation(
+    path,
+    frames: Iterable[np.ndarray],
+    fps: float = 15,
+    metadata: dict | None = None,
+    progress=None,
+) -> tuple[Path, int]:
     """Write frames, (H, W, 3) uint8 each, as a GIF (Pillow) or an MP4 (H.264 through
     imageio's ffmpeg).  Returns the path and the number of frames written.
 
@@ -81,7 +88,7 @@ def write_animation(path, frames: Iterable[np.ndarray], fps: float = 15,
     count = 0
     try:
         if suffix == ".gif":
-            images = []
+            images: list = []
             for frame in frames:
                 images.append(frame)
                 count += 1
@@ -89,9 +96,16 @@ def write_animation(path, frames: Iterable[np.ndarray], fps: float = 15,
                     progress.update(1)
             imageio.mimsave(tmp, images, format="GIF", duration=1000.0 / fps, loop=0)
         else:
-            writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps,
-                                        codec="libx264", quality=8, macro_block_size=1,
-                                        pixelformat="yuv420p")
+            writer = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                quality=8,
+                macro_block_size=1,
+                pixelformat="yuv420p",
+            )
             try:
                 for frame in frames:
                     writer.append_data(_even(frame))
@@ -107,8 +121,9 @@ def write_animation(path, frames: Iterable[np.ndarray], fps: float = 15,
         sidecar = Path(str(path) + ".json")
         tmp = _tmp(sidecar)
         try:
-            tmp.write_text(json.dumps(dict(metadata, frames=count, fps=fps), indent=2)
-                           + "\n")
+            tmp.write_text(
+                json.dumps(dict(metadata, frames=count, fps=fps), indent=2) + "\n"
+            )
             tmp.replace(sidecar)
         finally:
             tmp.unlink(missing_ok=True)
