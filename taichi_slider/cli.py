@@ -59,7 +59,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--version", action="version", version=f"taichi-slider {__version__}"
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_run_parser(sub)
+    _add_render_parser(sub)
+    _add_sweep_parser(sub)
+    _add_view_parser(sub)
+    return parser
 
+
+def _add_run_parser(sub) -> None:
     run = sub.add_parser(
         "run",
         help="simulate a scene and write its run directory",
@@ -105,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-progress", dest="progress", action="store_false", help="no progress bar"
     )
 
+
+def _add_render_parser(sub) -> None:
     rend = sub.add_parser(
         "render",
         help="render scenes to PNG / GIF / MP4 (offscreen, no display)",
@@ -146,6 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
     rend.add_argument("--no-progress", dest="progress", action="store_false")
 
+
+def _add_sweep_parser(sub) -> None:
     sweep = sub.add_parser(
         "sweep",
         help="run a parameter sweep (resumable; local pool or Dask)",
@@ -183,12 +194,13 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
     sweep.add_argument("--no-progress", dest="progress", action="store_false")
 
+
+def _add_view_parser(sub) -> None:
     view = sub.add_parser("view", help="watch a scene live in a GGUI window (Vulkan)")
     view.add_argument("scene", nargs="?", help="scene TOML file (optional)")
     _add_scene_flags(view)
     view.add_argument("--scale", type=int, help="pixels per block")
     view.add_argument("--steps-per-frame", dest="steps_per_frame", type=int, default=20)
-    return parser
 
 
 def _floats(text: str) -> list[float]:

@@ -105,11 +105,21 @@ class Engine:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
         self.scene = scene
+        self._schedule(stepping, lanes, pipeline)
+        self._allocate()
+        self._dt = scene.dt
+        self.set_state(state if state is not None else initial_state(scene))
+
+    # ------------------------------------------------------------------ layout
+    def _schedule(self, stepping: str, lanes: int | None, pipeline: bool) -> None:
+        """The scheduling: stepping strategy, lanes and groups of realizations, the
+        passes of a step, the lines of the sweep and whether they are pipelined."""
+        scene = self.scene
         self.stepping = (
             choose_strategy(scene, self.arch) if stepping == "auto" else stepping
         )
         if lanes is None:
-            threads = ti.lang.impl.current_cfg().cpu_max_num_threads
+            threads = ti.cfg.cpu_max_num_threads
             lanes = choose_lanes(scene, self.stepping, threads)
         if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping != "ensemble"):
             raise ValueError(
@@ -138,6 +148,11 @@ class Engine:
             and pipeline
             and self.n_lines >= 2 * len(self.passes) + 2
         )
+
+    def _allocate(self) -> None:
+        """The field layout: (groups, *lattice) fields, vectors of the group's
+        realizations when lanes > 1; the scene options' fields only when on."""
+        scene, lanes = self.scene, self.lanes
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
@@ -178,8 +193,12 @@ class Engine:
         self.has_plate = scene.has_plate
         self.has_friction = scene.has_friction
         if self.has_plate or self.has_friction:
-            self.options = ti.Vector.field(4, ti.f64, ())
-            self.options[None] = [scene.k_plate, scene.v_plate, scene.f_dynamic, 0.0]
+            self.options = ti.Vector.field(integrators.N_OPTIONS, ti.f64, ())
+            values = [0.0] * integrators.N_OPTIONS
+            values[integrators.K_PLATE] = scene.k_plate
+            values[integrators.V_PLATE] = scene.v_plate
+            values[integrators.F_DYNAMIC] = scene.f_dynamic
+            self.options[None] = values
             # Energy flows per block, accumulated in f64: work done by the plate and
             # energy dissipated by dynamic friction.
             self.work = field(ti.f64)
@@ -191,8 +210,6 @@ class Engine:
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
-        self._dt = scene.dt
-        self.set_state(state if state is not None else initial_state(scene))
 
     # ------------------------------------------------------------------ state
     def set_state(self, state: State, time: float = 0.0) -> None:
@@ -220,7 +237,7 @@ class Engine:
     def _set_plate_time(self) -> None:
         """Put the plate where it is at ``self.time`` (for forces and energies)."""
         if self.has_plate:
-            self.options[None][3] = self.scene.v_plate * self.time
+            self.options[None][integrators.X_PLATE] = self.scene.v_plate * self.time
 
     def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
         """Work done by the plate and energy dissipated by friction since the state

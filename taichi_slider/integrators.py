@@ -19,6 +19,12 @@ STUCK = 0
 SLIPPING = 1
 STICKING = 2  # stuck during this step; its shift is applied by the "shifts" pass
 
+#: Named slots of the engine's 0-D options vector (run-time numbers of the scene
+#: options, read only inside ``ti.static`` branches): plate stiffness, plate
+#: velocity, dynamic friction, and the plate's position now.
+K_PLATE, V_PLATE, F_DYNAMIC, X_PLATE = range(4)
+N_OPTIONS = 4
+
 #: The passes of one step, per time-stepping integrator (the integrator table,
 #: :data:`taichi_slider.methods.METHODS`).
 PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
@@ -68,10 +74,10 @@ def spring_sum(eng: ti.template(), a: ti.template(), I):
 
 @ti.func
 def plate_now(eng: ti.template()):
-    """The plate's position now (``options[3]``), in the state's dtype; 0 without one."""
+    """The plate's position now (``options[X_PLATE]``), state dtype; 0 without one."""
     result = ti.cast(0, eng.dtype)
     if ti.static(eng.has_plate):
-        result = ti.cast(eng.options[None][3], eng.dtype)
+        result = ti.cast(eng.options[None][X_PLATE], eng.dtype)
     return result
 
 
@@ -80,7 +86,7 @@ def plate_at(eng: ti.template(), t):
     """The plate's position ``v_plate * t`` at time ``t`` (f64), in the state's dtype."""
     result = ti.cast(0, eng.dtype)
     if ti.static(eng.has_plate):
-        result = ti.cast(eng.options[None][1] * t, eng.dtype)
+        result = ti.cast(eng.options[None][V_PLATE] * t, eng.dtype)
     return result
 
 
@@ -90,14 +96,14 @@ def applied_force(eng: ti.template(), a: ti.template(), I, x_plate):
     (:func:`spring_sum`) plus, with a driver plate, ``-k_plate (a_i - x_plate)``."""
     f = spring_sum(eng, a, I)
     if ti.static(eng.has_plate):
-        f = f - ti.cast(eng.options[None][0], eng.dtype) * (a[I] - x_plate)
+        f = f - ti.cast(eng.options[None][K_PLATE], eng.dtype) * (a[I] - x_plate)
     return f
 
 
 @ti.func
 def friction(eng: ti.template()):
-    """Magnitude of the dynamic friction force (``options[2]``), state dtype."""
-    return ti.cast(eng.options[None][2], eng.dtype)
+    """Magnitude of the dynamic friction force (``options[F_DYNAMIC]``), state dtype."""
+    return ti.cast(eng.options[None][F_DYNAMIC], eng.dtype)
 
 
 @ti.func
@@ -128,21 +134,9 @@ def block_energy(eng: ti.template(), I):
                 elif ti.static(eng.bc == "fixed"):
                     energy = energy + 0.5 * xi * xi
     if ti.static(eng.has_plate):
-        d = xi - eng.options[None][3]
-        energy = energy + 0.5 * eng.options[None][0] * d * d
+        d = xi - eng.options[None][X_PLATE]
+        energy = energy + 0.5 * eng.options[None][K_PLATE] * d * d
     return energy
-
-
-@ti.func
-def any_nonzero(a: ti.template(), I):
-    """Whether field ``a`` is nonzero at ``I``: the value, or any of its lanes."""
-    result = 0
-    if ti.static(eng_lanes(a) == 1):
-        result = ti.cast(a[I] != 0, ti.i32)
-    else:
-        for k in ti.static(range(eng_lanes(a))):
-            result = result | ti.cast(a[I][k] != 0, ti.i32)
-    return result
 
 
 @ti.func
@@ -230,7 +224,7 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
     if ti.static(eng.has_plate):
         x_end = ti.cast(x1 + eng.shift[I], ti.f64)
         t_end = t_now + ti.cast(dt, ti.f64)
-        k, v_plate = eng.options[None][0], eng.options[None][1]
+        k, v_plate = eng.options[None][K_PLATE], eng.options[None][V_PLATE]
         gap = (v_plate * t_now - ti.cast(x0, ti.f64)) + (v_plate * t_end - x_end)
         eng.work[I] = eng.work[I] + 0.5 * ti.cast(dt, ti.f64) * v_plate * k * gap
 

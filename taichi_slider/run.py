@@ -487,66 +487,17 @@ def simulate(
     compile_start = time.perf_counter()
     engine.compile()
     compile_seconds = time.perf_counter() - compile_start
-    n_steps, cap_steps, check_steps = _limits(scene, until_steady)
+    schedule = Schedule.of(scene, until_steady, checkpoint_every)
     recorder = Recorder(scene, until_steady is not None, on_record)
     ckpt = Checkpointer(checkpoint, scene) if checkpoint is not None else None
-    ckpt_steps = max(
-        scene.record_steps, int(round((checkpoint_every or scene.t_end / 10) / scene.dt))
-    )
-    every = scene.record_steps
-    # Progress updates come at least ~100 times a run, never one launch per step.
-    chunk = max(1, min(every, n_steps // 100))
-    stepping_seconds, earlier_wall, next_check = 0.0, 0.0, n_steps
-    saved = ckpt.load(engine, cap_steps) if ckpt is not None else None
+    loop = _Loop(engine, recorder, schedule, until_steady, ckpt, start)
+    saved = ckpt.load(engine, schedule.cap_steps) if ckpt is not None else None
     if saved is not None:
         recorder.resume(saved, engine)
-        next_check = saved["next_check"]
-        stepping_seconds = saved["stepping_seconds"]
-        earlier_wall = saved["wall_seconds"]
-    next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
-    steady = None
-    bar = progress_bar(cap_steps or n_steps, progress)
+        loop.resume(saved)
+    bar = progress_bar(schedule.cap_steps or schedule.n_steps, progress)
     try:
-        if bar is not None:
-            bar.update(engine.steps_done)
-        if saved is None:
-            recorder.sample(engine)
-        while True:
-            limit = (
-                n_steps
-                if until_steady is None or engine.steps_done < n_steps
-                else cap_steps
-            )
-            if limit is not None and engine.steps_done >= limit:
-                break
-            target = (engine.steps_done // every + 1) * every
-            if limit is not None:
-                target = min(target, limit)
-            while engine.steps_done < target:
-                n = min(chunk, target - engine.steps_done)
-                t0 = time.perf_counter()
-                engine.advance(n)
-                stepping_seconds += time.perf_counter() - t0
-                if bar is not None:
-                    bar.update(n)
-            recorder.sample(engine)
-            if until_steady is not None and engine.steps_done >= next_check:
-                assert check_steps is not None  # set whenever until_steady is
-                next_check = engine.steps_done + check_steps
-                steady = _check_steady(recorder, until_steady)
-                if steady is not None and steady.reached:
-                    break
-            if ckpt is not None and engine.steps_done >= next_ckpt:
-                next_ckpt = (engine.steps_done // ckpt_steps + 1) * ckpt_steps
-                ckpt.write(
-                    engine,
-                    dict(
-                        recorder.lists,
-                        next_check=next_check,
-                        stepping_seconds=stepping_seconds,
-                        wall_seconds=earlier_wall + time.perf_counter() - start,
-                    ),
-                )
+        loop.run(bar, first_sample=saved is None)
     finally:
         if bar is not None:
             bar.close()
@@ -554,25 +505,159 @@ def simulate(
     if ckpt is not None:
         info["resumed_from_checkpoint"] = saved is not None
     if until_steady is not None:
-        info["steady"] = _steady_info(
-            steady or _check_steady(recorder, until_steady), until_steady
+        steady = loop.steady or _check_steady(recorder, until_steady)
+        info["steady"] = _steady_info(steady, until_steady)
+    run = _as_run(engine, recorder, loop, info)
+    _warn_accuracy(run)
+    return run
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When a run samples, stops, checks for a steady state and checkpoints, in steps.
+
+    Attributes
+    ----------
+    n_steps : int
+        Steps to ``t_end``.
+    cap_steps : int or None
+        Most steps of a run until steady (None: no cap); ``n_steps`` otherwise.
+    check_steps : int or None
+        Steps between steady-state checks (None: no checks).
+    record_steps : int
+        Steps between samples.
+    checkpoint_steps : int
+        Steps between checkpoints (at the sample at or after each multiple).
+    chunk : int
+        Steps per launch between progress updates (~100 updates a run).
+    """
+
+    n_steps: int
+    cap_steps: int | None
+    check_steps: int | None
+    record_steps: int
+    checkpoint_steps: int
+    chunk: int
+
+    @classmethod
+    def of(
+        cls, scene: Scene, until: UntilSteady | None, checkpoint_every: float | None
+    ) -> Schedule:
+        n_steps, cap, check = _limits(scene, until)
+        every = scene.record_steps
+        ckpt = max(every, int(round((checkpoint_every or scene.t_end / 10) / scene.dt)))
+        return cls(n_steps, cap, check, every, ckpt, max(1, min(every, n_steps // 100)))
+
+    def limit(self, steps_done: int, until_steady: bool) -> int | None:
+        """The step the run may go to now: ``t_end``, then the cap once past it."""
+        if not until_steady or steps_done < self.n_steps:
+            return self.n_steps
+        return self.cap_steps
+
+
+class _Loop:
+    """The stepping loop of :func:`simulate`: advance in chunks to each sample,
+    record it, then apply the stop rule (steady state) and checkpoint."""
+
+    def __init__(
+        self,
+        engine,
+        recorder: Recorder,
+        schedule: Schedule,
+        until: UntilSteady | None,
+        ckpt: Checkpointer | None,
+        start: float,
+    ):
+        self.engine, self.recorder, self.schedule = engine, recorder, schedule
+        self.until, self.ckpt, self.start = until, ckpt, start
+        self.stepping_seconds = 0.0
+        self.earlier_wall = 0.0
+        self.next_check = schedule.n_steps
+        self.next_ckpt = schedule.checkpoint_steps
+        self.steady = None
+
+    def resume(self, saved: dict[str, Any]) -> None:
+        """Continue the bookkeeping of a checkpoint (the engine is restored)."""
+        self.next_check = saved["next_check"]
+        self.stepping_seconds = saved["stepping_seconds"]
+        self.earlier_wall = saved["wall_seconds"]
+        every = self.schedule.checkpoint_steps
+        self.next_ckpt = (self.engine.steps_done // every + 1) * every
+
+    @property
+    def wall_seconds(self) -> float:
+        return self.earlier_wall + time.perf_counter() - self.start
+
+    def run(self, bar, first_sample: bool) -> None:
+        engine, schedule = self.engine, self.schedule
+        if bar is not None:
+            bar.update(engine.steps_done)
+        if first_sample:
+            self.recorder.sample(engine)
+        while True:
+            limit = schedule.limit(engine.steps_done, self.until is not None)
+            if limit is not None and engine.steps_done >= limit:
+                return
+            every = schedule.record_steps
+            target = (engine.steps_done // every + 1) * every
+            self._advance_to(target if limit is None else min(target, limit), bar)
+            self.recorder.sample(engine)
+            if self._steady_now():
+                return
+            self._checkpoint_if_due()
+
+    def _advance_to(self, target: int, bar) -> None:
+        engine = self.engine
+        while engine.steps_done < target:
+            n = min(self.schedule.chunk, target - engine.steps_done)
+            t0 = time.perf_counter()
+            engine.advance(n)
+            self.stepping_seconds += time.perf_counter() - t0
+            if bar is not None:
+                bar.update(n)
+
+    def _steady_now(self) -> bool:
+        """The stop rule of a run until steady, checked every ``check_steps``."""
+        if self.until is None or self.engine.steps_done < self.next_check:
+            return False
+        assert self.schedule.check_steps is not None  # set whenever until is
+        self.next_check = self.engine.steps_done + self.schedule.check_steps
+        self.steady = _check_steady(self.recorder, self.until)
+        return self.steady is not None and self.steady.reached
+
+    def _checkpoint_if_due(self) -> None:
+        if self.ckpt is None or self.engine.steps_done < self.next_ckpt:
+            return
+        every = self.schedule.checkpoint_steps
+        self.next_ckpt = (self.engine.steps_done // every + 1) * every
+        self.ckpt.write(
+            self.engine,
+            dict(
+                self.recorder.lists,
+                next_check=self.next_check,
+                stepping_seconds=self.stepping_seconds,
+                wall_seconds=self.wall_seconds,
+            ),
         )
+
+
+def _as_run(engine, recorder: Recorder, loop: _Loop, info: dict[str, Any]) -> Run:
+    """The :class:`Run` of a finished loop."""
+    scene = engine.scene
     updates = scene.realizations * scene.n_blocks * engine.steps_done
-    run = Run(
+    return Run(
         scene=scene,
         t=recorder.array("times"),
         stuck_fraction=recorder.array("stuck"),
         energy=recorder.array("energy"),
         state=engine.get_state(),
-        wall_seconds=earlier_wall + time.perf_counter() - start,
-        stepping_seconds=stepping_seconds,
-        block_updates_per_second=updates / max(stepping_seconds, 1e-12),
+        wall_seconds=loop.wall_seconds,
+        stepping_seconds=loop.stepping_seconds,
+        block_updates_per_second=updates / max(loop.stepping_seconds, 1e-12),
         info=info,
         work=recorder.array("work") if scene.has_plate else None,
         dissipated=recorder.array("dissipated") if scene.has_friction else None,
     )
-    _warn_accuracy(run)
-    return run
 
 
 def _steady_info(steady, until: UntilSteady) -> dict[str, Any]:

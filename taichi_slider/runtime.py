@@ -92,11 +92,7 @@ def _matches(asked: str, running: str) -> bool:
 
 def current_arch() -> str:
     """Name of the running backend, ``"cpu"`` for any CPU."""
-    arch = ti.lang.impl.current_cfg().arch
+    arch = ti.cfg.arch
     if arch in (ti.x64, ti.arm64):
         return "cpu"
     return arch.name if hasattr(arch, "name") else str(arch)
-
-
-def on_cpu() -> bool:
-    return ensure_initialized() == "cpu"

@@ -230,6 +230,15 @@ class Scene:
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:
+        """Every field against its allowed values; one ValueError naming the field."""
+        self._validate_choices()
+        self._validate_physics()
+        self._validate_time()
+        self._validate_counts()
+        self._validate_initial()
+
+    def _validate_choices(self) -> None:
+        """The fields with a fixed set of values."""
         if self.dim not in (1, 2):
             _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
         if self.size < 1:
@@ -248,6 +257,9 @@ class Scene:
                 self.dtype,
                 "the exact integrator computes in float64: use dtype = 'f64'",
             )
+
+    def _validate_physics(self) -> None:
+        """mu, the plate, friction, and what the exact solver covers."""
         if self.mu <= 0:
             _fail("mu", self.mu, "must be > 0 (energy per block)")
         if self.k_plate < 0:
@@ -272,6 +284,9 @@ class Scene:
                 "the exact solver covers the paper's "
                 "model only: use verlet or rk4 with k_plate or f_dynamic",
             )
+
+    def _validate_time(self) -> None:
+        """The time step against the stability limit; the run's length; float32's range."""
         limit = self.stability_limit
         if not 0 < self.dt < limit:
             extra = f" with k_plate = {self.k_plate:g}" if self.has_plate else ""
@@ -305,6 +320,9 @@ class Scene:
                 f"energies ~ mu): at most {MAX_MU_F32:.0e} with dtype = 'f32'; use "
                 f"dtype = 'f64'",
             )
+
+    def _validate_counts(self) -> None:
+        """Ensemble size, seed, recording, and a lattice that can hold energy."""
         if self.realizations < 1:
             _fail("realizations", self.realizations, "must be >= 1")
         if self.seed < 0:
@@ -319,6 +337,9 @@ class Scene:
                 "spring of nonzero length, so the random initial state cannot hold "
                 "energy mu; use size >= 2 (periodic needs >= 2, free >= 2)",
             )
+
+    def _validate_initial(self) -> None:
+        """The fields of the initial condition: exact mode or file."""
         if self.initial == "mode":
             n = self.mode_size
             if n is None or n < 1:

@@ -136,77 +136,14 @@ class Sweep:
         spec = dict(data.get("sweep", {}))
         if not spec:
             raise SweepError(f"{source}: no [sweep] table: nothing to sweep")
-        fields = {f.name for f in dataclasses.fields(Scene)}
         for name in base:
-            if name not in fields:
+            if name not in SCENE_FIELDS:
                 raise SweepError(f"{source}: [scene] has unknown field {name!r}")
-        steady = spec.pop("steady", None)
-        interval = spec.pop("checkpoint_interval", None)
+        until = _until(spec.pop("steady", None), source)
+        interval = _interval(spec.pop("checkpoint_interval", None), source)
         listed = spec.pop("points", None)
-        axes = {}
-        for name, values in spec.items():
-            if name not in fields:
-                raise SweepError(
-                    f"{source}: [sweep] has unknown field {name!r} (scene "
-                    f"fields: {', '.join(sorted(fields))})"
-                )
-            if not isinstance(values, list):
-                raise SweepError(
-                    f"{source}: [sweep] {name} = {values!r}: must be a list "
-                    f"of values (an axis of the grid)"
-                )
-            if not values:
-                raise SweepError(f"{source}: [sweep] {name} = []: empty grid")
-            axes[name] = values
-        if listed is not None and axes:
-            raise SweepError(
-                f"{source}: [sweep] has both points and grid axes "
-                f"({', '.join(axes)}): use one"
-            )
-        if listed is None and not axes:
-            raise SweepError(f"{source}: [sweep] names no field to sweep")
-        if listed is not None:
-            if (
-                not isinstance(listed, list)
-                or not listed
-                or not all(isinstance(p, dict) for p in listed)
-            ):
-                raise SweepError(
-                    f"{source}: [sweep] points must be a non-empty list of "
-                    f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]"
-                )
-            for i, p in enumerate(listed):
-                for name in p:
-                    if name not in fields:
-                        raise SweepError(f"{source}: point {i} has unknown field {name!r}")
-            combos = [dict(p) for p in listed]
-        else:
-            combos = [
-                dict(zip(axes, values)) for values in itertools.product(*axes.values())
-            ]
-        until = None
-        if steady is not None:
-            if not isinstance(steady, dict):
-                raise SweepError(f"{source}: [sweep.steady] must be a table")
-            bad = sorted(set(steady) - STEADY_KEYS)
-            if bad:
-                raise SweepError(
-                    f"{source}: [sweep.steady] has unknown key(s) "
-                    f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}"
-                )
-            try:
-                until = UntilSteady(**steady)
-            except (TypeError, ValueError) as error:
-                raise SweepError(f"{source}: [sweep.steady]: {error}") from None
-        if interval is not None and not (
-            isinstance(interval, (int, float))
-            and not isinstance(interval, bool)
-            and 0 < interval < math.inf
-        ):
-            raise SweepError(
-                f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
-                f"be a finite number > 0"
-            )
+        axes = _axes(spec, source)
+        combos = _combinations(axes, listed, source)
         points = []
         for i, values in enumerate(combos):
             try:
@@ -226,6 +163,87 @@ class Sweep:
             checkpoint_interval=interval,
             source=source,
         )
+
+
+SCENE_FIELDS = {f.name for f in dataclasses.fields(Scene)}
+
+
+def _axes(spec: dict, source: str) -> dict[str, list]:
+    """The grid's axes: every remaining ``[sweep]`` key, a non-empty list of values."""
+    axes = {}
+    for name, values in spec.items():
+        if name not in SCENE_FIELDS:
+            raise SweepError(
+                f"{source}: [sweep] has unknown field {name!r} (scene "
+                f"fields: {', '.join(sorted(SCENE_FIELDS))})"
+            )
+        if not isinstance(values, list):
+            raise SweepError(
+                f"{source}: [sweep] {name} = {values!r}: must be a list "
+                f"of values (an axis of the grid)"
+            )
+        if not values:
+            raise SweepError(f"{source}: [sweep] {name} = []: empty grid")
+        axes[name] = values
+    return axes
+
+
+def _combinations(axes: dict[str, list], listed: Any, source: str) -> list[dict]:
+    """The points' overrides: the grid's Cartesian product, or the listed points."""
+    if listed is not None and axes:
+        raise SweepError(
+            f"{source}: [sweep] has both points and grid axes ({', '.join(axes)}): use one"
+        )
+    if listed is None and not axes:
+        raise SweepError(f"{source}: [sweep] names no field to sweep")
+    if listed is None:
+        return [dict(zip(axes, values)) for values in itertools.product(*axes.values())]
+    if (
+        not isinstance(listed, list)
+        or not listed
+        or not all(isinstance(p, dict) for p in listed)
+    ):
+        raise SweepError(
+            f"{source}: [sweep] points must be a non-empty list of "
+            f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]"
+        )
+    for i, p in enumerate(listed):
+        for name in p:
+            if name not in SCENE_FIELDS:
+                raise SweepError(f"{source}: point {i} has unknown field {name!r}")
+    return [dict(p) for p in listed]
+
+
+def _until(steady: Any, source: str) -> UntilSteady | None:
+    """The ``[sweep.steady]`` table as :class:`UntilSteady` (None without one)."""
+    if steady is None:
+        return None
+    if not isinstance(steady, dict):
+        raise SweepError(f"{source}: [sweep.steady] must be a table")
+    bad = sorted(set(steady) - STEADY_KEYS)
+    if bad:
+        raise SweepError(
+            f"{source}: [sweep.steady] has unknown key(s) "
+            f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}"
+        )
+    try:
+        return UntilSteady(**steady)
+    except (TypeError, ValueError) as error:
+        raise SweepError(f"{source}: [sweep.steady]: {error}") from None
+
+
+def _interval(interval: Any, source: str) -> float | None:
+    """``checkpoint_interval``: a finite time > 0, or None."""
+    if interval is not None and not (
+        isinstance(interval, (int, float))
+        and not isinstance(interval, bool)
+        and 0 < interval < math.inf
+    ):
+        raise SweepError(
+            f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
+            f"be a finite number > 0"
+        )
+    return interval
 
 
 def _resolve_initial_files(data: dict, folder: Path) -> dict:

@@ -184,88 +184,121 @@ def render(
     replaced), before anything runs.
     """
     from ..outputs import check_output
-
-    check_output(path, overwrite=overwrite, kind="picture")
-    from .. import __version__
     from ..run import progress_bar
     from ..runtime import ensure_initialized
-    from ..solver import make_engine
-    from .frames import Renderer, caption, describe, montage
 
-    path = Path(path)
+    path = check_output(path, overwrite=overwrite, kind="picture")
     kind = resolve_kind(scene, spec, path)
     ensure_initialized()
-    scale = spec.scale or (4 if scene.dim == 2 else 1)
-    metadata = {
+    job = _Job(scene, spec, kind, _metadata(scene, spec, kind, command))
+    runs = len(spec.mu or ()) if kind == "steady" else 1
+    bar = progress_bar(scene.n_steps * runs, progress)
+    try:
+        return getattr(job, kind)(path, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _metadata(scene, spec: RenderSpec, kind: str, command: str | None) -> dict:
+    """How the picture was made: the scene, the render settings, version, command."""
+    from .. import __version__
+
+    return {
         "scene": scene.to_dict(),
         "render": dict(spec.to_dict(), kind=kind),
         "version": __version__,
         "command": command,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
-    opts = dict(realization=spec.realization, scale=scale, mode=spec.color)
 
-    def label(image, renderer, time, what="full"):
-        if not spec.caption:
+
+class _Job:
+    """One picture of one scene: a method per kind, each returning the path written."""
+
+    def __init__(self, scene, spec: RenderSpec, kind: str, metadata: dict):
+        self.scene, self.spec, self.kind, self.metadata = scene, spec, kind, metadata
+        scale = spec.scale or (4 if scene.dim == 2 else 1)
+        self.opts = dict(realization=spec.realization, scale=scale, mode=spec.color)
+
+    def renderer(self, scene=None, **extra):
+        from ..solver import make_engine
+        from .frames import Renderer
+
+        return Renderer(make_engine(scene or self.scene), **self.opts, **extra)
+
+    def label(self, image, renderer, what="full"):
+        """A picture's caption: scene, time and stuck fraction (``what`` to show)."""
+        from .frames import caption, describe
+
+        if not self.spec.caption:
             return image
-        return caption(
-            image, describe(renderer.scene, time, renderer.stuck_fraction(), what)
-        )
+        engine = renderer.engine
+        text = describe(renderer.scene, engine.time, renderer.stuck_fraction(), what)
+        return caption(image, text)
 
-    def titled(image):
+    def titled(self, image):
         """A montage's caption: the scene (its mu left out when panels differ in mu)."""
-        if not spec.caption:
+        from .frames import caption, describe
+
+        if not self.spec.caption:
             return image
+        scene = self.scene
         text = describe(scene, what="scene")
-        if kind == "steady":
+        if self.kind == "steady":
             text = text.replace(f" mu={scene.mu:g}", f", T={scene.t_end:g}")
         return caption(image, text)
 
-    if kind == "steady":
-        assert spec.mu is not None  # RenderSpec: kind 'steady' needs mu
-        bar = progress_bar(scene.n_steps * len(spec.mu), progress)
+    def steady(self, path: Path, bar) -> Path:
+        """The final state for each of ``spec.mu`` (Fig. 12)."""
+        from .frames import montage
+
         images = []
-        for mu in spec.mu:
-            sub = scene.replace(mu=mu)
-            renderer = Renderer(make_engine(sub), **opts)
+        for mu in self.spec.mu or ():
+            sub = self.scene.replace(mu=mu)
+            renderer = self.renderer(sub)
             renderer.engine.advance(sub.n_steps)
             if bar is not None:
                 bar.update(sub.n_steps)
-            images.append(label(renderer.snapshot(), renderer, renderer.engine.time, "mu"))
-        if bar is not None:
-            bar.close()
-        return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
+            images.append(self.label(renderer.snapshot(), renderer, "mu"))
+        image = self.titled(montage(images, self.spec.panel_columns))
+        return write_png(path, image, self.metadata)
 
-    engine = make_engine(scene)
-    bar = progress_bar(scene.n_steps, progress)
-    try:
-        if kind == "spacetime":
-            renderer = Renderer(engine, columns=spec.columns, **opts)
-            image = renderer.spacetime(scene.n_steps, progress=bar)
-            return write_png(path, label(image, renderer, engine.time), metadata)
-        renderer = Renderer(engine, **opts)
-        if kind == "panels":
-            times = spec.times or [scene.t_end * k / 5 for k in range(6)]
-            images = []
-            for time in sorted(times):
-                target = int(round(time / scene.dt))
-                if target > engine.steps_done:
-                    n = target - engine.steps_done
-                    engine.advance(n)
-                    if bar is not None:
-                        bar.update(n)
-                images.append(label(renderer.snapshot(), renderer, engine.time, "time"))
-            metadata["render"]["times"] = sorted(times)
-            return write_png(path, titled(montage(images, spec.panel_columns)), metadata)
+    def spacetime(self, path: Path, bar) -> Path:
+        """A 1D space-time diagram (Fig. 1)."""
+        renderer = self.renderer(columns=self.spec.columns)
+        image = renderer.spacetime(self.scene.n_steps, progress=bar)
+        return write_png(path, self.label(image, renderer), self.metadata)
+
+    def panels(self, path: Path, bar) -> Path:
+        """2D snapshots at ``spec.times`` (Fig. 10)."""
+        from .frames import montage
+
+        scene = self.scene
+        renderer = self.renderer()
+        engine = renderer.engine
+        times = sorted(self.spec.times or [scene.t_end * k / 5 for k in range(6)])
+        images = []
+        for time in times:
+            n = int(round(time / scene.dt)) - engine.steps_done
+            if n > 0:
+                engine.advance(n)
+                if bar is not None:
+                    bar.update(n)
+            images.append(self.label(renderer.snapshot(), renderer, "time"))
+        self.metadata["render"]["times"] = times
+        image = self.titled(montage(images, self.spec.panel_columns))
+        return write_png(path, image, self.metadata)
+
+    def animation(self, path: Path, bar) -> Path:
+        """2D frames from T = 0 to ``t_end`` (GIF or MP4)."""
+        renderer = self.renderer()
         frames = (
-            label(frame, renderer, engine.time, "mu")
-            for frame in renderer.frames(scene.n_steps, spec.frames, progress=bar)
+            self.label(frame, renderer, "mu")
+            for frame in renderer.frames(self.scene.n_steps, self.spec.frames, progress=bar)
         )
-        written, _ = write_animation(path, frames, spec.fps, metadata)
+        written, _ = write_animation(path, frames, self.spec.fps, self.metadata)
         return written
-    finally:
-        if bar is not None:
-            bar.close()
 
 
 __all__ = ["KINDS", "RenderSpec", "render", "resolve_kind"]
