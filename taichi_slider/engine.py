@@ -154,6 +154,7 @@ class Engine:
         realizations when lanes > 1; the scene options' fields only when on."""
         scene, lanes = self.scene, self.lanes
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
+        self.step_params = integrators.step_params(self.dtype)
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
         self.size = scene.size
@@ -346,11 +347,11 @@ class Engine:
             return
         dt = self._dt
         if self.stepping == "ensemble":
-            self._advance_ensemble(n_steps, dt, 1.0, self.time)
+            self._advance_ensemble(n_steps, dt, self.time)
         else:
             for k in range(n_steps):
                 for p in range(len(self.passes)):
-                    self._pass_kernel(p, self.groups, dt, 1.0, self.time + k * dt)
+                    self._pass_kernel(p, self.groups, dt, self.time + k * dt)
         ti.sync()
         self.steps_done += n_steps
         self.time += n_steps * dt
@@ -359,10 +360,10 @@ class Engine:
     def compile(self) -> None:
         """Compile every kernel of this engine without changing its state."""
         if self.stepping == "ensemble":
-            self._advance_ensemble(0, self.scene.dt, 1.0, 0.0)
+            self._advance_ensemble(0, self.scene.dt, 0.0)
         else:
             for p in range(len(self.passes)):
-                self._pass_kernel(p, 0, self.scene.dt, 1.0, 0.0)
+                self._pass_kernel(p, 0, self.scene.dt, 0.0)
         self._measure()
         ti.sync()
 
@@ -439,32 +440,31 @@ class Engine:
             return result
 
     @ti.func
-    def _run_pass(self, p: ti.template(), I, dt, half_dt, sixth_dt, threshold, t_now):
-        integrators.run_pass(self, p, I, dt, half_dt, sixth_dt, threshold, t_now)
+    def _run_pass(self, p: ti.template(), I, sp):
+        integrators.run_pass(self, p, I, sp)
 
     @ti.kernel
-    def _advance_ensemble(
-        self, n_steps: ti.i32, dt_arg: ti.f64, threshold_arg: ti.f64, t_start: ti.f64
-    ):
+    def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, t_start: ti.f64):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
-        threshold = ti.cast(threshold_arg, self.dtype)
         for t in range(self.groups * SPREAD):
             if t % SPREAD != 0:
                 continue
             g = t // SPREAD
             for step in range(n_steps):
-                t_now = t_start + step * dt_arg  # time at the step's start (f64)
+                sp = self.step_params(  # t_now: the step's start (f64)
+                    dt=dt, half_dt=half_dt, sixth_dt=sixth_dt, t_now=t_start + step * dt_arg
+                )
                 if ti.static(self.pipelined):
-                    self._pipelined_step(g, dt, half_dt, sixth_dt, threshold, t_now)
+                    self._pipelined_step(g, sp)
                 else:
                     for p in ti.static(range(len(self.passes))):
                         for j in range(self.n_lines):
-                            self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
+                            self._run_line(p, g, j, sp)
 
     @ti.func
-    def _run_line(self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now):
+    def _run_line(self, p: ti.template(), g, j, sp):
         """Pass ``p`` on line ``j`` of group ``g``: a tile of blocks (1D) or a row (2D).
 
         The rules pass records in ``line_sticks`` whether a block of the line stuck;
@@ -484,38 +484,34 @@ class Engine:
             if ti.static(self.has_friction):
                 need = 1  # blocks that turn and slip on get a friction shift too
             if need:
-                self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
+                self._run_line_blocks(p, g, j, sp)
         elif ti.static(self.passes[p] == "rules"):
-            self.line_sticks[g, j] = self._run_line_blocks(
-                p, g, j, dt, half_dt, sixth_dt, threshold, t_now
-            )
+            self.line_sticks[g, j] = self._run_line_blocks(p, g, j, sp)
         else:
-            self._run_line_blocks(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
+            self._run_line_blocks(p, g, j, sp)
 
     @ti.func
-    def _run_line_blocks(
-        self, p: ti.template(), g, j, dt, half_dt, sixth_dt, threshold, t_now
-    ):
+    def _run_line_blocks(self, p: ti.template(), g, j, sp):
         """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking."""
         sticking = 0
         if ti.static(self.dim == 1):
             for c in range(self.line_length):
                 I = ti.Vector([g, j * self.line_length + c])
-                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
+                self._run_pass(p, I, sp)
                 sticking = sticking | integrators.any_equal(
                     self.flag, I, integrators.STICKING
                 )
         else:
             for c in range(self.size):
                 I = ti.Vector([g, j, c])
-                self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
+                self._run_pass(p, I, sp)
                 sticking = sticking | integrators.any_equal(
                     self.flag, I, integrators.STICKING
                 )
         return sticking
 
     @ti.func
-    def _pipelined_step(self, g, dt, half_dt, sixth_dt, threshold, t_now):
+    def _pipelined_step(self, g, sp):
         """One step of group ``g`` as a single sweep: pass p runs p lines behind pass
         p-1, so that a line is worked on while it is in the L1 cache.
 
@@ -533,13 +529,11 @@ class Engine:
                 lo = ti.static(p if self.bc == "periodic" else 0)
                 hi = ti.static(n - max(p - 1, 0) if self.bc == "periodic" else n)
                 if lo <= j and j < hi:
-                    self._run_line(p, g, j, dt, half_dt, sixth_dt, threshold, t_now)
+                    self._run_line(p, g, j, sp)
         if ti.static(self.bc == "periodic"):
             for p in ti.static(range(1, k)):
                 for q in range(2 * p - 1):
-                    self._run_line(
-                        p, g, (n - (p - 1) + q) % n, dt, half_dt, sixth_dt, threshold, t_now
-                    )
+                    self._run_line(p, g, (n - (p - 1) + q) % n, sp)
 
     @ti.kernel
     def _pass_kernel(
@@ -547,15 +541,14 @@ class Engine:
         p: ti.template(),
         n_groups: ti.i32,
         dt_arg: ti.f64,
-        threshold_arg: ti.f64,
         t_now: ti.f64,
     ):
         dt = ti.cast(dt_arg, self.dtype)
         half_dt = ti.cast(dt_arg * 0.5, self.dtype)
         sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
-        threshold = ti.cast(threshold_arg, self.dtype)
         for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
-            self._run_pass(p, I, dt, half_dt, sixth_dt, threshold, t_now)
+            sp = self.step_params(dt=dt, half_dt=half_dt, sixth_dt=sixth_dt, t_now=t_now)
+            self._run_pass(p, I, sp)
 
     @ti.kernel
     def _init_force(self):

@@ -42,6 +42,7 @@ import numpy as np
 
 from .initial import State, initial_state
 from .lattice import force, total_energy
+from .lattice import neighbour_table as lattice_neighbour_table
 from .scene import OMEGA_MAX, Scene
 from .solver import SimulationError
 
@@ -74,25 +75,9 @@ def _brentq():
 
 
 def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
-    """Neighbours of every block (flat, row-major index), shape ``(N, 2*dim)``.
-
-    Entries are block indices, :data:`WALL` beyond a fixed edge and :data:`NONE`
-    beyond a free one; on a periodic lattice of size 1 or 2 a block can be its own
-    or its neighbour's neighbour twice, as in the force of eq. 7.
-    """
-    shape = (size,) * dim
-    n = size**dim
-    index = np.arange(n).reshape(shape)
-    columns = []
-    for axis in range(dim):
-        for step in (-1, 1):
-            nb = np.roll(index, -step, axis=axis)
-            if bc != "periodic":
-                edge: list[slice | int] = [slice(None)] * dim
-                edge[axis] = -1 if step == 1 else 0
-                nb[tuple(edge)] = WALL if bc == "fixed" else NONE
-            columns.append(nb.reshape(-1))
-    return np.stack(columns, axis=1)
+    """Neighbours of every block, :data:`WALL` beyond a fixed edge and :data:`NONE`
+    beyond a free one (:func:`taichi_slider.lattice.neighbour_table`)."""
+    return lattice_neighbour_table(dim, size, bc, wall=WALL, none=NONE)
 
 
 class _Cluster:

@@ -2,8 +2,9 @@
 
 Every function takes the engine (``eng``, a ``ti.template()``) whose fields it reads
 and writes, and a block index ``I = (r, i)`` or ``(r, i, j)``.  Dimension, boundary
-and integrator are compile-time (``ti.static``); ``dt`` and the friction threshold
-are run-time values handed down from the kernel arguments.
+and integrator are compile-time (``ti.static``); the step's parameters (``dt`` and
+its fractions, the time) are run-time values handed down in one struct, ``sp``
+(:func:`step_params`).  The static friction threshold is 1 (eq. 8, nondimensional).
 
 A step is a tuple of passes (``PASSES``).  Each pass reads neighbours only in fields
 that the pass itself does not write, so the blocks of a pass can be visited in any
@@ -13,6 +14,7 @@ twin of these passes is :mod:`taichi_slider.reference`.
 
 import taichi as ti
 
+from . import formulas
 from .methods import METHODS
 
 STUCK = 0
@@ -157,29 +159,23 @@ def eng_lanes(a) -> int:
 
 
 # ---------------------------------------------------------------------- stick/slip
-@ti.func
-def hermite(s, x0, v0, x1, v1, dt):
-    """Cubic Hermite interpolant of a step at fraction ``s`` in [0, 1]."""
-    one_minus = 1 - s
-    h00 = (1 + 2 * s) * one_minus * one_minus
-    h10 = s * one_minus * one_minus
-    h01 = s * s * (3 - 2 * s)
-    h11 = s * s * (s - 1)
-    return h00 * x0 + h10 * dt * v0 + h01 * x1 + h11 * dt * v1
+#: The turning point's displacement (the same source as the numpy reference's).
+hermite = ti.func(formulas.hermite)
 
 
 @ti.func
-def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now):
+def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, sp):
     """The stick and slip rules after one step, shared by every integrator.
 
     A slipping block whose velocity passed through zero in the step (``v0 != 0``,
     ``v0 * v1 <= 0``) turned at the fraction ``s = v0 / (v0 - v1)`` of the step,
     where the force, interpolated linearly, is ``(v0 f1 - v1 f0) / (v0 - v1)``.  If
-    that is below the threshold (eq. 8), tested without the division as
-    ``|v0 f1 - v1 f0| < threshold |v0 - v1|``, the block sticks at its turning
-    point's displacement (Hermite interpolation of the step), which the "shifts"
-    pass applies.  A stuck block with ``|F| > threshold`` starts slipping from rest
-    (eq. 9).  Writes ``v``, ``shift``, ``force`` (= f1) and ``flag``.
+    that is below the threshold 1 (eq. 8), tested without the division as
+    ``|v0 f1 - v1 f0| < |v0 - v1|``, the block sticks at its turning point's
+    displacement (Hermite interpolation of the step), which the "shifts" pass
+    applies.  A stuck block with ``|F| > 1`` starts slipping from rest (eq. 9).
+    ``sp`` holds the step's parameters (:func:`step_params`).  Writes ``v``,
+    ``shift``, ``force`` (= f1) and ``flag``.
 
     With dynamic friction, a block that turns and slips on felt the friction in the
     wrong direction for the rest of the step after its turning point: its velocity
@@ -193,9 +189,9 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
     zero = x1 * 0
     slipping = eng.flag[I] == SLIPPING
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
-    sticks = turning & (ti.abs(v0 * f1 - v1 * f0) < threshold * ti.abs(v0 - v1))
+    sticks = turning & (ti.abs(v0 * f1 - v1 * f0) < ti.abs(v0 - v1))
     keeps = slipping & (sticks == 0)
-    starts = (slipping == 0) & (ti.abs(f1) > threshold)
+    starts = (slipping == 0) & (ti.abs(f1) > 1.0)
     eng.v[I] = ti.select(keeps, v1, zero)
     eng.force[I] = f1
     eng.flag[I] = ti.cast(
@@ -204,8 +200,8 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
     )
     if ti.static(eng.has_friction):
         frac = ti.select(turning, v0 / ti.select(turning, v0 - v1, zero + 1), zero)
-        x_turn = hermite(frac, x0, v0, x1, v1, dt)
-        rest = (1 - frac) * dt
+        x_turn = hermite(frac, x0, v0, x1, v1, sp.dt)
+        rest = (1 - frac) * sp.dt
         push = friction(eng) * eng.direction[I]
         turns = turning & (sticks == 0)
         eng.v[I] = ti.select(turns, v1 + 2 * push * rest, ti.select(keeps, v1, zero))
@@ -218,18 +214,25 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, dt, threshold, t_n
         eng.dissipated[I] = eng.dissipated[I] + ti.cast(friction(eng) * path, ti.f64)
     elif any_equal(eng.flag, I, STICKING):
         s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
-        eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, dt) - x1, zero)
+        eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, sp.dt) - x1, zero)
     else:
         eng.shift[I] = zero
     if ti.static(eng.has_plate):
         x_end = ti.cast(x1 + eng.shift[I], ti.f64)
-        t_end = t_now + ti.cast(dt, ti.f64)
+        t_end = sp.t_now + ti.cast(sp.dt, ti.f64)
         k, v_plate = eng.options[None][K_PLATE], eng.options[None][V_PLATE]
-        gap = (v_plate * t_now - ti.cast(x0, ti.f64)) + (v_plate * t_end - x_end)
-        eng.work[I] = eng.work[I] + 0.5 * ti.cast(dt, ti.f64) * v_plate * k * gap
+        gap = (v_plate * sp.t_now - ti.cast(x0, ti.f64)) + (v_plate * t_end - x_end)
+        eng.work[I] = eng.work[I] + 0.5 * ti.cast(sp.dt, ti.f64) * v_plate * k * gap
 
 
 # ---------------------------------------------------------------------- passes
+def step_params(dtype):
+    """The struct type of a step's parameters, passed to every pass as ``sp``:
+    ``dt``, ``half_dt`` and ``sixth_dt`` in the state's dtype, and ``t_now``, the
+    time at the step's start, in f64."""
+    return ti.types.struct(dt=dtype, half_dt=dtype, sixth_dt=dtype, t_now=ti.f64)
+
+
 @ti.func
 def less_friction(eng: ti.template(), I, f):
     """Acceleration under the force ``f``: ``f`` less the dynamic friction in the
@@ -257,32 +260,31 @@ def stage_acceleration(eng: ti.template(), a: ti.template(), I, x_plate):
 
 
 @ti.func
-def run_pass(
-    eng: ti.template(), p: ti.template(), I, dt, half_dt, sixth_dt, threshold, t_now
-):
+def run_pass(eng: ti.template(), p: ti.template(), I, sp):
     """Run pass number ``p`` of the engine's integrator on block ``I`` (branch-free:
-    a block or a vector of realizations); ``t_now`` is the time at the step's start
-    (f64; used only by a moving plate)."""
+    a block or a vector of realizations); ``sp`` holds the step's parameters
+    (:func:`step_params`: ``dt``, ``half_dt``, ``sixth_dt`` and ``t_now``, the time at the
+    step's start in f64, used only by a moving plate)."""
     slipping = eng.flag[I] == SLIPPING
-    t_half = t_now + 0.5 * ti.cast(dt, ti.f64)
-    t_end = t_now + ti.cast(dt, ti.f64)
+    t_half = sp.t_now + 0.5 * ti.cast(sp.dt, ti.f64)
+    t_end = sp.t_now + ti.cast(sp.dt, ti.f64)
     if ti.static(eng.passes[p] == "verlet_drift"):
         # Kick by half a step with the stored force F(x0), then drift a full step.
         v = eng.v[I]
         x = eng.x[I]
-        v_half = v + half_dt * start_acceleration(eng, I, v, eng.force[I])
+        v_half = v + sp.half_dt * start_acceleration(eng, I, v, eng.force[I])
         eng.v[I] = ti.select(slipping, v_half, v)
-        eng.x[I] = ti.select(slipping, x + dt * v_half, x)
+        eng.x[I] = ti.select(slipping, x + sp.dt * v_half, x)
     elif ti.static(eng.passes[p] == "rules"):
         x1 = eng.x[I]
         f0 = eng.force[I]
         f1 = applied_force(eng, eng.x, I, plate_at(eng, t_end))
         if ti.static(eng.scene.integrator == "verlet"):
             v_half = eng.v[I]
-            x0 = x1 - dt * v_half  # the step's start, reconstructed
-            v0 = v_half - half_dt * less_friction(eng, I, f0)
-            v1 = v_half + half_dt * less_friction(eng, I, f1)  # second half kick
-            stick_slip(eng, I, x0, v0, x1, v1, f0, f1, dt, threshold, t_now)
+            x0 = x1 - sp.dt * v_half  # the step's start, reconstructed
+            v0 = v_half - sp.half_dt * less_friction(eng, I, f0)
+            v1 = v_half + sp.half_dt * less_friction(eng, I, f1)  # second half kick
+            stick_slip(eng, I, x0, v0, x1, v1, f0, f1, sp)
         else:
             stick_slip(
                 eng,
@@ -293,9 +295,7 @@ def run_pass(
                 eng.v[I],
                 f0,
                 f1,
-                dt,
-                threshold,
-                t_now,
+                sp,
             )
     elif ti.static(eng.passes[p] == "shifts"):
         # Blocks that stuck move to their turning points (shift is zero elsewhere);
@@ -312,24 +312,24 @@ def run_pass(
         f0 = start_acceleration(eng, I, v0, eng.force[I])
         eng.acc_x[I] = v0
         eng.acc_v[I] = f0
-        eng.stage_a[I] = ti.select(slipping, x0 + half_dt * v0, x0)
-        eng.stage_w[I] = v0 + half_dt * f0
+        eng.stage_a[I] = ti.select(slipping, x0 + sp.half_dt * v0, x0)
+        eng.stage_w[I] = v0 + sp.half_dt * f0
     elif ti.static(eng.passes[p] == "rk_stage2"):
         k_v = stage_acceleration(eng, eng.stage_a, I, plate_at(eng, t_half))
         x0 = eng.x[I]
         w = eng.stage_w[I]
         eng.acc_x[I] = eng.acc_x[I] + 2 * w
         eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
-        eng.stage_b[I] = ti.select(slipping, x0 + half_dt * w, x0)
-        eng.stage_w[I] = eng.v[I] + half_dt * k_v
+        eng.stage_b[I] = ti.select(slipping, x0 + sp.half_dt * w, x0)
+        eng.stage_w[I] = eng.v[I] + sp.half_dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage3"):
         k_v = stage_acceleration(eng, eng.stage_b, I, plate_at(eng, t_half))
         x0 = eng.x[I]
         w = eng.stage_w[I]
         eng.acc_x[I] = eng.acc_x[I] + 2 * w
         eng.acc_v[I] = eng.acc_v[I] + 2 * k_v
-        eng.stage_a[I] = ti.select(slipping, x0 + dt * w, x0)
-        eng.stage_w[I] = eng.v[I] + dt * k_v
+        eng.stage_a[I] = ti.select(slipping, x0 + sp.dt * w, x0)
+        eng.stage_w[I] = eng.v[I] + sp.dt * k_v
     elif ti.static(eng.passes[p] == "rk_stage4"):
         k_v = stage_acceleration(eng, eng.stage_a, I, plate_at(eng, t_end))
         x0 = eng.x[I]
@@ -337,5 +337,5 @@ def run_pass(
         w = eng.stage_w[I]
         eng.stage_b[I] = x0  # the step's start, kept for the rules pass
         eng.stage_w[I] = v0
-        eng.x[I] = ti.select(slipping, x0 + sixth_dt * (eng.acc_x[I] + w), x0)
-        eng.v[I] = ti.select(slipping, v0 + sixth_dt * (eng.acc_v[I] + k_v), v0)
+        eng.x[I] = ti.select(slipping, x0 + sp.sixth_dt * (eng.acc_x[I] + w), x0)
+        eng.v[I] = ti.select(slipping, v0 + sp.sixth_dt * (eng.acc_v[I] + k_v), v0)

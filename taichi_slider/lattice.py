@@ -10,19 +10,48 @@ from __future__ import annotations
 import numpy as np
 
 
-def _neighbours(x: np.ndarray, axis: int, step: int, bc: str) -> np.ndarray:
-    """``nb[..., i, ...] = x[..., i + step, ...]`` along ``axis``, with the boundary.
+def edge(ndim: int, axis: int, step: int) -> tuple:
+    """Index of the blocks at the edge that ``step`` (+-1) along ``axis`` points out of."""
+    index: list[slice | int] = [slice(None)] * ndim
+    index[axis] = -1 if step == 1 else 0
+    return tuple(index)
+
+
+def neighbours(x: np.ndarray, axis: int, step: int, bc: str, beyond=None) -> np.ndarray:
+    """``nb[..., i, ...] = x[..., i + step, ...]`` along ``axis``, with the boundary:
+    the one definition of the boundaries (docs/MODEL.md) that every module uses.
 
     Beyond a fixed edge the neighbour is the virtual block at ``X = 0``; beyond a
     free edge it is the block itself (a spring of zero length: no force, no energy).
+    ``beyond``, if given, is put beyond a fixed or free edge instead (a marker, for
+    tables of indices or labels).
     """
-    if bc == "periodic":
-        return np.roll(x, -step, axis=axis)
     nb = np.roll(x, -step, axis=axis)
-    edge: list[slice | int] = [slice(None)] * x.ndim
-    edge[axis] = -1 if step == 1 else 0
-    nb[tuple(edge)] = 0.0 if bc == "fixed" else x[tuple(edge)]
+    if bc == "periodic":
+        return nb
+    at = edge(x.ndim, axis, step)
+    if beyond is not None:
+        nb[at] = beyond
+    else:
+        nb[at] = 0.0 if bc == "fixed" else x[at]
     return nb
+
+
+def neighbour_table(dim: int, size: int, bc: str, wall: int = -1, none: int = -2):
+    """Neighbours of every block (flat, row-major index), shape ``(N, 2*dim)``.
+
+    Entries are block indices, ``wall`` beyond a fixed edge and ``none`` beyond a
+    free one; on a periodic lattice of size 1 or 2 a block can be its own or its
+    neighbour's neighbour twice, as in the force of eq. 7.
+    """
+    index = np.arange(size**dim).reshape((size,) * dim)
+    marker = wall if bc == "fixed" else none
+    columns = [
+        neighbours(index, axis, step, bc, beyond=marker).reshape(-1)
+        for axis in range(dim)
+        for step in (-1, 1)
+    ]
+    return np.stack(columns, axis=1)
 
 
 def force(x: np.ndarray, bc: str, dim: int) -> np.ndarray:
@@ -45,7 +74,7 @@ def force(x: np.ndarray, bc: str, dim: int) -> np.ndarray:
     f = np.zeros_like(x)
     for axis in range(1, dim + 1):
         for step in (-1, 1):
-            f = f + (_neighbours(x, axis, step, bc) - x)
+            f = f + (neighbours(x, axis, step, bc) - x)
     return f
 
 
@@ -66,13 +95,11 @@ def block_energy(x: np.ndarray, v: np.ndarray, bc: str, dim: int) -> np.ndarray:
     e = 0.5 * v * v
     for axis in range(1, dim + 1):
         for step in (-1, 1):
-            nb = _neighbours(x, axis, step, bc)
+            nb = neighbours(x, axis, step, bc)
             dx = nb - x
             share = np.full(x.shape, 0.25)
             if bc == "fixed":
-                edge: list[slice | int] = [slice(None)] * x.ndim
-                edge[axis] = -1 if step == 1 else 0
-                share[tuple(edge)] = 0.5
+                share[edge(x.ndim, axis, step)] = 0.5
             e = e + share * dx * dx
     return e
 

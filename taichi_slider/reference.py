@@ -17,19 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .formulas import hermite
 from .initial import NUMPY_DTYPES, State, initial_state
 from .lattice import force, plate_force, scene_energy
 from .scene import Scene
-
-
-def hermite(s, x0, v0, x1, v1, dt):
-    """Cubic Hermite interpolant of a step at fraction ``s`` in [0, 1]."""
-    one_minus = 1 - s
-    h00 = (1 + 2 * s) * one_minus * one_minus
-    h10 = s * one_minus * one_minus
-    h01 = s * s * (3 - 2 * s)
-    h11 = s * s * (s - 1)
-    return h00 * x0 + h10 * dt * v0 + h01 * x1 + h11 * dt * v1
 
 
 def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from ..lattice import _neighbours, block_energy
+from ..lattice import block_energy, neighbours
 from .clusters import label_lattice
 
 
@@ -25,12 +25,10 @@ def cluster_energies(x, v, slipping, bc: str, dim: int) -> list[dict[int, float]
         # Half of each spring between a cluster block and a stuck neighbour.
         for axis in range(dim):
             for step in (-1, 1):
-                nb_x = _neighbours(x[r : r + 1], axis + 1, step, bc)[0]
-                nb_lab = _neighbours(labels[None].astype(float), axis + 1, step, bc)[0]
-                if bc != "periodic":
-                    edge: list[slice | int] = [slice(None)] * dim
-                    edge[axis] = -1 if step == 1 else 0
-                    nb_lab[tuple(edge)] = -1  # walls are not stuck blocks
+                nb_x = neighbours(x[r : r + 1], axis + 1, step, bc)[0]
+                # Beyond an edge: -1 (walls are not stuck blocks).
+                lab = labels[None].astype(float)
+                nb_lab = neighbours(lab, axis + 1, step, bc, beyond=-1)[0]
                 stuck_nb = (labels > 0) & (nb_lab == 0)
                 half = 0.25 * (nb_x - x[r]) ** 2
                 sums += np.bincount(
