@@ -40,17 +40,16 @@ none), on whatever machine runs this: compare ratios, not absolute figures.
 import argparse
 import json
 import math
-import os
 import platform
 import sys
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
+from common import Stopwatch, machine
 
 import taichi_slider as ts
-from taichi_slider.observe.steady import late_stuck_fraction, transient_length
+from taichi_slider.observe.steady import transient_length
 from taichi_slider.run import AccuracyWarning
 
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
@@ -78,7 +77,7 @@ def random_start(args, integrator, dtype, dt):
         warnings.simplefilter("ignore", AccuracyWarning)
         run = ts.simulate(scene)
     t = run.t
-    cs_f = late_stuck_fraction(t, run.stuck_fraction)
+    cs_f = run.cs_f
     trans = np.array([transient_length(t, s, c) for s, c in zip(run.stuck_fraction, cs_f)])
     return {
         "integrator": integrator,
@@ -123,9 +122,9 @@ def mode_errors(args, integrator, dtype, ladder):
         error, done, seconds = 0.0, 0, 0.0
         while done < steps:
             n = min(chunk, steps - done)
-            t0 = time.perf_counter()
-            engine.advance(n)
-            seconds += time.perf_counter() - t0
+            with Stopwatch() as watch:
+                engine.advance(n)
+            seconds += watch.seconds
             done += n
             final = engine.get_state()
             q = float(final.x[0] @ shape) / norm  # modal amplitude, from 1
@@ -201,12 +200,10 @@ def pareto(rows, key):
 
 
 def plot(rows, modes, path):
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig = Figure(figsize=(11, 4.4))
+    axes = fig.subplots(1, 2)
     styles = {
         ("verlet", "f64"): ("C0", "o-"),
         ("verlet", "f32"): ("C0", "s--"),
@@ -298,7 +295,6 @@ def plot(rows, modes, path):
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130, metadata={"Software": "bench/accuracy.py"})
-    plt.close(fig)
 
 
 def fmt_diff(row, key, digits):
@@ -416,8 +412,7 @@ def report(args, rows, modes):
         args.json.write_text(
             json.dumps(
                 {
-                    "machine": getattr(args, "machine", None)
-                    or f"{platform.machine()} {os.cpu_count()} cpus, {platform.processor()}",
+                    "machine": getattr(args, "machine", None) or machine(),
                     "python": platform.python_version(),
                     "quick": args.quick,
                     "random_start": rows,

@@ -10,10 +10,9 @@ the same time steps (``--naive``; slow: numpy).
 """
 
 import argparse
-import platform
-import time
 
 import numpy as np
+from common import Stopwatch, machine
 
 import taichi_slider as ts
 from taichi_slider.reference import ReferenceEngine
@@ -27,10 +26,7 @@ def main():
     parser.add_argument("--realizations", type=int, default=2)
     args = parser.parse_args()
     arch = ts.init("cpu")
-    print(
-        f"# {platform.machine()}, {platform.processor() or '?'}, arch={arch}, "
-        f"taichi-slider {ts.__version__}"
-    )
+    print(f"# {machine()}, arch={arch}, taichi-slider {ts.__version__}")
     print(f"# 1D N={args.size} periodic mu=2 T={args.t_end:g} R={args.realizations}")
     print("| scheme | dt | energy change | final stuck fraction | M block-updates/s |")
     print("| --- | --- | --- | --- | --- |")
@@ -56,9 +52,9 @@ def main():
             if args.naive:
                 ref = ReferenceEngine(scene, stick_rule="naive")
                 e0 = ref.energy()
-                t0 = time.perf_counter()
-                ref.step(scene.n_steps)
-                wall = time.perf_counter() - t0
+                with Stopwatch() as watch:
+                    ref.step(scene.n_steps)
+                wall = watch.seconds
                 change = np.max(np.abs(ref.energy() / e0 - 1))
                 speed = scene.realizations * scene.n_blocks * scene.n_steps / wall / 1e6
                 print(

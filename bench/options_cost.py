@@ -17,7 +17,10 @@ import argparse
 import json
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
+
+from common import interleaved
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,10 +83,14 @@ def main(argv=None):
     print("| scene | baseline | this tree | ratio |")
     print("| --- | --- | --- | --- |")
     for name, kw in SCENES.items():
-        base, here = 0.0, 0.0
-        for _ in range(args.repeats):
-            base = max(base, rate(args.baseline, kw, args.seconds))
-            here = max(here, rate(ROOT, kw, args.seconds))
+        rounds = interleaved(
+            {
+                "baseline": partial(rate, args.baseline, kw, args.seconds),
+                "here": partial(rate, ROOT, kw, args.seconds),
+            },
+            args.repeats,
+        )
+        base, here = max(rounds["baseline"]), max(rounds["here"])
         print(
             f"| {name} | {base / 1e6:.0f} | {here / 1e6:.0f} | {here / base:.2f} |",
             flush=True,

@@ -24,15 +24,14 @@ compilation excluded.  Needs ``pip install numba`` for the numba column.
 
 import argparse
 import json
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import Stopwatch, machine_info
 
 import taichi_slider as ts
 from taichi_slider.reference import ReferenceEngine
@@ -48,15 +47,15 @@ SMALL = ("1D 4096 x 25", "2D 64x64 x 25")
 
 def best_rate(step, updates_per_step, seconds, repeats):
     """Best block-updates/s of ``step(n)`` over ``repeats`` timings of ~``seconds``."""
-    t0 = time.perf_counter()
-    step(1)
-    one = max(time.perf_counter() - t0, 1e-6)
+    with Stopwatch() as watch:
+        step(1)
+    one = max(watch.seconds, 1e-6)
     n = max(1, int(seconds / one))
     best = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        step(n)
-        best = max(best, n * updates_per_step / (time.perf_counter() - t0))
+        with Stopwatch() as watch:
+            step(n)
+        best = max(best, n * updates_per_step / watch.seconds)
     return best
 
 
@@ -69,9 +68,9 @@ def copy_bandwidth(repeats=5):
     b = np.empty_like(a)
     numpy_best = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        np.copyto(b, a)
-        numpy_best = max(numpy_best, 2 * a.nbytes / (time.perf_counter() - t0))
+        with Stopwatch() as watch:
+            np.copyto(b, a)
+        numpy_best = max(numpy_best, 2 * a.nbytes / watch.seconds)
     del a, b
     src = ti.field(ti.f64, n)
     dst = ti.field(ti.f64, n)
@@ -91,10 +90,10 @@ def copy_bandwidth(repeats=5):
     ti.sync()
     taichi_best = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        copy()
-        ti.sync()
-        taichi_best = max(taichi_best, 2 * 8 * n / (time.perf_counter() - t0))
+        with Stopwatch() as watch:
+            copy()
+            ti.sync()
+        taichi_best = max(taichi_best, 2 * 8 * n / watch.seconds)
     return {"numpy_copy": numpy_best, "taichi_copy": taichi_best}
 
 
@@ -126,17 +125,7 @@ def main():
     import taichi as ti
 
     threads = ti.lang.impl.current_cfg().cpu_max_num_threads
-    info = {
-        "machine": f"{platform.machine()} {os.cpu_count()} cpus, "
-        f"{platform.processor() or 'cpu'}",
-        "arch": arch,
-        "taichi_threads": threads,
-        "python": platform.python_version(),
-        "taichi": ".".join(map(str, ti.__version__)),
-        "numpy": np.__version__,
-        "numba": numba_version,
-        "taichi_slider": ts.__version__,
-    }
+    info = machine_info(arch=arch, taichi_threads=threads, numba=numba_version)
     bandwidth = copy_bandwidth()
     limit_bytes = max(bandwidth.values())
     print(f"# {info}")

@@ -21,10 +21,10 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
+from taichi_slider import paper
 from taichi_slider.observe import (
     ClusterLifetimes,
     cluster_sizes,
-    late_stuck_fraction,
     mean_cluster_size,
 )
 
@@ -61,12 +61,11 @@ def main(argv=None):
         seed=0,
         record_interval=5.0,
     )
-    plt = figcommon.pyplot()
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    fig, axes = paper.figure(2, 3, figsize=(15, 8))
     data, rows = {}, []
 
     def row(kind, value, run, **extra):
-        cs = late_stuck_fraction(run.t, run.stuck_fraction)
+        cs = run.cs_f
         r = dict(
             sweep=kind,
             value=value,
@@ -175,7 +174,7 @@ def main(argv=None):
     axes[1, 2].legend(fontsize=7)
     fig.suptitle(f"1D {size} periodic, mu = 2, verlet dt = 0.05, {reps} realizations")
     fig.tight_layout()
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "extensions",

@@ -10,6 +10,7 @@ Cs settles near 0.76 over a wide range of mu.
 import figcommon
 
 import taichi_slider as ts
+from taichi_slider import paper
 
 
 def main():
@@ -31,8 +32,7 @@ def main():
             2000,
             ts.UntilSteady(window=2000, tolerance=0.01, t_cap=5e4),
         )
-    plt = figcommon.pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = paper.figure(figsize=(6.4, 4.2))
     scenes = [
         ts.Scene(
             dim=2,
@@ -47,7 +47,7 @@ def main():
         )
         for mu in mus
     ]
-    data, rows = figcommon.transient_curves(ax, scenes, until, args.progress)
+    data, rows = paper.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
     ax.axhline(0.76, color="k", ls="--", lw=1, label="paper: about 0.76")
     ax.set_xscale("log")
@@ -55,7 +55,7 @@ def main():
     ax.set_ylabel("stuck fraction Cs")
     ax.set_title(f"2D, {size}x{size}, {reps} realizations (Fig. 11)")
     ax.legend(fontsize=8)
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "fig11_transient_2d",

@@ -10,6 +10,7 @@ The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
 import figcommon
 
 import taichi_slider as ts
+from taichi_slider import paper
 
 
 def main():
@@ -31,8 +32,7 @@ def main():
             2000,
             ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5),
         )
-    plt = figcommon.pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = paper.figure(figsize=(6.4, 4.2))
     scenes = [
         ts.Scene(
             dim=1,
@@ -47,14 +47,14 @@ def main():
         )
         for mu in mus
     ]
-    data, rows = figcommon.transient_curves(ax, scenes, until, args.progress)
+    data, rows = paper.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
     ax.set_xscale("log")
     ax.set_xlabel("T")
     ax.set_ylabel("stuck fraction Cs")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 2)")
     ax.legend()
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "fig2_transient",

@@ -12,6 +12,7 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
+from taichi_slider import paper
 
 
 def main():
@@ -46,7 +47,6 @@ def main():
         )
         run = ts.simulate(scene, until_steady=until, progress=args.progress)
         steady = run.info["steady"]
-        final = run.stuck_fraction[:, -1]
         rows.append(
             dict(
                 mu=mu,
@@ -54,12 +54,8 @@ def main():
                 cap_hit=steady["cap_hit"],
                 t_steady=steady["t_steady"],
                 t_final=run.t[-1],
-                cs_f=steady["stuck_fraction_mean"]
-                if steady["reached"]
-                else float(final.mean()),
-                cs_f_std=steady["stuck_fraction_std"]
-                if steady["reached"]
-                else float(final.std()),
+                cs_f=float(run.cs_f.mean()),
+                cs_f_std=float(run.cs_f.std()),
                 energy_change=run.energy_relative_change,
                 wall_seconds=round(run.wall_seconds, 1),
             )
@@ -69,8 +65,7 @@ def main():
     cs = np.array([r["cs_f"] for r in rows], float)
     err = np.array([r["cs_f_std"] for r in rows], float)
     capped = np.array([r["cap_hit"] for r in rows])
-    plt = figcommon.pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    fig, ax = paper.figure(figsize=(6.0, 4.0))
     ax.errorbar(
         mu[~capped],
         cs[~capped],
@@ -94,7 +89,7 @@ def main():
     ax.set_ylabel("steady stuck fraction Cs_f")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 3)")
     ax.legend()
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "fig3_steady_vs_mu",

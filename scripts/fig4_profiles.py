@@ -12,6 +12,7 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
+from taichi_slider import paper
 from taichi_slider.lattice import block_energy
 from taichi_slider.observe import label_lattice
 
@@ -25,8 +26,7 @@ def main():
         if args.quick
         else ts.UntilSteady(window=2000, tolerance=0.02, t_cap=1e5)
     )
-    plt = figcommon.pyplot()
-    fig, axes = plt.subplots(2, len(mus), figsize=(10, 5.2), sharex=True)
+    fig, axes = paper.figure(2, len(mus), figsize=(10, 5.2), sharex=True)
     data, rows = {}, []
     for col, mu in enumerate(mus):
         scene = ts.Scene(
@@ -40,7 +40,7 @@ def main():
             seed=4,
             record_interval=5,
         )
-        run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
+        run = paper.steady_run(scene, until, args.cache, progress=args.progress)
         x, v, slipping = run.state.x, run.state.v, run.state.slipping
         energy = block_energy(x, v, "periodic", 1)[0]
         labels, k = label_lattice(slipping[0], "periodic")
@@ -73,7 +73,7 @@ def main():
     axes[1, 0].set_ylabel("V_i")
     for ax in axes[1]:
         ax.set_xlabel("block i")
-    figcommon.save(
+    paper.save(
         fig, args.out_dir, "fig4_profiles", data, rows, {"until_steady": until.__dict__}
     )
 

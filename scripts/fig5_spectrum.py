@@ -14,6 +14,7 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
+from taichi_slider import paper
 from taichi_slider.observe import label_lattice, mode_frequencies, velocity_spectrum
 
 
@@ -37,7 +38,7 @@ def main():
         seed=6,
         record_interval=5,
     )
-    run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
+    run = paper.steady_run(scene, until, args.cache, progress=args.progress)
     clusters = []  # (size, realization, second block)
     for r in range(reps):
         labels, _ = label_lattice(run.state.slipping[r], "periodic")
@@ -54,8 +55,7 @@ def main():
         engine.advance(every)
         v = engine.get_state().v
         series[s] = [v[r, k] for _, r, k in chosen]
-    plt = figcommon.pyplot()
-    fig, axes = plt.subplots(1, len(chosen), figsize=(10, 3.8))
+    fig, axes = paper.figure(1, len(chosen), figsize=(10, 3.8))
     data, rows = {}, []
     for ax, (n, r, k), column in zip(axes, chosen, series.T):
         omega, power = velocity_spectrum(column, every * scene.dt)
@@ -82,7 +82,7 @@ def main():
         data[f"omega_n{n}"], data[f"power_n{n}"] = omega, power
         print(rows[-1], flush=True)
     axes[0].set_ylabel("power spectral density of V")
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "fig5_spectrum",

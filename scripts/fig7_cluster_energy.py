@@ -11,21 +11,22 @@ E_cl = (n+1)/(16 sin^2(pi/(2(n+1)))), which tends to n^3/(4 pi^2).
 
 import figcommon
 import numpy as np
-from fig6_central_energy import FULL, QUICK, cluster_samples, energy_panel
 
 import taichi_slider as ts
+from taichi_slider import paper
 from taichi_slider.observe import e_cl_theory
 
 
 def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
-    config = QUICK if args.quick else FULL
+    config = paper.CLUSTER_ENERGY_QUICK if args.quick else paper.CLUSTER_ENERGY_FULL
     mus = [4.0, 8.0] if args.quick else [4, 8, 16, 32]
-    samples = cluster_samples(args, config, mus, window=0.05)
-    plt = figcommon.pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    data, rows = energy_panel(
+    samples = paper.cluster_samples(
+        config, mus, window=0.05, cache_dir=args.cache, progress=args.progress
+    )
+    fig, ax = paper.figure(figsize=(6.0, 4.2))
+    data, rows = paper.energy_panel(
         ax, samples, "cl", e_cl_theory, power=3, n_min=2, equation="eq19"
     )
     ax.axhline(1 / (4 * np.pi**2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
@@ -33,7 +34,7 @@ def main():
     ax.set_ylabel("E_cl / (n+1)^3")
     ax.set_title("cluster energy (Fig. 7)")
     ax.legend(fontsize=8)
-    figcommon.save(fig, args.out_dir, "fig7_cluster_energy", data, rows, config)
+    paper.save(fig, args.out_dir, "fig7_cluster_energy", data, rows, config)
 
 
 if __name__ == "__main__":

@@ -13,51 +13,19 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider.observe import cluster_sizes, mean_cluster_size, size_distribution
-
-FULL = dict(
-    size=4096,
-    realizations=25,
-    mus=[0.5, 1, 2, 4],
-    until=dict(window=2000, tolerance=0.01, t_cap=1e5),
-)
-QUICK = dict(
-    size=512,
-    realizations=4,
-    mus=[1, 2, 4],
-    until=dict(window=300, tolerance=0.03, t_cap=3000),
-)
-
-
-def steady_sizes(args, config, mus=None):
-    """Cluster sizes of the final (steady) states, per mu; with run information."""
-    until = ts.UntilSteady(**config["until"])
-    out = []
-    for mu in mus or config["mus"]:
-        scene = ts.Scene(
-            dim=1,
-            size=config["size"],
-            bc="periodic",
-            mu=mu,
-            dt=0.05,
-            t_end=1000,
-            realizations=config["realizations"],
-            seed=5,
-            record_interval=5,
-        )
-        run = figcommon.steady_run(scene, until, args.cache, progress=args.progress)
-        out.append((mu, cluster_sizes(run.state.slipping, "periodic"), run))
-    return out
+from taichi_slider import paper
+from taichi_slider.observe import mean_cluster_size, size_distribution
 
 
 def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
-    config = QUICK if args.quick else FULL
-    plt = figcommon.pyplot()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True)
+    config = paper.CLUSTER_SIZES_QUICK if args.quick else paper.CLUSTER_SIZES_FULL
+    fig, (top, bottom) = paper.figure(2, 1, figsize=(6.4, 6.4), sharex=True)
     data, rows = {}, []
-    for mu, sizes, run in steady_sizes(args, config):
+    for mu, sizes, run in paper.steady_sizes(
+        config, cache_dir=args.cache, progress=args.progress
+    ):
         n, clusters, blocks = size_distribution(sizes)
         top.plot(n, blocks, label=f"mu = {mu:g}")
         bottom.plot(n, clusters, label=f"mu = {mu:g}")
@@ -85,7 +53,7 @@ def main():
         "(Fig. 8), per realization"
     )
     top.legend()
-    figcommon.save(fig, args.out_dir, "fig8_cluster_sizes", data, rows, config)
+    paper.save(fig, args.out_dir, "fig8_cluster_sizes", data, rows, config)
 
 
 if __name__ == "__main__":

@@ -10,18 +10,20 @@ n-bar ~ mu^0.53, theory (eq. 23) mu^0.5.
 
 import figcommon
 import numpy as np
-from fig8_cluster_sizes import FULL, QUICK, steady_sizes
 
 import taichi_slider as ts
+from taichi_slider import paper
 
 
 def main():
     args = figcommon.parser(__doc__).parse_args()
     ts.init(args.arch)
-    config = QUICK if args.quick else FULL
+    config = paper.CLUSTER_SIZES_QUICK if args.quick else paper.CLUSTER_SIZES_FULL
     mus = config["mus"] if args.quick else config["mus"] + [8, 16]
     rows = []
-    for mu, sizes, run in steady_sizes(args, config, mus):
+    for mu, sizes, run in paper.steady_sizes(
+        config, mus, cache_dir=args.cache, progress=args.progress
+    ):
         flat = np.concatenate(sizes)
         rows.append(
             dict(
@@ -38,8 +40,7 @@ def main():
     nbar_b = np.array([r["mean_size_by_blocks"] for r in rows])
     slope, intercept = np.polyfit(np.log(mu), np.log(nbar), 1)
     slope_b, intercept_b = np.polyfit(np.log(mu), np.log(nbar_b), 1)
-    plt = figcommon.pyplot()
-    fig, ax = plt.subplots(figsize=(5.6, 4.2))
+    fig, ax = paper.figure(figsize=(5.6, 4.2))
     grid = np.geomspace(mu.min(), mu.max(), 50)
     ax.loglog(mu, nbar, "o", label=f"mean over clusters: slope {slope:.2f}")
     ax.loglog(grid, np.exp(intercept) * grid**slope, "C0-", lw=1)
@@ -57,7 +58,7 @@ def main():
     ax.set_title("1D steady state (Fig. 9); paper: slope 0.53")
     ax.legend(fontsize=8)
     print(f"fitted slope {slope:.3f} (clusters), {slope_b:.3f} (block-weighted)")
-    figcommon.save(
+    paper.save(
         fig,
         args.out_dir,
         "fig9_mean_cluster_size",

@@ -238,8 +238,8 @@ def transient_curves(
                 t_final=run.t[-1],
                 steady=steady["reached"],
                 t_steady=steady["t_steady"],
-                cs_f=steady["stuck_fraction_mean"],
-                cs_f_std=steady["stuck_fraction_std"],
+                cs_f=float(run.cs_f.mean()),
+                cs_f_std=float(run.cs_f.std()),
                 wall_seconds=round(run.wall_seconds, 1),
             )
         )

@@ -135,14 +135,37 @@ class Run:
         with np.errstate(divide="ignore", invalid="ignore"):
             return float(np.max(np.abs(self.energy / self.energy[:, :1] - 1)))
 
+    @property
+    def cs_f(self) -> np.ndarray:
+        """``Cs_f`` per realization, shape (R,): from the steady time on where the
+        run's steady-state criterion held, else over the last quarter of the record
+        (:func:`taichi_slider.observe.steady_stuck_fraction`, the one definition)."""
+        from .observe.steady import steady_stuck_fraction
+
+        return steady_stuck_fraction(self.t, self.stuck_fraction, self._t_steady)
+
+    @property
+    def _t_steady(self) -> float | None:
+        steady = self.info.get("steady") or {}
+        return steady.get("t_steady") if steady.get("reached") else None
+
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` content."""
         final = self.stuck_fraction[:, -1]
+        cs_f = self.cs_f
+        t_steady = self._t_steady
         return {
             "scene": self.scene.to_dict(),
             "version": self.info.get("version", _version()),
             "stuck_fraction_final_mean": float(final.mean()),
             "stuck_fraction_final_std": float(final.std()),
+            "cs_f_mean": float(cs_f.mean()),
+            "cs_f_std": float(cs_f.std()),
+            "cs_f_from": (
+                f"steady state, T >= {t_steady:g}"
+                if t_steady is not None
+                else "last quarter of the record"
+            ),
             "energy_relative_change": self.energy_relative_change,
             "energy_relative_excursion": self.energy_relative_excursion,
             "energy_initial_mean": float(self.energy[:, 0].mean()),
@@ -240,6 +263,9 @@ class Run:
             "version",
             "stuck_fraction_final_mean",
             "stuck_fraction_final_std",
+            "cs_f_mean",
+            "cs_f_std",
+            "cs_f_from",
             "energy_relative_change",
             "energy_relative_excursion",
             "energy_initial_mean",

@@ -373,15 +373,14 @@ def _finished_point_problem(done: Path, scene: Scene) -> str | None:
 def point_row(point: Point, run: Run) -> dict:
     """The table row of a finished point."""
     from .observe import cluster_sizes, mean_cluster_size
-    from .observe.steady import late_stuck_fraction, transient_length
+    from .observe.steady import transient_length
 
     steady = run.info.get("steady")
+    per = run.cs_f
+    cs_mean, cs_std = float(per.mean()), float(per.std())
     if steady and steady.get("reached"):
-        cs_mean, cs_std = steady["stuck_fraction_mean"], steady["stuck_fraction_std"]
         transient = steady["t_steady"]
     else:
-        per = late_stuck_fraction(run.t, run.stuck_fraction)
-        cs_mean, cs_std = float(per.mean()), float(per.std())
         lengths = [
             transient_length(run.t, s, level) for s, level in zip(run.stuck_fraction, per)
         ]
@@ -811,7 +810,8 @@ def power_law(x, y) -> dict | None:
 
 def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     """``Cs_f`` and mean cluster size against the first numeric swept field
-    (``mu`` when swept), one line per combination of the others."""
+    (``mu`` when swept), one line per combination of the others; returns the power
+    laws fitted to the cluster sizes.  Matplotlib's object API: no backend is set."""
     numeric = [
         n
         for n in sweep.names
@@ -827,72 +827,77 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     groups: dict = {}
     for row in rows:
         groups.setdefault(tuple(row.get(n) for n in others), []).append(row)
-    plt: Any
+    lines = [_group_line(group, x_name, others, values) for values, group in groups.items()]
+    fits = {line["label"] or "all": line["fit"] for line in lines}
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
     except ImportError:
         print("(install matplotlib for the sweep's plots)", file=sys.stderr)
-        plt = None
-    fits = {}
-    figs = {}
-    if plt is not None:
-        figs = {
-            "cs_f": plt.subplots(figsize=(5.5, 4)),
-            "cluster_size": plt.subplots(figsize=(5.5, 4)),
-        }
-    for label_values, group in groups.items():
-        group = sorted(group, key=lambda r: r[x_name])
-        x = np.array([r[x_name] for r in group], dtype=float)
-        cs = np.array([r["cs_f_mean"] for r in group])
-        cs_std = np.array([r["cs_f_std"] for r in group])
-        size = np.array([r["mean_cluster_size"] for r in group])
-        label = ", ".join(f"{n} = {v}" for n, v in zip(others, label_values)) or None
-        fit = power_law(x, size)
-        fits[label or "all"] = fit
-        if plt is None:
-            continue
-        ax = figs["cs_f"][1]
-        ax.errorbar(x, cs, cs_std, fmt="o-", capsize=3, label=label)
-        ax = figs["cluster_size"][1]
-        (line,) = ax.plot(x, size, "o", label=label)
+        return fits
+    _plot_cs_f(Figure(figsize=(5.5, 4)), lines, x_name).savefig(out / "cs_f.png", dpi=120)
+    _plot_sizes(Figure(figsize=(5.5, 4)), lines, x_name).savefig(
+        out / "cluster_size.png", dpi=120
+    )
+    return fits
+
+
+def _group_line(group: list[dict], x_name: str, others: list[str], values) -> dict:
+    """One line of the plots: x, Cs_f (mean, std), cluster size, label and fit."""
+    group = sorted(group, key=lambda r: r[x_name])
+    x = np.array([r[x_name] for r in group], dtype=float)
+    size = np.array([r["mean_cluster_size"] for r in group])
+    return {
+        "x": x,
+        "cs": np.array([r["cs_f_mean"] for r in group]),
+        "cs_std": np.array([r["cs_f_std"] for r in group]),
+        "size": size,
+        "label": ", ".join(f"{n} = {v}" for n, v in zip(others, values)) or None,
+        "fit": power_law(x, size),
+    }
+
+
+def _plot_cs_f(fig, lines: list[dict], x_name: str):
+    from matplotlib.ticker import NullFormatter
+
+    ax = fig.subplots()
+    for line in lines:
+        ax.errorbar(
+            line["x"], line["cs"], line["cs_std"], fmt="o-", capsize=3, label=line["label"]
+        )
+    ax.set(
+        xlabel=x_name,
+        ylabel="steady stuck fraction Cs_f (mean, std)",
+        xscale="log" if x_name == "mu" else "linear",
+    )
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    if len(lines) > 1:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _plot_sizes(fig, lines: list[dict], x_name: str):
+    from matplotlib.ticker import NullFormatter
+
+    ax = fig.subplots()
+    for line in lines:
+        x, fit = line["x"], line["fit"]
+        (points,) = ax.plot(x, line["size"], "o", label=line["label"])
         if fit:
             grid = np.geomspace(x[x > 0].min(), x.max(), 50)
             ax.plot(
                 grid,
                 fit["prefactor"] * grid ** fit["exponent"],
                 "-",
-                color=line.get_color(),
+                color=points.get_color(),
                 label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}",
             )
-    if plt is not None:
-        from matplotlib.ticker import NullFormatter
-
-        for _, ax in figs.values():
-            ax.xaxis.set_minor_formatter(NullFormatter())
-        fig, ax = figs["cs_f"]
-        ax.set(
-            xlabel=x_name,
-            ylabel="steady stuck fraction Cs_f (mean, std)",
-            xscale="log" if x_name == "mu" else "linear",
-        )
-        if len(groups) > 1:
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "cs_f.png", dpi=120)
-        fig, ax = figs["cluster_size"]
-        ax.set(
-            xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log", yscale="log"
-        )
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "cluster_size.png", dpi=120)
-        for fig, _ in figs.values():
-            plt.close(fig)
-    return fits
+    ax.set(xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log", yscale="log")
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
 
 
 __all__ = [

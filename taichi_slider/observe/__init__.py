@@ -23,6 +23,7 @@ from .steady import (
     detect_steady_state,
     flag_turnover,
     late_stuck_fraction,
+    steady_stuck_fraction,
     transient_length,
     window_drifts,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "mode_frequencies",
     "resolution",
     "size_distribution",
+    "steady_stuck_fraction",
     "transient_length",
     "velocity_spectrum",
     "window_drifts",

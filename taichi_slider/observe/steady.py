@@ -161,3 +161,36 @@ def late_stuck_fraction(
     t = np.asarray(t, dtype=float)
     late = t >= (1.0 - tail) * t[-1]
     return np.asarray(stuck_fraction, dtype=float)[:, late].mean(axis=1)
+
+
+def steady_stuck_fraction(
+    t: np.ndarray,
+    stuck_fraction: np.ndarray,
+    t_steady: float | None = None,
+    tail: float = 0.25,
+) -> np.ndarray:
+    """``Cs_f``, the steady stuck fraction, per realization: the one definition used
+    by ``summary.json``, the sweeps, the figure scripts and the benchmarks.
+
+    The mean of each realization's ``Cs(T)`` from ``t_steady`` on, where the run's
+    steady-state criterion held (``run.info["steady"]["t_steady"]``); otherwise the
+    mean over the last ``tail`` of the record (:func:`late_stuck_fraction`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (nT,)
+        Recorded times.
+    stuck_fraction : ndarray, shape (R, nT)
+    t_steady : float, optional
+        When the criterion held; None for a run not tested, or not steady.
+    tail : float
+        Fraction of the record averaged without ``t_steady``.
+
+    Returns
+    -------
+    ndarray, shape (R,)
+    """
+    if t_steady is None:
+        return late_stuck_fraction(t, stuck_fraction, tail)
+    t = np.asarray(t, dtype=float)
+    return np.asarray(stuck_fraction, dtype=float)[:, t >= t_steady].mean(axis=1)
