@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import os
 import platform
 import sys
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .checkpoint import Checkpointer
+from .checks import Checks
 from .initial import State
 from .outputs import (
     check_output,
@@ -345,27 +345,16 @@ class UntilSteady:
     turnover_tolerance: float = 0.1
 
     def __post_init__(self):
-        for name in ("window", "tolerance", "t_cap", "check_every", "turnover_tolerance"):
+        check = Checks("UntilSteady")
+        for name in ("window", "tolerance", "check_every", "turnover_tolerance"):
             value = getattr(self, name)
             if value is None and name == "check_every":
                 continue
-            if (
-                not isinstance(value, (int, float))
-                or isinstance(value, bool)
-                or math.isnan(value)
-            ):
-                raise ValueError(f"UntilSteady.{name} = {value!r}: must be a number")
-            object.__setattr__(self, name, float(value))
-        for name in ("window", "tolerance", "check_every", "turnover_tolerance"):
-            value = getattr(self, name)
-            if value is not None and not 0 < value < math.inf:
-                raise ValueError(
-                    f"UntilSteady.{name} = {value!r}: must be a finite number > 0"
-                )
-        if not self.t_cap > 0:
-            raise ValueError(
-                f"UntilSteady.t_cap = {self.t_cap!r}: must be > 0 (inf: no cap)"
-            )
+            object.__setattr__(self, name, check.number(name, value, above=0))
+        t_cap = check.number("t_cap", self.t_cap, finite=False)  # inf: no cap
+        object.__setattr__(
+            self, "t_cap", check.number("t_cap", t_cap, above=0, finite=False)
+        )
 
 
 class Recorder:

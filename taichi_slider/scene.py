@@ -16,13 +16,14 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
+from .checks import Checks, is_int, is_number
 from .methods import METHODS
 
 BOUNDARIES = ("periodic", "fixed", "free")
@@ -102,20 +103,10 @@ def from_fields(cls, data: Mapping[str, Any], what: str):
     return cls(**dict(data))
 
 
-def _fail(name: str, value: Any, allowed: str) -> NoReturn:
-    raise ValueError(f"Scene.{name} = {value!r}: {allowed}")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value: Any) -> bool:
-    return (
-        isinstance(value, (int, float))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
+_CHECKS = Checks("Scene")
+_fail = _CHECKS.fail
+_is_int = is_int
+_is_number = is_number
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from .checks import is_number
 from .outputs import (
     OutputError,
     check_output,
@@ -234,11 +235,7 @@ def _until(steady: Any, source: str) -> UntilSteady | None:
 
 def _interval(interval: Any, source: str) -> float | None:
     """``checkpoint_interval``: a finite time > 0, or None."""
-    if interval is not None and not (
-        isinstance(interval, (int, float))
-        and not isinstance(interval, bool)
-        and 0 < interval < math.inf
-    ):
+    if interval is not None and not (is_number(interval) and interval > 0):
         raise SweepError(
             f"{source}: [sweep] checkpoint_interval = {interval!r}: must "
             f"be a finite number > 0"

@@ -814,3 +814,34 @@ def test_sweep_on_a_tls_secured_scheduler(tmp_path):
         run_sweep(
             sweep, tmp_path / "out2", scheduler="tcp://127.0.0.1:9", security=security
         )
+
+
+# ---------------------------------------------------------------------- one validator
+@pytest.mark.parametrize(
+    "make,match",
+    [
+        (
+            lambda: __import__("taichi_slider").render.RenderSpec(times=[float("nan")]),
+            r"RenderSpec.times",
+        ),
+        (
+            lambda: __import__("taichi_slider").render.RenderSpec(realization=True),
+            r"RenderSpec.realization",
+        ),
+        (
+            lambda: __import__("taichi_slider").render.RenderSpec(fps=float("inf")),
+            r"RenderSpec.fps",
+        ),
+        (
+            lambda: __import__("taichi_slider").UntilSteady(window=float("nan")),
+            r"UntilSteady.window",
+        ),
+        (
+            lambda: __import__("taichi_slider").UntilSteady(window=5, t_cap=-1),
+            r"UntilSteady.t_cap",
+        ),
+    ],
+)
+def test_every_config_refuses_odd_numbers_with_one_message_form(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()

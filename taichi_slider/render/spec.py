@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..checks import Checks
 from ..scene import from_fields, read_toml
 from .paint import MODES
 from .writer import check_suffix, write_animation, write_png
@@ -16,8 +17,8 @@ from .writer import check_suffix, write_animation, write_png
 KINDS = ("auto", "spacetime", "panels", "animation", "steady")
 
 
-def _fail(name, value, allowed):
-    raise ValueError(f"RenderSpec.{name} = {value!r}: {allowed}")
+_CHECKS = Checks("RenderSpec")
+_fail = _CHECKS.fail
 
 
 @dataclass(frozen=True)
@@ -65,30 +66,19 @@ class RenderSpec:
     panel_columns: int = 3
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            _fail("kind", self.kind, f"allowed: {', '.join(KINDS)}")
-        if self.color not in MODES:
-            _fail("color", self.color, f"allowed: {', '.join(MODES)}")
+        check = _CHECKS
+        check.choice("kind", self.kind, KINDS)
+        check.choice("color", self.color, MODES)
         for name in ("columns", "frames", "panel_columns"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                _fail(name, value, "must be an integer >= 1")
-        if self.scale is not None and (not isinstance(self.scale, int) or self.scale < 1):
-            _fail("scale", self.scale, "must be an integer >= 1")
-        if not isinstance(self.realization, int) or self.realization < 0:
-            _fail("realization", self.realization, "must be an integer >= 0")
-        if not isinstance(self.fps, (int, float)) or not 0 < self.fps <= 120:
-            _fail("fps", self.fps, "must be in (0, 120]")
+            check.integer(name, getattr(self, name), minimum=1)
+        if self.scale is not None:
+            check.integer("scale", self.scale, minimum=1)
+        check.integer("realization", self.realization, minimum=0)
+        check.number("fps", self.fps, above=0, at_most=120)
         for name in ("times", "mu"):
             value = getattr(self, name)
             if value is not None:
-                if (
-                    not isinstance(value, (list, tuple))
-                    or not value
-                    or not all(isinstance(v, (int, float)) for v in value)
-                ):
-                    _fail(name, value, "must be a non-empty list of numbers")
-                object.__setattr__(self, name, [float(v) for v in value])
+                object.__setattr__(self, name, check.numbers(name, value))
         if self.times is not None and min(self.times) < 0:
             _fail("times", self.times, "must be >= 0")
         if self.mu is not None and min(self.mu) <= 0:
