@@ -48,7 +48,7 @@ def main():
                 continue  # keep it simple: skip runs through the seam
             clusters.append((idx.size, r, int(idx[1]) if idx.size > 1 else int(idx[0])))
     chosen = [min(clusters, key=lambda c: abs(c[0] - n)) for n in wanted]
-    engine = ts.Engine(scene, state=run.state)
+    engine = ts.make_engine(scene, state=run.state)
     every = 2  # steps between samples: 0.1 time units
     series = np.empty((samples, len(chosen)))
     for s in range(samples):

@@ -760,19 +760,18 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
     except ImportError:
         print("(install xarray, or taichi-slider[sweep], for results.nc)", file=sys.stderr)
         return False
-    numeric = list(COLUMNS)
     if sweep.axes:
         coords = {name: list(values) for name, values in sweep.axes.items()}
         shape = tuple(len(v) for v in coords.values())
-        data = {c: np.full(shape, np.nan) for c in numeric}
+        data = {c: np.full(shape, np.nan) for c in COLUMNS}
         for row in rows:
             index = tuple(coords[n].index(row[n]) for n in coords)
-            for c in numeric:
+            for c in COLUMNS:
                 data[c][index] = float(row[c])
-        dataset = xr.Dataset({c: (tuple(coords), data[c]) for c in numeric}, coords=coords)
+        dataset = xr.Dataset({c: (tuple(coords), data[c]) for c in COLUMNS}, coords=coords)
     else:
         dataset = xr.Dataset(
-            {c: ("point", np.array([float(r[c]) for r in rows])) for c in numeric},
+            {c: ("point", np.array([float(r[c]) for r in rows])) for c in COLUMNS},
             coords={
                 "point": [r["key"] for r in rows],
                 **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names},
