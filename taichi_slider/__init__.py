@@ -4,6 +4,7 @@ Importing the package has no side effects: call :func:`init` (or let
 :func:`simulate` do it) to start Taichi.
 """
 
+from .checkdt import check_dt
 from .engine import Engine
 from .initial import State, initial_state, mode_frequency, mode_shape
 from .methods import METHODS
@@ -29,6 +30,7 @@ __all__ = [
     "State",
     "UntilSteady",
     "__version__",
+    "check_dt",
     "init",
     "initial_state",
     "make_engine",

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .methods import ACCURACY_LEVELS
 from .render.paint import MODES
 from .render.spec import KINDS
 from .runtime import ARCHS
@@ -35,6 +36,7 @@ SCENE_FLAGS = {
     "k_plate": float,
     "v_plate": float,
     "f_dynamic": float,
+    "accuracy": str,
 }
 
 
@@ -43,8 +45,19 @@ class CliError(Exception):
 
 
 def _integrator_help() -> str:
+    from .methods import ACCURACY_LEVELS
+    from .scene import level_settings
+
     lines = ["integrators (--integrator):"]
     lines += [f"  {name:8s} {note}" for name, note in INTEGRATOR_NOTES.items()]
+    lines += ["", "accuracy levels (--accuracy; explicit --integrator/--dtype/--dt win):"]
+    for name, lv in ACCURACY_LEVELS.items():
+        one, two = level_settings(name, 1), level_settings(name, 2)
+        lines.append(
+            f"  {name:12s} {lv.integrator} {lv.dtype}, dt {one['dt']:g} (1D) / "
+            f"{two['dt']:g} (2D); energy error < {lv.energy_bound:.0e}; cost "
+            f"{lv.cost:g}x figure"
+        )
     return "\n".join(lines)
 
 
@@ -63,7 +76,43 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render_parser(sub)
     _add_sweep_parser(sub)
     _add_view_parser(sub)
+    _add_check_dt_parser(sub)
     return parser
+
+
+def _add_check_dt_parser(sub) -> None:
+    check = sub.add_parser(
+        "check-dt",
+        help="is dt small enough? paired ensembles at dt, dt/2 and a reference",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run the scene (a scene file, or a sweep file's [scene]; flags "
+        "override) at its dt, at dt/2 and with a reference (RK4 at dt/4, or the exact "
+        "solver), with the same seeds, over its horizon; print the paired differences "
+        "of Cs_f, transient length, mean cluster size and energy change with their "
+        "standard errors and a verdict per quantity, and write them as JSON. Exit "
+        "status 0 when every quantity is converged, 1 otherwise.",
+    )
+    check.add_argument("scene", nargs="?", help="scene or sweep TOML file (optional)")
+    _add_scene_flags(check)
+    check.add_argument(
+        "--record-interval",
+        dest="record_interval",
+        type=float,
+        help="time between recorded samples",
+    )
+    check.add_argument(
+        "--reference",
+        choices=("rk4", "exact", "none"),
+        default="rk4",
+        help="the third setting (default rk4 at dt/4)",
+    )
+    check.add_argument(
+        "--json", help="JSON file for the result (default runs/check-dt/<scene>.json)"
+    )
+    check.add_argument(
+        "--overwrite", action="store_true", help="replace an existing --json file"
+    )
+    check.add_argument("--no-progress", dest="progress", action="store_false")
 
 
 def _add_run_parser(sub) -> None:
@@ -222,6 +271,12 @@ def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realizations", type=int, help="ensemble size R")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--integrator", choices=INTEGRATORS)
+    parser.add_argument(
+        "--accuracy",
+        choices=tuple(ACCURACY_LEVELS),
+        help="accuracy level: sets integrator, dtype and dt unless given (default "
+        "figure; see the list below)",
+    )
     parser.add_argument("--dtype", choices=DTYPES)
     parser.add_argument(
         "--k-plate",
@@ -497,6 +552,41 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_check_dt(args: argparse.Namespace) -> int:
+    import json
+
+    from .checkdt import check_dt
+    from .outputs import OutputLock
+    from .runtime import init
+
+    scene = scene_from_args(args)
+    name = Path(args.scene).stem if args.scene else "scene"
+    path = Path(args.json) if args.json else Path("runs") / "check-dt" / f"{name}.json"
+    if path.is_dir() or (path.exists() and not args.overwrite):
+        raise CliError(
+            f"{path} exists (use --overwrite to replace it)"
+            if not path.is_dir()
+            else f"{path} is a folder: give a file"
+        )
+    with OutputLock(path):
+        init(args.arch)
+        result = check_dt(
+            scene,
+            reference=args.reference,
+            progress=args.progress,
+            log=_sweep_log(args.progress),
+        )
+        from .sweep import write_text_atomically
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(result.to_dict(), indent=2, allow_nan=False, default=str)
+        write_text_atomically(path, text + "\n")
+    print(result.table())
+    verdict = "converged" if result.converged else "dt-dependent"
+    print(f"\n{verdict}: dt = {scene.dt:g} ({scene.integrator}); wrote {path}")
+    return 0 if result.converged else 1
+
+
 def _sweep_log(progress: bool):
     """One line per finished point, printed above the progress bar."""
 
@@ -561,6 +651,7 @@ def _os_error(exc: OSError) -> str:
 
 
 COMMANDS = {
+    "check-dt": "_cmd_check_dt",
     "run": "_cmd_run",
     "render": "_cmd_render",
     "view": "_cmd_view",

@@ -87,3 +87,85 @@ METHODS: dict[str, Method] = {
 }
 
 __all__ = ["METHODS", "Method"]
+
+
+@dataclass(frozen=True)
+class AccuracyLevel:
+    """A named point on the speed-accuracy trade (docs/BENCHMARKS.md, Accuracy).
+
+    Each level was chosen by a rule on measurements: the cheapest setting whose
+    energy change ``|E(T)/E(0) - 1|`` over T = 2000 at mu = 2 stays below
+    ``energy_bound`` (1D: ``bench/accuracy.py``; 2D and the scene options:
+    ``bench/levels.py``).  ``dt`` is per dimension; a driver plate raises the
+    fastest frequency to ``sqrt(omega_max^2 + k_plate)`` and the step shrinks by
+    the same factor (the same ``dt * omega_max``).
+
+    Attributes
+    ----------
+    name : str
+    integrator, dtype : str
+    dt : dict of int to float
+        Time step per dimension, without a plate.
+    energy_bound : float
+        The level's rule (with plate work or friction: the energy balance).
+    cost : float
+        Cost per block-update relative to the ``figure`` level (1D, measured).
+    note : str
+    """
+
+    name: str
+    integrator: str
+    dtype: str
+    dt: dict[int, float]
+    energy_bound: float
+    cost: float
+    note: str
+
+
+ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
+    lv.name: lv
+    for lv in (
+        AccuracyLevel(
+            "quick",
+            "verlet",
+            "f64",
+            {1: 0.1, 2: 0.07},
+            1e-2,
+            0.25,
+            "a first look: energy change < 1e-2, Cs_f unbiased, transients ~10% short",
+        ),
+        AccuracyLevel(
+            "figure",
+            "verlet",
+            "f64",
+            {1: 0.025, 2: 0.025},
+            1e-3,
+            1.0,
+            "the default: energy change < 1e-3, Cs_f and transients unbiased",
+        ),
+        AccuracyLevel(
+            "publication",
+            "rk4",
+            "f64",
+            {1: 0.0125, 2: 0.0088},
+            1e-6,
+            8.0,
+            "energy change < 1e-6, phases to 1e-4 rad: spectra, long coherent oscillations",
+        ),
+        AccuracyLevel(
+            "exact",
+            "exact",
+            "f64",
+            {1: 0.025, 2: 0.025},
+            1e-12,
+            400.0,
+            "the semianalytical solver: no time step (dt is the recording unit); "
+            "~400x the figure level per realization",
+        ),
+    )
+}
+
+#: The level a scene has when it names none.
+DEFAULT_ACCURACY = "figure"
+
+__all__ += ["ACCURACY_LEVELS", "DEFAULT_ACCURACY", "AccuracyLevel"]

@@ -166,6 +166,7 @@ class Run:
                 if t_steady is not None
                 else "last quarter of the record"
             ),
+            "accuracy": self.scene.accuracy_report,
             "energy_relative_change": self.energy_relative_change,
             "energy_relative_excursion": self.energy_relative_excursion,
             "energy_initial_mean": float(self.energy[:, 0].mean()),
@@ -263,6 +264,7 @@ class Run:
             "version",
             "stuck_fraction_final_mean",
             "stuck_fraction_final_std",
+            "accuracy",
             "cs_f_mean",
             "cs_f_std",
             "cs_f_from",
@@ -675,6 +677,23 @@ def _as_run(engine, recorder: Recorder, loop: _Loop, info: dict[str, Any]) -> Ru
     )
 
 
+def _better_level(scene: Scene) -> str:
+    """The advice of the accuracy warning: the cheapest level whose bound is far
+    below the warning's, with its settings for this scene."""
+    from .methods import ACCURACY_LEVELS
+    from .scene import level_settings
+
+    for name, level in ACCURACY_LEVELS.items():
+        settings = level_settings(name, scene.dim, scene.k_plate)
+        if level.energy_bound < ENERGY_WARNING and settings["dt"] < scene.dt:
+            return (
+                f"accuracy = '{name}' (--accuracy {name}: {settings['integrator']}, "
+                f"dt = {settings['dt']:g}; energy error < {level.energy_bound:.0e}) "
+                f"meets it; leave dt unset so that the level sets it"
+            )
+    return "use accuracy = 'exact' (--accuracy exact)"
+
+
 def _steady_info(steady, until: UntilSteady) -> dict[str, Any]:
     """``run.info["steady"]``: whether the criterion held, when, and the value."""
     reached = bool(steady is not None and steady.reached)
@@ -702,7 +721,8 @@ def _warn_accuracy(run: Run) -> None:
     message = (
         f"{what} by {excursion:.1%} of E(0) (dt = {scene.dt:g} with "
         f"{scene.integrator}, stability limit {scene.stability_limit:g}): "
-        f"the time step is too large for these results to be trusted"
+        f"the time step is too large for these results to be trusted; "
+        f"{_better_level(scene)}"
     )
     run.info["warnings"] = [message]
     warnings.warn(message, AccuracyWarning, stacklevel=3)

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -24,7 +24,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 from .checks import Checks, is_int, is_number
-from .methods import METHODS
+from .methods import ACCURACY_LEVELS, DEFAULT_ACCURACY, METHODS
 
 BOUNDARIES = ("periodic", "fixed", "free")
 INTEGRATORS = tuple(METHODS)
@@ -62,6 +62,27 @@ def stability_limit(integrator: str, dim: int, k_plate: float = 0.0) -> float:
         Verlet: 1.0 in 1D, 0.7071 in 2D; RK4: 1.4142 in 1D, 1.0 in 2D.
     """
     return STABILITY_DT_OMEGA[integrator] / math.sqrt(OMEGA_MAX[dim] ** 2 + k_plate)
+
+
+class _FromLevel:
+    """Marks a field left to the accuracy level (``Scene.accuracy``)."""
+
+    def __repr__(self) -> str:
+        return "<from the accuracy level>"
+
+
+FROM_LEVEL = _FromLevel()
+
+
+def level_settings(level: str, dim: int, k_plate: float = 0.0) -> dict[str, Any]:
+    """``integrator``, ``dtype`` and ``dt`` of an accuracy level for a lattice of
+    dimension ``dim`` with plate stiffness ``k_plate`` (the step shrinks with the
+    plate's faster modes, to 4 significant digits)."""
+    lv = ACCURACY_LEVELS[level]
+    dt = lv.dt[dim]
+    if k_plate > 0:
+        dt = float(f"{dt * OMEGA_MAX[dim] / math.sqrt(OMEGA_MAX[dim] ** 2 + k_plate):.4g}")
+    return {"integrator": lv.integrator, "dtype": lv.dtype, "dt": dt}
 
 
 #: Most time steps a scene may ask for (t_end / dt): ~1 year of stepping at 10^4
@@ -127,6 +148,7 @@ class Scene:
         Must be > 0.
     dt : float
         Time step (nondimensional time, eq. 5), ``0 < dt < stability_limit``.
+        Default: the accuracy level's (figure, 1D: 0.025).
     t_end : float
         Final time; the run takes ``round(t_end / dt)`` steps. ``t_end >= dt``.
     realizations : int
@@ -137,9 +159,10 @@ class Scene:
         Time-stepping scheme; both locate the turning point inside the step.
         ``exact``: the semianalytical event-driven solver (:mod:`taichi_slider.exact`),
         float64 only, no plate or friction; ``dt`` is then only the unit of
-        recording.
+        recording.  Default: the accuracy level's (figure: verlet).
     dtype : {"f32", "f64"}
         Precision of the state. Energies are accumulated in f64 regardless.
+        Default: the accuracy level's (f64).
     initial : {"random", "mode", "file"}
         ``random``: docs/MODEL.md's default (Gaussian X scaled to spring energy
         ``N * mu``, V = 0, blocks with ``|F| > 1`` slipping). ``mode``: the exact
@@ -169,6 +192,12 @@ class Scene:
         Dynamic friction (off at 0, the default): a slipping block feels a force of
         magnitude ``f_dynamic`` against its velocity; ``0 <= f_dynamic < 1`` (below
         the static threshold).  See docs/EXTENSIONS.md.
+    accuracy : {"quick", "figure", "publication", "exact"}
+        Named accuracy level (:data:`taichi_slider.methods.ACCURACY_LEVELS`): sets
+        ``integrator``, ``dtype`` and ``dt`` where they are not given (explicit values
+        win; :attr:`accuracy_report` says which did).  ``dt`` follows ``dt *
+        omega_max`` of the level, so 2D lattices and plates get smaller steps.
+        Default ``figure``.
     """
 
     dim: int = 1
@@ -177,12 +206,12 @@ class Scene:
     mu: float = 2.0
     # bench/accuracy.py's "figure" setting (docs/BENCHMARKS.md, Accuracy): velocity
     # Verlet, f64, dt = 0.025.
-    dt: float = 0.025
+    dt: float = cast(float, FROM_LEVEL)
     t_end: float = 1000.0
     realizations: int = 1
     seed: int = 0
-    integrator: str = "verlet"
-    dtype: str = "f64"
+    integrator: str = cast(str, FROM_LEVEL)
+    dtype: str = cast(str, FROM_LEVEL)
     initial: str = "random"
     mode_size: int | None = None
     mode_index: int | None = None
@@ -192,8 +221,10 @@ class Scene:
     k_plate: float = 0.0
     v_plate: float = 0.0
     f_dynamic: float = 0.0
+    accuracy: str = DEFAULT_ACCURACY
 
     def __post_init__(self) -> None:
+        self._apply_accuracy()
         # Normalise numbers first (ints are accepted where floats are meant).
         for name in (
             "mu",
@@ -218,6 +249,36 @@ class Scene:
             if not _is_int(value):
                 _fail(name, value, "must be an integer")
         self._validate()
+
+    def _apply_accuracy(self) -> None:
+        """Fill ``integrator``, ``dtype`` and ``dt`` left unset from the accuracy
+        level (explicit values win; :attr:`accuracy_report` says which did)."""
+        if self.accuracy not in ACCURACY_LEVELS:
+            _fail("accuracy", self.accuracy, f"allowed: {', '.join(ACCURACY_LEVELS)}")
+        if not (is_int(self.dim) and self.dim in (1, 2)):
+            _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
+        plate = self.k_plate if is_number(self.k_plate) and self.k_plate > 0 else 0.0
+        for name, value in level_settings(self.accuracy, self.dim, plate).items():
+            if getattr(self, name) is FROM_LEVEL:
+                object.__setattr__(self, name, value)
+
+    @property
+    def accuracy_report(self) -> dict[str, Any]:
+        """The level, its settings for this scene, and for ``integrator``, ``dtype``
+        and ``dt`` whether the level's value or an explicit one is in force (for
+        ``summary.json``)."""
+        level = ACCURACY_LEVELS[self.accuracy]
+        settings = level_settings(self.accuracy, self.dim, self.k_plate)
+        return {
+            "level": self.accuracy,
+            "level_settings": settings,
+            "in_force": {
+                name: ("level" if getattr(self, name) == value else "explicit")
+                for name, value in settings.items()
+            },
+            "energy_bound": level.energy_bound,
+            "cost_relative_to_figure": level.cost,
+        }
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:

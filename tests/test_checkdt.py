@@ -1,0 +1,174 @@
+"""Accuracy levels and check-dt (issue 18)."""
+
+import json
+
+import pytest
+
+from taichi_slider.checkdt import check_dt, judge, paired
+from taichi_slider.cli import main
+from taichi_slider.methods import ACCURACY_LEVELS
+from taichi_slider.scene import Scene, level_settings
+
+
+@pytest.mark.parametrize("level", list(ACCURACY_LEVELS))
+def test_each_level_maps_to_its_documented_settings(level):
+    lv = ACCURACY_LEVELS[level]
+    for dim in (1, 2):
+        scene = Scene(dim=dim, size=16, accuracy=level)
+        assert (scene.integrator, scene.dtype, scene.dt) == (
+            lv.integrator,
+            lv.dtype,
+            lv.dt[dim],
+        )
+        report = scene.accuracy_report
+        assert report["level"] == level
+        assert set(report["in_force"].values()) == {"level"}
+
+
+def test_documented_numbers_of_the_levels():
+    assert level_settings("quick", 1) == {"integrator": "verlet", "dtype": "f64", "dt": 0.1}
+    assert level_settings("figure", 1)["dt"] == 0.025 == Scene().dt
+    assert level_settings("publication", 1) == {
+        "integrator": "rk4",
+        "dtype": "f64",
+        "dt": 0.0125,
+    }
+    assert level_settings("publication", 2)["dt"] == 0.0088
+    # A plate makes the modes faster: the step shrinks by omega / sqrt(omega^2 + k).
+    assert level_settings("figure", 1, k_plate=12.0)["dt"] == pytest.approx(0.0125)
+
+
+def test_an_explicit_value_wins_and_is_recorded(ts, tmp_path):
+    scene = Scene(accuracy="publication", dt=0.02)
+    assert scene.integrator == "rk4" and scene.dt == 0.02
+    assert scene.accuracy_report["in_force"] == {
+        "integrator": "level",
+        "dtype": "level",
+        "dt": "explicit",
+    }
+    out = tmp_path / "run"
+    args = [
+        "run",
+        "--size",
+        "16",
+        "--t-end",
+        "1",
+        "--accuracy",
+        "publication",
+        "--dtype",
+        "f32",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scene"]["accuracy"] == "publication"
+    assert summary["accuracy"]["in_force"] == {
+        "integrator": "level",
+        "dtype": "explicit",
+        "dt": "level",
+    }
+    assert summary["scene"]["dtype"] == "f32" and summary["scene"]["dt"] == 0.0125
+
+
+def test_help_lists_the_levels_with_error_and_cost(capsys):
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    for level in ACCURACY_LEVELS:
+        assert level in out
+    assert "energy error < 1e-06" in out and "cost 8x figure" in out
+
+
+def test_accuracy_warning_names_a_level_that_meets_the_bound(ts):
+    from taichi_slider.run import AccuracyWarning, simulate
+
+    scene = Scene(size=32, t_end=200, dt=0.9, realizations=2, record_interval=5)
+    with pytest.warns(AccuracyWarning, match=r"accuracy = 'quick'.*dt = 0.1"):
+        simulate(scene)
+
+
+def test_paired_differences_and_verdicts():
+    import numpy as np
+
+    assert paired(np.zeros(4), np.zeros(4)) == (0.0, 0.0)
+    m, se = paired(np.array([0.0, 0, 0, 0]), np.array([1.0, 1.1, 0.9, 1.0]))
+    assert m == pytest.approx(1.0) and se > 0
+    flat = {"dt": np.array([0.5, 0.6, 0.4, 0.5]), "dt/2": np.array([0.51, 0.59, 0.41, 0.5])}
+    assert judge("cs_f", flat, 1e-3).converged
+    shifted = {"dt": flat["dt"], "dt/2": flat["dt"] + 0.1 + np.array([0, 1e-3, -1e-3, 0])}
+    verdict = judge("cs_f", shifted, 1e-3)
+    assert not verdict.converged and "dt-dependent by 0.1" in verdict.text
+    energy = {"dt": np.array([2e-4, 3e-4]), "dt/2": np.array([5e-5, 7e-5])}
+    assert judge("energy_change", energy, 1e-3).converged
+    assert not judge("energy_change", energy, 1e-4).converged
+
+
+def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path, capsys):
+    fine = Scene(size=32, t_end=5, dt=0.002, realizations=4, record_interval=0.5)
+    result = check_dt(fine)
+    assert result.converged, result.table()
+    rough = fine.replace(dt=0.9, t_end=20)
+    result = check_dt(rough, reference="none")
+    assert not result.converged
+    by = {v.quantity: v for v in result.verdicts}
+    assert not by["energy_change"].converged and not by["cs_f"].converged
+    # The command: table on stdout, JSON file, exit status from the verdict.
+    scene = tmp_path / "s.toml"
+    scene.write_text("size = 32\nt_end = 20\nrealizations = 4\nrecord_interval = 1\n")
+    out = tmp_path / "check.json"
+    assert (
+        main(
+            [
+                "check-dt",
+                str(scene),
+                "--dt",
+                "0.9",
+                "--reference",
+                "none",
+                "--json",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 1
+    )
+    printed = capsys.readouterr().out
+    assert "| Cs_f |" in printed and "dt-dependent" in printed
+    data = json.loads(out.read_text())
+    assert data["converged"] is False and len(data["verdicts"]) == 4
+    assert (
+        main(
+            [
+                "check-dt",
+                str(scene),
+                "--dt",
+                "0.002",
+                "--t-end",
+                "5",
+                "--json",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 2
+    )  # exists
+    assert (
+        main(
+            [
+                "check-dt",
+                str(scene),
+                "--dt",
+                "0.002",
+                "--t-end",
+                "5",
+                "--json",
+                str(out),
+                "--overwrite",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert json.loads(out.read_text())["converged"] is True
