@@ -57,6 +57,7 @@ def _integrator_help() -> str:
             f"  {name:12s} {lv.integrator} {lv.dtype}, dt {one['dt']:g} (1D) / "
             f"{two['dt']:g} (2D); energy error < {lv.energy_bound:.0e}; cost "
             f"{lv.cost:g}x figure"
+            + (f", {lv.ns_per_update:g} ns/block-update" if lv.ns_per_update else "")
         )
     return "\n".join(lines)
 

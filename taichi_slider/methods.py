@@ -109,7 +109,11 @@ class AccuracyLevel:
     energy_bound : float
         The level's rule (with plate work or friction: the energy balance).
     cost : float
-        Cost per block-update relative to the ``figure`` level (1D, measured).
+        Cost of a run (per unit of simulated time) relative to the ``figure`` level
+        (1D, measured by ``bench/accuracy.py``).
+    ns_per_update : float or None
+        Cost per block-update in nanoseconds (1D 4096 x 8, ``bench/levels.py``, this
+        project's 2-vCPU machine; None for the event-driven exact solver).
     note : str
     """
 
@@ -119,6 +123,7 @@ class AccuracyLevel:
     dt: dict[int, float]
     energy_bound: float
     cost: float
+    ns_per_update: float | None
     note: str
 
 
@@ -132,7 +137,8 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             {1: 0.1, 2: 0.07},
             1e-2,
             0.25,
-            "a first look: energy change < 1e-2, Cs_f unbiased, transients ~10% short",
+            2.3,
+            "a first look: energy change < 1e-2; transients ~10% short",
         ),
         AccuracyLevel(
             "figure",
@@ -141,7 +147,8 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             {1: 0.025, 2: 0.025},
             1e-3,
             1.0,
-            "the default: energy change < 1e-3, Cs_f and transients unbiased",
+            1.9,
+            "the default: energy change < 1e-3 (check-dt tells whether it suffices)",
         ),
         AccuracyLevel(
             "publication",
@@ -150,6 +157,7 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             {1: 0.0125, 2: 0.0088},
             1e-6,
             8.0,
+            4.5,
             "energy change < 1e-6, phases to 1e-4 rad: spectra, long coherent oscillations",
         ),
         AccuracyLevel(
@@ -159,6 +167,7 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             {1: 0.025, 2: 0.025},
             1e-12,
             400.0,
+            None,
             "the semianalytical solver: no time step (dt is the recording unit); "
             "~400x the figure level per realization",
         ),

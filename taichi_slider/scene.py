@@ -278,6 +278,7 @@ class Scene:
             },
             "energy_bound": level.energy_bound,
             "cost_relative_to_figure": level.cost,
+            "ns_per_block_update": level.ns_per_update,
         }
 
     # ------------------------------------------------------------------ validation
