@@ -4,6 +4,12 @@ Importing the package has no side effects: call :func:`init` (or let
 :func:`simulate` do it) to start Taichi.
 """
 
+import os as _os
+
+# Quiet by default: Taichi prints a banner when it is imported unless told not to
+# (the user's own setting of the variable wins).
+_os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+
 from .checkdt import check_dt
 from .engine import Engine
 from .initial import State, initial_state, mode_frequency, mode_shape

@@ -40,6 +40,17 @@ SCENE_FLAGS = {
 }
 
 
+class HelpFormatter(
+    argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter
+):
+    """Descriptions as written, and every default that is set shown in ``--help``."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default in (None, False, True) or action.default is argparse.SUPPRESS:
+            return action.help or ""
+        return super()._get_help_string(action) or ""
+
+
 class CliError(Exception):
     """Bad input: reported in one line, exit code 2."""
 
@@ -68,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="taichi-slider",
         description="Energy-conserving slider-block lattices (Morein & Turcotte 1998).",
+        allow_abbrev=False,
     )
     parser.add_argument(
         "--version", action="version", version=f"taichi-slider {__version__}"
@@ -85,7 +97,8 @@ def _add_check_dt_parser(sub) -> None:
     check = sub.add_parser(
         "check-dt",
         help="is dt small enough? paired ensembles at dt, dt/2 and a reference",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,
         description="Run the scene (a scene file, or a sweep file's [scene]; flags "
         "override) at its dt, at dt/2 and with a reference (RK4 at dt/4, or the exact "
         "solver), with the same seeds, over its horizon; print the paired differences "
@@ -105,7 +118,7 @@ def _add_check_dt_parser(sub) -> None:
         "--reference",
         choices=("rk4", "exact", "none"),
         default="rk4",
-        help="the third setting (default rk4 at dt/4)",
+        help="the third setting (rk4: RK4 at dt/4)",
     )
     check.add_argument(
         "--json", help="JSON file for the result (default runs/check-dt/<scene>.json)"
@@ -120,7 +133,8 @@ def _add_run_parser(sub) -> None:
     run = sub.add_parser(
         "run",
         help="simulate a scene and write its run directory",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,
         description="Simulate a scene (a TOML file, flags, or both: flags override the "
         "file) and write summary.json, series.npz and state.npz into --out.",
         epilog=_integrator_help(),
@@ -142,7 +156,7 @@ def _add_run_parser(sub) -> None:
         "--stepping",
         choices=("auto", "ensemble", "lattice"),
         default="auto",
-        help="engine stepping strategy (default auto)",
+        help="engine stepping strategy",
     )
     run.add_argument(
         "--overwrite",
@@ -167,7 +181,8 @@ def _add_render_parser(sub) -> None:
     rend = sub.add_parser(
         "render",
         help="render scenes to PNG / GIF / MP4 (offscreen, no display)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,
         description="Run each scene and write its picture: a space-time diagram (1D, "
         ".png), panels at several times or a steady state per mu (2D, .png), "
         "or an animation (2D, .gif / .mp4). A scene file's [render] table "
@@ -210,7 +225,8 @@ def _add_sweep_parser(sub) -> None:
     sweep = sub.add_parser(
         "sweep",
         help="run a parameter sweep (resumable; local pool or Dask)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,
         description="Run every point of a sweep file (a [scene] table and a [sweep] "
         "table of lists: the grid) into --out: one run directory per point, "
         "then results.csv, results.nc and plots. Rerunning skips finished "
@@ -222,7 +238,7 @@ def _add_sweep_parser(sub) -> None:
         "--workers",
         type=int,
         default=1,
-        help="local worker processes (default 1: sequential)",
+        help="local worker processes (1: sequential)",
     )
     sweep.add_argument(
         "--scheduler",
@@ -241,12 +257,21 @@ def _add_sweep_parser(sub) -> None:
         help="replace a sweep folder holding another sweep (the new one "
         "replaces it once complete)",
     )
-    sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend (default cpu)")
+    sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend")
     sweep.add_argument("--no-progress", dest="progress", action="store_false")
 
 
 def _add_view_parser(sub) -> None:
-    view = sub.add_parser("view", help="watch a scene live in a GGUI window (Vulkan)")
+    view = sub.add_parser(
+        "view",
+        help="watch a scene live in a GGUI window (Vulkan)",
+        description="Watch a scene live in a GGUI window: pause/step, reset with a "
+        "new seed, mu and speed sliders, colour modes, save frame. Needs Vulkan; "
+        "without it, one line points to `render`. The exact solver is not offered "
+        "(render it offscreen).",
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,
+    )
     view.add_argument("scene", nargs="?", help="scene TOML file (optional)")
     _add_scene_flags(view)
     view.add_argument("--scale", type=int, help="pixels per block")
@@ -292,9 +317,7 @@ def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
         type=float,
         help="dynamic friction, 0 <= f < 1 (0: none)",
     )
-    parser.add_argument(
-        "--arch", choices=ARCHS, default="cpu", help="backend (default cpu)"
-    )
+    parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend")
 
 
 def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
@@ -667,7 +690,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        print(
+            f"taichi-slider: error: {_unrecognized(parser, args.command, extra)}",
+            file=sys.stderr,
+        )
+        return 2
     args.argv = argv
     one_line_warnings()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_is_main() else None
@@ -690,6 +719,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _unrecognized(parser: argparse.ArgumentParser, command: str, extra: list) -> str:
+    """One line for arguments the command does not know, with the closest flag it
+    does know ("did you mean")."""
+    import difflib
+
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    known = [o for a in sub.choices[command]._actions for o in a.option_strings]
+    parts = []
+    for word in extra:
+        flag = word.split("=", 1)[0]
+        close = (
+            difflib.get_close_matches(flag, known, n=1, cutoff=0.5)
+            if flag.startswith("-")
+            else []
+        )
+        parts.append(f"{word} (did you mean {close[0]}?)" if close else word)
+    return (
+        f"{command}: unrecognized argument(s): {', '.join(parts)}; see "
+        f"taichi-slider {command} --help"
+    )
 
 
 def threading_is_main() -> bool:

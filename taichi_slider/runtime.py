@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 from typing import Any
 
 import taichi as ti
@@ -48,14 +50,15 @@ def init(
     options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
     if _state["options"] == options:
         return _state["arch"]
-    ti.init(
-        arch=getattr(ti, arch),
-        fast_math=fast_math,
-        debug=debug,
-        offline_cache=offline_cache,
-        log_level=kwargs.pop("log_level", ti.WARN),
-        **kwargs,
-    )
+    with contextlib.redirect_stdout(io.StringIO()):  # "[Taichi] Starting on arch=..."
+        ti.init(
+            arch=getattr(ti, arch),
+            fast_math=fast_math,
+            debug=debug,
+            offline_cache=offline_cache,
+            log_level=kwargs.pop("log_level", ti.WARN),
+            **kwargs,
+        )
     _state["arch"] = current_arch()
     _state["options"] = options
     return _state["arch"]

@@ -1,0 +1,7 @@
+"""``python -m taichi_slider``: the command line (``taichi-slider``)."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
