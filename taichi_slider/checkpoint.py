@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from .initial import State
 from .outputs import remove_path, remove_stale_temporaries, set_aside
 from .scene import Scene
 
@@ -212,29 +211,14 @@ class Checkpointer:
 
 
 def engine_arrays(engine: Any) -> dict[str, np.ndarray]:
-    """What a checkpoint keeps of ``engine``: its own :meth:`checkpoint` where it has
-    one, else its state and clock (the exact solver restarts from its state)."""
-    if hasattr(engine, "checkpoint"):
-        return engine.checkpoint()
-    state = engine.get_state()
-    return {
-        "x": state.x,
-        "v": state.v,
-        "slipping": state.slipping,
-        "time": np.array(engine.time),
-        "steps_done": np.array(engine.steps_done),
-    }
+    """What a checkpoint keeps of ``engine``: its :meth:`Solver.checkpoint`."""
+    return engine.checkpoint()
 
 
 def restore_engine(engine: Any, data: dict[str, np.ndarray]) -> None:
     """The inverse of :func:`engine_arrays`; :class:`CheckpointError` if it does not fit."""
     try:
-        if hasattr(engine, "restore"):
-            engine.restore(data)
-        else:
-            engine.set_state(
-                State(data["x"], data["v"], data["slipping"]), float(data["time"])
-            )
+        engine.restore(data)
     except (KeyError, ValueError, TypeError) as exc:
         raise CheckpointError(f"does not fit the engine: {exc}") from None
 

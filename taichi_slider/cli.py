@@ -108,12 +108,7 @@ def _add_check_dt_parser(sub) -> None:
     )
     check.add_argument("scene", nargs="?", help="scene or sweep TOML file (optional)")
     _add_scene_flags(check)
-    check.add_argument(
-        "--record-interval",
-        dest="record_interval",
-        type=float,
-        help="time between recorded samples",
-    )
+    _add_record_interval(check)
     check.add_argument(
         "--reference",
         choices=("rk4", "exact", "none"),
@@ -146,12 +141,7 @@ def _add_run_parser(sub) -> None:
         "unless --overwrite); default runs/<scene>-<date>",
     )
     _add_scene_flags(run)
-    run.add_argument(
-        "--record-interval",
-        dest="record_interval",
-        type=float,
-        help="time between recorded samples",
-    )
+    _add_record_interval(run)
     run.add_argument(
         "--stepping",
         choices=("auto", "ensemble", "lattice"),
@@ -276,6 +266,15 @@ def _add_view_parser(sub) -> None:
     _add_scene_flags(view)
     view.add_argument("--scale", type=int, help="pixels per block")
     view.add_argument("--steps-per-frame", dest="steps_per_frame", type=int, default=20)
+
+
+def _add_record_interval(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--record-interval",
+        dest="record_interval",
+        type=float,
+        help="time between recorded samples",
+    )
 
 
 def _floats(text: str) -> list[float]:
@@ -580,7 +579,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
     import json
 
     from .checkdt import check_dt
-    from .outputs import OutputLock
+    from .outputs import OutputLock, write_text_atomically
     from .runtime import init
 
     scene = scene_from_args(args)
@@ -600,8 +599,6 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
             progress=args.progress,
             log=_sweep_log(args.progress),
         )
-        from .sweep import write_text_atomically
-
         path.parent.mkdir(parents=True, exist_ok=True)
         text = json.dumps(result.to_dict(), indent=2, allow_nan=False, default=str)
         write_text_atomically(path, text + "\n")

@@ -31,7 +31,7 @@ from . import integrators
 from .initial import State, initial_state, state_from_arrays
 from .runtime import current_arch, ensure_initialized
 from .scene import Scene
-from .solver import SimulationError
+from .solver import SimulationError, require_finite
 
 STUCK = integrators.STUCK
 SLIPPING = integrators.SLIPPING
@@ -392,14 +392,11 @@ class Engine:
     def check_finite(self, energy: np.ndarray) -> None:
         """Raise :class:`SimulationError` naming the realizations whose state is not
         finite."""
-        bad = np.flatnonzero(~np.isfinite(energy))
-        if bad.size:
-            raise SimulationError(
-                f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} "
-                f"by step {self.steps_done} (T = {self.time:g}); dt = {self._dt:g} "
-                f"with {self.scene.integrator} must stay below "
-                f"{self.scene.stability_limit:g}"
-            )
+        require_finite(
+            energy,
+            f"by step {self.steps_done} (T = {self.time:g}); dt = {self._dt:g} with "
+            f"{self.scene.integrator} must stay below {self.scene.stability_limit:g}",
+        )
 
     # ------------------------------------------------------------------ kernels
     @ti.func

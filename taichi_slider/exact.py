@@ -44,7 +44,7 @@ from .initial import State, initial_state
 from .lattice import force, total_energy
 from .lattice import neighbour_table as lattice_neighbour_table
 from .scene import OMEGA_MAX, Scene
-from .solver import SimulationError
+from .solver import require_finite
 
 WALL = -1  # neighbour beyond a fixed edge: the virtual block at X = 0
 NONE = -2  # no neighbour beyond a free edge: no spring
@@ -671,12 +671,7 @@ class ExactEngine:
         self._load(state)
 
     def check_finite(self, energy: np.ndarray) -> None:
-        bad = np.flatnonzero(~np.isfinite(energy))
-        if bad.size:
-            raise SimulationError(
-                f"non-finite state in realization(s) {bad.tolist()[:10]} "
-                f"at T = {self.time:g} (exact integrator)"
-            )
+        require_finite(energy, f"at T = {self.time:g} (exact integrator)")
 
 
 __all__ = ["ExactEngine", "neighbour_table"]

@@ -188,6 +188,17 @@ def temporary_sibling(path: Path, tag: str = "tmp") -> Path:
     return path.parent / f".{path.name}.{tag}-{os.getpid()}"
 
 
+def write_text_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary sibling, then rename it into place."""
+    tmp = temporary_sibling(path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        remove_path(tmp)
+        raise
+
+
 def replace_atomically(new: Path, path: Path) -> None:
     """Put the complete output ``new`` at ``path``; an old ``path`` goes only after.
 

@@ -203,15 +203,11 @@ class ReferenceEngine:
         )
 
     def check_finite(self, energy: np.ndarray) -> None:
-        from .solver import SimulationError
+        from .solver import require_finite
 
-        bad = np.flatnonzero(~np.isfinite(energy))
-        if bad.size:
-            raise SimulationError(
-                f"non-finite state in realization(s) "
-                f"{bad.tolist()[:10]} by step {self.steps_done} "
-                f"(T = {self.time:g}; numpy reference)"
-            )
+        require_finite(
+            energy, f"by step {self.steps_done} (T = {self.time:g}; numpy reference)"
+        )
 
     def checkpoint(self) -> dict[str, np.ndarray]:
         return {

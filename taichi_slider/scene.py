@@ -126,8 +126,6 @@ def from_fields(cls, data: Mapping[str, Any], what: str):
 
 _CHECKS = Checks("Scene")
 _fail = _CHECKS.fail
-_is_int = is_int
-_is_number = is_number
 
 
 @dataclass(frozen=True)
@@ -239,14 +237,14 @@ class Scene:
             value = getattr(self, name)
             if value is None and name == "mode_amplitude":
                 continue
-            if not _is_number(value):
+            if not is_number(value):
                 _fail(name, value, "must be a finite number")
             object.__setattr__(self, name, float(value))
         for name in ("dim", "size", "realizations", "seed", "mode_size", "mode_index"):
             value = getattr(self, name)
             if value is None and name in ("mode_size", "mode_index"):
                 continue
-            if not _is_int(value):
+            if not is_int(value):
                 _fail(name, value, "must be an integer")
         self._validate()
 

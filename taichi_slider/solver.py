@@ -24,6 +24,16 @@ class SimulationError(RuntimeError):
     """The state became non-finite (NaN or Inf)."""
 
 
+def require_finite(energy: np.ndarray, when: str) -> None:
+    """Raise :class:`SimulationError` naming the realizations whose ``energy`` is not
+    finite; ``when`` says at which step or time, and with which solver."""
+    bad = np.flatnonzero(~np.isfinite(energy))
+    if bad.size:
+        raise SimulationError(
+            f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} {when}"
+        )
+
+
 @runtime_checkable
 class Solver(Protocol):
     """What every solver of a :class:`~taichi_slider.Scene` does.

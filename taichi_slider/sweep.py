@@ -60,6 +60,7 @@ from .outputs import (
     replace_atomically,
     set_aside,
     temporary_sibling,
+    write_text_atomically,
 )
 from .run import Run, UntilSteady, simulate
 from .scene import Scene, read_toml
@@ -707,17 +708,6 @@ def _write_definition(sweep: Sweep, target: Path) -> None:
     meta.update(_definition(sweep))
     meta.setdefault("invocations", [])
     write_text_atomically(path, json.dumps(meta, indent=2, default=str) + "\n")
-
-
-def write_text_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary sibling, then rename it into place."""
-    tmp = temporary_sibling(path)
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    except BaseException:
-        remove_path(tmp)
-        raise
 
 
 # ---------------------------------------------------------------------- outputs

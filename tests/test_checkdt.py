@@ -138,37 +138,17 @@ def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path,
     assert "| Cs_f |" in printed and "dt-dependent" in printed
     data = json.loads(out.read_text())
     assert data["converged"] is False and len(data["verdicts"]) == 4
-    assert (
-        main(
-            [
-                "check-dt",
-                str(scene),
-                "--dt",
-                "0.002",
-                "--t-end",
-                "5",
-                "--json",
-                str(out),
-                "--no-progress",
-            ]
-        )
-        == 2
-    )  # exists
-    assert (
-        main(
-            [
-                "check-dt",
-                str(scene),
-                "--dt",
-                "0.002",
-                "--t-end",
-                "5",
-                "--json",
-                str(out),
-                "--overwrite",
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    fine_args = [
+        "check-dt",
+        str(scene),
+        "--dt",
+        "0.002",
+        "--t-end",
+        "5",
+        "--json",
+        str(out),
+        "--no-progress",
+    ]
+    assert main(fine_args) == 2  # the JSON file exists
+    assert main([*fine_args, "--overwrite"]) == 0
     assert json.loads(out.read_text())["converged"] is True

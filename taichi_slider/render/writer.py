@@ -118,13 +118,10 @@ def write_animation(
     finally:
         tmp.unlink(missing_ok=True)
     if metadata is not None:
-        sidecar = Path(str(path) + ".json")
-        tmp = _tmp(sidecar)
-        try:
-            tmp.write_text(
-                json.dumps(dict(metadata, frames=count, fps=fps), indent=2) + "\n"
-            )
-            tmp.replace(sidecar)
-        finally:
-            tmp.unlink(missing_ok=True)
+        from ..outputs import write_text_atomically
+
+        write_text_atomically(
+            Path(str(path) + ".json"),
+            json.dumps(dict(metadata, frames=count, fps=fps), indent=2) + "\n",
+        )
     return path, count
