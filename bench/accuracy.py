@@ -17,7 +17,7 @@ For each integrator (verlet, rk4), dtype (f64, f32) and a ladder of ``dt`` it me
 
 It prints the tables (markdown, for docs/BENCHMARKS.md), writes the raw numbers to
 ``--json`` and the error-against-cost plot (Pareto front) to
-``media/accuracy_pareto.png``, and derives recommended settings per use:
+``out/accuracy_pareto.png`` (``--plot media/accuracy_pareto.png`` refreshes the committed one), and derives recommended settings per use:
 
 * quick look: the cheapest setting with energy change < 1e-2 whose ``Cs_f`` is not
   significantly different from the finest;
@@ -199,37 +199,52 @@ def pareto(rows, key):
     return front
 
 
+#: Line styles of the plot: one colour per integrator; f64 filled circles on solid
+#: lines, f32 open squares on dashed lines, drawn above, so that where the two
+#: coincide (verlet) both stay visible.
+STYLES = {
+    ("verlet", "f64"): dict(color="C0", marker="o", ls="-", ms=4, zorder=3),
+    ("verlet", "f32"): dict(color="C0", marker="s", ls="--", ms=8, mfc="none", zorder=4),
+    ("rk4", "f64"): dict(color="C3", marker="o", ls="-", ms=4, zorder=3),
+    ("rk4", "f32"): dict(color="C3", marker="s", ls="--", ms=8, mfc="none", zorder=4),
+}
+#: Where the dt labels go, per integrator: offset in points and alignment.  The
+#: ladders fall to the right, so below-left and above-right of a point are clear;
+#: verlet's go below-left, rk4's above-right (its f32 points sit right of it, level).
+LABEL_PLACES = {
+    "verlet": dict(xytext=(-6, -6), ha="right", va="top"),
+    "rk4": dict(xytext=(5, 6), ha="left", va="bottom"),
+}
+
+
 def plot(rows, modes, path):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 4.4))
+    from taichi_slider.ticks import log_axis
+
+    fig = Figure(figsize=(12, 4.8))
     axes = fig.subplots(1, 2)
-    styles = {
-        ("verlet", "f64"): ("C0", "o-"),
-        ("verlet", "f32"): ("C0", "s--"),
-        ("rk4", "f64"): ("C3", "o-"),
-        ("rk4", "f32"): ("C3", "s--"),
-    }
-    markers = {"f64": "o", "f32": "s"}
     ax = axes[0]
-    for (integ, dtype), (colour, style) in styles.items():
+    for (integ, dtype), style in STYLES.items():
         sel = [r for r in rows if r["integrator"] == integ and r["dtype"] == dtype]
         ax.plot(
             [r["seconds"] for r in sel],
             [max(r["energy_change"], 1e-16) for r in sel],
-            style,
-            color=colour,
             label=f"{integ} {dtype}",
-            ms=4,
+            **style,
         )
-        for r in sel:
-            ax.annotate(
-                f"{r['dt']:g}",
-                (r["seconds"], max(r["energy_change"], 1e-16)),
-                fontsize=6,
-                xytext=(2, 2),
-                textcoords="offset points",
-            )
+        if dtype == "f64":  # one label per dt: the f32 point of a dt sits beside it
+            for r in sel:
+                ax.annotate(
+                    f"{r['dt']:g}",
+                    (r["seconds"], max(r["energy_change"], 1e-16)),
+                    fontsize=8,
+                    color=style["color"],
+                    textcoords="offset points",
+                    bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5),
+                    zorder=5,
+                    **LABEL_PLACES[integ],
+                )
     exact = [r for r in rows if r["integrator"] == "exact"]
     for r in exact:
         ax.plot(
@@ -245,53 +260,45 @@ def plot(rows, modes, path):
         [max(r["energy_change"], 1e-16) for r in front],
         "-",
         color="0.6",
-        lw=4,
-        alpha=0.4,
+        lw=6,
+        alpha=0.35,
         zorder=0,
         label="Pareto front",
     )
     ax.axhline(1e-6, color="0.4", ls=":", lw=1)
     ax.set(
-        xscale="log",
-        yscale="log",
         xlabel="stepping wall time (s)",
-        ylabel="relative energy change |E(T)/E(0) - 1|",
-        title=f"random start, 1D {rows[0]['size']} periodic, mu = 2, T = {rows[0]['t_end']:g}",
+        ylabel="relative energy change |E(T)/E(0) − 1|",
+        title=f"random start, 1D {rows[0]['size']} periodic, μ = 2, T = {rows[0]['t_end']:g}"
+        "\n(numbers: dt)",
     )
-    ax.legend(fontsize=7)
+    log_axis(ax, "x")
+    log_axis(ax, "y")
+    ax.legend(fontsize=8)
     ax = axes[1]
-    for (integ, dtype), (colour, style) in styles.items():
+    for (integ, dtype), style in STYLES.items():
         sel = [m for m in modes if m["integrator"] == integ and m["dtype"] == dtype]
         ax.plot(
             [m["dt"] for m in sel],
             [max(abs(m["phase_error"]), 1e-16) for m in sel],
-            style,
-            color=colour,
             label=f"{integ} {dtype} phase",
-            ms=4,
+            **style,
         )
         ax.plot(
             [m["dt"] for m in sel],
             [max(abs(m["amplitude_error"]), 1e-16) for m in sel],
-            marker=markers[dtype],
-            ls=":",
-            color=colour,
-            alpha=0.5,
-            ms=3,
+            **dict(style, ls=":", alpha=0.6, ms=style["ms"] * 0.75),
             label=f"{integ} {dtype} amplitude",
         )
     ax.set(
-        xscale="log",
-        yscale="log",
-        xlabel="dt",
+        xlabel="time step dt",
         ylabel=f"|error| after T = {modes[0]['t']:g}",
         title="exact 8-block cluster mode (phase in rad)",
     )
-    ax.legend(fontsize=6, ncol=2)
-    from matplotlib.ticker import NullFormatter
-
-    for ax in axes:
-        ax.xaxis.set_minor_formatter(NullFormatter())
+    dts = sorted({m["dt"] for m in modes if m["integrator"] != "exact"})
+    log_axis(ax, "x", ticks=dts)
+    log_axis(ax, "y")
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130, metadata={"Software": "bench/accuracy.py"})
@@ -310,7 +317,12 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--skip-exact", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
-    parser.add_argument("--plot", type=Path, default=Path("media/accuracy_pareto.png"))
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        default=Path("out/accuracy_pareto.png"),
+        help="where the plot goes (media/accuracy_pareto.png to refresh the committed one)",
+    )
     parser.add_argument(
         "--from-json",
         type=Path,

@@ -172,7 +172,7 @@ def main(argv=None):
         title="dynamic friction: energy decay",
     )
     axes[1, 2].legend(fontsize=7)
-    fig.suptitle(f"1D {size} periodic, mu = 2, verlet dt = 0.05, {reps} realizations")
+    fig.suptitle(f"1D {size} periodic, μ = 2, verlet dt = 0.05, {reps} realizations")
     fig.tight_layout()
     paper.save(
         fig,

@@ -11,6 +11,7 @@ import figcommon
 
 import taichi_slider as ts
 from taichi_slider import paper
+from taichi_slider.ticks import log_axis
 
 
 def main():
@@ -50,10 +51,10 @@ def main():
     data, rows = paper.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
     ax.axhline(0.76, color="k", ls="--", lw=1, label="paper: about 0.76")
-    ax.set_xscale("log")
-    ax.set_xlabel("T")
-    ax.set_ylabel("stuck fraction Cs")
-    ax.set_title(f"2D, {size}x{size}, {reps} realizations (Fig. 11)")
+    log_axis(ax, "x")
+    ax.set_xlabel(r"time $T$ (units of $\sqrt{m/k}$)")
+    ax.set_ylabel("stuck fraction $C_s$")
+    ax.set_title(f"2D, {size}×{size}, {reps} realizations (Fig. 11)")
     ax.legend(fontsize=8)
     paper.save(
         fig,

@@ -11,6 +11,7 @@ import figcommon
 
 import taichi_slider as ts
 from taichi_slider import paper
+from taichi_slider.ticks import log_axis
 
 
 def main():
@@ -49,9 +50,9 @@ def main():
     ]
     data, rows = paper.transient_curves(ax, scenes, until, args.progress)
     scene = scenes[-1]
-    ax.set_xscale("log")
-    ax.set_xlabel("T")
-    ax.set_ylabel("stuck fraction Cs")
+    log_axis(ax, "x")
+    ax.set_xlabel(r"time $T$ (units of $\sqrt{m/k}$)")
+    ax.set_ylabel("stuck fraction $C_s$")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 2)")
     ax.legend()
     paper.save(

@@ -1,22 +1,30 @@
 """Fig. 3: steady stuck fraction Cs_f against mu (mean and std over realizations).
 
 Full mode: 4096 blocks, periodic, 25 realizations, mu = 2 .. 32, each run until its
-stuck fraction is steady (window 2000, tolerance 0.01) with a cap at T = 1.5 x 10^5;
-the table says which runs hit the cap.  The paper's claim: Cs_f falls only from 0.58
-to 0.48 over 2 < mu < 32.
+stuck fraction is steady (docs/STEADY.md: drift below 0.01 per decade of T at two
+standard errors, over a span of at least 2000 and of at least the time taken) or to
+its cap, T = max(2 x 10^4, 4400 (mu/2)^1.4): about 2.5 times the transient.  Each row
+also has what the run still did at its end (the slope of Cs per decade over the last
+decade, and Cs there).  The paper's claim: Cs_f falls only from 0.58 to 0.48 over
+2 < mu < 32.
 
-    python scripts/fig3_steady_vs_mu.py [--quick] [--out-dir media]
+    python scripts/fig3_steady_vs_mu.py [--quick] [--mu 2 3 ...] [--out-dir media]
 """
+
+import dataclasses
 
 import figcommon
 import numpy as np
 
 import taichi_slider as ts
 from taichi_slider import paper
+from taichi_slider.ticks import log_axis
 
 
 def main():
-    args = figcommon.parser(__doc__).parse_args()
+    parser = figcommon.parser(__doc__)
+    parser.add_argument("--mu", type=float, nargs="+", help="the mu values (full mode)")
+    args = parser.parse_args()
     ts.init(args.arch)
     if args.quick:
         size, reps, mus, until = (
@@ -29,8 +37,8 @@ def main():
         size, reps, mus, until = (
             4096,
             25,
-            [2, 3, 4, 6, 8, 12, 16, 24, 32],
-            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1.5e5),
+            args.mu or [2, 3, 4, 6, 8, 12, 16, 24, 32],
+            ts.UntilSteady(window=2000, tolerance=0.01),
         )
     rows = []
     for mu in mus:
@@ -45,7 +53,13 @@ def main():
             seed=2,
             record_interval=5,
         )
-        run = ts.simulate(scene, until_steady=until, progress=args.progress)
+        cap = until.t_cap if args.quick else max(2e4, 4400 * (mu / 2) ** 1.4)
+        run = ts.simulate(
+            scene,
+            until_steady=dataclasses.replace(until, t_cap=cap),
+            progress=args.progress,
+        )
+        late = run.late_drift
         steady = run.info["steady"]
         rows.append(
             dict(
@@ -56,6 +70,11 @@ def main():
                 t_final=run.t[-1],
                 cs_f=float(run.cs_f.mean()),
                 cs_f_std=float(run.cs_f.std()),
+                drift_per_decade=late["per_decade"],
+                drift_per_decade_se=late["per_decade_se"],
+                drifting=late["drifting"],
+                cs_end=late["cs"],
+                cs_end_se=late["cs_se"],
                 energy_change=run.energy_relative_change,
                 wall_seconds=round(run.wall_seconds, 1),
             )
@@ -84,9 +103,9 @@ def main():
             label="hit the time cap (not steady)",
         )
     ax.plot([2, 32], [0.58, 0.48], "k--", lw=1, label="paper: 0.58 to 0.48 (its endpoints)")
-    ax.set_xscale("log")
-    ax.set_xlabel("mu")
-    ax.set_ylabel("steady stuck fraction Cs_f")
+    log_axis(ax, "x")
+    ax.set_xlabel("energy per block μ (eq. 10)")
+    ax.set_ylabel("steady stuck fraction $C_{s,f}$")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 3)")
     ax.legend()
     paper.save(
@@ -95,7 +114,14 @@ def main():
         "fig3_steady_vs_mu",
         dict(mu=mu, cs_f=cs, cs_f_std=err, cap_hit=capped),
         rows,
-        {"size": size, "realizations": reps, "until_steady": until.__dict__},
+        {
+            "size": size,
+            "realizations": reps,
+            "until_steady": {
+                **until.__dict__,
+                "t_cap": until.t_cap if args.quick else "max(2e4, 4400 (mu/2)^1.4)",
+            },
+        },
     )
 
 

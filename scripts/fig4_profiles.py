@@ -54,7 +54,7 @@ def main():
         axes[0, col].bar(np.arange(256), energy, width=1.0)
         axes[1, col].bar(np.arange(256), v[0], width=1.0, color="C1")
         axes[0, col].set_title(
-            f"mu = {mu:g}, T = {run.t[-1]:g}"
+            f"μ = {mu:g}, T = {run.t[-1]:g}"
             + ("" if run.info["steady"]["reached"] else " (not steady)")
         )
         data[f"energy_mu{mu:g}"], data[f"v_mu{mu:g}"] = energy, v[0]
@@ -69,10 +69,10 @@ def main():
             )
         )
         print(rows[-1], flush=True)
-    axes[0, 0].set_ylabel("E_i")
-    axes[1, 0].set_ylabel("V_i")
+    axes[0, 0].set_ylabel(r"block energy $E_i$ ($f_s^2/k$)")
+    axes[1, 0].set_ylabel(r"velocity $V_i$ ($f_s/\sqrt{km}$)")
     for ax in axes[1]:
-        ax.set_xlabel("block i")
+        ax.set_xlabel("block $i$")
     paper.save(
         fig, args.out_dir, "fig4_profiles", data, rows, {"until_steady": until.__dict__}
     )

@@ -65,8 +65,8 @@ def main():
             ax.axvline(w, color="0.8", lw=0.5, zorder=0)
         ax.set_xlim(0, 2.2)
         ax.set_ylim(power.max() * 1e-8, power.max() * 10)
-        ax.set_title(f"cluster of {n} (mu = {mu:g})")
-        ax.set_xlabel("omega")
+        ax.set_title(f"cluster of {n} (μ = {mu:g})")
+        ax.set_xlabel(r"frequency $\omega$ (units of $\sqrt{k/m}$)")
         top = power[np.argmin(np.abs(omega - lines[-1]))]
         others = [power[np.argmin(np.abs(omega - w))] for w in lines[:-1]]
         rows.append(
@@ -81,7 +81,7 @@ def main():
         )
         data[f"omega_n{n}"], data[f"power_n{n}"] = omega, power
         print(rows[-1], flush=True)
-    axes[0].set_ylabel("power spectral density of V")
+    axes[0].set_ylabel("power spectral density of $V$")
     paper.save(
         fig,
         args.out_dir,

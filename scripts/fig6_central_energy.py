@@ -30,9 +30,9 @@ def main():
     data, rows = paper.energy_panel(
         ax, samples, "kem", e_kem_theory, power=2, n_min=3, equation="eq17"
     )
-    ax.axhline(1 / (2 * np.pi**2), color="k", ls=":", lw=1, label="1/(2 pi^2)")
-    ax.set_xlabel("cluster size n (odd)")
-    ax.set_ylabel("E_kem / (n+1)^2")
+    ax.axhline(1 / (2 * np.pi**2), color="k", ls=":", lw=1, label=r"$1/(2\pi^2)$")
+    ax.set_xlabel("cluster size $n$ (odd)")
+    ax.set_ylabel(r"$E_\mathrm{kem} / (n+1)^2$")
     ax.set_title("central-block energy (Fig. 6)")
     ax.legend(fontsize=8)
     paper.save(fig, args.out_dir, "fig6_central_energy", data, rows, config)

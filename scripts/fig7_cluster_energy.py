@@ -29,9 +29,9 @@ def main():
     data, rows = paper.energy_panel(
         ax, samples, "cl", e_cl_theory, power=3, n_min=2, equation="eq19"
     )
-    ax.axhline(1 / (4 * np.pi**2), color="k", ls=":", lw=1, label="1/(4 pi^2)")
-    ax.set_xlabel("cluster size n")
-    ax.set_ylabel("E_cl / (n+1)^3")
+    ax.axhline(1 / (4 * np.pi**2), color="k", ls=":", lw=1, label=r"$1/(4\pi^2)$")
+    ax.set_xlabel("cluster size $n$")
+    ax.set_ylabel(r"$E_\mathrm{cl} / (n+1)^3$")
     ax.set_title("cluster energy (Fig. 7)")
     ax.legend(fontsize=8)
     paper.save(fig, args.out_dir, "fig7_cluster_energy", data, rows, config)

@@ -27,8 +27,8 @@ def main():
         config, cache_dir=args.cache, progress=args.progress
     ):
         n, clusters, blocks = size_distribution(sizes)
-        top.plot(n, blocks, label=f"mu = {mu:g}")
-        bottom.plot(n, clusters, label=f"mu = {mu:g}")
+        top.plot(n, blocks, label=f"μ = {mu:g}")
+        bottom.plot(n, clusters, label=f"μ = {mu:g}")
         data[f"n_mu{mu:g}"], data[f"clusters_mu{mu:g}"], data[f"blocks_mu{mu:g}"] = (
             n,
             clusters,
@@ -45,9 +45,9 @@ def main():
             )
         )
         print(rows[-1], flush=True)
-    top.set_ylabel("blocks in clusters of size n")
-    bottom.set_ylabel("clusters of size n")
-    bottom.set_xlabel("cluster size n")
+    top.set_ylabel("blocks in clusters of size $n$")
+    bottom.set_ylabel("clusters of size $n$")
+    bottom.set_xlabel("cluster size $n$ (blocks)")
     top.set_title(
         f"1D, {config['size']} blocks, {config['realizations']} realizations "
         "(Fig. 8), per realization"

@@ -13,6 +13,7 @@ import numpy as np
 
 import taichi_slider as ts
 from taichi_slider import paper
+from taichi_slider.ticks import log_axis
 
 
 def main():
@@ -53,8 +54,10 @@ def main():
         lw=1,
         label="slope 0.5 (eq. 23)",
     )
-    ax.set_xlabel("mu")
-    ax.set_ylabel("mean cluster size")
+    log_axis(ax, "x")
+    log_axis(ax, "y")
+    ax.set_xlabel("energy per block μ (eq. 10)")
+    ax.set_ylabel(r"mean cluster size $\bar{n}$ (blocks)")
     ax.set_title("1D steady state (Fig. 9); paper: slope 0.53")
     ax.legend(fontsize=8)
     print(f"fitted slope {slope:.3f} (clusters), {slope_b:.3f} (block-weighted)")

@@ -18,7 +18,12 @@ def parser(doc: str) -> argparse.ArgumentParser:
         action="store_true",
         help="small sizes (seconds to minutes on 2 cores), for smoke tests",
     )
-    p.add_argument("--out-dir", default="media", help="where the PNG and data go")
+    p.add_argument(
+        "--out-dir",
+        default="out/figures",
+        help="where the PNG and data go (default out/figures, ignored by git; "
+        "--out-dir media refreshes the committed figures, on purpose only)",
+    )
     p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     p.add_argument(

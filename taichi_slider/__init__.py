@@ -9,6 +9,9 @@ import os as _os
 # Quiet by default: Taichi prints a banner when it is imported unless told not to
 # (the user's own setting of the variable wins).
 _os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+# ... and, in a notebook, a "Graphical python shell detected" line: that is Taichi
+# rerouting the print() of kernels (ours never print) into the notebook.
+_os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 from .checkdt import check_dt
 from .engine import Engine

@@ -144,7 +144,7 @@ class Checkpointer:
                 or (kind is dict and not isinstance(value, dict))
             ):
                 raise CheckpointError(f"metadata {key!r} missing or of the wrong type")
-        if meta["scene"] != scene.to_dict():
+        if not scene.same_as(meta["scene"]):
             raise CheckpointError("it belongs to another scene")
         missing = [n for n in RECORD_NAMES if n not in record] + [
             n for n in ("steps_done", "time", "x", "v") if n not in engine

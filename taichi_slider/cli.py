@@ -9,6 +9,7 @@ finished work and the last checkpoint kept, temporaries removed).
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,7 +19,18 @@ from .methods import ACCURACY_LEVELS
 from .render.paint import MODES
 from .render.spec import KINDS
 from .runtime import ARCHS
-from .scene import BOUNDARIES, DTYPES, INTEGRATOR_NOTES, INTEGRATORS, Scene
+from .scene import (
+    BOUNDARIES,
+    DTYPES,
+    INTEGRATOR_NOTES,
+    INTEGRATORS,
+    RANDOM_DISTRIBUTIONS,
+    STICK_RULES,
+    THRESHOLDS,
+    Scene,
+)
+
+_LOG = logging.getLogger("taichi_slider.cli")
 
 # CLI flag -> Scene field, for the flags that set scene fields.
 SCENE_FLAGS = {
@@ -37,6 +49,9 @@ SCENE_FLAGS = {
     "v_plate": float,
     "f_dynamic": float,
     "accuracy": str,
+    "stick_rule": str,
+    "threshold": str,
+    "random_distribution": str,
 }
 
 
@@ -53,6 +68,15 @@ class HelpFormatter(
 
 class CliError(Exception):
     """Bad input: reported in one line, exit code 2."""
+
+
+SCENE_HELP = "scene TOML file, or a shipped scene's name (see render --help); optional"
+
+
+def _shipped() -> str:
+    from .scenes import names
+
+    return ", ".join(names())
 
 
 def _integrator_help() -> str:
@@ -90,7 +114,25 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep_parser(sub)
     _add_view_parser(sub)
     _add_check_dt_parser(sub)
+    for command in sub.choices.values():
+        _add_verbosity(command)
     return parser
+
+
+def _add_verbosity(parser: argparse.ArgumentParser) -> None:
+    loud = parser.add_mutually_exclusive_group()
+    loud.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="no progress bar and no messages: only warnings and errors",
+    )
+    loud.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="more messages: the resolved scene, timings, every point's result",
+    )
 
 
 def _add_check_dt_parser(sub) -> None:
@@ -106,7 +148,9 @@ def _add_check_dt_parser(sub) -> None:
         "standard errors and a verdict per quantity, and write them as JSON. Exit "
         "status 0 when every quantity is converged, 1 otherwise.",
     )
-    check.add_argument("scene", nargs="?", help="scene or sweep TOML file (optional)")
+    check.add_argument(
+        "scene", nargs="?", help="scene or sweep TOML file, or a shipped scene's name"
+    )
     _add_scene_flags(check)
     _add_record_interval(check)
     check.add_argument(
@@ -134,7 +178,7 @@ def _add_run_parser(sub) -> None:
         "file) and write summary.json, series.npz and state.npz into --out.",
         epilog=_integrator_help(),
     )
-    run.add_argument("scene", nargs="?", help="scene TOML file (optional)")
+    run.add_argument("scene", nargs="?", help=SCENE_HELP)
     run.add_argument(
         "--out",
         help="output directory (must not exist or be empty, "
@@ -178,7 +222,11 @@ def _add_render_parser(sub) -> None:
         "or an animation (2D, .gif / .mp4). A scene file's [render] table "
         "sets the defaults; flags override them.",
     )
-    rend.add_argument("scenes", nargs="+", help="scene TOML file(s)")
+    rend.add_argument(
+        "scenes",
+        nargs="+",
+        help="scene TOML file(s), or shipped scene name(s): " + _shipped(),
+    )
     rend.add_argument("--out", help="output file (.png, .gif, .mp4); one scene only")
     rend.add_argument(
         "--out-dir",
@@ -207,7 +255,13 @@ def _add_render_parser(sub) -> None:
         help="energies of the steady panels, comma-separated",
     )
     rend.add_argument("--realization", type=int)
-    rend.add_argument("--no-caption", dest="caption", action="store_false", default=None)
+    rend.add_argument(
+        "--no-caption",
+        dest="caption",
+        action="store_false",
+        default=None,
+        help="the bare painted pixels: no axes, titles, key or colour bar",
+    )
     rend.add_argument("--no-progress", dest="progress", action="store_false")
 
 
@@ -262,10 +316,16 @@ def _add_view_parser(sub) -> None:
         formatter_class=HelpFormatter,
         allow_abbrev=False,
     )
-    view.add_argument("scene", nargs="?", help="scene TOML file (optional)")
+    view.add_argument("scene", nargs="?", help=SCENE_HELP)
     _add_scene_flags(view)
     view.add_argument("--scale", type=int, help="pixels per block")
     view.add_argument("--steps-per-frame", dest="steps_per_frame", type=int, default=20)
+    view.add_argument(
+        "--frames-dir",
+        dest="frames_dir",
+        default="out/frames",
+        help="folder of the frames that 'save frame' writes (ignored by git)",
+    )
 
 
 def _add_record_interval(parser: argparse.ArgumentParser) -> None:
@@ -316,23 +376,77 @@ def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
         type=float,
         help="dynamic friction, 0 <= f < 1 (0: none)",
     )
+    rules = parser.add_argument_group(
+        "the paper's rules read otherwise (to measure against; docs/LONG_TIME.md)"
+    )
+    rules.add_argument(
+        "--stick-rule",
+        dest="stick_rule",
+        choices=STICK_RULES,
+        help="turning-point (default) or naive: V = 0 at the step's end, the paper's MD",
+    )
+    rules.add_argument(
+        "--threshold",
+        choices=THRESHOLDS,
+        help="absolute (default): |F| vs 1; signed: F < 1 sticks, F > 1 slips, as printed",
+    )
+    rules.add_argument(
+        "--random-distribution",
+        dest="random_distribution",
+        choices=RANDOM_DISTRIBUTIONS,
+        help="the random start's displacements before scaling to mu (default gaussian)",
+    )
     parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend")
 
 
+def scene_file(name: str) -> Path:
+    """A scene argument as a file: a path, or the name of a shipped scene
+    (``patches``: :mod:`taichi_slider.scenes`); one line listing the shipped scenes
+    otherwise."""
+    from .scenes import resolve
+
+    try:
+        return resolve(name)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
 def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
-    """The scene: the TOML file's fields, overridden by the flags given."""
+    """The scene: the TOML file's fields (a path or a shipped scene's name),
+    overridden by the flags given.  An error in a value that a flag gave names the
+    flag (``--mu -1: ...``); one from the file names the field."""
     data: dict = {}
     path = path if path is not None else getattr(args, "scene", None)
     if path:
-        path = Path(path)
-        if not path.is_file():
-            raise CliError(f"{path}: no such scene file")
-        data = Scene.from_toml(path).to_dict()
+        data = Scene.from_toml(scene_file(path)).to_dict()
+    given = {}
     for name in SCENE_FLAGS:
         value = getattr(args, name, None)
         if value is not None:
-            data[name] = value
-    return Scene.from_dict(data)
+            data[name] = given[name] = value
+    try:
+        return Scene.from_dict(data)
+    except ValueError as exc:
+        raise CliError(as_flags(str(exc), "Scene", {n: _flag(n) for n in given})) from None
+
+
+def _flag(field: str) -> str:
+    """The flag of a field: ``t_end`` -> ``--t-end``."""
+    return "--" + field.replace("_", "-")
+
+
+def as_flags(message: str, owner: str, flags: dict[str, str]) -> str:
+    """``message`` with ``Owner.field = value`` written ``--flag value`` for the
+    fields that ``flags`` maps (field -> the flag the user typed)."""
+    import re
+
+    def flag(match: re.Match) -> str:
+        name = flags.get(match.group(1))
+        if name is None:
+            return match.group(0)
+        return name + (" " if match.group(2) else "")
+
+    return re.sub(rf"\b{owner}\.(\w+)( = )?", flag, message)
 
 
 def default_out(scene: Scene) -> Path:
@@ -347,12 +461,23 @@ def default_out(scene: Scene) -> Path:
     )
 
 
+def default_sweep_out(sweep_file: str) -> Path:
+    """``runs/sweeps/<file name>``: a sweep's folder without ``--out``."""
+    return Path("runs") / "sweeps" / Path(sweep_file).stem
+
+
+def default_check_dt_json(scene: str | None) -> Path:
+    """``runs/check-dt/<scene>.json``: check-dt's result without ``--json``."""
+    return Path("runs") / "check-dt" / f"{Path(scene).stem if scene else 'scene'}.json"
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .outputs import OutputLock, check_output
     from .runtime import init
     from .solver import SimulationError
 
     scene = scene_from_args(args)
+    _LOG.debug("scene: %s", scene.to_dict())
     out = Path(args.out) if args.out else default_out(scene)
     checkpoint = None
     if args.checkpoint_every is not None:
@@ -370,7 +495,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     with OutputLock(out):
         arch = init(args.arch)
         if checkpoint is not None and checkpoint.exists():
-            print(f"taichi-slider: resuming from {checkpoint}", file=sys.stderr)
+            _LOG.info("taichi-slider: resuming from %s", checkpoint)
         try:
             run = _simulate_quietly(scene, args, checkpoint)
         except SimulationError as exc:
@@ -387,7 +512,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         run.save(out, overwrite=args.overwrite)
         if checkpoint is not None:
             checkpoint.unlink(missing_ok=True)
-    _report_run(run, out, arch)
+    _report_run(run, out, arch, quiet=args.quiet)
     return 0
 
 
@@ -408,10 +533,17 @@ def _simulate_quietly(scene: Scene, args: argparse.Namespace, checkpoint: Path |
         )
 
 
-def _report_run(run, out: Path, arch: str) -> None:
-    """The one line that says what was written, and the warnings."""
+def _report_run(run, out: Path, arch: str, quiet: bool = False) -> None:
+    """The one line that says what was written (not with ``-q``), and the
+    warnings."""
     scene = run.scene
     s = run.summary()
+    _LOG.debug(
+        "compile %.2f s, stepping %.2f s, wall %.2f s",
+        run.info.get("compile_seconds", 0.0),
+        s["stepping_seconds"],
+        s["wall_seconds"],
+    )
     events = run.info.get("events")
     cost = (
         f"{events['stick'] + events['slip']} events in {s['stepping_seconds']:.1f} s"
@@ -419,12 +551,13 @@ def _report_run(run, out: Path, arch: str) -> None:
         else f"{s['block_updates_per_second'] / 1e6:.1f} M block-updates/s"
     )
     where = "numpy" if events else arch
-    print(
+    _say(
+        quiet,
         f"wrote {out}: {scene.dim}D size {scene.size} x {scene.realizations} "
         f"realizations to T = {s['t_final']:g} on {where} ({run.info['stepping']}); "
         f"stuck fraction {s['stuck_fraction_final_mean']:.4f} +- "
         f"{s['stuck_fraction_final_std']:.4f}; energy change "
-        f"{s['energy_relative_change']:.3g}; {cost}"
+        f"{s['energy_relative_change']:.3g}; {cost}",
     )
     for message in run.info.get("warnings", []):
         print(f"taichi-slider: warning: {message}", file=sys.stderr)
@@ -452,23 +585,32 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.out and len(args.scenes) > 1:
         raise CliError("--out names one file: give one scene, or use --out-dir")
     jobs: list[tuple[Scene, Any, Path]] = []
+    flags = {
+        field: "--no-caption" if flag == "caption" else _flag(flag)
+        for flag, field in RENDER_FLAGS.items()
+        if getattr(args, flag, None) is not None
+    }
     for name in args.scenes:
-        scene = scene_from_args(args, name)
-        spec = RenderSpec.from_toml(name)
-        changes = {
-            field: getattr(args, flag)
-            for flag, field in RENDER_FLAGS.items()
-            if getattr(args, flag, None) is not None
-        }
-        spec = spec.replace(**changes)
+        source = scene_file(name)
+        scene = scene_from_args(args, source)
+        spec = RenderSpec.from_toml(source)
+        changes = {field: getattr(args, flag) for flag, field in RENDER_FLAGS.items()}
+        try:
+            spec = spec.replace(**{f: v for f, v in changes.items() if f in flags})
+            if args.out:
+                path = Path(args.out)
+            elif spec.output:
+                path = _inside(Path(args.out_dir), spec.output, name)
+            else:
+                raise CliError(f"{name}: no [render] output name; give --out FILE")
+            resolve_kind(scene, spec, path)  # every job is checked before any runs
+        except ValueError as exc:
+            raise CliError(as_flags(str(exc), "RenderSpec", flags)) from None
         if args.out:
-            path = Path(args.out)
-        elif spec.output:
-            path = _inside(Path(args.out_dir), spec.output, name)
-        else:
-            raise CliError(f"{name}: no [render] output name; give --out FILE")
-        resolve_kind(scene, spec, path)  # every job is checked before any runs
+            # The provenance (PNG text, animation sidecar) names the file written.
+            spec = spec.replace(output=path.name)
         _check_picture(path, args.overwrite, [p for _, _, p in jobs])
+        _LOG.debug("%s -> %s: scene %s, render %s", name, path, scene.to_dict(), spec)
         jobs.append((scene, spec, path))
     init(args.arch)
     command = " ".join(["taichi-slider"] + list(args.argv))
@@ -481,7 +623,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
             command=command,
             overwrite=args.overwrite,
         )
-        print(f"wrote {written}")
+        _say(args.quiet, f"wrote {written}")
     return 0
 
 
@@ -522,7 +664,12 @@ def _cmd_view(args: argparse.Namespace) -> int:
     scene = scene_from_args(args)
     init(args.arch)
     try:
-        viewer = Viewer(scene, scale=args.scale, steps_per_frame=args.steps_per_frame)
+        viewer = Viewer(
+            scene,
+            scale=args.scale,
+            steps_per_frame=args.steps_per_frame,
+            frames_dir=args.frames_dir,
+        )
     except VulkanMissing as exc:
         print(f"taichi-slider: error: {exc}", file=sys.stderr)
         return 2
@@ -541,11 +688,9 @@ def _cmd_sweep(args) -> int:
         raise CliError("--workers and --scheduler: give one")
     security = _security(args)
     sweep = Sweep.from_toml(args.sweep_file)  # every point validated first
-    out = Path(args.out or Path("runs") / "sweeps" / Path(args.sweep_file).stem)
+    out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
-    print(
-        f"sweep {args.sweep_file}: {len(sweep.points)} point(s) into {out}", file=sys.stderr
-    )
+    _LOG.info("sweep %s: %d point(s) into %s", args.sweep_file, len(sweep.points), out)
     with OutputLock(out):
         try:
             rows = run_sweep(
@@ -568,9 +713,19 @@ def _cmd_sweep(args) -> int:
                 f"; finished points and checkpoints kept in {out}: the "
                 f"same command resumes",
             ) from None
-    print(
+    for row in rows:
+        _LOG.debug(
+            "%s: Cs_f %.4f +- %.4f, mean cluster size %.3g, %.1f s",
+            row["key"],
+            row["cs_f_mean"],
+            row["cs_f_std"],
+            row["mean_cluster_size"],
+            row["wall_seconds"],
+        )
+    _say(
+        args.quiet,
         f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
-        f"cluster_size.png"
+        f"cluster_size.png",
     )
     return 0
 
@@ -583,8 +738,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
     from .runtime import init
 
     scene = scene_from_args(args)
-    name = Path(args.scene).stem if args.scene else "scene"
-    path = Path(args.json) if args.json else Path("runs") / "check-dt" / f"{name}.json"
+    path = Path(args.json) if args.json else default_check_dt_json(args.scene)
     if path.is_dir() or (path.exists() and not args.overwrite):
         raise CliError(
             f"{path} exists (use --overwrite to replace it)"
@@ -602,24 +756,46 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
         path.parent.mkdir(parents=True, exist_ok=True)
         text = json.dumps(result.to_dict(), indent=2, allow_nan=False, default=str)
         write_text_atomically(path, text + "\n")
-    print(result.table())
+    _say(args.quiet, result.table())
     verdict = "converged" if result.converged else "dt-dependent"
-    print(f"\n{verdict}: dt = {scene.dt:g} ({scene.integrator}); wrote {path}")
+    _say(args.quiet, f"\n{verdict}: dt = {scene.dt:g} ({scene.integrator}); wrote {path}")
     return 0 if result.converged else 1
 
 
 def _sweep_log(progress: bool):
-    """One line per finished point, printed above the progress bar."""
+    """One line per finished point: an INFO record, which :func:`main` prints above
+    the progress bar (``tqdm.write``) unless ``-q``."""
+    return _LOG.info
 
-    def log(line: str) -> None:
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            print(line, file=sys.stderr)
-            return
-        tqdm.write(line, file=sys.stderr)
 
-    return log
+def _say(quiet: bool, text: str) -> None:
+    """A result line on stdout, unless ``-q``."""
+    if not quiet:
+        print(text)
+
+
+def _configure_logging(args: argparse.Namespace):
+    """Show the package's log records on stderr above the progress bars, at the
+    level of ``-q`` (warnings), the default (info) or ``-v`` (debug); returns the
+    function that undoes it."""
+    from .progress import TqdmHandler
+
+    logger = logging.getLogger("taichi_slider")
+    handler = TqdmHandler()
+    before = (logger.level, logger.propagate)
+    quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
+    logger.setLevel(
+        logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
+    )
+    logger.propagate = False
+    logger.addHandler(handler)
+
+    def restore() -> None:
+        logger.removeHandler(handler)
+        logger.setLevel(before[0])
+        logger.propagate = before[1]
+
+    return restore
 
 
 def _security(args):
@@ -695,7 +871,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     args.argv = argv
+    if args.quiet and hasattr(args, "progress"):
+        args.progress = False
     one_line_warnings()
+    restore_logging = _configure_logging(args)
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_is_main() else None
     try:
         return globals()[COMMANDS[args.command]](args)
@@ -714,6 +893,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"taichi-slider: error: {_os_error(exc)}", file=sys.stderr)
         return 2
     finally:
+        restore_logging()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

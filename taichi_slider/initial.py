@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .lattice import applied_force, plate_energy, spring_energy
+from .lattice import applied_force, exceeds_threshold, plate_energy, spring_energy
 from .scene import Scene
 
 NUMPY_DTYPES = {"f32": np.float32, "f64": np.float64}
@@ -46,11 +46,16 @@ def realization_rng(seed: int, realization: int) -> np.random.Generator:
 
 
 def random_state(scene: Scene) -> State:
-    """docs/MODEL.md's default: ``V = 0``, ``X`` i.i.d. Gaussian scaled so that the spring
-    energy is exactly ``N * mu`` in every realization; ``|F| > 1`` slips (eq. 9)."""
+    """docs/MODEL.md's default: ``V = 0``, ``X`` i.i.d. Gaussian (or uniform, with
+    ``scene.random_distribution``) scaled so that the spring energy is exactly
+    ``N * mu`` in every realization; ``|F| > 1`` slips (eq. 9)."""
     x = np.empty(scene.shape, dtype=np.float64)
     for r in range(scene.realizations):
-        x[r] = realization_rng(scene.seed, r).standard_normal(scene.lattice_shape)
+        rng = realization_rng(scene.seed, r)
+        if scene.random_distribution == "uniform":
+            x[r] = rng.uniform(-1.0, 1.0, scene.lattice_shape)
+        else:
+            x[r] = rng.standard_normal(scene.lattice_shape)
     energy = spring_energy(x, scene.bc, scene.dim)
     if scene.k_plate > 0:
         # mu is the whole energy per block at T = 0: plate springs included.
@@ -188,7 +193,7 @@ def _finish(scene: Scene, x: np.ndarray, v: np.ndarray, slipping) -> State:
     x = x.astype(dtype)
     v = v.astype(dtype)
     if slipping is None:
-        slipping = (np.abs(applied_force(x, scene)) > 1.0) | (v != 0)
+        slipping = exceeds_threshold(applied_force(x, scene), scene.threshold) | (v != 0)
     return State(x, v, np.asarray(slipping, dtype=bool))
 
 

@@ -164,6 +164,33 @@ hermite = ti.func(formulas.hermite)
 
 
 @ti.func
+def threshold_size(eng: ti.template(), f):
+    """What is compared with the threshold 1: ``|F|`` (docs/MODEL.md), or ``F`` for
+    the paper's signed reading of eqs. 8-9 (``Scene.threshold = "signed"``)."""
+    size = f
+    if ti.static(eng.scene.threshold != "signed"):
+        size = ti.abs(f)
+    return size
+
+
+@ti.func
+def turning_sticks(eng: ti.template(), turning, v0, v1, f0, f1):
+    """Which turning blocks stick (eq. 8).  The turning-point rule compares the force
+    at the turning point, ``(v0 f1 - v1 f0) / (v0 - v1)``, with 1, multiplied
+    through by ``|v0 - v1|`` (signed: by ``(v0 - v1)^2``); the paper's naive rule
+    (``Scene.stick_rule = "naive"``) compares the force at the step's end."""
+    sticks = turning
+    if ti.static(eng.scene.stick_rule == "naive"):
+        sticks = turning & (threshold_size(eng, f1) < 1.0)
+    elif ti.static(eng.scene.threshold == "signed"):
+        num, den = v0 * f1 - v1 * f0, v0 - v1
+        sticks = turning & (num * den < den * den)
+    else:
+        sticks = turning & (ti.abs(v0 * f1 - v1 * f0) < ti.abs(v0 - v1))
+    return sticks
+
+
+@ti.func
 def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, sp):
     """The stick and slip rules after one step, shared by every integrator.
 
@@ -189,9 +216,9 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, sp):
     zero = x1 * 0
     slipping = eng.flag[I] == SLIPPING
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
-    sticks = turning & (ti.abs(v0 * f1 - v1 * f0) < ti.abs(v0 - v1))
+    sticks = turning_sticks(eng, turning, v0, v1, f0, f1)
     keeps = slipping & (sticks == 0)
-    starts = (slipping == 0) & (ti.abs(f1) > 1.0)
+    starts = (slipping == 0) & (threshold_size(eng, f1) > 1.0)
     eng.v[I] = ti.select(keeps, v1, zero)
     eng.force[I] = f1
     eng.flag[I] = ti.cast(
@@ -212,6 +239,8 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, sp):
             turning, ti.abs(x_turn - x0) + ti.abs(x_final - x_turn), ti.abs(x1 - x0)
         )
         eng.dissipated[I] = eng.dissipated[I] + ti.cast(friction(eng) * path, ti.f64)
+    elif ti.static(eng.scene.stick_rule == "naive"):
+        eng.shift[I] = zero  # V = 0 where the block is: no turning point
     elif any_equal(eng.flag, I, STICKING):
         s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
         eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, sp.dt) - x1, zero)

@@ -147,3 +147,9 @@ def scene_energy(x: np.ndarray, v: np.ndarray, scene, t: float = 0.0) -> np.ndar
     if scene.k_plate > 0:
         e = e + plate_energy(x, scene.k_plate, scene.v_plate * t)
     return e
+
+
+def exceeds_threshold(f: np.ndarray, threshold: str = "absolute") -> np.ndarray:
+    """Where a stuck block starts to slip (eq. 9): ``|F| > 1``, or ``F > 1`` for the
+    paper's signed reading (``Scene.threshold = "signed"``)."""
+    return (f if threshold == "signed" else np.abs(f)) > 1.0

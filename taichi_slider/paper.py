@@ -229,7 +229,7 @@ def transient_curves(
     for scene in scenes:
         run = simulate(scene, until_steady=until, progress=progress)
         mu = scene.mu
-        ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"mu = {mu:g}")
+        ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"μ = {mu:g}")
         data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
         steady = run.info["steady"]
         rows.append(
@@ -383,7 +383,7 @@ def energy_panel(
             e[keep] / (n[keep] + 1) ** power,
             ".",
             ms=4,
-            label=f"mu = {mu:g}" + ("" if s["steady"] else " (not steady)"),
+            label=f"μ = {mu:g}" + ("" if s["steady"] else " (not steady)"),
         )
         data[f"n_mu{mu:g}"], data[f"e_{key}_mu{mu:g}"] = n, e
         ratio = e[keep] / theory(n[keep])

@@ -23,18 +23,20 @@ from .lattice import force, plate_force, scene_energy
 from .scene import Scene
 
 
-def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
-    """The paper's MD rule, for comparison only: where the velocity changed sign in
-    the step and ``|F| < 1`` at the step's end, set ``V = 0`` where the block is.
-    The kinetic energy ``v1^2/2`` is lost at each such event (order dt^2)."""
+def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0, signed=False):
+    """The paper's MD rule (``Scene.stick_rule = "naive"``): where the velocity
+    changed sign in the step and ``|F| < 1`` at the step's end, set ``V = 0`` where
+    the block is.  The kinetic energy ``v1^2/2`` is lost at each such event (order
+    dt^2).  ``signed``: ``F`` compared with the threshold, not ``|F|``."""
+    size = f1 if signed else np.abs(f1)
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
-    sticks = turning & (np.abs(f1) < threshold)
+    sticks = turning & (size < threshold)
     v = np.where(slipping & ~sticks, v1, 0).astype(x1.dtype)
-    slips = ~slipping & (np.abs(f1) > threshold)
+    slips = ~slipping & (size > threshold)
     return v, (slipping & ~sticks) | slips, np.zeros_like(x1)
 
 
-def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
+def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0, signed=False):
     """The stick and slip rules applied after one integrator step (docs/MODEL.md).
 
     A slipping block whose velocity changed sign turned at ``s = v0 / (v0 - v1)`` of
@@ -54,6 +56,9 @@ def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
         Time step.
     threshold : float
         Static friction (1 in nondimensional units).
+    signed : bool
+        Compare ``F`` rather than ``|F|`` with the threshold (``Scene.threshold =
+        "signed"``, the paper's eqs. 8-9 as printed).
 
     Returns
     -------
@@ -64,12 +69,16 @@ def stick_slip(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0):
     turning = slipping & (v0 != 0) & (v0 * v1 <= 0)
     # The force at the turning point, f0 + s (f1 - f0) = (v0 f1 - v1 f0) / (v0 - v1),
     # compared with the threshold without dividing.
-    sticks = turning & (np.abs(v0 * f1 - v1 * f0) < threshold * np.abs(v0 - v1))
+    num, den = v0 * f1 - v1 * f0, v0 - v1
+    if signed:  # F_turn = num / den < threshold, multiplied through by den^2 > 0
+        sticks = turning & (num * den < threshold * den * den)
+    else:
+        sticks = turning & (np.abs(num) < threshold * np.abs(den))
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(sticks, v0 / np.where(sticks, v0 - v1, 1), 0).astype(x1.dtype)
     shift = np.where(sticks, hermite(s, x0, v0, x1, v1, dt) - x1, 0).astype(x1.dtype)
     v = np.where(slipping & ~sticks, v1, 0).astype(x1.dtype)
-    slips = ~slipping & (np.abs(f1) > threshold)
+    slips = ~slipping & ((f1 if signed else np.abs(f1)) > threshold)
     return v, (slipping & ~sticks) | slips, shift
 
 
@@ -113,16 +122,18 @@ class ReferenceEngine:
     scene : Scene
     state : State, optional
         Initial state; default ``initial_state(scene)``.
-    stick_rule : {"turning-point", "naive"}
-        ``turning-point`` (the engine's rule, :func:`stick_slip`) or ``naive``
-        (:func:`stick_slip_naive`, the paper's MD rule, kept to measure against).
+    stick_rule : {"turning-point", "naive"}, optional
+        Overrides ``scene.stick_rule``: ``turning-point`` (:func:`stick_slip`) or
+        ``naive`` (:func:`stick_slip_naive`, the paper's MD rule).  The threshold's
+        sign follows ``scene.threshold``.
     """
 
     STICK_RULES = {"turning-point": stick_slip, "naive": stick_slip_naive}
 
     def __init__(
-        self, scene: Scene, state: State | None = None, stick_rule: str = "turning-point"
+        self, scene: Scene, state: State | None = None, stick_rule: str | None = None
     ):
+        stick_rule = scene.stick_rule if stick_rule is None else stick_rule
         if stick_rule not in self.STICK_RULES:
             raise ValueError(
                 f"stick_rule = {stick_rule!r}: allowed: {', '.join(self.STICK_RULES)}"
@@ -297,7 +308,9 @@ class ReferenceEngine:
             x1 = np.where(s, x0 + sixth * (acc_x + w), x0)
             v1 = np.where(s, v0 + sixth * (acc_v + k_v), v0)
             f1 = self._applied(x1, t_end)
-        v_new, slipping, shift = self.rule(x0, v0, x1, v1, f0, f1, s, dt)
+        v_new, slipping, shift = self.rule(
+            x0, v0, x1, v1, f0, f1, s, dt, signed=self.scene.threshold == "signed"
+        )
         if friction:
             turning = s & (v0 != 0) & (v0 * v1 <= 0)
             sticks = turning & s & ~slipping

@@ -19,7 +19,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -105,6 +104,18 @@ class Run:
     work: np.ndarray | None = None
     dissipated: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        """One short line: the scene in brief, the shape, the final mean ``Cs`` and
+        the energy change (the arrays are in the attributes)."""
+        from .labelled import describe
+
+        final = self.stuck_fraction[:, -1]
+        return (
+            f"<Run {describe(self.scene)}; R={final.size} x nT={self.t.size} to "
+            f"T={self.t[-1]:g}; final Cs={final.mean():.4f}±{final.std():.4f}; "
+            f"energy change {self.energy_relative_change:.2g}>"
+        )
+
     # ------------------------------------------------------------------ summary
     @property
     def energy_relative_change(self) -> float:
@@ -145,6 +156,15 @@ class Run:
         return steady_stuck_fraction(self.t, self.stuck_fraction, self._t_steady)
 
     @property
+    def late_drift(self) -> dict[str, Any]:
+        """What ``Cs`` still does at the end of the run: its slope per decade of T
+        over the last decade, with the standard error, whether that is a drift, and
+        the value at the horizon (:func:`taichi_slider.observe.late_drift`)."""
+        from .observe.steady import late_drift
+
+        return late_drift(self.t, self.stuck_fraction)
+
+    @property
     def _t_steady(self) -> float | None:
         steady = self.info.get("steady") or {}
         return steady.get("t_steady") if steady.get("reached") else None
@@ -166,6 +186,7 @@ class Run:
                 if t_steady is not None
                 else "last quarter of the record"
             ),
+            "late_drift": self.late_drift,
             "accuracy": self.scene.accuracy_report,
             "energy_relative_change": self.energy_relative_change,
             "energy_relative_excursion": self.energy_relative_excursion,
@@ -178,6 +199,21 @@ class Run:
             "t_final": float(self.t[-1]),
             **{k: v for k, v in self.info.items() if k != "version"},
         }
+
+    def to_xarray(self):
+        """The run as an :class:`xarray.Dataset`, labelled and with units.
+
+        Coordinates ``time`` (nT,) and ``realization`` (R,), and ``block`` (N,) or
+        ``row``, ``column`` (L,); variables ``stuck_fraction``, ``energy`` (and
+        ``work``, ``dissipated``) of shape (R, nT), ``cs_f`` (R,), and the final
+        ``displacement``, ``velocity``, ``slipping`` of shape (R, N) or (R, L, L);
+        the scene and :meth:`summary` in the attributes (JSON text).  Needs xarray
+        (``ImportError`` in one line otherwise); see
+        :func:`taichi_slider.labelled.run_dataset`.
+        """
+        from .labelled import run_dataset
+
+        return run_dataset(self)
 
     # ------------------------------------------------------------------ files
     def save(self, directory: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -316,17 +352,19 @@ def summary_json(summary: dict[str, Any]) -> str:
     return json.dumps(clean, indent=2, allow_nan=False) + "\n"
 
 
-def progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # pragma: no cover - tqdm is in the cli extra
-        print("(install tqdm, or taichi-slider[cli], for a progress bar)", file=sys.stderr)
-        return None
-    return tqdm(
-        total=total, unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr
-    )
+def progress_bar(total: int, enabled: bool | str, desc: str | None = None):
+    """A labelled step bar (:func:`taichi_slider.progress.bar`: a widget or a plain
+    bar in a notebook, never tqdm's warning), or None.  ``enabled`` may be the label."""
+    from .progress import bar
+
+    label = enabled if isinstance(enabled, str) else desc
+    return bar(total, desc=label, enabled=bool(enabled))
+
+
+def scene_label(scene: Scene) -> str:
+    """A progress bar's label for a scene: ``1D 4096 μ=2``."""
+    side = f"{scene.size}" if scene.dim == 1 else f"{scene.size}×{scene.size}"
+    return f"{scene.dim}D {side} μ={scene.mu:g}"
 
 
 @dataclass(frozen=True)
@@ -334,10 +372,13 @@ class UntilSteady:
     """Run on past ``t_end`` until the stuck fraction is steady (or ``t_cap``).
 
     The criterion is :func:`taichi_slider.observe.detect_steady_state` on the
-    recorded ensemble-mean stuck fraction and flag turnover: every window of length
-    ``window`` from some time to the end changes by less than ``tolerance``, with a
-    mean turnover below ``turnover_tolerance``.  It is checked every
-    ``check_every`` time units (default ``window / 4``) once ``t_end`` is reached.
+    recorded stuck fraction and flag turnover (docs/STEADY.md): from some time
+    ``t_s`` to the end, the ensemble's drift of ``Cs`` per decade of ``T`` is below
+    ``tolerance`` by ``significance`` standard errors, the span is at least
+    ``window`` and at least ``t_s`` long (so a run goes on to at least twice its
+    transient), and the mean turnover is below ``turnover_tolerance``.  It is
+    checked every ``check_every`` time units (default ``window / 4``) once ``t_end``
+    is reached.
     """
 
     window: float
@@ -345,10 +386,17 @@ class UntilSteady:
     t_cap: float = float("inf")
     check_every: float | None = None
     turnover_tolerance: float = 0.1
+    significance: float = 2.0
 
     def __post_init__(self):
         check = Checks("UntilSteady")
-        for name in ("window", "tolerance", "check_every", "turnover_tolerance"):
+        for name in (
+            "window",
+            "tolerance",
+            "check_every",
+            "turnover_tolerance",
+            "significance",
+        ):
             value = getattr(self, name)
             if value is None and name == "check_every":
                 continue
@@ -453,7 +501,7 @@ def simulate(
     arch: str | None = None,
     stepping: str = "auto",
     state: State | None = None,
-    progress: bool = False,
+    progress: bool | str = False,
     on_record: Callable[[Any], None] | None = None,
     until_steady: UntilSteady | None = None,
     checkpoint: str | os.PathLike | None = None,
@@ -470,8 +518,9 @@ def simulate(
         Engine stepping strategy.
     state : State, optional
         Initial state instead of the scene's initial condition.
-    progress : bool
-        Show a progress bar (tqdm) on stderr.
+    progress : bool or str
+        Show a progress bar (tqdm) on stderr, labelled with the scene (or with the
+        string given).
     on_record : callable, optional
         Called with the engine after each recorded sample (for observers).
     until_steady : UntilSteady, optional
@@ -512,7 +561,7 @@ def simulate(
     if saved is not None:
         recorder.resume(saved, engine)
         loop.resume(saved)
-    bar = progress_bar(schedule.cap_steps or schedule.n_steps, progress)
+    bar = progress_bar(schedule.cap_steps or schedule.n_steps, progress, scene_label(scene))
     try:
         loop.run(bar, first_sample=saved is None)
     finally:
@@ -703,8 +752,15 @@ def _steady_info(steady, until: UntilSteady) -> dict[str, Any]:
         "t_steady": steady.t_steady if reached else None,
         "stuck_fraction_mean": steady.value_mean if reached else None,
         "stuck_fraction_std": steady.value_std if reached else None,
+        # The ensemble's change of Cs over [t_steady, end] (or the record's last
+        # half, if not reached), with its standard error.
+        "drift": None if steady is None else steady.drift,
+        "drift_se": (
+            None if steady is None or np.isnan(steady.drift_se) else steady.drift_se
+        ),
         "window": until.window,
         "tolerance": until.tolerance,
+        "significance": until.significance,
         "t_cap": until.t_cap if np.isfinite(until.t_cap) else None,
     }
 
@@ -741,4 +797,5 @@ def _check_steady(recorder: Recorder, until: UntilSteady):
         until.tolerance,
         recorder.array("turnover"),
         until.turnover_tolerance,
+        until.significance,
     )

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, cast
@@ -30,6 +30,16 @@ BOUNDARIES = ("periodic", "fixed", "free")
 INTEGRATORS = tuple(METHODS)
 DTYPES = ("f32", "f64")
 INITIAL_CONDITIONS = ("random", "mode", "file")
+#: Rules of the paper read otherwise, offered to measure against (docs/LONG_TIME.md):
+#: the stick rule, the threshold's sign, and the distribution of the random start.
+#: The first of each is docs/MODEL.md's and the default; the others are compiled
+#: out of the step unless chosen.
+STICK_RULES = ("turning-point", "naive")
+THRESHOLDS = ("absolute", "signed")
+RANDOM_DISTRIBUTIONS = ("gaussian", "uniform")
+#: Fields added after scenes were first recorded (checkpoints, sweep.json): absent in
+#: an older record, they are their defaults (:meth:`Scene.same_as`).
+ADDED = ("stick_rule", "threshold", "random_distribution")
 
 #: Highest angular frequency of the linear lattice, per dimension (docs/MODEL.md,
 #: "Time integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
@@ -118,10 +128,20 @@ def from_fields(cls, data: Mapping[str, Any], what: str):
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(
-            f"unknown {what} field(s): {', '.join(unknown)}; "
-            f"known: {', '.join(sorted(known))}"
+            f"unknown {what} field(s): {', '.join(did_you_mean(n, known) for n in unknown)}"
+            f"; known: {', '.join(sorted(known))}"
         )
     return cls(**dict(data))
+
+
+def did_you_mean(name: str, known: Iterable[str], shown: str | None = None) -> str:
+    """``name`` (or ``shown``), with the closest of ``known`` suggested (difflib)
+    where there is one: ``"mue (did you mean mu?)"``."""
+    import difflib
+
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    shown = name if shown is None else shown
+    return f"{shown} (did you mean {close[0]}?)" if close else shown
 
 
 _CHECKS = Checks("Scene")
@@ -196,6 +216,21 @@ class Scene:
         win; :attr:`accuracy_report` says which did).  ``dt`` follows ``dt *
         omega_max`` of the level, so 2D lattices and plates get smaller steps.
         Default ``figure``.
+    stick_rule : {"turning-point", "naive"}
+        ``turning-point`` (docs/MODEL.md): a block whose velocity passed through zero
+        sticks if the force at the turning point is below 1, at the turning point's
+        displacement.  ``naive``: the paper's MD rule as printed, ``V = 0`` where the
+        block is at the end of the step, if ``|F| < 1`` there (loses energy of order
+        dt^2 per event); offered to measure against.
+    threshold : {"absolute", "signed"}
+        ``absolute`` (docs/MODEL.md): ``|F| < 1`` sticks, ``|F| > 1`` slips.
+        ``signed``: the paper's eqs. 8-9 as printed, ``F < 1`` sticks and ``F > 1``
+        slips (a block pushed to negative ``F`` never slips); offered to measure
+        against.
+    random_distribution : {"gaussian", "uniform"}
+        Distribution of the i.i.d. displacements of ``initial = "random"`` before
+        they are scaled to ``mu``: standard normal (docs/MODEL.md) or uniform on
+        ``[-1, 1]``.
     """
 
     dim: int = 1
@@ -220,6 +255,9 @@ class Scene:
     v_plate: float = 0.0
     f_dynamic: float = 0.0
     accuracy: str = DEFAULT_ACCURACY
+    stick_rule: str = "turning-point"
+    threshold: str = "absolute"
+    random_distribution: str = "gaussian"
 
     def __post_init__(self) -> None:
         self._apply_accuracy()
@@ -302,6 +340,13 @@ class Scene:
             _fail("dtype", self.dtype, f"allowed: {', '.join(DTYPES)}")
         if self.initial not in INITIAL_CONDITIONS:
             _fail("initial", self.initial, f"allowed: {', '.join(INITIAL_CONDITIONS)}")
+        for name, allowed in (
+            ("stick_rule", STICK_RULES),
+            ("threshold", THRESHOLDS),
+            ("random_distribution", RANDOM_DISTRIBUTIONS),
+        ):
+            if getattr(self, name) not in allowed:
+                _fail(name, getattr(self, name), f"allowed: {', '.join(allowed)}")
         if self.integrator == "exact" and self.dtype != "f64":
             _fail(
                 "dtype",
@@ -328,6 +373,17 @@ class Scene:
                 "must satisfy 0 <= f_dynamic < 1 (below "
                 "the static threshold; 0: no dynamic friction)",
             )
+        for name in ("stick_rule", "threshold"):
+            default = getattr(type(self), name)
+            if getattr(self, name) != default and self.integrator == "exact":
+                _fail(name, getattr(self, name), f"the exact solver uses {default!r} only")
+            if getattr(self, name) != default and self.has_friction:
+                _fail(
+                    name,
+                    getattr(self, name),
+                    f"offered for the paper's model only: use {default!r} with "
+                    "f_dynamic > 0",
+                )
         if self.integrator == "exact" and (self.has_plate or self.has_friction):
             _fail(
                 "integrator",
@@ -484,6 +540,13 @@ class Scene:
         """Every field, as plain Python values (JSON and TOML safe, None kept)."""
         return dataclasses.asdict(self)
 
+    def same_as(self, recorded: Mapping[str, Any]) -> bool:
+        """Whether ``recorded`` (a :meth:`to_dict` of an earlier version, in a
+        checkpoint or sweep.json) is this scene: fields added since then count as
+        their defaults."""
+        defaults = {f.name: f.default for f in dataclasses.fields(self) if f.name in ADDED}
+        return {**defaults, **recorded} == self.to_dict()
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Scene:
         """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
@@ -527,6 +590,9 @@ __all__ = [
     "INITIAL_CONDITIONS",
     "INTEGRATORS",
     "INTEGRATOR_NOTES",
+    "RANDOM_DISTRIBUTIONS",
+    "STICK_RULES",
+    "THRESHOLDS",
     "Scene",
     "stability_limit",
 ]

@@ -37,6 +37,7 @@ import dataclasses
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import re
@@ -63,7 +64,9 @@ from .outputs import (
     write_text_atomically,
 )
 from .run import Run, UntilSteady, simulate
-from .scene import Scene, read_toml
+from .scene import Scene, did_you_mean, read_toml
+
+_LOG = logging.getLogger(__name__)
 
 SWEEP_KEYS = {"points", "checkpoint_interval", "steady"}
 STEADY_KEYS = {f.name for f in dataclasses.fields(UntilSteady)}
@@ -140,7 +143,7 @@ class Sweep:
             raise SweepError(f"{source}: no [sweep] table: nothing to sweep")
         for name in base:
             if name not in SCENE_FIELDS:
-                raise SweepError(f"{source}: [scene] has unknown field {name!r}")
+                raise SweepError(f"{source}: [scene] has unknown field {_unknown(name)}")
         until = _until(spec.pop("steady", None), source)
         interval = _interval(spec.pop("checkpoint_interval", None), source)
         listed = spec.pop("points", None)
@@ -170,14 +173,19 @@ class Sweep:
 SCENE_FIELDS = {f.name for f in dataclasses.fields(Scene)}
 
 
+def _unknown(name: str) -> str:
+    """An unknown field's name, quoted, with the closest scene field (difflib)."""
+    return did_you_mean(name, SCENE_FIELDS, repr(name))
+
+
 def _axes(spec: dict, source: str) -> dict[str, list]:
     """The grid's axes: every remaining ``[sweep]`` key, a non-empty list of values."""
     axes = {}
     for name, values in spec.items():
         if name not in SCENE_FIELDS:
             raise SweepError(
-                f"{source}: [sweep] has unknown field {name!r} (scene "
-                f"fields: {', '.join(sorted(SCENE_FIELDS))})"
+                f"{source}: [sweep] has unknown field {_unknown(name)} "
+                f"(scene fields: {', '.join(sorted(SCENE_FIELDS))})"
             )
         if not isinstance(values, list):
             raise SweepError(
@@ -212,7 +220,7 @@ def _combinations(axes: dict[str, list], listed: Any, source: str) -> list[dict]
     for i, p in enumerate(listed):
         for name in p:
             if name not in SCENE_FIELDS:
-                raise SweepError(f"{source}: point {i} has unknown field {name!r}")
+                raise SweepError(f"{source}: point {i} has unknown field {_unknown(name)}")
     return [dict(p) for p in listed]
 
 
@@ -476,7 +484,8 @@ def run_sweep(
     progress : bool
         A progress bar over the points.
     log : callable, optional
-        Called with one line per finished point.
+        Called with one line per finished point (default: an INFO record of the
+        ``taichi_slider.sweep`` logger, which the command line prints above the bar).
     overwrite : bool
         Replace ``out`` (a sweep directory) by a fresh run of ``sweep``: the new
         sweep runs in a hidden sibling, which replaces ``out`` once complete.
@@ -556,8 +565,8 @@ def _run_into(
         )
         for p in sweep.points
     ]
-    log = log or (lambda line: None)
-    bar = _points_bar(len(tasks), progress)
+    log = log or _LOG.info
+    bar = _points_bar(len(tasks), progress, Path(sweep.source).stem or "sweep")
     started = time.perf_counter()
 
     def finished(result):
@@ -586,14 +595,11 @@ def _run_into(
     return rows
 
 
-def _points_bar(total: int, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # pragma: no cover
-        return None
-    return tqdm(total=total, unit="point", file=sys.stderr)
+def _points_bar(total: int, enabled: bool, label: str):
+    """The bar over the points, labelled with the sweep's name."""
+    from .progress import bar
+
+    return bar(total, desc=label, unit="point", enabled=enabled)
 
 
 def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) -> None:
@@ -691,7 +697,7 @@ def _conflict(sweep: Sweep, out: Path) -> str | None:
         return "other [sweep.steady] rules"
     scenes = old.get("point_scenes", {})
     for point in sweep.points:
-        if point.key in scenes and scenes[point.key] != point.scene.to_dict():
+        if point.key in scenes and not point.scene.same_as(scenes[point.key]):
             return f"point {point.key} has another scene"
     return None
 
@@ -744,31 +750,27 @@ def write_results(
 
 
 def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
-    """The table as an xarray dataset (netCDF), over the grid's axes or points."""
+    """The table as an xarray dataset (netCDF), over the grid's axes or points, each
+    column with its dtype, units and description
+    (:func:`taichi_slider.labelled.sweep_dataset`)."""
+    from . import __version__
+    from .labelled import sweep_dataset
+
     try:
-        import xarray as xr
+        dataset = sweep_dataset(
+            rows,
+            sweep.names,
+            sweep.axes,
+            attrs={
+                "title": f"taichi-slider sweep {sweep.source}",
+                "source": sweep.source,
+                "base_scene": json.dumps(sweep.base),
+                "version": __version__,
+            },
+        )
     except ImportError:
         print("(install xarray, or taichi-slider[sweep], for results.nc)", file=sys.stderr)
         return False
-    if sweep.axes:
-        coords = {name: list(values) for name, values in sweep.axes.items()}
-        shape = tuple(len(v) for v in coords.values())
-        data = {c: np.full(shape, np.nan) for c in COLUMNS}
-        for row in rows:
-            index = tuple(coords[n].index(row[n]) for n in coords)
-            for c in COLUMNS:
-                data[c][index] = float(row[c])
-        dataset = xr.Dataset({c: (tuple(coords), data[c]) for c in COLUMNS}, coords=coords)
-    else:
-        dataset = xr.Dataset(
-            {c: ("point", np.array([float(r[c]) for r in rows])) for c in COLUMNS},
-            coords={
-                "point": [r["key"] for r in rows],
-                **{n: ("point", [r.get(n) for r in rows]) for n in sweep.names},
-            },
-        )
-    dataset.attrs["source"] = sweep.source
-    dataset.attrs["base_scene"] = json.dumps(sweep.base)
     tmp = temporary_sibling(out / RESULTS_NC)
     try:
         dataset.to_netcdf(tmp, engine="scipy")
@@ -851,8 +853,8 @@ def _plot_cs_f(fig, lines: list[dict], x_name: str):
             line["x"], line["cs"], line["cs_std"], fmt="o-", capsize=3, label=line["label"]
         )
     ax.set(
-        xlabel=x_name,
-        ylabel="steady stuck fraction Cs_f (mean, std)",
+        xlabel="μ" if x_name == "mu" else x_name,
+        ylabel="steady stuck fraction $C_{s,f}$ (mean, std)",
         xscale="log" if x_name == "mu" else "linear",
     )
     ax.xaxis.set_minor_formatter(NullFormatter())
@@ -876,9 +878,15 @@ def _plot_sizes(fig, lines: list[dict], x_name: str):
                 fit["prefactor"] * grid ** fit["exponent"],
                 "-",
                 color=points.get_color(),
-                label=f"{fit['prefactor']:.3g} {x_name}^{fit['exponent']:.3f}",
+                label=f"{fit['prefactor']:.3g} {'μ' if x_name == 'mu' else x_name}"
+                f"^{fit['exponent']:.3f}",
             )
-    ax.set(xlabel=x_name, ylabel="mean cluster size (blocks)", xscale="log", yscale="log")
+    ax.set(
+        xlabel="μ" if x_name == "mu" else x_name,
+        ylabel="mean cluster size (blocks)",
+        xscale="log",
+        yscale="log",
+    )
     ax.xaxis.set_minor_formatter(NullFormatter())
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)

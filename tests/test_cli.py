@@ -67,10 +67,11 @@ def test_toml_with_flag_override(ts, tmp_path, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--mu", "-1"], "Scene.mu = -1.0: must be > 0"),
-        (["--size", "0"], "Scene.size = 0: must be >= 1"),
-        (["--dt", "2"], "Scene.dt = 2.0: must satisfy"),
-        (["--t-end", "0.01"], "Scene.t_end = 0.01: must be >= dt"),
+        # The error names the flag the user typed, not the Python field.
+        (["--mu", "-1"], "--mu -1.0: must be > 0"),
+        (["--size", "0"], "--size 0: must be >= 1"),
+        (["--dt", "2"], "--dt 2.0: must satisfy"),
+        (["--t-end", "0.01"], "--t-end 0.01: must be >= dt"),
     ],
 )
 def test_bad_values_exit_nonzero_with_one_line(ts, tmp_path, capsys, args, message):

@@ -62,6 +62,30 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
     assert changed > 0, "the run exercised no stick or slip event"
 
 
+@pytest.mark.parametrize(
+    "rules",
+    [
+        dict(stick_rule="naive"),
+        dict(threshold="signed"),
+        dict(stick_rule="naive", threshold="signed"),
+    ],
+    ids=["naive", "signed", "naive-signed"],
+)
+@pytest.mark.parametrize("path", ["sweep", "lattice"])
+@pytest.mark.parametrize("dim", [1, 2])
+def test_paper_rule_options_match_the_oracle(ts, dim, path, rules):
+    """The rules offered to measure against the paper (Scene.stick_rule, threshold)
+    follow the numpy oracle's step for step, and do change the run."""
+    scene = small_scene(dim, "periodic", "verlet", **rules)
+    engine = ts.Engine(scene, **PATHS[path])
+    ref = ReferenceEngine(scene)
+    changed = step_with_oracle(engine, ref, rounds=6, steps=50, atol=1e-11)
+    assert changed > 0
+    plain = ts.Engine(small_scene(dim, "periodic", "verlet"), **PATHS[path])
+    plain.advance(300)
+    assert not np.array_equal(plain.get_state().slipping, engine.get_state().slipping)
+
+
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("dim", [1, 2])
 def test_engine_matches_oracle_in_f32(ts, dim, integrator):

@@ -268,8 +268,9 @@ def test_unreadable_scene_file_names_it(ts, in_tmp, monkeypatch, capsys):
 @pytest.mark.parametrize(
     "flags,words",
     [
-        (["--dt", "1e-300"], ["Scene.dt", "steps"]),
-        (["--mu", "1e80", "--dtype", "f32"], ["Scene.mu", "float32"]),
+        # The flags' values: the errors name the flags (issue 17).
+        (["--dt", "1e-300"], ["--dt 1e-300", "steps"]),
+        (["--mu", "1e80", "--dtype", "f32"], ["--mu 1e+80", "float32"]),
     ],
 )
 def test_odd_values_give_one_line(ts, in_tmp, capsys, flags, words):

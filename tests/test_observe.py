@@ -187,6 +187,53 @@ def test_steady_state_fires_on_plateau_not_on_ramp():
         detect_steady_state(t, cs, window=20000)
 
 
+def measured_like(drift_per_decade, seed=0, t_end=2e4, reps=25):
+    """A synthetic Cs(T) like the measured one (1D 4096 periodic, mu = 2, 25
+    realizations, docs/LONG_TIME.md): a rise to 0.516 by T = 2000, then a creep of
+    ``drift_per_decade`` per decade of T, realization offsets of std 0.009 and a
+    slow wander (std 0.002, correlation time 5000: slopes per realization scattered
+    by 0.0025 per decade, as measured), recorded every 5."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, t_end + 1, 5.0)
+    rise = 0.5156 - 0.45 * np.exp(-t / 250)
+    creep = drift_per_decade * np.log10(np.maximum(t, 2000) / 2000)
+    phi = np.exp(-5 / 5000)
+    wander = np.empty((reps, t.size))
+    wander[:, 0] = rng.standard_normal(reps)
+    for i in range(1, t.size):
+        wander[:, i] = phi * wander[:, i - 1] + np.sqrt(1 - phi**2) * rng.standard_normal(
+            reps
+        )
+    offsets = 0.009 * rng.standard_normal((reps, 1))
+    return t, rise + creep + offsets + 0.002 * wander
+
+
+def test_criterion_sees_the_measured_drift_and_passes_the_flat_record():
+    from taichi_slider.observe import late_drift, window_drifts
+
+    # The measured drift from T = 2000 to 2 10^4: 0.013 +- 0.001 per decade.
+    t, drifting = measured_like(0.013)
+    assert not detect_steady_state(t, drifting, window=2000, tolerance=0.01).reached
+    # ... where the rule it replaced (every 2000-window changes by < 0.01) fired:
+    old = window_drifts(t, drifting.mean(axis=0), 2000)
+    assert np.nanmax(old[t >= 3000]) < 0.01
+    report = late_drift(t, drifting)
+    assert report["drifting"]
+    assert report["per_decade"] == pytest.approx(0.013, abs=0.004)
+    # The same noise without the creep: steady, soon after the rise.
+    t, flat = measured_like(0.0)
+    result = detect_steady_state(t, flat, window=2000, tolerance=0.01)
+    assert result.reached
+    assert result.t_steady < 6000
+    # Cs_f: the plateau's level, what little of the rise's tail it spans included.
+    assert result.value_mean == pytest.approx(flat[:, t >= 3000].mean(), abs=0.002)
+    assert abs(result.drift) < 0.01
+    assert not late_drift(t, flat)["drifting"]
+    # One realization: no spread, only the tolerance on the slope.
+    assert detect_steady_state(t, flat[:1], window=2000, tolerance=0.01).reached
+    assert np.isnan(detect_steady_state(t, flat[:1], 2000, 0.01).drift_se)
+
+
 def test_steady_state_needs_settled_flags_when_turnover_is_given():
     from taichi_slider.observe import flag_turnover
 

@@ -45,6 +45,18 @@ def test_random_state_has_energy_mu_per_block():
     np.testing.assert_array_equal(state.slipping, np.abs(force(state.x, "periodic", 2)) > 1)
 
 
+def test_random_start_options_uniform_and_signed_threshold():
+    base = Scene(dim=1, size=512, mu=2.0, realizations=2, seed=4)
+    uniform = random_state(base.replace(random_distribution="uniform"))
+    np.testing.assert_allclose(spring_energy(uniform.x, "periodic", 1), 512 * 2.0)
+    # Uniform on [-1, 1] scaled: bounded, unlike the Gaussian of the same energy.
+    assert np.abs(uniform.x).max() < np.abs(random_state(base).x).max()
+    signed = random_state(base.replace(threshold="signed"))
+    f = force(signed.x, "periodic", 1)
+    np.testing.assert_array_equal(signed.slipping, f > 1)
+    assert (signed.slipping < (np.abs(f) > 1)).any()  # F < -1 stays stuck
+
+
 def test_realizations_do_not_depend_on_ensemble_size():
     small = random_state(Scene(size=32, realizations=2, seed=7))
     large = random_state(Scene(size=32, realizations=5, seed=7))

@@ -174,7 +174,8 @@ def test_render_cli_writes_each_kind(ts, tmp_path, capsys):
         == 0
     )
     line = iio.imread(tmp_path / "line.png")
-    assert line.shape[1] == 10 and line.shape[0] > 16  # 16 block rows + caption
+    # 16 block rows, 10 columns, and the axes, title and key around them.
+    assert line.shape[1] > 10 + 200 and line.shape[0] > 16 + 60
     out = capsys.readouterr().out
     assert out.count("wrote") == 4
 

@@ -76,3 +76,33 @@ class ClusterLifetimes:
                 if born is not None
             ]
         )
+
+
+def cluster_persistence(
+    before: np.ndarray, after: np.ndarray, bc: str = "periodic"
+) -> np.ndarray:
+    """The share of the clusters of ``before`` found unchanged (same blocks) in ``after``.
+
+    A coarsening measure that needs only two samples: in a lattice whose clusters
+    live longer the share grows.  Clusters that changed in between and came back
+    count as unchanged.
+
+    Parameters
+    ----------
+    before, after : ndarray of bool, shape (R, N) or (R, L, L)
+        Slipping flags of the same ensemble at two times.
+    bc : {"periodic", "fixed", "free"}
+
+    Returns
+    -------
+    ndarray, shape (R,)
+        Per realization; NaN where ``before`` has no cluster.
+    """
+    before = np.asarray(before, dtype=bool)
+    after = np.asarray(after, dtype=bool)
+    share = np.full(before.shape[0], np.nan)
+    for r in range(before.shape[0]):
+        first = ClusterLifetimes._clusters(before[r], bc)
+        if first:
+            share[r] = len(first & ClusterLifetimes._clusters(after[r], bc)) / len(first)
+    return share

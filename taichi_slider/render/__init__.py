@@ -1,6 +1,7 @@
 """Pictures of runs: one paint kernel feeding PNG frames, GIF/MP4 animations,
-space-time diagrams, panels and the GGUI viewer.  Needs the ``render`` extra
-(imageio, imageio-ffmpeg, Pillow) for files."""
+space-time diagrams, panels and the GGUI viewer; axes, titles and keys around the
+pictures (:mod:`.figure`).  Needs the ``render`` extra (imageio, imageio-ffmpeg,
+Pillow, matplotlib) for files."""
 
 from .frames import Renderer, caption, describe, montage
 from .paint import MODES, Painter

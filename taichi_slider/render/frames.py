@@ -55,9 +55,7 @@ class Renderer:
         self.realization, self.scale = realization, scale
         self.mode = mode
         self.mode_index = Painter.mode_index(mode)
-        if vmax is None:
-            vmax = 2 * math.sqrt(2 * scene.mu) if mode == "velocity" else 4 * scene.mu
-        self.vmax = float(vmax)
+        self.vmax = float(self.default_vmax(mode, scene.mu) if vmax is None else vmax)
         self.slipping_white = (
             default_slipping_white(scene.dim)
             if slipping_white is None
@@ -71,6 +69,12 @@ class Renderer:
                 raise ValueError(f"columns = {columns}: must be >= 1")
             self.columns = columns
             self.painter = Painter(scene.size * scale, columns)
+
+    @staticmethod
+    def default_vmax(mode: str, mu: float) -> float:
+        """The colour-scale limit for ``mode`` at energy ``mu``: 2 sqrt(2 mu) for
+        velocity (twice the initial rms speed), 4 mu for a block's energy."""
+        return 2 * math.sqrt(2 * mu) if mode == "velocity" else 4 * mu
 
     def snapshot(self) -> np.ndarray:
         """The current state of a 2D lattice, (L*scale, L*scale, 3) uint8."""
@@ -149,19 +153,22 @@ class Renderer:
 
 
 def caption(image: np.ndarray, text: str, height: int | None = None) -> np.ndarray:
-    """The image with a white strip below it holding ``text`` (black)."""
+    """The image with a white strip below it holding ``text`` (black, in matplotlib's
+    DejaVu Sans where matplotlib is installed: it has the Greek letters)."""
     from PIL import Image, ImageDraw, ImageFont
 
     width = image.shape[1]
-    height = height or max(14, min(28, width // 24))
-    size = max(8, height - 4)
+    height = height or max(18, min(28, width // 20))
+    size = max(12, height - 5)
     try:
+        from .figure import _font
+
+        font = _font(size * 72 / 100)
+    except ImportError:  # no matplotlib
         font = ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
     strip = Image.new("RGB", (width, height), "white")
     draw = ImageDraw.Draw(strip)
-    draw.text((3, (height - size) // 2 - 1), text, fill="black", font=font)
+    draw.text((3, height - 4), text, fill="black", font=font, anchor="ls")
     return np.concatenate([image, np.asarray(strip)], axis=0)
 
 
@@ -187,26 +194,37 @@ def montage(
 
 
 def describe(
-    scene, time: float | None = None, stuck: float | None = None, what: str = "full"
+    scene,
+    time: float | None = None,
+    stuck: float | None = None,
+    what: str = "full",
+    greek: bool = True,
 ) -> str:
-    """A caption: ``full`` ``2D 64x64 periodic mu=2.5 T=1200 stuck 0.743``, ``scene``
-    (without time and stuck fraction), ``time`` ``T=1200 stuck 0.743`` or ``mu``
-    ``mu=2.5 T=6000 stuck 0.76``."""
-    size = f"{scene.size}x{scene.size}" if scene.dim == 2 else f"{scene.size} blocks"
-    head = f"{scene.dim}D {size} {scene.bc} mu={scene.mu:g}"
+    """A caption.  ``what``: ``full``
+    ``2D 64×64 periodic, μ = 2.5, T = 1200, stuck fraction 0.743``; ``scene`` (without
+    time and stuck fraction); ``lattice`` (without ``μ`` either); ``time``
+    ``T = 1200, stuck fraction 0.743``; ``mu`` ``μ = 2.5, T = 1200, stuck fraction
+    0.743``.  ``greek=False`` writes ``mu`` and ``x`` (for fonts without them)."""
+    mu, by = ("μ", "×") if greek else ("mu", "x")
+    if scene.dim == 2:
+        lattice = f"2D {scene.size}{by}{scene.size} {scene.bc}"
+    else:
+        lattice = f"1D {scene.size} blocks"
+        lattice += " periodic" if scene.bc == "periodic" else f", {scene.bc} edges"
+    params = [f"{mu} = {scene.mu:g}"]
     if scene.has_plate:
-        head += f" k_plate={scene.k_plate:g}"
+        params.append(f"k_plate = {scene.k_plate:g}")
         if scene.v_plate:
-            head += f" v_plate={scene.v_plate:g}"
+            params.append(f"v_plate = {scene.v_plate:g}")
     if scene.has_friction:
-        head += f" f_dyn={scene.f_dynamic:g}"
-    tail = "" if time is None else f"T={time:g}"
+        params.append(f"f_dyn = {scene.f_dynamic:g}")
+    tail = [] if time is None else [f"T = {time:g}"]
     if stuck is not None:
-        tail += f" stuck {stuck:.3f}"
-    if what == "scene":
-        return head
-    if what == "time":
-        return tail.strip()
-    if what == "mu":
-        return f"mu={scene.mu:g} {tail}".strip()
-    return f"{head} {tail}".strip()
+        tail.append(f"stuck fraction {stuck:.3f}")
+    parts = {
+        "lattice": [lattice] + params[1:],
+        "scene": [lattice] + params,
+        "time": tail,
+        "mu": params[:1] + tail,
+    }.get(what, [lattice] + params + tail)
+    return ", ".join(parts)

@@ -18,6 +18,34 @@ def default_slipping_white(dim: int) -> bool:
     return dim == 2
 
 
+#: The colours of ``velocity`` (diverging, -vmax .. vmax) and ``energy`` (sequential,
+#: 0 .. vmax): (position in [0, 1], RGB) stops, linear between them.  The kernel's
+#: ``_colour`` paints these numbers; colour bars read them here (tests/test_render.py
+#: checks that the two agree).
+COLOUR_STOPS = {
+    "velocity": (
+        (0.0, (0.23, 0.30, 0.75)),
+        (0.5, (1.0, 1.0, 1.0)),
+        (1.0, (0.71, 0.02, 0.15)),
+    ),
+    "energy": (
+        (0.0, (0.0, 0.0, 0.02)),
+        (1 / 3, (0.47, 0.11, 0.43)),
+        (2 / 3, (0.93, 0.41, 0.14)),
+        (1.0, (0.99, 1.0, 0.64)),
+    ),
+}
+
+
+def colour_stops(mode: str) -> tuple:
+    """The (position, RGB) stops of the ``velocity`` or ``energy`` colours."""
+    if mode not in COLOUR_STOPS:
+        raise ValueError(
+            f"colour mode {mode!r} has no colour scale; allowed: velocity, energy"
+        )
+    return COLOUR_STOPS[mode]
+
+
 @ti.func
 def _lerp(a, b, t):
     return a + (b - a) * t

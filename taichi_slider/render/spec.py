@@ -47,7 +47,9 @@ class RenderSpec:
     color : {"state", "velocity", "energy"}
     realization : int
     caption : bool
-        A strip with scene, time and stuck fraction under each picture.
+        Axes (time in the model's units, block indices), the scene and each panel's
+        time and stuck fraction as titles, and a stuck/slipping key or a colour bar
+        (``velocity``, ``energy``) beside the pictures; without it, the bare pixels.
     panel_columns : int
         Panels per row.
     """
@@ -180,9 +182,9 @@ def render(
     path = check_output(path, overwrite=overwrite, kind="picture")
     kind = resolve_kind(scene, spec, path)
     ensure_initialized()
-    job = _Job(scene, spec, kind, _metadata(scene, spec, kind, command))
+    job = _Job(scene, spec, kind, _metadata(scene, spec, kind, command, path))
     runs = len(spec.mu or ()) if kind == "steady" else 1
-    bar = progress_bar(scene.n_steps * runs, progress)
+    bar = progress_bar(scene.n_steps * runs, progress, Path(path).name)
     try:
         return getattr(job, kind)(path, bar)
     finally:
@@ -190,13 +192,14 @@ def render(
             bar.close()
 
 
-def _metadata(scene, spec: RenderSpec, kind: str, command: str | None) -> dict:
-    """How the picture was made: the scene, the render settings, version, command."""
+def _metadata(scene, spec: RenderSpec, kind: str, command: str | None, path) -> dict:
+    """How the picture was made: the scene, the render settings (with the file
+    actually written as ``output``), version, command."""
     from .. import __version__
 
     return {
         "scene": scene.to_dict(),
-        "render": dict(spec.to_dict(), kind=kind),
+        "render": dict(spec.to_dict(), kind=kind, output=Path(path).name),
         "version": __version__,
         "command": command,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -217,77 +220,113 @@ class _Job:
 
         return Renderer(make_engine(scene or self.scene), **self.opts, **extra)
 
-    def label(self, image, renderer, what="full"):
-        """A picture's caption: scene, time and stuck fraction (``what`` to show)."""
-        from .frames import caption, describe
+    def figure(self, images, renderer, x=None, y=None, titles=None, title=None):
+        """The pictures with axes, titles and the colour key (``spec.caption``), or
+        the bare pixels in a grid (without it)."""
+        from .figure import Key, block_axes, compose
+        from .frames import montage
 
         if not self.spec.caption:
-            return image
-        engine = renderer.engine
-        text = describe(renderer.scene, engine.time, renderer.stuck_fraction(), what)
-        return caption(image, text)
-
-    def titled(self, image):
-        """A montage's caption: the scene (its mu left out when panels differ in mu)."""
-        from .frames import caption, describe
-
-        if not self.spec.caption:
-            return image
-        scene = self.scene
-        text = describe(scene, what="scene")
-        if self.kind == "steady":
-            text = text.replace(f" mu={scene.mu:g}", f", T={scene.t_end:g}")
-        return caption(image, text)
+            return (
+                images[0] if len(images) == 1 else montage(images, self.spec.panel_columns)
+            )
+        if x is None:
+            x, y = block_axes(self.scene.size)
+        return compose(
+            images, x, y, Key.of(renderer), titles, title, self.spec.panel_columns
+        )
 
     def steady(self, path: Path, bar) -> Path:
         """The final state for each of ``spec.mu`` (Fig. 12)."""
-        from .frames import montage
+        from .frames import Renderer, describe
 
-        images = []
-        for mu in self.spec.mu or ():
+        mus = self.spec.mu or []
+        # One colour scale (that of the largest mu) for all panels: one colour bar.
+        vmax = Renderer.default_vmax(self.spec.color, max(mus))
+        images, titles = [], []
+        for mu in mus:
             sub = self.scene.replace(mu=mu)
-            renderer = self.renderer(sub)
+            renderer = self.renderer(sub, vmax=vmax)
             renderer.engine.advance(sub.n_steps)
             if bar is not None:
                 bar.update(sub.n_steps)
-            images.append(self.label(renderer.snapshot(), renderer, "mu"))
-        image = self.titled(montage(images, self.spec.panel_columns))
+            images.append(renderer.snapshot())
+            titles.append(describe(sub, stuck=renderer.stuck_fraction(), what="mu"))
+        title = f"{describe(self.scene, what='lattice')}, state at T = {self.scene.t_end:g}"
+        image = self.figure(images, renderer, titles=titles, title=title)
         return write_png(path, image, self.metadata)
 
     def spacetime(self, path: Path, bar) -> Path:
-        """A 1D space-time diagram (Fig. 1)."""
+        """A 1D space-time diagram (Fig. 1): time left to right, blocks top to bottom."""
+        from .figure import BLOCK_LABELS, TIME_LABEL, Axis
+        from .frames import describe
+
         renderer = self.renderer(columns=self.spec.columns)
+        start = renderer.engine.time
         image = renderer.spacetime(self.scene.n_steps, progress=bar)
-        return write_png(path, self.label(image, renderer), self.metadata)
+        end = renderer.engine.time
+        half = 0.5 * (end - start) / max(1, self.spec.columns - 1)
+        title = (
+            f"{describe(self.scene, what='scene')}; stuck fraction at T = {end:g}: "
+            f"{renderer.stuck_fraction():.3f}"
+        )
+        x = Axis(TIME_LABEL, start - half, end + half)
+        y = Axis(BLOCK_LABELS["row"], -0.5, self.scene.size - 0.5)
+        image = self.figure([image], renderer, x, y, title=title)
+        return write_png(path, image, self.metadata)
 
     def panels(self, path: Path, bar) -> Path:
         """2D snapshots at ``spec.times`` (Fig. 10)."""
-        from .frames import montage
+        from .frames import describe
 
         scene = self.scene
         renderer = self.renderer()
         engine = renderer.engine
         times = sorted(self.spec.times or [scene.t_end * k / 5 for k in range(6)])
-        images = []
+        images, titles = [], []
         for time in times:
             n = int(round(time / scene.dt)) - engine.steps_done
             if n > 0:
                 engine.advance(n)
                 if bar is not None:
                     bar.update(n)
-            images.append(self.label(renderer.snapshot(), renderer, "time"))
+            images.append(renderer.snapshot())
+            titles.append(describe(scene, engine.time, renderer.stuck_fraction(), "time"))
         self.metadata["render"]["times"] = times
-        image = self.titled(montage(images, self.spec.panel_columns))
+        image = self.figure(
+            images, renderer, titles=titles, title=describe(scene, what="scene")
+        )
         return write_png(path, image, self.metadata)
 
     def animation(self, path: Path, bar) -> Path:
-        """2D frames from T = 0 to ``t_end`` (GIF or MP4)."""
+        """2D frames from T = 0 to ``t_end`` (GIF or MP4): the axes, title and key
+        drawn once, each frame's picture and caption (time, stuck fraction) pasted."""
+        from .figure import Frames, Key, block_axes
+        from .frames import describe
+
         renderer = self.renderer()
-        frames = (
-            self.label(frame, renderer, "mu")
-            for frame in renderer.frames(self.scene.n_steps, self.spec.frames, progress=bar)
-        )
-        written, _ = write_animation(path, frames, self.spec.fps, self.metadata)
+        side = renderer.painter.height
+        still = None
+        if self.spec.caption:
+            still = Frames(
+                (side, side),
+                *block_axes(self.scene.size),
+                Key.of(renderer),
+                describe(self.scene, what="scene"),
+            )
+
+        def frames():
+            for frame in renderer.frames(
+                self.scene.n_steps, self.spec.frames, progress=bar
+            ):
+                if still is None:
+                    yield frame
+                else:
+                    time = round(renderer.engine.time, 1)
+                    text = describe(self.scene, time, renderer.stuck_fraction(), "time")
+                    yield still(frame, text)
+
+        written, _ = write_animation(path, frames(), self.spec.fps, self.metadata)
         return written
 
 

@@ -1,7 +1,7 @@
 """The GGUI live viewer: the running simulation in a window (Vulkan).
 
 Controls: pause / step, reset with a new seed, ``mu`` and speed sliders, colour
-mode, a live stuck-fraction readout, and "save frame" (a PNG in ``media/frames/``).
+mode, a live stuck-fraction readout, and "save frame" (a PNG in ``out/frames/``).
 1D scenes scroll a space-time diagram; 2D scenes show the lattice.  With
 ``show_window=False`` GGUI renders offscreen (the tests use that).
 """
@@ -46,7 +46,7 @@ class Viewer:
         controls=True,
         columns=800,
         mode="state",
-        frames_dir="media/frames",
+        frames_dir="out/frames",
     ):
         from ..solver import make_engine
 
@@ -142,7 +142,8 @@ class Viewer:
     def _panel(self):
         stuck = float(self.engine.measure()[1][0])
         with self.gui.sub_window("taichi-slider", 0.01, 0.01, 0.45, 0.42) as w:
-            w.text(describe(self.scene, self.engine.time, stuck))
+            # GGUI's font has no Greek letters.
+            w.text(describe(self.scene, self.engine.time, stuck, greek=False))
             if w.button("resume" if self.paused else "pause"):
                 self.paused = not self.paused
             if self.paused and w.button("step"):

@@ -1,0 +1,261 @@
+"""Labelled data: a :class:`~taichi_slider.Run` and a sweep's table as xarray datasets.
+
+Every variable carries ``units``, ``long_name`` and ``description`` attributes; the
+datasets' attributes carry the scene and the summary (JSON text, so that they
+survive netCDF).  Units are the model's scaled ones (docs/MODEL.md, eq. 5): time in
+``sqrt(m/k)``, displacement in ``f_s/k``, velocity in ``f_s/sqrt(k m)``, energy in
+``f_s^2/k``; ``1`` marks a pure number, and words and flags have no ``units``.
+
+xarray is optional (the ``analysis`` extra): it is imported only when a dataset is
+built, and its absence is one line of ``ImportError``.  The attribute tables below
+import nothing.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from .run import Run
+
+__all__ = ["COLUMN_ATTRS", "SCENE_ATTRS", "run_dataset", "sweep_dataset", "xarray"]
+
+TIME = "sqrt(m/k)"
+DISPLACEMENT = "f_s/k"
+VELOCITY = "f_s/sqrt(k m)"
+ENERGY = "f_s^2/k"
+
+
+def _attrs(units: str, long_name: str, description: str) -> dict[str, str]:
+    """CF-style attributes; no ``units`` for words and flags (``units=""``)."""
+    attrs = {"units": units} if units else {}
+    return {**attrs, "long_name": long_name, "description": description}
+
+
+#: Attributes of the scene fields, as sweep axes and coordinates.
+SCENE_ATTRS: dict[str, dict[str, str]] = {
+    "dim": _attrs("1", "dimension", "1: chain of N blocks, 2: L x L square array"),
+    "size": _attrs("1", "size", "N blocks (1D) or the side L of the array (2D)"),
+    "bc": _attrs("", "boundary", "periodic, fixed (virtual neighbour at X = 0) or free"),
+    "mu": _attrs(ENERGY, "μ", "energy per block at T = 0 (eq. 10)"),
+    "dt": _attrs(TIME, "dt", "time step"),
+    "t_end": _attrs(TIME, "T_end", "final time"),
+    "realizations": _attrs("1", "R", "ensemble size: realizations run together"),
+    "seed": _attrs("1", "seed", "realization r draws from default_rng([seed, r])"),
+    "integrator": _attrs("", "integrator", "verlet, rk4 or exact"),
+    "dtype": _attrs("", "dtype", "precision of the state (f32 or f64)"),
+    "record_interval": _attrs(TIME, "record interval", "time between samples"),
+    "k_plate": _attrs("k", "k_plate", "stiffness of the springs to the driver plate"),
+    "v_plate": _attrs(VELOCITY, "v_plate", "velocity of the driver plate"),
+    "f_dynamic": _attrs("f_s", "f_dynamic", "dynamic friction of a slipping block"),
+    "accuracy": _attrs("", "accuracy", "accuracy level: quick, figure, publication, exact"),
+}
+
+#: Attributes of the columns of a sweep's table (``results.nc``).
+COLUMN_ATTRS: dict[str, dict[str, str]] = {
+    "key": _attrs("", "point", "the point's run directory under points/"),
+    "realizations": _attrs("1", "R", "ensemble size of the point"),
+    "cs_f_mean": _attrs(
+        "1",
+        "Cs_f",
+        "steady stuck fraction, mean over realizations (from the steady time where "
+        "the criterion held, else over the last quarter of the record)",
+    ),
+    "cs_f_std": _attrs("1", "std of Cs_f", "standard deviation over realizations"),
+    "mean_cluster_size": _attrs(
+        "blocks", "mean cluster size", "mean size of the final clusters of slipping blocks"
+    ),
+    "transient_length": _attrs(
+        TIME, "transient length", "time until the stuck fraction is steady"
+    ),
+    "steady_reached": _attrs(
+        "", "steady reached", "whether the steady-state criterion held ([sweep.steady])"
+    ),
+    "energy_change": _attrs(
+        "1", "energy change", "max over realizations of |E(T_end)/E(0) - 1|"
+    ),
+    "wall_seconds": _attrs("s", "wall time", "wall-clock time of the point's run"),
+}
+
+_SERIES_ATTRS: dict[str, dict[str, str]] = {
+    "stuck_fraction": _attrs("1", "Cs", "fraction of stuck blocks Cs(T)"),
+    "energy": _attrs(ENERGY, "E", "total energy (springs, kinetic, plate), float64"),
+    "work": _attrs(ENERGY, "W", "work done by the driver plate since T = 0"),
+    "dissipated": _attrs(ENERGY, "D", "energy dissipated by dynamic friction since T = 0"),
+}
+
+_STATE_ATTRS: dict[str, dict[str, str]] = {
+    "displacement": _attrs(DISPLACEMENT, "X", "final displacement of each block"),
+    "velocity": _attrs(VELOCITY, "V", "final velocity of each block"),
+    "slipping": _attrs("", "slipping", "final flag: true where the block slips"),
+}
+
+
+def xarray() -> Any:
+    """The ``xarray`` module, or ``ImportError`` in one line saying how to get it."""
+    try:
+        import xarray as xr
+    except ImportError:
+        raise ImportError(
+            "labelled data needs xarray: pip install xarray (or taichi-slider[analysis])"
+        ) from None
+    return xr
+
+
+def run_dataset(run: Run) -> xr.Dataset:
+    """A run as an :class:`xarray.Dataset` (:meth:`taichi_slider.Run.to_xarray`).
+
+    Parameters
+    ----------
+    run : Run
+
+    Returns
+    -------
+    xarray.Dataset
+        Coordinates ``time`` (nT,), ``realization`` (R,), and ``block`` (N,) for a
+        chain or ``row`` and ``column`` (L,) for an array.  Variables:
+        ``stuck_fraction`` and ``energy`` (and ``work``, ``dissipated`` where the
+        scene has a plate or friction), shape (R, nT); ``cs_f`` (R,); the final
+        ``displacement``, ``velocity`` and ``slipping`` (bool), shape (R, N) or
+        (R, L, L).  Attributes: ``scene`` and ``summary`` (JSON text, as in
+        ``summary.json``), and the main numbers as plain scalars.
+    """
+    from .run import summary_json
+
+    xr = xarray()
+    scene = run.scene
+    lattice = ("block",) if scene.dim == 1 else ("row", "column")
+    coords: dict[str, Any] = {
+        "time": ("time", np.asarray(run.t), _attrs(TIME, "T", "recorded time")),
+        "realization": (
+            "realization",
+            np.arange(scene.realizations),
+            _attrs("1", "realization", "index r of the realization (seed [seed, r])"),
+        ),
+    }
+    for name in lattice:
+        coords[name] = (name, np.arange(scene.size), _attrs("1", name, "block index"))
+    series = {
+        name: (("realization", "time"), values, _SERIES_ATTRS[name])
+        for name, values in (
+            ("stuck_fraction", run.stuck_fraction),
+            ("energy", run.energy),
+            ("work", run.work),
+            ("dissipated", run.dissipated),
+        )
+        if values is not None
+    }
+    state = {
+        name: (("realization", *lattice), np.asarray(values), _STATE_ATTRS[name])
+        for name, values in (
+            ("displacement", run.state.x),
+            ("velocity", run.state.v),
+            ("slipping", np.asarray(run.state.slipping, dtype=bool)),
+        )
+    }
+    summary = json.loads(summary_json(run.summary()))
+    cs_f = (
+        ("realization",),
+        run.cs_f,
+        _attrs(
+            "1", "Cs_f", f"steady stuck fraction per realization ({summary['cs_f_from']})"
+        ),
+    )
+    attrs = {
+        "title": f"taichi-slider run: {describe(scene)}",
+        "scene": json.dumps(scene.to_dict()),
+        "summary": json.dumps(summary),
+        **{
+            k: summary[k]
+            for k in ("version", "cs_f_mean", "cs_f_std", "energy_relative_change")
+            if summary.get(k) is not None
+        },
+    }
+    return xr.Dataset({**series, "cs_f": cs_f, **state}, coords=coords, attrs=attrs)
+
+
+def describe(scene: Any) -> str:
+    """A scene in brief: ``1D periodic N=4096, μ=2, verlet dt=0.025``."""
+    lattice = f"N={scene.size}" if scene.dim == 1 else f"{scene.size}x{scene.size}"
+    extra = "".join(
+        f", {name}={getattr(scene, name):g}"
+        for name in ("k_plate", "v_plate", "f_dynamic")
+        if getattr(scene, name)
+    )
+    return (
+        f"{scene.dim}D {scene.bc} {lattice}, μ={scene.mu:g}, "
+        f"{scene.integrator} dt={scene.dt:g}{extra}"
+    )
+
+
+def sweep_dataset(
+    rows: Sequence[dict[str, Any]],
+    names: Sequence[str],
+    axes: dict[str, list] | None = None,
+    attrs: dict[str, Any] | None = None,
+) -> xr.Dataset:
+    """A sweep's table as a dataset: over the grid's axes, or over its points.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        One row per point (:func:`taichi_slider.sweep.point_row`): the swept fields,
+        ``key`` and the :data:`COLUMN_ATTRS` columns.
+    names : sequence of str
+        The swept fields.
+    axes : dict of str to list, optional
+        The grid's axes (name to values, in the sweep file's order).  Without them
+        (a list of points) the dataset has one dimension, ``point``.
+    attrs : dict, optional
+        The dataset's attributes.
+
+    Returns
+    -------
+    xarray.Dataset
+        Each column with its own dtype (counts int, ``steady_reached`` bool, the rest
+        float), and ``units``, ``long_name`` and ``description`` attributes.  A
+        grid's variables have shape ``(len(axis) for axis in axes)``, with the
+        point's directory name in ``key``; a list's have shape (points,), over the
+        coordinate ``point`` (the keys), with the swept fields as coordinates.
+    """
+    xr = xarray()
+    columns = [c for c in COLUMN_ATTRS if c != "key"]
+    table = xr.Dataset(
+        {
+            name: ("point", _column(rows, name), COLUMN_ATTRS[name])
+            for name in ["key", *columns]
+        },
+        coords={
+            name: ("point", [r[name] for r in rows], SCENE_ATTRS.get(name, {}))
+            for name in names
+        },
+        attrs=attrs or {},
+    )
+    if not axes:
+        return table.assign_coords(point=table["key"].values).drop_vars("key")
+    if len(axes) == 1:
+        grid = table.swap_dims(point=next(iter(axes)))
+    else:
+        grid = table.set_index(point=list(axes)).unstack("point")
+    grid = grid.reindex({name: list(values) for name, values in axes.items()})
+    for name in axes:
+        grid[name].attrs.update(SCENE_ATTRS.get(name, {}))
+    return grid
+
+
+def _column(rows: Sequence[dict[str, Any]], name: str) -> np.ndarray:
+    """A column with its dtype: bool flags, integer counts, floats otherwise."""
+    values = [r[name] for r in rows]
+    if name == "steady_reached":
+        return np.array(values, dtype=bool)
+    if name == "realizations":
+        return np.array(values, dtype=np.int64)
+    if name == "key":
+        return np.array(values, dtype=str)
+    return np.array(values, dtype=np.float64)
