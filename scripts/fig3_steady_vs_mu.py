@@ -5,13 +5,14 @@ stuck fraction is steady (docs/STEADY.md: drift below 0.01 per decade of T at tw
 standard errors, over a span of at least 2000 and of at least the time taken) or to
 its cap, T = max(2 x 10^4, 4400 (mu/2)^1.4): about 2.5 times the transient.  Each row
 also has what the run still did at its end (the slope of Cs per decade over the last
-decade, and Cs there).  The paper's claim: Cs_f falls only from 0.58 to 0.48 over
+half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58 to 0.48 over
 2 < mu < 32.
 
     python scripts/fig3_steady_vs_mu.py [--quick] [--mu 2 3 ...] [--out-dir media]
 """
 
 import dataclasses
+from pathlib import Path
 
 import figcommon
 import numpy as np
@@ -21,10 +22,70 @@ from taichi_slider import paper
 from taichi_slider.ticks import log_axis
 
 
+def plot(rows: list[dict], size: int, reps: int):
+    """Cs_f against mu, and against 2 mu (the paper's mu if its eq. 10 counts each
+    spring at both of its blocks: docs/LONG_TIME.md), with the paper's endpoints."""
+    mu = np.array([r["mu"] for r in rows], float)
+    cs = np.array([r["cs_f"] for r in rows], float)
+    err = np.array([r["cs_f_std"] for r in rows], float)
+    capped = np.array([str(r["cap_hit"]) == "True" for r in rows])
+    fig, ax = paper.figure(figsize=(6.5, 4.3))
+    for shown, label in ((~capped, "steady"), (capped, "at the time cap (still drifting)")):
+        if shown.any():
+            ax.errorbar(
+                mu[shown],
+                cs[shown],
+                yerr=err[shown],
+                fmt="o" if label == "steady" else "s",
+                capsize=3,
+                label=f"this work, {label}",
+            )
+    ax.errorbar(
+        2 * mu,
+        cs,
+        yerr=err,
+        fmt="^",
+        mfc="none",
+        capsize=3,
+        color="0.45",
+        label="this work at 2μ (the paper's μ, if twice ours)",
+    )
+    ax.plot([2, 32], [0.58, 0.48], "k--", lw=1, label="paper: 0.58 to 0.48 (its endpoints)")
+    log_axis(ax, "x")
+    ax.set_xlabel("energy per block μ (eq. 10)")
+    ax.set_ylabel("stuck fraction $C_{s,f}$")
+    ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 3)")
+    ax.legend(fontsize=8, loc="lower left")
+    return fig
+
+
+def replot(path: str) -> None:
+    """Redraw the figure from a saved ``fig3_steady_vs_mu.csv`` (next to it)."""
+    import csv
+
+    with open(path) as fh:
+        rows = [
+            {
+                k: (v if k == "cap_hit" else float(v or "nan"))
+                for k, v in r.items()
+                if k in ("mu", "cs_f", "cs_f_std", "cap_hit")
+            }
+            for r in csv.DictReader(fh)
+        ]
+    fig = plot(rows, 4096, 25)
+    out = Path(path).with_suffix(".png")
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    print(f"wrote {out}")
+
+
 def main():
     parser = figcommon.parser(__doc__)
     parser.add_argument("--mu", type=float, nargs="+", help="the mu values (full mode)")
+    parser.add_argument("--replot", help="redraw from this saved CSV, and run nothing")
     args = parser.parse_args()
+    if args.replot:
+        replot(args.replot)
+        return
     ts.init(args.arch)
     if args.quick:
         size, reps, mus, until = (
@@ -80,39 +141,12 @@ def main():
             )
         )
         print(rows[-1], flush=True)
-    mu = np.array([r["mu"] for r in rows], float)
-    cs = np.array([r["cs_f"] for r in rows], float)
-    err = np.array([r["cs_f_std"] for r in rows], float)
-    capped = np.array([r["cap_hit"] for r in rows])
-    fig, ax = paper.figure(figsize=(6.0, 4.0))
-    ax.errorbar(
-        mu[~capped],
-        cs[~capped],
-        yerr=err[~capped],
-        fmt="o",
-        capsize=3,
-        label="steady (this work)",
-    )
-    if capped.any():
-        ax.errorbar(
-            mu[capped],
-            cs[capped],
-            yerr=err[capped],
-            fmt="x",
-            capsize=3,
-            label="hit the time cap (not steady)",
-        )
-    ax.plot([2, 32], [0.58, 0.48], "k--", lw=1, label="paper: 0.58 to 0.48 (its endpoints)")
-    log_axis(ax, "x")
-    ax.set_xlabel("energy per block μ (eq. 10)")
-    ax.set_ylabel("steady stuck fraction $C_{s,f}$")
-    ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 3)")
-    ax.legend()
+    fig = plot(rows, size, reps)
     paper.save(
         fig,
         args.out_dir,
         "fig3_steady_vs_mu",
-        dict(mu=mu, cs_f=cs, cs_f_std=err, cap_hit=capped),
+        {k: np.array([r[k] for r in rows]) for k in ("mu", "cs_f", "cs_f_std", "cap_hit")},
         rows,
         {
             "size": size,

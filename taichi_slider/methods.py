@@ -79,9 +79,11 @@ METHODS: dict[str, Method] = {
             math.inf,
             0,
             "semianalytical (the paper's): exact cluster normal modes between events "
-            "found by root finding; energy to 1e-13; numpy, one CPU core, cost grows "
-            "with the events (4096 blocks to T = 2000: ~4-6 min); dt is only the "
-            "recording unit",
+            "found by root finding; energy to 1e-13; cost grows with the events: with "
+            "numba (taichi-slider[exact]) a compiled event loop, ~10x verlet per "
+            "realization through the transient and below it in the steady state (1D "
+            "4096, mu = 2, bench/exact_cost.py), numpy searches otherwise; dt is only "
+            "the recording unit",
         ),
     )
 }

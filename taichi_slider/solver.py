@@ -121,6 +121,14 @@ def _taichi(scene: Scene, state: State | None, stepping: str, arch: str | None) 
 
 
 def _exact(scene: Scene, state: State | None, stepping: str, arch: str | None) -> Solver:
+    from .exact_fast import FastExactEngine
+
+    return FastExactEngine(scene, state=state)
+
+
+def _exact_reference(
+    scene: Scene, state: State | None, stepping: str, arch: str | None
+) -> Solver:
     from .exact import ExactEngine
 
     return ExactEngine(scene, state=state)
@@ -136,10 +144,12 @@ def _reference(
 
 #: Solver name -> factory ``(scene, state, stepping, arch) -> Solver``.  The
 #: integrator table names the solver of each integrator; ``reference`` (the numpy
-#: oracle of verlet and rk4) is chosen explicitly.
+#: oracle of verlet and rk4) and ``exact-reference`` (the plain event-driven solver,
+#: the oracle of ``exact``: the same events) are chosen explicitly.
 SOLVERS: dict[str, Callable[..., Solver]] = {
     "taichi": _taichi,
     "exact": _exact,
+    "exact-reference": _exact_reference,
     "reference": _reference,
 }
 
@@ -162,9 +172,10 @@ def make_engine(
         Stepping strategy of the Taichi engine (ignored by the others).
     arch : str, optional
         Taichi backend, used if Taichi is not initialised yet (default cpu).
-    solver : {"taichi", "exact", "reference"}, optional
+    solver : {"taichi", "exact", "exact-reference", "reference"}, optional
         Default: the integrator table's solver of ``scene.integrator`` (Taichi for
-        verlet and rk4, the event-driven solver for exact).
+        verlet and rk4, the event-driven solver for exact: ``exact_fast``, with
+        ``exact.py``'s plain one as ``exact-reference``).
 
     Returns
     -------
@@ -177,7 +188,7 @@ def make_engine(
         raise ValueError(f"solver = {name!r}: allowed: {', '.join(SOLVERS)}")
     if name in ("taichi", "reference") and scene.integrator == "exact":
         raise ValueError(f"solver {name!r} cannot run integrator 'exact'")
-    if name == "exact" and scene.integrator != "exact":
+    if name in ("exact", "exact-reference") and scene.integrator != "exact":
         raise ValueError(
             f"the exact solver needs integrator = 'exact', not {scene.integrator!r}"
         )

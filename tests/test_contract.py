@@ -17,6 +17,7 @@ SOLVER_CASES = [
     ("taichi-verlet-2d", None, {"integrator": "verlet", "dim": 2, "size": 8}),
     ("exact", None, {"integrator": "exact"}),
     ("exact-2d", None, {"integrator": "exact", "dim": 2, "size": 6, "bc": "fixed"}),
+    ("exact-reference", "exact-reference", {"integrator": "exact", "bc": "free"}),
     ("reference-verlet", "reference", {"integrator": "verlet"}),
     ("reference-rk4", "reference", {"integrator": "rk4", "bc": "free"}),
 ]

@@ -45,7 +45,7 @@ def test_one_version():
 
 def test_extras_compose_and_repeat_no_core_dependency():
     extras = PROJECT["optional-dependencies"]
-    assert extras["all"] == ["taichi-slider[cli,render,analysis,sweep]"]
+    assert extras["all"] == ["taichi-slider[cli,render,analysis,sweep,exact]"]
     assert "taichi-slider[all]" in extras["test"]
     assert {"pytest", "nbclient", "nbformat", "ipykernel"} <= {
         name_of(r) for r in extras["test"]
@@ -53,7 +53,7 @@ def test_extras_compose_and_repeat_no_core_dependency():
     core = {name_of(r) for r in PROJECT["dependencies"]}
     in_all = {
         name_of(r)
-        for extra in ("cli", "render", "analysis", "sweep")
+        for extra in ("cli", "render", "analysis", "sweep", "exact")
         for r in extras[extra]
     }
     for extra, requirements in extras.items():

@@ -23,7 +23,7 @@ steady from ``t_s`` when, over the span ``[t_s, end]``,
 ``t_s`` is the earliest record time that passes; ``Cs_f`` of each realization is its
 mean over ``[t_s, end]``, and the ensemble's is their mean and standard deviation.
 :func:`late_drift` reports what a run still does at its end: the slope per decade
-over its last decade, its standard error, and the value at the horizon.
+over the last half of its record, its standard error, and the value at the horizon.
 """
 
 from dataclasses import dataclass
@@ -249,12 +249,12 @@ def log_slope(
 
 
 def late_drift(
-    t: np.ndarray, stuck_fraction: np.ndarray, decades: float = 1.0
+    t: np.ndarray, stuck_fraction: np.ndarray, decades: float = float(np.log10(2.0))
 ) -> dict[str, float | bool | None]:
     """What a run still does at its end: the slope of ``Cs`` per decade of ``T``
     (:func:`log_slope`) over the last ``decades`` of the record (``[T_end
-    10**-decades, T_end]``, or from the first record after ``T = 0`` if the record
-    is shorter).
+    10**-decades, T_end]``, by default its last half; from the first record after
+    ``T = 0`` if the record is shorter).
 
     Parameters
     ----------

@@ -1,0 +1,637 @@
+"""The event-driven exact solver, made cheaper per event (integrator "exact", fast).
+
+The physics, the event rules and the root finding are those of
+:mod:`taichi_slider.exact` (the reference, kept as the oracle of the agreement tests):
+a cluster of slipping blocks between stuck neighbours (or walls) is a linear system
+``d2X/dT2 = -K X + b`` (eq. 7 / eq. 25 with the stuck blocks frozen), evolved exactly
+through its normal modes (eqs. 11-12); a stick is a velocity zero with ``|F| < 1``
+(eq. 8), a slip a stuck block's ``|F|`` reaching 1 (eq. 9).  Three things make it
+cheaper, none of them changes an event:
+
+* **Closed-form 1D modes.**  A 1D cluster is a chain of ``n`` blocks whose ends are
+  *held* (a stuck neighbour or a wall: diagonal 2) or *free* (a free edge: diagonal
+  1).  Its modes are sine / cosine modes (eqs. 11-12 with the shift of the ends), no
+  eigen-solver: with ``k = 1..n``
+
+  - held-held: ``Q_kl ~ sin(pi k l / (n+1))``, ``omega_l = 2 sin(pi l / (2 (n+1)))``;
+  - held-free: ``Q_kl ~ sin(k theta_l)``, ``theta_l = (2l - 1) pi / (2n + 1)``,
+    ``omega_l = 2 sin(theta_l / 2)`` (free-held: the chain reversed);
+  - free-free: ``Q_kl ~ cos((k - 1/2) theta_l)``, ``theta_l = pi l / n``,
+    ``l = 0..n-1`` (``l = 0``: the free translation, ``omega = 0``).
+
+  A whole periodic ring, and lattices of one or two blocks, keep ``eigh``.  In 2D
+  the numerical eigen-decomposition of a cluster's ``K`` is cached by its pattern
+  (degrees and slipping bonds) and reused whenever the same shape comes back.
+
+* **Certificates: events that cannot happen are not searched for.**  With the
+  cluster's modal amplitudes ``R_l`` (``X - X_eq = sum_l Q_l R_l cos(omega_l tau +
+  phi_l)``), two bounds hold for as long as the cluster lives:
+
+  - a stuck boundary block ``b`` cannot slip while ``|F_eq,b| + sum over its slipping
+    neighbours j of sum_l |Q_jl| R_l < 1`` (``F_eq,b`` the force on it with its
+    neighbours at their clusters' equilibria);
+  - a slipping block ``j`` cannot stick (``|a_j| < 1`` where ``v_j = 0``) when, with
+    ``c_l = |Q_jl| R_l`` and ``d`` its largest ``c_l omega_l^2``: at ``v_j = 0``,
+    ``c_d omega_d |sin theta_d| <= rho_v = sum_{l != d} c_l omega_l``, hence
+    ``|a_j| >= c_d omega_d^2 sqrt(1 - (rho_v / (c_d omega_d))^2) - sum_{l != d} c_l
+    omega_l^2``, and that lower bound exceeds 1.
+
+  Both are decided with a margin (:data:`CERTIFY_MARGIN`) far above rounding.  Only
+  the blocks and boundaries without a certificate are sampled; a cluster with
+  certificates for all of them gets no pending search at all until an event touches
+  it (a touched cluster is re-searched, as in the reference: every cluster next to a
+  changed one).  Clusters with a free translation mode (free edges) get none.
+
+* **Only what is needed is sampled**: the trajectory of the uncertified rows, the
+  force of the uncertified boundaries (their neighbours' rows only), on the
+  reference's grid (``delta = 0.25 / omega_max``) and with the reference's candidate
+  filters and refinements (:meth:`taichi_slider.exact._ExactLattice._refine`), so
+  the bracketing has the reference's guarantees: a velocity sign change, a velocity
+  touching zero inside an interval (the acceleration's sign change), ``|F|`` crossing
+  1 and ``|F|`` touching 1 inside an interval are all candidates.
+
+Event logs (``(T, kind, block)`` in processing order) are kept on request
+(``FastExactEngine(..., log_events=True)``; ``engine.event_log(r)``) for the
+agreement tests against the reference.  Computation is float64, in numpy.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from . import exact_kernels as _kernels
+from .exact import (
+    MAX_WINDOW,
+    NONE,
+    ROOT_TOL,
+    SLIP,
+    SLIP_MARGIN,
+    SLIP_TOUCH,
+    STICK,
+    STICK_TOUCH,
+    ExactEngine,
+    _Cluster,
+    _ExactLattice,
+)
+from .exact_loop import LoopLattice
+from .initial import State
+from .scene import Scene
+
+#: A certificate (no slip of a boundary, no stick of a block, for the cluster's
+#: life) needs its bound to clear the threshold 1 by this much (relative); the
+#: bounds' own rounding is ~1e-15.
+CERTIFY_MARGIN = 1e-9
+
+#: The compiled search streams (it stops at the first event), so a long window costs
+#: only when the cluster is touched before its end: windows double up to this
+#: (nondimensional time; the numpy search keeps the reference's MAX_WINDOW).
+COMPILED_MAX_WINDOW = 1024.0
+
+#: Candidate kinds the compiled search looks for, a bit mask over (STICK,
+#: STICK_TOUCH, SLIP, SLIP_TOUCH): all of them.  (The tests drop the touch kinds to
+#: show that the bracketing tests catch a solver without them.)
+CANDIDATE_KINDS = 0b1111
+
+#: 2D mode cache: at most this many cluster patterns are kept (oldest dropped first).
+MODE_CACHE_SIZE = 4096
+
+
+class _FastCluster(_Cluster):
+    """A :class:`~taichi_slider.exact._Cluster` with its certificates.
+
+    Extra attributes: ``calm`` (bool, (n,)): the block cannot stick while the cluster
+    lives; ``amp`` (float, (n,)): ``sum_l |Q_jl| R_l``, a bound on ``|X_j - X_eq,j|``
+    (``inf`` where the cluster has a zero mode: free translation, no bound).
+    """
+
+    __slots__ = ("amp", "args", "b0", "calm")
+
+
+def chain_modes(n: int, left_held: bool, right_held: bool):
+    """Closed-form normal modes of a 1D chain of ``n`` slipping blocks (eqs. 11-12).
+
+    Parameters
+    ----------
+    n : int
+        Blocks in the chain, ``n >= 1``.
+    left_held, right_held : bool
+        Whether the end is held (a stuck neighbour or a wall: a spring of length)
+        or free (a free edge: no spring).
+
+    Returns
+    -------
+    q : ndarray, shape (n, n)
+        Orthonormal modes as columns, rows in chain order.
+    omega : ndarray, shape (n,)
+        Angular frequencies (nondimensional), 0 for the free-free translation.
+    """
+    k = np.arange(1, n + 1, dtype=np.float64)[:, None]
+    if left_held and right_held:
+        lmode = np.arange(1, n + 1, dtype=np.float64)
+        theta = math.pi * lmode / (n + 1)
+        q = np.sin(k * theta) * math.sqrt(2.0 / (n + 1))
+        return q, 2.0 * np.sin(0.5 * theta)
+    if left_held or right_held:
+        theta = (2.0 * np.arange(1, n + 1) - 1.0) * math.pi / (2 * n + 1)
+        q = np.sin(k * theta)
+        q /= np.linalg.norm(q, axis=0)
+        if not left_held:  # free-held: the held-free chain read backwards
+            q = q[::-1]
+        return q, 2.0 * np.sin(0.5 * theta)
+    theta = math.pi * np.arange(n, dtype=np.float64) / n
+    q = np.cos((k - 0.5) * theta)
+    q /= np.linalg.norm(q, axis=0)
+    omega = 2.0 * np.sin(0.5 * theta)
+    omega[0] = 0.0
+    return q, omega
+
+
+class _FastLattice(_ExactLattice):
+    """The event-driven solver for one realization, with the cheaper searches."""
+
+    def __init__(self, x, v, slipping, nbr, dim, t0=0.0, log_events=False, compiled=None):
+        self.dim = dim
+        self.compiled = _kernels.AVAILABLE if compiled is None else bool(compiled)
+        if self.compiled and not _kernels.AVAILABLE:
+            raise ImportError(
+                "compiled=True needs numba (pip install taichi-slider[exact])"
+            )
+        self._out = np.zeros(4)
+        self.mode_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self.log: list[tuple[float, str, int]] | None = [] if log_events else None
+        n = nbr.shape[0]
+        # Per block, from its cluster: equilibrium and amplitude bound (certificates).
+        self.x_eq_of = np.zeros(n)
+        self.amp_of = np.zeros(n)
+        super().__init__(x, v, slipping, nbr, dim, t0)
+        self.counts.setdefault("idle", 0)  # searches that found nothing to sample
+
+    # ------------------------------------------------------------------ modes
+    def _modes_1d(self, idx):
+        """``(q, omega, b)`` of a 1D cluster in closed form, or None (ring, tiny
+        lattice): rows of ``q`` and ``b`` in the order of ``idx``."""
+        if self.n <= 2:
+            return None
+        left, right = self.nbr[:, 0], self.nbr[:, 1]
+        lnb = left[idx]
+        open_left = (lnb < 0) | ~self.slipping[np.maximum(lnb, 0)]
+        starts = idx[open_left]
+        if starts.size == 0:
+            return None  # the whole periodic ring slips
+        start = int(starts[0])
+        n = idx.size
+        pos = (idx - start) % self.n  # chain position of each block of idx
+        end = int(idx[np.argmax(pos)])
+        lo, hi = int(left[start]), int(right[end])
+        q, omega = chain_modes(n, lo != NONE, hi != NONE)
+        b = np.zeros(n)
+        if lo >= 0:
+            b[int(np.argmin(pos))] += self.x_stuck[lo]
+        if hi >= 0:
+            b[int(np.argmax(pos))] += self.x_stuck[hi]
+        return q[pos], omega, b
+
+    def _modes_general(self, idx):
+        """``(q, omega, b)`` from ``eigh`` of the cluster's ``K`` (eq. 7 / eq. 25),
+        cached by its pattern (2D, rings)."""
+        n = idx.size
+        nb = self.nbr[idx]
+        valid = (nb >= 0) & (nb != idx[:, None])
+        safe = np.where(valid, nb, 0)
+        moving = valid & self.slipping[safe]
+        held = valid & ~self.slipping[safe]
+        k = np.diag(self.degree[idx].astype(np.float64))
+        rows = np.repeat(np.arange(n), nb.shape[1]).reshape(nb.shape)
+        np.add.at(k, (rows[moving], self.local[safe[moving]]), -1.0)
+        b = np.where(held, self.x_stuck[safe], 0.0).sum(axis=1)
+        key = k.tobytes()
+        hit = self.mode_cache.get(key)
+        if hit is None:
+            w2, q = np.linalg.eigh(k)
+            zero = w2 < 1e-12 * max(1.0, float(w2.max()))
+            omega = np.where(zero, 0.0, np.sqrt(np.maximum(w2, 0.0)))
+            if len(self.mode_cache) >= MODE_CACHE_SIZE:
+                self.mode_cache.pop(next(iter(self.mode_cache)))
+            self.mode_cache[key] = hit = (q, omega)
+        return hit[0], hit[1], b
+
+    def _make_cluster(self, idx, x, v, t0):
+        n = idx.size
+        self.local[idx] = np.arange(n)
+        modes = self._modes_1d(idx) if self.dim == 1 else None
+        q, omega, b = modes if modes is not None else self._modes_general(idx)
+        zero = omega == 0
+        w2 = omega * omega
+        qb = q.T @ b
+        x_eq = q @ np.where(zero, 0.0, qb / np.where(zero, 1.0, w2))
+        nb = self.nbr[idx]
+        valid = (nb >= 0) & (nb != idx[:, None])
+        safe = np.where(valid, nb, 0)
+        boundary = np.unique(safe[valid & ~self.slipping[safe]])
+        q0, p0 = q.T @ (x - x_eq), q.T @ v
+        cluster = _FastCluster(idx, t0, q, omega, q0, p0, x_eq, boundary)
+        # b0 = p0 / omega (p0 for a zero mode): d = q0 cos + b0 sin (eqs. 11-12).
+        cluster.b0 = np.where(zero, p0, p0 / np.where(zero, 1.0, omega))
+        cluster.args = None
+        self._certify(cluster)
+        cid = self.next_id
+        self.next_id += 1
+        self.clusters[cid] = cluster
+        self.owner[idx] = cid
+        self.x_eq_of[idx] = x_eq
+        self.amp_of[idx] = cluster.amp
+        return cid
+
+    @staticmethod
+    def _certify(c):
+        """The cluster's no-stick certificates and amplitude bounds (module doc)."""
+        n = c.idx.size
+        if (c.omega == 0).any():
+            c.amp = np.full(n, np.inf)
+            c.calm = np.zeros(n, dtype=bool)
+            return
+        w = c.omega
+        radius = np.hypot(c.q0, c.p0 / w)  # R_l, (n,)
+        amp = np.abs(c.q) * radius  # c_jl, (n blocks, n modes)
+        c.amp = amp.sum(axis=1)
+        ca = amp * (w * w)
+        cv = amp * w
+        d = ca.argmax(axis=1)
+        rows = np.arange(n)
+        lead_v, lead_a = cv[rows, d], ca[rows, d]
+        rho_v = cv.sum(axis=1) - lead_v
+        rho_a = ca.sum(axis=1) - lead_a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(lead_v > 0, rho_v / lead_v, np.inf)
+            low = lead_a * np.sqrt(np.maximum(1.0 - s * s, 0.0)) - rho_a
+        c.calm = (s < 1.0) & (low > 1.0 + CERTIFY_MARGIN)
+
+    def _open_boundaries(self, c):
+        """Indices into ``c.boundary`` of the stuck neighbours that may slip while the
+        clusters around them live (no certificate)."""
+        bnd = c.boundary
+        if bnd.size == 0:
+            return bnd
+        nb = self.nbr[bnd]
+        valid = (nb >= 0) & (nb != bnd[:, None])
+        safe = np.where(valid, nb, 0)
+        slipping = valid & self.slipping[safe]
+        held = valid & ~slipping
+        const = (
+            np.where(slipping, self.x_eq_of[safe], 0.0).sum(axis=1)
+            + np.where(held, self.x_stuck[safe], 0.0).sum(axis=1)
+            - self.degree[bnd] * self.x_stuck[bnd]
+        )
+        amp = np.where(slipping, self.amp_of[safe], 0.0).sum(axis=1)
+        bound = np.abs(const) + amp
+        return np.flatnonzero(~(bound < 1.0 - CERTIFY_MARGIN))
+
+    # ------------------------------------------------------------------ search
+    def _search(self, cid, t_from, expiry=False):
+        """Find the cluster's next event after ``t_from`` and schedule it (only the
+        uncertified blocks and boundaries are sampled).  ``expiry``: the cluster's
+        last window ran out with nothing touching it or its neighbours since, so
+        the compiled search reuses its arrays."""
+        self.counts["searches"] += 1
+        c = self.clusters[cid]
+        c.version += 1
+        delta = self.delta
+        if self.compiled:
+            if not expiry or c.args is None:
+                c.args = self._kernel_args(c, cid)
+            if c.args[0] is None:
+                self.counts["idle"] = self.counts.get("idle", 0) + 1
+                return  # nothing can happen until an event touches the cluster
+            m = max(2, int(math.ceil(c.window / delta)))
+            self._search_compiled(c, cid, t_from, m)
+            return
+        rows = np.flatnonzero(~c.calm)
+        bopen = self._open_boundaries(c)
+        if rows.size == 0 and bopen.size == 0:
+            self.counts["idle"] = self.counts.get("idle", 0) + 1
+            return  # nothing can happen until an event touches the cluster
+        m = max(2, int(math.ceil(c.window / delta)))
+        s = delta * np.arange(m + 1)
+        times = t_from + s
+        qd, qv, qa = c.modal(times - c.t0)
+        candidates = []
+        if rows.size:
+            qr = c.q[rows]
+            v = qr @ qv
+            a = qr @ qa
+            v0, v1, a0, a1 = v[:, :-1], v[:, 1:], a[:, :-1], a[:, 1:]
+            cross = (v0 * v1 < 0) | ((v1 == 0) & (v0 != 0))
+            if cross.any():
+                snap = qr @ (-(c.omega * c.omega)[:, None] * qa)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    frac = np.where(cross, v0 / np.where(cross, v0 - v1, 1.0), 0.0)
+                a_est = np.abs(a0 + frac * (a1 - a0))
+                bend = np.maximum(np.abs(snap[:, :-1]), np.abs(snap[:, 1:]))
+                near = cross & (
+                    a_est < 1.0 + 1e-3 + np.abs(a1 - a0) + 0.25 * delta * delta * bend
+                )
+                for r, k in zip(*np.nonzero(near)):
+                    candidates.append((int(k), STICK, int(rows[r])))
+            touch = (
+                (a0 * a1 < 0)
+                & ~cross
+                & (v0 != 0)
+                & (
+                    np.minimum(np.abs(v0), np.abs(v1))
+                    < 2 * delta * np.maximum(np.abs(a0), np.abs(a1))
+                )
+            )
+            for r, k in zip(*np.nonzero(touch)):
+                candidates.append((int(k), STICK_TOUCH, int(rows[r])))
+        if bopen.size:
+            f, df = self._open_forces(c, cid, bopen, times, qd, qv)
+            g = np.abs(f) - 1.0
+            g0, g1 = g[:, :-1], g[:, 1:]
+            up = (g0 < 0) & (g1 >= 0)
+            for r, k in zip(*np.nonzero(up)):
+                candidates.append((int(k), SLIP, int(bopen[r])))
+            d0, d1 = df[:, :-1], df[:, 1:]
+            bump = (
+                (d0 * d1 < 0)
+                & (g0 < 0)
+                & (g1 < 0)
+                & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
+            )
+            for r, k in zip(*np.nonzero(bump)):
+                candidates.append((int(k), SLIP_TOUCH, int(bopen[r])))
+        candidates.sort()
+        best = None
+        i = 0
+        while i < len(candidates):
+            k = candidates[i][0]
+            while i < len(candidates) and candidates[i][0] == k:
+                _, kind, j = candidates[i]
+                i += 1
+                found = self._refine(c, kind, j, times[k], times[k + 1])
+                if found is not None and (best is None or found[0] < best[0]):
+                    best = found
+            if best is not None:
+                break
+        if best is None:
+            c.window = min(2 * c.window, MAX_WINDOW)
+            self._push(t_from + s[-1], cid, "search", -1)
+        else:
+            t_event, kind, block = best
+            c.window = min(max(4.0 * (t_event - t_from), 1.0), MAX_WINDOW)
+            self._push(t_event, cid, kind, block)
+
+    def _kernel_args(self, c, cid):
+        """The rows-over-modes form of what the cluster's search samples
+        (:func:`taichi_slider.exact_kernels.search`): ``(blocks, n_stick, p, const,
+        w, q0, b0, t0)``, ``blocks`` the block (stick rows) or boundary block (force
+        rows) of every row; ``(None,)`` when everything is certified."""
+        rows = np.flatnonzero(~c.calm)
+        bnd = c.boundary[self._open_boundaries(c)]
+        if rows.size == 0 and bnd.size == 0:
+            return (None,)
+        nb = self.nbr[bnd]
+        valid = (nb >= 0) & (nb != bnd[:, None])
+        safe = np.where(valid, nb, 0)
+        moving = valid & self.slipping[safe]
+        held = valid & ~moving
+        owners = np.where(moving, self.owner[safe], -1)
+        group = [c] + [
+            self.clusters[int(o)] for o in np.unique(owners[moving]) if int(o) != cid
+        ]
+        offset = {}
+        start = 0
+        for g in group:
+            offset[id(g)] = start
+            start += g.omega.size
+        if len(group) == 1:
+            w, q0, b0, t0 = c.omega, c.q0, c.b0, np.full(c.omega.size, c.t0)
+        else:
+            w = np.concatenate([g.omega for g in group])
+            q0 = np.concatenate([g.q0 for g in group])
+            b0 = np.concatenate([g.b0 for g in group])
+            t0 = np.concatenate([np.full(g.omega.size, g.t0) for g in group])
+        n_stick, n = rows.size, c.omega.size
+        p = np.zeros((n_stick + bnd.size, start))
+        const = np.zeros(n_stick + bnd.size)
+        p[:n_stick, :n] = c.q[rows]
+        const[:n_stick] = c.x_eq[rows]
+        const[n_stick:] = np.where(held, self.x_stuck[safe], 0.0).sum(axis=1) - (
+            self.degree[bnd] * self.x_stuck[bnd]
+        )
+        for i, e in zip(*np.nonzero(moving)):
+            g = self.clusters[int(owners[i, e])]
+            li = int(self.local[safe[i, e]])
+            o = offset[id(g)]
+            p[n_stick + i, o : o + g.omega.size] += g.q[li]
+            const[n_stick + i] += g.x_eq[li]
+        blocks = np.concatenate([c.idx[rows], bnd])
+        return blocks, n_stick, p, const, w, q0, b0, t0
+
+    def _search_compiled(self, c, cid, t_from, m):
+        """:meth:`_search`'s sampling and refinement in the compiled kernel, on the
+        cluster's :meth:`_kernel_args`."""
+        blocks, n_stick, p, const, w, q0, b0, t0 = c.args
+        out = self._out
+        if _kernels.search(
+            t_from,
+            m,
+            self.delta,
+            n_stick,
+            c.omega.size,
+            p,
+            const,
+            w,
+            q0,
+            b0,
+            t0,
+            ROOT_TOL,
+            SLIP_MARGIN,
+            CANDIDATE_KINDS,
+            out,
+        ):
+            t_event, block = float(out[0]), int(blocks[int(out[2])])
+            kind = "stick" if out[1] == 1.0 else "slip"
+            c.window = min(max(4.0 * (t_event - t_from), 1.0), COMPILED_MAX_WINDOW)
+            self._push(t_event, cid, kind, block)
+        else:
+            c.window = min(2 * c.window, COMPILED_MAX_WINDOW)
+            self._push(t_from + m * self.delta, cid, "search", -1)
+
+    def _open_forces(self, c, cid, bopen, times, qd, qv):
+        """``F`` and ``dF/dT`` (shape (B, M)) of the boundaries ``c.boundary[bopen]``
+        on ``times``: stuck and wall terms constant, slipping neighbours from their
+        clusters' exact trajectories (own cluster: from ``qd``, ``qv``)."""
+        bnd = c.boundary[bopen]
+        nb = self.nbr[bnd]
+        valid = (nb >= 0) & (nb != bnd[:, None])
+        safe = np.where(valid, nb, 0)
+        moving = valid & self.slipping[safe]
+        held = valid & ~moving
+        const = np.where(held, self.x_stuck[safe], 0.0).sum(axis=1) - (
+            self.degree[bnd] * self.x_stuck[bnd]
+        )
+        f = np.repeat(const[:, None], times.size, axis=1)
+        df = np.zeros_like(f)
+        owners = np.where(moving, self.owner[safe], -1)
+        for other in np.unique(owners[moving]):
+            other = int(other)
+            sel = owners == other
+            bi, _ = np.nonzero(sel)
+            li = self.local[safe[sel]]
+            oc = self.clusters[other]
+            if other == cid:
+                od, ov = qd, qv
+            else:
+                od, ov, _ = oc.modal(times - oc.t0)
+            x = oc.q[li] @ od + oc.x_eq[li][:, None]
+            v = oc.q[li] @ ov
+            np.add.at(f, bi, x)
+            np.add.at(df, bi, v)
+        return f, df
+
+    # ------------------------------------------------------------------ events
+    def advance_to(self, t_target: float) -> None:
+        """Process every event up to ``t_target``
+        (:meth:`taichi_slider.exact._ExactLattice.advance_to`, telling a search at
+        the end of a window from one after an event)."""
+        heap = self.heap
+        while heap and heap[0][0] <= t_target:
+            t, _, cid, version, kind, block = heapq.heappop(heap)
+            cluster = self.clusters.get(cid)
+            if cluster is None or cluster.version != version:
+                continue  # superseded
+            if kind == "search":
+                self._search(cid, t, expiry=True)
+            elif kind == "stick":
+                self.counts["stick"] += 1
+                self._stick(cid, block, t)
+            else:
+                self.counts["slip"] += 1
+                self._slip(block, t)
+        self.t = t_target
+
+    def _stick(self, cid, block, t):
+        if self.log is not None:
+            self.log.append((float(t), "stick", int(block)))
+        super()._stick(cid, block, t)
+
+    def _slip(self, block, t):
+        if self.log is not None:
+            self.log.append((float(t), "slip", int(block)))
+        super()._slip(block, t)
+
+
+class FastExactEngine(ExactEngine):
+    """The exact solver with closed-form 1D modes, cached 2D modes and certificates
+    (:mod:`taichi_slider.exact_fast`); the :class:`~taichi_slider.exact.ExactEngine`
+    interface (the solver contract), the same events.
+
+    Parameters
+    ----------
+    scene : Scene
+        ``integrator = "exact"``; ``scene.dt`` is the unit of :meth:`advance`.
+    state : State, optional
+        Initial state; default ``initial_state(scene)``.
+    log_events : bool
+        Keep every realization's events, ``(T, kind, block)`` in processing order
+        (:meth:`event_log`).
+    compiled : bool, optional
+        Search with the compiled kernel (:mod:`taichi_slider.exact_kernels`, needs
+        numba) or in numpy; default: compiled where numba is installed.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        state: State | None = None,
+        log_events: bool = False,
+        compiled: bool | None = None,
+    ):
+        self._log_events = log_events
+        self._compiled = compiled
+        super().__init__(scene, state=state)
+
+    def _load(self, state: State) -> None:
+        if state.x.shape != self.scene.shape:
+            raise ValueError(
+                f"state of shape {state.x.shape} for a scene of shape {self.scene.shape}"
+            )
+        compiled = _kernels.AVAILABLE if self._compiled is None else self._compiled
+        loop = compiled and self.scene.dim == 1 and self.scene.n_blocks >= 3
+        self.lattices = []
+        for r in range(self.scene.realizations):
+            if loop:
+                lattice = self._loop_lattice(state, r)
+            else:
+                lattice = _FastLattice(
+                    state.x[r],
+                    state.v[r],
+                    state.slipping[r],
+                    self._nbr,
+                    self.scene.dim,
+                    self.time,
+                    log_events=self._log_events,
+                    compiled=self._compiled,
+                )
+            self.lattices.append(lattice)
+
+    def advance(self, n_steps: int) -> None:
+        """Advance by ``n_steps * dt`` exactly; realizations on the compiled loop run
+        in threads at once (it releases the GIL), one per core."""
+        self.steps_done += int(n_steps)
+        t = self.time
+        workers = min(len(self.lattices), os.cpu_count() or 1)
+        if workers > 1 and all(isinstance(lat, LoopLattice) for lat in self.lattices):
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                list(pool.map(lambda lat: lat.advance_to(t), self.lattices))
+            return
+        for lat in self.lattices:
+            lat.advance_to(t)
+
+    def _loop_lattice(self, state: State, r: int):
+        from .scene import OMEGA_MAX
+
+        return LoopLattice(
+            state.x[r],
+            state.v[r],
+            state.slipping[r],
+            self._nbr,
+            self.scene.bc == "periodic",
+            self.time,
+            0.25 / OMEGA_MAX[1],
+            COMPILED_MAX_WINDOW,
+            CERTIFY_MARGIN,
+            log_events=self._log_events,
+            kinds=CANDIDATE_KINDS,
+        )
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the searches (and, in 1D, the whole event loop) are compiled."""
+        return _kernels.AVAILABLE if self._compiled is None else bool(self._compiled)
+
+    def compile(self) -> None:
+        """Compile the kernels (or load them from numba's cache), so that timing
+        excludes it; nothing without numba."""
+        if self.compiled:
+            from . import exact_loop
+
+            _kernels.warm_up()
+            exact_loop.warm_up()
+
+    def event_log(self, realization: int = 0) -> list[tuple[float, str, int]]:
+        """Events of one realization since the last load, ``(T, kind, block)`` with
+        ``kind`` ``"stick"`` or ``"slip"``, in processing order (needs
+        ``log_events=True``)."""
+        log = getattr(self.lattices[realization], "log", None)
+        if log is None:
+            raise ValueError("events are logged with FastExactEngine(log_events=True)")
+        return list(log)
+
+
+__all__ = ["CERTIFY_MARGIN", "FastExactEngine", "chain_modes"]

@@ -1,0 +1,1350 @@
+"""Compiled event search and 1D event loop of the fast exact solver (numba;
+optional: ``pip install taichi-slider[exact]``).
+
+The loop's functions (the second half of this file) are described in
+:mod:`taichi_slider.exact_loop`, which drives them; the search is described here.
+
+One call searches one cluster's window for its next event, exactly as
+:meth:`taichi_slider.exact_fast._FastLattice._search` does in numpy (the same grid, the
+same candidate filters, the same refinements and Brent's method, ported from scipy's
+``brentq``; the samples' phases rotated by ``omega delta`` from one sample to the
+next, afresh every 16), but streaming: it samples one grid interval at a time and
+stops at the first interval that holds an event, so a search costs as much as the
+time it looks ahead, not its whole window.
+
+Why numba and not Taichi: a search is a small, variable-size job (one cluster's
+modes, a few rows) launched ~1e4-1e5 times per realization, with a root finder inside;
+an ``@njit`` function takes the numpy arrays as they are, with a call overhead of about
+a microsecond, while a Taichi kernel needs fields or ndarrays of fixed type per launch
+and costs tens of microseconds per launch from Python.
+
+The cluster's state enters as *rows over modes*: every quantity sampled is
+
+    y_r(T) = c_r + sum_l P_rl d_l(T),
+    d_l(T) = q0_l cos(omega_l tau) + b0_l sin(omega_l tau)    (b0 = p0 / omega)
+    d_l(T) = q0_l + b0_l tau                                   (omega_l = 0, b0 = p0)
+
+with ``tau = T - t0_l`` (eqs. 11-12), the modes ``l`` those of the searched cluster and
+of the clusters next to its open boundaries.  The first ``n_stick`` rows are
+displacements of slipping blocks (stick candidates, from ``V`` and ``A``), the others
+forces on stuck boundary blocks (slip candidates, from ``F`` and ``dF/dT``).
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import import_module
+from typing import Any
+
+import numpy as np
+
+from .exact import FIRST_WINDOW, NONE, ROOT_TOL, SLIP_MARGIN
+
+try:
+    _numba: Any = import_module("numba")
+except ImportError:  # pragma: no cover - numba is optional
+    _numba = None
+
+#: The candidate kinds of taichi_slider.exact (STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
+_STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
+
+#: scipy.optimize.brentq's defaults.
+_RTOL = 4 * np.finfo(float).eps
+_MAXITER = 100
+
+AVAILABLE = _numba is not None
+
+#: Samples of the search grid take ``cos`` and ``sin`` of the phase afresh every
+#: this many steps and rotate them by ``omega delta`` in between (error ~1e-15).
+_ANCHOR = 16
+
+
+def _jit(func):
+    # nogil: realizations run in threads at once (FastExactEngine.advance).
+    return _numba.njit(cache=True, nogil=True)(func) if _numba is not None else func
+
+
+def _jit_fast(func):
+    """``_jit`` with reassociation and contraction allowed (SIMD sums on the samples;
+    rounding of a sample moves by ~1e-16, the refinements are not affected)."""
+    if _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(func)
+
+
+#: Taylor coefficients kept per refined row (degree 15): over half a grid interval
+#: (``omega h <= 0.125``) the remainder is ~1e-24 of the row's amplitude.
+_TAYLOR = 16
+
+
+@_jit
+def _taylor(r, tm, p, c, w, q0, b0, t0):
+    """Taylor coefficients ``y^(j)(tm) / j!``, ``j < _TAYLOR``, of row ``r`` about
+    ``tm`` (its modes are sums of cos and sin: derivative ``j + 2`` is ``-omega^2``
+    times derivative ``j``), so that a root search in the interval costs a
+    polynomial per evaluation, not a cos and a sin per mode."""
+    tc = np.zeros(_TAYLOR)
+    tc[0] = c[r]
+    for m in range(w.size):
+        coef = p[r, m]
+        if coef == 0.0:
+            continue
+        tau = tm - t0[m]
+        wm = w[m]
+        if wm == 0.0:
+            tc[0] += coef * (q0[m] + b0[m] * tau)
+            tc[1] += coef * b0[m]
+            continue
+        cs = math.cos(wm * tau)
+        sn = math.sin(wm * tau)
+        d0 = coef * (q0[m] * cs + b0[m] * sn)
+        d1 = coef * wm * (b0[m] * cs - q0[m] * sn)
+        w2 = -wm * wm
+        fact = 1.0  # j!
+        for j in range(0, _TAYLOR, 2):
+            tc[j] += d0 / fact
+            fact *= j + 1
+            if j + 1 < _TAYLOR:
+                tc[j + 1] += d1 / fact
+            fact *= j + 2
+            d0 *= w2
+            d1 *= w2
+    return tc
+
+
+@_jit
+def _poly(tc, s, order):
+    """Derivative ``order`` (0, 1, 2) of the Taylor polynomial at offset ``s``."""
+    n = tc.size
+    acc = 0.0
+    for j in range(n - 1, order - 1, -1):
+        k = tc[j]
+        if order == 1:
+            k *= j
+        elif order == 2:
+            k *= j * (j - 1)
+        acc = acc * s + k
+    return acc
+
+
+@_jit
+def _fun(sel, tc, tm, t, level):
+    """The function whose root is sought: 0 velocity, 1 acceleration (of a block
+    row), 2 ``F - level``, 3 ``dF/dT`` (of a force row)."""
+    s = t - tm
+    if sel == 0:
+        return _poly(tc, s, 1)
+    if sel == 1:
+        return _poly(tc, s, 2)
+    if sel == 2:
+        return _poly(tc, s, 0) - level
+    return _poly(tc, s, 1)
+
+
+@_jit
+def _brentq(sel, tc, tm, level, xa, xb, xtol):
+    """scipy's ``brentq`` (scipy/optimize/Zeros/brentq.c), for :func:`_fun`."""
+    xpre = xa
+    xcur = xb
+    xblk = 0.0
+    fblk = 0.0
+    spre = 0.0
+    scur = 0.0
+    fpre = _fun(sel, tc, tm, xpre, level)
+    fcur = _fun(sel, tc, tm, xcur, level)
+    if fpre == 0:
+        return xpre
+    if fcur == 0:
+        return xcur
+    for _ in range(_MAXITER):
+        if fpre != 0 and fcur != 0 and (np.signbit(fpre) != np.signbit(fcur)):
+            xblk = xpre
+            fblk = fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre = xcur
+            xcur = xblk
+            xblk = xpre
+            fpre = fcur
+            fcur = fblk
+            fblk = fpre
+        delta = (xtol + _RTOL * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = _fun(sel, tc, tm, xcur, level)
+    return xcur
+
+
+@_jit
+def _root(sel, tc, tm, level, lo, hi, tol):
+    """taichi_slider.exact._ExactLattice._root: NaN where the bracket does not hold."""
+    f_lo = _fun(sel, tc, tm, lo, level)
+    f_hi = _fun(sel, tc, tm, hi, level)
+    if f_lo == 0:
+        return lo
+    if f_hi == 0:
+        return hi
+    if f_lo * f_hi > 0:
+        return np.nan
+    return _brentq(sel, tc, tm, level, lo, hi, tol)
+
+
+@_jit
+def _refine(kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0):
+    """taichi_slider.exact._ExactLattice._refine for row ``r``: the event time, or
+    NaN (on the row's Taylor polynomial about the interval's middle)."""
+    lo = t_lo
+    hi = t_hi
+    tm = 0.5 * (t_lo + t_hi)
+    tc = _taylor(r, tm, p, c, w, q0, b0, t0)
+    if kind == _STICK or kind == _STICK_TOUCH:
+        if kind == _STICK_TOUCH:
+            t_ext = _root(1, tc, tm, 0.0, lo, hi, tol)
+            if np.isnan(t_ext):
+                return np.nan
+            v_ext = _fun(0, tc, tm, t_ext, 0.0)
+            v_lo = _fun(0, tc, tm, lo, 0.0)
+            if v_ext * v_lo > 0:
+                return np.nan
+            hi = t_ext
+        t_root = _root(0, tc, tm, 0.0, lo, hi, tol)
+        if not np.isnan(t_root) and abs(_fun(1, tc, tm, t_root, 0.0)) < 1.0:
+            return t_root
+        return np.nan
+    if kind == _SLIP_TOUCH:
+        t_ext = _root(3, tc, tm, 0.0, lo, hi, tol)
+        if np.isnan(t_ext):
+            return np.nan
+        if abs(_fun(2, tc, tm, t_ext, 0.0)) < 1.0:
+            return np.nan
+        hi = t_ext
+    level = math.copysign(1.0, _fun(2, tc, tm, hi, 0.0))
+    if abs(_fun(2, tc, tm, lo, 0.0)) < 1.0:
+        t_root = _root(2, tc, tm, level, lo, hi, tol)
+    else:
+        t_root = lo
+    if np.isnan(t_root):
+        return np.nan
+    for _ in range(8):
+        value = _fun(2, tc, tm, t_root, 0.0)
+        rate = _fun(3, tc, tm, t_root, 0.0)
+        if abs(value) >= 1.0 + margin:
+            break
+        t_root += tol + (1.0 + margin - abs(value)) / max(abs(rate), 1e-3)
+    return t_root
+
+
+@_jit_fast
+def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, out):
+    """Search ``m`` grid intervals of length ``delta`` from ``t_from`` for the first
+    event (``out``).
+
+    Parameters
+    ----------
+    t_from : float
+        Start of the window (nondimensional time).
+    m : int
+        Intervals to search at most.
+    delta : float
+        Grid spacing (``0.25 / omega_max``, the reference's).
+    n_stick : int
+        Rows ``0 .. n_stick - 1`` are block displacements, the rest boundary forces.
+    n_own : int
+        The searched cluster's modes come first: ``0 .. n_own - 1`` (a block row has
+        coefficients only there).
+    p : ndarray, shape (rows, modes)
+        Row coefficients over the modes.
+    c : ndarray, shape (rows,)
+        Row constants (equilibria; stuck and wall terms of a force).
+    w, q0, b0, t0 : ndarray, shape (modes,)
+        Frequencies, modal coefficients (``b0 = p0 / omega``, ``p0`` for omega 0)
+        and the start time of each mode's cluster.
+    tol, margin : float
+        Brent's absolute tolerance; the slip margin (``|F| >= 1 + margin``).
+    kinds : int
+        Bit mask of the candidate kinds looked for (bit ``k``: kind ``k``; 15: all;
+        the tests switch the touch kinds off to show that their absence is caught).
+    out : ndarray, shape (4,)
+        Receives ``(time, 1 stick or 2 slip, row, samples taken)``.
+
+    Returns
+    -------
+    int
+        1 when an event was found (in ``out``), 0 when none in the window.
+    """
+    rows = p.shape[0]
+    modes = w.size
+    d = np.empty(modes)
+    d_prev = np.empty(modes)  # the last sample's modal displacements (for d2A/dT2)
+    dv = np.empty(modes)
+    # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A.
+    y0 = np.empty(rows)
+    y1 = np.empty(rows)
+    v0 = np.empty(rows)
+    v1 = np.empty(rows)
+    a0 = np.empty(rows)
+    a1 = np.empty(rows)
+    hits = np.empty(rows, dtype=np.int64)
+    samples = 0
+    ad = np.empty(modes)
+    w2 = w * w
+    w4 = w2 * w2
+    cs = np.empty(modes)
+    sn = np.empty(modes)
+    rot_c = np.empty(modes)
+    rot_s = np.empty(modes)
+    for l in range(modes):
+        rot_c[l] = math.cos(w[l] * delta)
+        rot_s[l] = math.sin(w[l] * delta)
+    k = 0
+    while k <= m:
+        t = t_from + delta * k
+        exact = k % _ANCHOR == 0
+        d, d_prev = d_prev, d
+        for l in range(modes):
+            wl = w[l]
+            if wl == 0.0:
+                d[l] = q0[l] + b0[l] * (t - t0[l])
+                dv[l] = b0[l]
+                continue
+            if exact:  # cos and sin of the phase afresh
+                ph = wl * (t - t0[l])
+                cs[l] = math.cos(ph)
+                sn[l] = math.sin(ph)
+            else:  # rotated by omega delta from the last sample
+                c_prev = cs[l]
+                cs[l] = c_prev * rot_c[l] - sn[l] * rot_s[l]
+                sn[l] = sn[l] * rot_c[l] + c_prev * rot_s[l]
+            d[l] = q0[l] * cs[l] + b0[l] * sn[l]
+            dv[l] = wl * (b0[l] * cs[l] - q0[l] * sn[l])
+        for l in range(modes):
+            ad[l] = -w2[l] * d[l]
+        n_hits = 0  # rows with a candidate, maybe, in the interval just closed
+        for r in range(n_stick):  # V and A of a block: its own modes only
+            v = 0.0
+            a = 0.0
+            for l in range(n_own):
+                coef = p[r, l]
+                v += coef * dv[l]
+                a += coef * ad[l]
+            v1[r] = v
+            a1[r] = a
+            if k > 0 and (v0[r] * v <= 0 or a0[r] * a < 0):
+                hits[n_hits] = r
+                n_hits += 1
+        for r in range(n_stick, rows):  # F and dF/dT of a boundary block
+            y = c[r]
+            v = 0.0
+            for l in range(modes):
+                coef = p[r, l]
+                y += coef * d[l]
+                v += coef * dv[l]
+            y1[r] = y
+            v1[r] = v
+            if k > 0 and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
+                hits[n_hits] = r
+                n_hits += 1
+        if n_hits:
+            best = np.inf
+            best_kind = -1
+            best_row = -1
+            t_lo = t_from + delta * (k - 1)
+            t_hi = t
+            # The reference's order within an interval: kind, then row.
+            for kind in range(4):
+                if not (kinds >> kind) & 1:
+                    continue
+                for h in range(n_hits):
+                    r = hits[h]
+                    is_block = r < n_stick
+                    cand = False
+                    if kind == _STICK and is_block:
+                        va, vb, aa, ab = v0[r], v1[r], a0[r], a1[r]
+                        if (va * vb < 0) or (vb == 0 and va != 0):
+                            frac = va / (va - vb)
+                            a_est = abs(aa + frac * (ab - aa))
+                            # d2A/dT2 at both ends, for the rows that need it.
+                            snap0 = 0.0
+                            snap1 = 0.0
+                            for l in range(n_own):
+                                snap0 += p[r, l] * w4[l] * d_prev[l]
+                                snap1 += p[r, l] * w4[l] * d[l]
+                            bend = max(abs(snap0), abs(snap1))
+                            cand = (
+                                a_est
+                                < 1.0 + 1e-3 + abs(ab - aa) + 0.25 * delta * delta * bend
+                            )
+                    elif kind == _STICK_TOUCH and is_block:
+                        va, vb, aa, ab = v0[r], v1[r], a0[r], a1[r]
+                        cross = (va * vb < 0) or (vb == 0 and va != 0)
+                        cand = (
+                            aa * ab < 0
+                            and not cross
+                            and va != 0
+                            and min(abs(va), abs(vb)) < 2 * delta * max(abs(aa), abs(ab))
+                        )
+                    elif kind == _SLIP and not is_block:
+                        g0 = abs(y0[r]) - 1.0
+                        g1 = abs(y1[r]) - 1.0
+                        cand = g0 < 0 and g1 >= 0
+                    elif kind == _SLIP_TOUCH and not is_block:
+                        g0 = abs(y0[r]) - 1.0
+                        g1 = abs(y1[r]) - 1.0
+                        da, db = v0[r], v1[r]
+                        cand = (
+                            da * db < 0
+                            and g0 < 0
+                            and g1 < 0
+                            and max(g0, g1) > -2 * delta * max(abs(da), abs(db))
+                        )
+                    if cand:
+                        found = _refine(
+                            kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0
+                        )
+                        if not np.isnan(found) and found < best:
+                            best = found
+                            best_kind = kind
+                            best_row = r
+            if best_kind >= 0:
+                out[0] = best
+                out[1] = 1.0 if best_kind <= _STICK_TOUCH else 2.0
+                out[2] = best_row
+                out[3] = samples + 1
+                return 1
+        y0, y1 = y1, y0
+        v0, v1 = v1, v0
+        a0, a1 = a1, a0
+        samples += 1
+        k += 1
+    out[3] = samples
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# The 1D event loop (taichi_slider.exact_loop.LoopLattice drives it).  It lives
+# in this file with the search it calls: numba's cache checks only the file of
+# a function, so a loop cached apart from a changed search would run stale code.
+#
+#: Kinds of cluster ends (index of the mode table: ``n * KINDS + kind``).
+HELD_HELD, HELD_FREE, FREE_HELD, FREE_FREE, RING = range(5)
+KINDS = 5
+
+#: Mode matrices of clusters up to this many blocks are cached (per size and kind).
+Q_CACHE_MAX = 384
+
+#: Heap entry kinds.
+EV_SEARCH, EV_STICK, EV_SLIP = 0, 1, 2
+
+#: Where a cluster's pending event came from: the end of a search window, a stick of
+#: one of its blocks, a slip of a boundary block; or nothing pending (all certified).
+P_WINDOW, P_STICK_ROW, P_BOUNDARY, P_IDLE = range(4)
+
+#: Counter slots: stick, slip, searches, idle, work (samples x modes x (rows + 1):
+#: the searches' cost in multiply-adds, up to a constant).
+C_STICK, C_SLIP, C_SEARCH, C_IDLE, C_WORK = range(5)
+
+
+@_jit
+def _chain_modes(n, kind):
+    """Orthonormal modes (columns, chain order) and frequencies of a chain of ``n``
+    (:func:`taichi_slider.exact_fast.chain_modes`; ``RING``: the real Fourier modes
+    of a periodic ring of ``n``, ``omega_l = 2 sin(pi l / n)``)."""
+    q = np.empty((n, n))
+    omega = np.empty(n)
+    if kind == HELD_HELD:
+        norm = math.sqrt(2.0 / (n + 1))
+        for m in range(n):
+            theta = math.pi * (m + 1) / (n + 1)
+            omega[m] = 2.0 * math.sin(0.5 * theta)
+            for k in range(n):
+                q[k, m] = norm * math.sin((k + 1) * theta)
+        return q, omega
+    if kind == HELD_FREE or kind == FREE_HELD:
+        for m in range(n):
+            theta = (2.0 * (m + 1) - 1.0) * math.pi / (2 * n + 1)
+            omega[m] = 2.0 * math.sin(0.5 * theta)
+            s = 0.0
+            for k in range(n):
+                kk = k if kind == HELD_FREE else n - 1 - k
+                q[kk, m] = math.sin((k + 1) * theta)
+                s += q[kk, m] * q[kk, m]
+            s = math.sqrt(s)
+            for k in range(n):
+                q[k, m] /= s
+        return q, omega
+    if kind == FREE_FREE:
+        for m in range(n):
+            theta = math.pi * m / n
+            omega[m] = 2.0 * math.sin(0.5 * theta) if m > 0 else 0.0
+            s = 0.0
+            for k in range(n):
+                q[k, m] = math.cos((k + 0.5) * theta)
+                s += q[k, m] * q[k, m]
+            s = math.sqrt(s)
+            for k in range(n):
+                q[k, m] /= s
+        return q, omega
+    # RING: l = 0 (translation), cos and sin pairs, and (-1)^k for even n.
+    m = 0
+    for k in range(n):
+        q[k, 0] = 1.0 / math.sqrt(n)
+    omega[0] = 0.0
+    m = 1
+    lmode = 1
+    while 2 * lmode < n:
+        theta = 2.0 * math.pi * lmode / n
+        w = 2.0 * math.sin(math.pi * lmode / n)
+        for k in range(n):
+            q[k, m] = math.sqrt(2.0 / n) * math.cos(theta * k)
+            q[k, m + 1] = math.sqrt(2.0 / n) * math.sin(theta * k)
+        omega[m] = w
+        omega[m + 1] = w
+        m += 2
+        lmode += 1
+    if m < n:
+        for k in range(n):
+            q[k, m] = (1.0 if k % 2 == 0 else -1.0) / math.sqrt(n)
+        omega[m] = 2.0
+    return q, omega
+
+
+@_jit
+def _modes(qtab, wtab, n, kind):
+    if n <= Q_CACHE_MAX:
+        i = n * KINDS + kind
+        if qtab[i].shape[0] == 0:
+            q, w = _chain_modes(n, kind)
+            qtab[i] = q
+            wtab[i] = w
+        return qtab[i], wtab[i]
+    return _chain_modes(n, kind)
+
+
+class _Arrays:
+    """Names of the state arrays, in the order the compiled functions take them."""
+
+    names = (
+        "nbr",
+        "degree",
+        "slipping",
+        "x_stuck",
+        "owner",
+        "local",
+        "x_eq",
+        "calm",
+        "amp",
+        "om",
+        "q0",
+        "b0",
+        "s_start",
+        "s_n",
+        "s_kind",
+        "s_t0",
+        "s_ver",
+        "s_win",
+        "s_alive",
+        "free",
+        "h_t",
+        "h_seq",
+        "h_slot",
+        "h_ver",
+        "h_kind",
+        "h_block",
+        "ints",
+        "counts",
+        "log_t",
+        "log_kind",
+        "log_block",
+        "params",
+        "s_pt",
+        "s_psrc",
+        "s_pkind",
+        "s_pblock",
+        "s_fresh",
+    )
+
+
+# ints: [heap size, seq, free top, log count, periodic(1/0), log on(1/0)]
+# params: [delta, max window, certify margin]
+
+
+@_jit
+def _heap_push(st, t, slot, ver, kind, block):
+    h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
+        st[20],
+        st[21],
+        st[22],
+        st[23],
+        st[24],
+        st[25],
+    )
+    ints = st[26]
+    i = ints[0]
+    if i >= h_t.size:
+        # Compact: drop superseded entries (the slot's version moved on), re-heapify.
+        s_ver, s_alive = st[16], st[18]
+        j = 0
+        for k in range(i):
+            sl = h_slot[k]
+            if s_alive[sl] and s_ver[sl] == h_ver[k]:
+                h_t[j], h_seq[j], h_slot[j] = h_t[k], h_seq[k], h_slot[k]
+                h_ver[j], h_kind[j], h_block[j] = h_ver[k], h_kind[k], h_block[k]
+                j += 1
+        i = j
+        ints[0] = i
+        for k in range(i // 2 - 1, -1, -1):
+            _sift_down(st, k)
+        if i >= h_t.size:
+            raise RuntimeError("event heap full")
+    seq = ints[1]
+    ints[1] += 1
+    ints[0] = i + 1
+    # sift up
+    while i > 0:
+        parent = (i - 1) // 2
+        if h_t[parent] < t or (h_t[parent] == t and h_seq[parent] < seq):
+            break
+        h_t[i], h_seq[i], h_slot[i] = h_t[parent], h_seq[parent], h_slot[parent]
+        h_ver[i], h_kind[i], h_block[i] = h_ver[parent], h_kind[parent], h_block[parent]
+        i = parent
+    h_t[i], h_seq[i], h_slot[i], h_ver[i], h_kind[i], h_block[i] = (
+        t,
+        seq,
+        slot,
+        ver,
+        kind,
+        block,
+    )
+
+
+@_jit
+def _less(st, a, b):
+    h_t, h_seq = st[20], st[21]
+    return h_t[a] < h_t[b] or (h_t[a] == h_t[b] and h_seq[a] < h_seq[b])
+
+
+@_jit
+def _swap(st, a, b):
+    h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
+        st[20],
+        st[21],
+        st[22],
+        st[23],
+        st[24],
+        st[25],
+    )
+    h_t[a], h_t[b] = h_t[b], h_t[a]
+    h_seq[a], h_seq[b] = h_seq[b], h_seq[a]
+    h_slot[a], h_slot[b] = h_slot[b], h_slot[a]
+    h_ver[a], h_ver[b] = h_ver[b], h_ver[a]
+    h_kind[a], h_kind[b] = h_kind[b], h_kind[a]
+    h_block[a], h_block[b] = h_block[b], h_block[a]
+
+
+@_jit
+def _sift_down(st, i):
+    size = st[26][0]
+    while True:
+        left = 2 * i + 1
+        if left >= size:
+            return
+        best = left
+        right = left + 1
+        if right < size and _less(st, right, left):
+            best = right
+        if _less(st, best, i):
+            _swap(st, best, i)
+            i = best
+        else:
+            return
+
+
+@_jit
+def _heap_pop(st):
+    ints = st[26]
+    size = ints[0] - 1
+    ints[0] = size
+    if size > 0:
+        _swap(st, 0, size)
+        _sift_down(st, 0)
+    return size  # index of the popped entry
+
+
+@_jit
+def _chain_block(st, slot, k):
+    n_blocks = st[0].shape[0]
+    return (st[12][slot] + k) % n_blocks
+
+
+@_jit
+def _cluster_at(st, qtab, wtab, slot, t):
+    """``(x, v)`` of the cluster's blocks (chain order) at ``t``."""
+    om, q0, b0, x_eq = st[9], st[10], st[11], st[6]
+    n = st[13][slot]
+    q, _ = _modes(qtab, wtab, n, st[14][slot])
+    tau = t - st[15][slot]
+    d = np.empty(n)
+    dv = np.empty(n)
+    for m in range(n):
+        i = _chain_block(st, slot, m)
+        w = om[i]
+        if w == 0.0:
+            d[m] = q0[i] + b0[i] * tau
+            dv[m] = b0[i]
+        else:
+            c = math.cos(w * tau)
+            s = math.sin(w * tau)
+            d[m] = q0[i] * c + b0[i] * s
+            dv[m] = w * (b0[i] * c - q0[i] * s)
+    x = np.empty(n)
+    v = np.empty(n)
+    for k in range(n):
+        xs = 0.0
+        vs = 0.0
+        for m in range(n):
+            xs += q[k, m] * d[m]
+            vs += q[k, m] * dv[m]
+        x[k] = x_eq[_chain_block(st, slot, k)] + xs
+        v[k] = vs
+    return x, v
+
+
+@_jit
+def _ends(st, start, n):
+    """Outer neighbours of a run (``NONE``/wall markers as in the table), or -3 for a
+    whole ring."""
+    nbr = st[0]
+    n_blocks = nbr.shape[0]
+    if n == n_blocks and st[26][4] == 1:
+        return -3, -3
+    end = (start + n - 1) % n_blocks
+    return nbr[start, 0], nbr[end, 1]
+
+
+@_jit
+def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
+    nbr, slipping, x_stuck = st[0], st[2], st[3]
+    owner, local, x_eq_b, calm, amp = st[4], st[5], st[6], st[7], st[8]
+    om, q0b, b0b = st[9], st[10], st[11]
+    ints, free = st[26], st[19]
+    lo, hi = _ends(st, start, n)
+    if lo == -3:
+        kind = RING
+    elif lo != NONE and hi != NONE:
+        kind = HELD_HELD
+    elif lo != NONE:
+        kind = HELD_FREE
+    elif hi != NONE:
+        kind = FREE_HELD
+    else:
+        kind = FREE_FREE
+    q, omega = _modes(qtab, wtab, n, kind)
+    b = np.zeros(n)
+    if lo >= 0:
+        b[0] += x_stuck[lo]
+    if hi >= 0:
+        b[n - 1] += x_stuck[hi]
+    # x_eq = Q diag(1/omega^2) Q^T b (zero modes left out), eq. 7 with K x_eq = b.
+    qb = np.zeros(n)
+    for m in range(n):
+        if omega[m] > 0.0:
+            s = 0.0
+            for k in range(n):
+                s += q[k, m] * b[k]
+            qb[m] = s / (omega[m] * omega[m])
+    x_eq = np.zeros(n)
+    for k in range(n):
+        s = 0.0
+        for m in range(n):
+            s += q[k, m] * qb[m]
+        x_eq[k] = s
+    q0 = np.zeros(n)
+    p0 = np.zeros(n)
+    for k in range(n):
+        dx = x[k] - x_eq[k]
+        vk = v[k]
+        for m in range(n):
+            q0[m] += q[k, m] * dx
+            p0[m] += q[k, m] * vk
+    # slot
+    top = ints[2] - 1
+    ints[2] = top
+    slot = free[top]
+    st[12][slot] = start
+    st[13][slot] = n
+    st[14][slot] = kind
+    st[15][slot] = t0
+    st[16][slot] += 1
+    st[17][slot] = FIRST_WINDOW
+    st[18][slot] = True
+    st[36][slot] = True  # fresh: its first search is a full one
+    zero_mode = False
+    for m in range(n):
+        i = (start + m) % nbr.shape[0]
+        om[i] = omega[m]
+        q0b[i] = q0[m]
+        if omega[m] == 0.0:
+            b0b[i] = p0[m]
+            zero_mode = True
+        else:
+            b0b[i] = p0[m] / omega[m]
+    margin = st[31][2]
+    radius = np.empty(n)  # R_l, the modal amplitudes
+    for m in range(n):
+        im = (start + m) % nbr.shape[0]
+        radius[m] = math.hypot(q0b[im], b0b[im])
+    for k in range(n):
+        i = (start + k) % nbr.shape[0]
+        owner[i] = slot
+        local[i] = k
+        x_eq_b[i] = x_eq[k]
+        slipping[i] = True
+        if zero_mode:
+            amp[i] = np.inf
+            calm[i] = False
+            continue
+        # Certificates (taichi_slider.exact_fast._FastLattice._certify).
+        total = 0.0
+        lead_a = -1.0
+        lead_v = 0.0
+        sum_v = 0.0
+        sum_a = 0.0
+        for m in range(n):
+            c = abs(q[k, m]) * radius[m]
+            total += c
+            cv = c * omega[m]
+            ca = cv * omega[m]
+            sum_v += cv
+            sum_a += ca
+            if ca > lead_a:
+                lead_a = ca
+                lead_v = cv
+        amp[i] = total
+        rho_v = sum_v - lead_v
+        rho_a = sum_a - lead_a
+        if lead_v > 0:
+            s = rho_v / lead_v
+            calm[i] = s < 1.0 and (
+                lead_a * math.sqrt(max(1.0 - s * s, 0.0)) - rho_a > 1.0 + margin
+            )
+        else:
+            calm[i] = False
+    return slot
+
+
+@_jit
+def _drop(st, slot):
+    n_blocks = st[0].shape[0]
+    for k in range(st[13][slot]):
+        i = (st[12][slot] + k) % n_blocks
+        st[4][i] = -1
+        st[5][i] = -1
+    st[18][slot] = False
+    ints = st[26]
+    st[19][ints[2]] = slot
+    ints[2] += 1
+
+
+@_jit
+def _boundary(st, slot):
+    """The cluster's stuck outer neighbours (up to 2; ``-1`` for none)."""
+    lo, hi = _ends(st, st[12][slot], st[13][slot])
+    b0 = lo if lo >= 0 else -1
+    b1 = hi if hi >= 0 and hi != lo else -1
+    return b0, b1
+
+
+@_jit
+def _force_bound_open(st, b):
+    """No certificate for boundary block ``b`` (it may slip)."""
+    nbr, degree, slipping, x_stuck, x_eq, amp = st[0], st[1], st[2], st[3], st[6], st[8]
+    const = -degree[b] * x_stuck[b]
+    total = 0.0
+    for e in range(2):
+        j = nbr[b, e]
+        if j < 0 or j == b:
+            continue
+        if slipping[j]:
+            const += x_eq[j]
+            total += amp[j]
+        else:
+            const += x_stuck[j]
+    return not (abs(const) + total < 1.0 - st[31][2])
+
+
+@_jit
+def _sampled_here(st, b, slot):
+    """Whether the search of cluster ``slot`` samples the force on its boundary
+    block ``b``: of the clusters next to ``b``, the one in the lowest slot does (each
+    boundary is sampled once; any change of those clusters searches all of them
+    again, so the duty always has a taker)."""
+    nbr, slipping, owner = st[0], st[2], st[4]
+    lowest = slot
+    for e in range(2):
+        j = nbr[b, e]
+        if j >= 0 and j != b and slipping[j] and owner[j] < lowest:
+            lowest = owner[j]
+    return lowest == slot
+
+
+@_jit
+def _search(st, qtab, wtab, slot, t_from, kinds, out, partial):
+    """Search the cluster in ``slot`` for its next event from ``t_from`` and push it.
+
+    ``partial``: the cluster itself is unchanged and only the forces on its
+    boundary may have changed (a neighbour's event): its blocks' sticks are known
+    up to its pending event (``s_pt``, eq. 8 depends on the cluster alone), so only
+    the boundary rows are sampled, up to that horizon (module doc)."""
+    nbr, degree, slipping, x_stuck = st[0], st[1], st[2], st[3]
+    owner, local, x_eq, calm = st[4], st[5], st[6], st[7]
+    om, q0b, b0b = st[9], st[10], st[11]
+    counts = st[27]
+    s_pt, s_psrc = st[32], st[33]
+    n_blocks = nbr.shape[0]
+    counts[C_SEARCH] += 1
+    st[16][slot] += 1
+    st[36][slot] = False  # no longer fresh
+    ver = st[16][slot]
+    n = st[13][slot]
+    start = st[12][slot]
+    delta = st[31][0]
+    n_rows = 0
+    if not partial:
+        for k in range(n):
+            if not calm[(start + k) % n_blocks]:
+                n_rows += 1
+    b0, b1 = _boundary(st, slot)
+    open0 = b0 >= 0 and _sampled_here(st, b0, slot) and _force_bound_open(st, b0)
+    open1 = b1 >= 0 and _sampled_here(st, b1, slot) and _force_bound_open(st, b1)
+    n_b = int(open0) + int(open1)
+    src = s_psrc[slot]
+    horizon = s_pt[slot]
+    if partial:
+        # What the boundary rows are sampled up to: the pending event (the blocks
+        # are clean before it), or a window when the blocks are all calm (idle).
+        if src == P_IDLE:
+            m_int = max(2, int(math.ceil(st[17][slot] / delta)))
+        else:
+            m_int = int(math.ceil((horizon - t_from) / delta))
+        if n_b == 0 or m_int <= 0:
+            return _repush(st, slot, ver)
+    elif n_rows == 0 and n_b == 0:
+        counts[C_IDLE] += 1
+        s_psrc[slot] = P_IDLE
+        s_pt[slot] = np.inf
+        return False
+    else:
+        m_int = max(2, int(math.ceil(st[17][slot] / delta)))
+    # The group of clusters: own, then those across the open boundaries.
+    group = np.full(5, -1)
+    group[0] = slot
+    n_group = 1
+    bl = np.full(2, -1)
+    nbl = 0
+    if open0:
+        bl[nbl] = b0
+        nbl += 1
+    if open1:
+        bl[nbl] = b1
+        nbl += 1
+    for r in range(nbl):
+        b = bl[r]
+        for e in range(2):
+            j = nbr[b, e]
+            if j >= 0 and j != b and slipping[j]:
+                g = owner[j]
+                seen = False
+                for u in range(n_group):
+                    if group[u] == g:
+                        seen = True
+                if not seen:
+                    group[n_group] = g
+                    n_group += 1
+    offset = np.zeros(n_group + 1, dtype=np.int64)
+    for u in range(n_group):
+        offset[u + 1] = offset[u] + st[13][group[u]]
+    modes = offset[n_group]
+    w = np.empty(modes)
+    q0 = np.empty(modes)
+    b0v = np.empty(modes)
+    t0 = np.empty(modes)
+    for u in range(n_group):
+        g = group[u]
+        for m in range(st[13][g]):
+            i = (st[12][g] + m) % n_blocks
+            w[offset[u] + m] = om[i]
+            q0[offset[u] + m] = q0b[i]
+            b0v[offset[u] + m] = b0b[i]
+            t0[offset[u] + m] = st[15][g]
+    rows = n_rows + n_b
+    p = np.zeros((rows, modes))
+    c = np.zeros(rows)
+    blocks = np.empty(rows, dtype=np.int64)
+    q, _w = _modes(qtab, wtab, n, st[14][slot])
+    r = 0
+    for k in range(n if not partial else 0):
+        i = (start + k) % n_blocks
+        if not calm[i]:
+            for m in range(n):
+                p[r, m] = q[k, m]
+            c[r] = x_eq[i]
+            blocks[r] = i
+            r += 1
+    for a in range(nbl):
+        b = bl[a]
+        const = -degree[b] * x_stuck[b]
+        for e in range(2):
+            j = nbr[b, e]
+            if j < 0 or j == b:
+                continue
+            if slipping[j]:
+                g = owner[j]
+                u = 0
+                while group[u] != g:
+                    u += 1
+                qg, _wg = _modes(qtab, wtab, st[13][g], st[14][g])
+                lj = local[j]
+                for m in range(st[13][g]):
+                    p[r, offset[u] + m] += qg[lj, m]
+                const += x_eq[j]
+            else:
+                const += x_stuck[j]
+        c[r] = const
+        blocks[r] = b
+        r += 1
+    found = search(
+        t_from,
+        m_int,
+        delta,
+        n_rows,
+        n,
+        p,
+        c,
+        w,
+        q0,
+        b0v,
+        t0,
+        ROOT_TOL,
+        SLIP_MARGIN,
+        kinds,
+        out,
+    )
+    counts[C_WORK] += int(out[3]) * modes * (rows + 1)
+    max_window = st[31][1]
+    if partial:
+        t_event = out[0]
+        if found and (
+            src == P_IDLE
+            or t_event < horizon
+            or (t_event == horizon and src != P_STICK_ROW)
+        ):
+            _pend(st, slot, ver, t_event, EV_SLIP, blocks[int(out[2])], P_BOUNDARY)
+        elif src == P_IDLE:
+            _pend(st, slot, ver, t_from + m_int * delta, EV_SEARCH, -1, P_WINDOW)
+        else:
+            return _repush(st, slot, ver)
+        return False
+    if found:
+        t_event = out[0]
+        st[17][slot] = min(max(4.0 * (t_event - t_from), 1.0), max_window)
+        row = int(out[2])
+        kind = EV_STICK if out[1] == 1.0 else EV_SLIP
+        where = P_STICK_ROW if row < n_rows else P_BOUNDARY
+        _pend(st, slot, ver, t_event, kind, blocks[row], where)
+    else:
+        st[17][slot] = min(2 * st[17][slot], max_window)
+        _pend(st, slot, ver, t_from + m_int * delta, EV_SEARCH, -1, P_WINDOW)
+    return False
+
+
+@_jit
+def _pend(st, slot, ver, t, kind, block, where):
+    """Push the cluster's next event and remember it (``where`` it came from)."""
+    st[32][slot] = t
+    st[33][slot] = where
+    st[34][slot] = kind
+    st[35][slot] = block
+    _heap_push(st, t, slot, ver, kind, block)
+
+
+@_jit
+def _repush(st, slot, ver):
+    """After a partial search found nothing earlier: the pending event stands if it
+    came from a block (a stick: the cluster is unchanged) or a window's end (pushed
+    again), and an idle cluster stays idle (False); one that came from a boundary
+    row may no longer hold, or may have moved by rounding past its old time, so
+    the cluster needs a full search (True)."""
+    src = st[33][slot]
+    if src == P_IDLE:
+        return False
+    if src == P_BOUNDARY:
+        return True
+    t = st[32][slot]
+    _heap_push(st, t, slot, ver, st[34][slot], st[35][slot])
+    return False
+
+
+@_jit
+def _research_around(st, qtab, wtab, touched, n_touched, extra, t, kinds, out):
+    """Search again every cluster holding a slipping neighbour of a touched block
+    (and ``extra``, a new cluster, if >= 0), each once."""
+    nbr, slipping, owner = st[0], st[2], st[4]
+    todo = np.full(2 * n_touched + 1, -1)
+    n_todo = 0
+    for a in range(n_touched):
+        b = touched[a]
+        if b < 0:
+            continue
+        for e in range(2):
+            j = nbr[b, e]
+            if j >= 0 and slipping[j]:
+                g = owner[j]
+                seen = False
+                for u in range(n_todo):
+                    if todo[u] == g:
+                        seen = True
+                if not seen:
+                    todo[n_todo] = g
+                    n_todo += 1
+    if extra >= 0:
+        seen = False
+        for u in range(n_todo):
+            if todo[u] == extra:
+                seen = True
+        if not seen:
+            todo[n_todo] = extra
+            n_todo += 1
+    for u in range(n_todo):
+        g = todo[u]
+        if _search(st, qtab, wtab, g, t, kinds, out, not st[36][g]):
+            _search(st, qtab, wtab, g, t, kinds, out, False)
+
+
+@_jit
+def _stick(st, qtab, wtab, slot, block, t, kinds, out):
+    n_blocks = st[0].shape[0]
+    x, v = _cluster_at(st, qtab, wtab, slot, t)
+    n = st[13][slot]
+    start = st[12][slot]
+    ring = st[14][slot] == RING
+    b0, b1 = _boundary(st, slot)
+    pos = st[5][block]
+    _drop(st, slot)
+    st[2][block] = False
+    st[3][block] = x[pos]
+    st[6][block] = 0.0
+    if ring:
+        m = n - 1
+        if m > 0:
+            xs = np.empty(m)
+            vs = np.empty(m)
+            for k in range(m):
+                src = (pos + 1 + k) % n
+                xs[k] = x[src]
+                vs[k] = v[src]
+            _make_cluster(st, qtab, wtab, (block + 1) % n_blocks, m, xs, vs, t)
+    else:
+        if pos > 0:
+            _make_cluster(st, qtab, wtab, start, pos, x[:pos].copy(), v[:pos].copy(), t)
+        if pos < n - 1:
+            _make_cluster(
+                st,
+                qtab,
+                wtab,
+                (start + pos + 1) % n_blocks,
+                n - pos - 1,
+                x[pos + 1 :].copy(),
+                v[pos + 1 :].copy(),
+                t,
+            )
+    touched = np.array([b0, b1, block])
+    _research_around(st, qtab, wtab, touched, 3, -1, t, kinds, out)
+
+
+@_jit
+def _slip(st, qtab, wtab, block, t, kinds, out):
+    nbr, slipping, owner = st[0], st[2], st[4]
+    left = nbr[block, 0]
+    right = nbr[block, 1]
+    g_left = owner[left] if left >= 0 and slipping[left] else -1
+    g_right = owner[right] if right >= 0 and slipping[right] else -1
+    x_b = st[3][block]
+    if g_left >= 0 and g_left == g_right:  # closes the ring
+        xl, vl = _cluster_at(st, qtab, wtab, g_left, t)
+        start = st[12][g_left]
+        nl = st[13][g_left]
+        _drop(st, g_left)
+        n = nl + 1
+        xs = np.empty(n)
+        vs = np.zeros(n)
+        xs[:nl] = xl
+        vs[:nl] = vl
+        xs[nl] = x_b
+    else:
+        nl = 0
+        nr = 0
+        if g_left >= 0:
+            xl, vl = _cluster_at(st, qtab, wtab, g_left, t)
+            nl = st[13][g_left]
+            start = st[12][g_left]
+            _drop(st, g_left)
+        else:
+            xl = np.empty(0)
+            vl = np.empty(0)
+            start = block
+        if g_right >= 0:
+            xr, vr = _cluster_at(st, qtab, wtab, g_right, t)
+            nr = st[13][g_right]
+            _drop(st, g_right)
+        else:
+            xr = np.empty(0)
+            vr = np.empty(0)
+        n = nl + 1 + nr
+        xs = np.empty(n)
+        vs = np.zeros(n)
+        xs[:nl] = xl
+        vs[:nl] = vl
+        xs[nl] = x_b
+        xs[nl + 1 :] = xr
+        vs[nl + 1 :] = vr
+    st[3][block] = 0.0
+    slot = _make_cluster(st, qtab, wtab, start, n, xs, vs, t)
+    b0, b1 = _boundary(st, slot)
+    touched = np.array([b0, b1])
+    _research_around(st, qtab, wtab, touched, 2, slot, t, kinds, out)
+
+
+@_jit
+def start(st, qtab, wtab, x, v, t0, kinds):
+    """Build the clusters of a state (``x``, ``v`` flat, slipping flags already in
+    ``st``) and search each."""
+    nbr, slipping = st[0], st[2]
+    n_blocks = nbr.shape[0]
+    out = np.zeros(4)
+    periodic = st[26][4] == 1
+    flags = slipping.copy()
+    slipping[:] = False
+    made = np.full(n_blocks, -1)
+    n_made = 0
+    all_slip = True
+    for i in range(n_blocks):
+        if not flags[i]:
+            all_slip = False
+    if all_slip and periodic:
+        made[0] = _make_cluster(st, qtab, wtab, 0, n_blocks, x.copy(), v.copy(), t0)
+        n_made = 1
+    else:
+        for i in range(n_blocks):
+            if not flags[i]:
+                continue
+            left = nbr[i, 0]
+            if left >= 0 and flags[left]:
+                continue  # not the start of a run
+            n = 0
+            while n < n_blocks and flags[(i + n) % n_blocks]:
+                n += 1
+                if not periodic and i + n >= n_blocks:
+                    break
+            xs = np.empty(n)
+            vs = np.empty(n)
+            for k in range(n):
+                xs[k] = x[(i + k) % n_blocks]
+                vs[k] = v[(i + k) % n_blocks]
+            made[n_made] = _make_cluster(st, qtab, wtab, i, n, xs, vs, t0)
+            n_made += 1
+    for u in range(n_made):
+        _search(st, qtab, wtab, made[u], t0, kinds, out, False)
+
+
+@_jit
+def advance_to(st, qtab, wtab, t_target, kinds):
+    """Process every event up to ``t_target``."""
+    out = np.zeros(4)
+    ints, counts = st[26], st[27]
+    h_t = st[20]
+    s_ver, s_alive = st[16], st[18]
+    while ints[0] > 0 and h_t[0] <= t_target:
+        i = _heap_pop(st)
+        t, slot, ver = st[20][i], st[22][i], st[23][i]
+        kind, block = st[24][i], st[25][i]
+        if not s_alive[slot] or s_ver[slot] != ver:
+            continue
+        if kind == EV_SEARCH:
+            _search(st, qtab, wtab, slot, t, kinds, out, False)
+            continue
+        if ints[5] == 1 and ints[3] < st[28].size:
+            st[28][ints[3]] = t
+            st[29][ints[3]] = kind
+            st[30][ints[3]] = block
+            ints[3] += 1
+        if kind == EV_STICK:
+            counts[C_STICK] += 1
+            _stick(st, qtab, wtab, slot, block, t, kinds, out)
+        else:
+            counts[C_SLIP] += 1
+            _slip(st, qtab, wtab, block, t, kinds, out)
+
+
+@_jit
+def state_at(st, qtab, wtab, t):
+    """``(x, v)`` of every block at ``t``."""
+    n_blocks = st[0].shape[0]
+    x = st[3].copy()
+    v = np.zeros(n_blocks)
+    for slot in range(st[18].size):
+        if not st[18][slot]:
+            continue
+        xs, vs = _cluster_at(st, qtab, wtab, slot, t)
+        for k in range(st[13][slot]):
+            i = (st[12][slot] + k) % n_blocks
+            x[i] = xs[k]
+            v[i] = vs[k]
+    return x, v
+
+
+def warm_up() -> None:
+    """Compile the kernel (or load it from numba's cache) on a one-mode problem."""
+    if not AVAILABLE:
+        return
+    out = np.zeros(4)
+    one = np.ones(1)
+    search(
+        0.0,
+        2,
+        0.125,
+        1,
+        1,
+        np.ones((1, 1)),
+        np.zeros(1),
+        one,
+        one,
+        one,
+        np.zeros(1),
+        1e-13,
+        1e-12,
+        15,
+        out,
+    )

@@ -1,0 +1,208 @@
+"""The whole 1D event loop of the fast exact solver, compiled (numba; optional).
+
+The same solver as :class:`taichi_slider.exact_fast._FastLattice` (and so the same
+events as the reference, :mod:`taichi_slider.exact`), with no Python in the loop:
+the heap of pending events, the clusters, their closed-form modes (eqs. 11-12, sine
+modes of a chain with held or free ends, Fourier modes of a whole ring), the
+certificates, the searches (:func:`taichi_slider.exact_kernels.search`) and the
+stick (eq. 8) and slip (eq. 9) events are all ``@njit`` code on flat arrays, in
+:mod:`taichi_slider.exact_kernels` beside the search they call (numba's cache checks
+only a function's own file: kept apart, a cached loop could run a stale search).
+This module holds the Python side, :class:`LoopLattice`.
+
+Layout.  A 1D cluster is a run of blocks along the chain, ``start, start + 1, ...``
+(modulo N on a periodic lattice).  Everything a cluster owns is stored *per block of
+the run*: its equilibrium ``X_eq``, the no-stick certificate and the amplitude bound
+of every block at the block, and its ``n`` modes (``omega``, ``q0``, ``b0 = p0 /
+omega``) at the run's blocks in mode order, so that no storage is allocated per
+cluster.  The mode matrix ``Q`` depends only on ``n`` and the kind of ends, and is
+cached per ``(n, kind)`` up to :data:`Q_CACHE_MAX` blocks.
+
+Only 1D lattices of 3 or more blocks come here (:class:`LoopLattice`); 2D and tiny
+lattices keep :class:`taichi_slider.exact_fast._FastLattice`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import exact_kernels as _kernels
+from .exact_kernels import (
+    C_IDLE,
+    C_SEARCH,
+    C_SLIP,
+    C_STICK,
+    C_WORK,
+    EV_SLIP,
+    EV_STICK,
+    KINDS,
+    P_IDLE,
+    Q_CACHE_MAX,
+    advance_to,
+    start,
+    state_at,
+)
+
+AVAILABLE = _kernels.AVAILABLE
+
+try:
+    from numba.typed import List
+except ImportError:  # pragma: no cover - numba is optional
+    List = None
+
+
+class LoopLattice:
+    """One realization on the compiled loop, with the lattice interface that
+    :class:`taichi_slider.exact.ExactEngine` uses (``advance_to``, ``state``,
+    ``slipping``, ``counts``, ``log``).
+
+    Parameters
+    ----------
+    x, v, slipping : ndarray, shape (N,)
+        State (slipping blocks' velocities; stuck blocks at rest).
+    nbr : ndarray, shape (N, 2)
+        :func:`taichi_slider.exact.neighbour_table` of a 1D lattice, N >= 3.
+    periodic : bool
+    t0 : float
+        The clock.
+    delta, max_window, margin : float
+        Search grid spacing, largest search window, certificate margin.
+    log_events : bool
+        Keep ``(T, kind, block)`` of every event (:attr:`log`).
+    """
+
+    def __init__(
+        self,
+        x,
+        v,
+        slipping,
+        nbr,
+        periodic,
+        t0,
+        delta,
+        max_window,
+        margin,
+        log_events=False,
+        kinds=15,
+        log_capacity=1 << 20,
+    ):
+        n = nbr.shape[0]
+        self.t = float(t0)
+        self._kinds = int(kinds)
+        own = np.arange(n)[:, None]
+        degree = ((nbr == -1) | ((nbr >= 0) & (nbr != own))).sum(axis=1).astype(np.int64)
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        slip = np.asarray(slipping, dtype=bool).reshape(-1).copy()
+        valid = (nbr >= 0) & (nbr != own)
+        force = np.where(valid, x[np.where(valid, nbr, 0)], 0.0).sum(axis=1) - degree * x
+        slip |= ~slip & (np.abs(force) > 1.0)  # eq. 9 at the start
+        v = np.where(slip, np.asarray(v, dtype=np.float64).reshape(-1), 0.0)
+        cap = n + 1
+        heap = 8 * n + 1024
+        logs = log_capacity if log_events else 0
+        self.st = (
+            np.ascontiguousarray(nbr, dtype=np.int64),
+            degree,
+            slip,
+            np.where(slip, 0.0, x),
+            np.full(n, -1, dtype=np.int64),
+            np.full(n, -1, dtype=np.int64),
+            np.zeros(n),
+            np.zeros(n, dtype=bool),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap),
+            np.zeros(cap, dtype=bool),
+            np.arange(cap, dtype=np.int64)[::-1].copy(),
+            np.zeros(heap),
+            np.zeros(heap, dtype=np.int64),
+            np.zeros(heap, dtype=np.int64),
+            np.zeros(heap, dtype=np.int64),
+            np.zeros(heap, dtype=np.int64),
+            np.zeros(heap, dtype=np.int64),
+            np.array([0, 0, cap, 0, int(periodic), int(log_events)], dtype=np.int64),
+            np.zeros(5, dtype=np.int64),
+            np.zeros(logs),
+            np.zeros(logs, dtype=np.int64),
+            np.zeros(logs, dtype=np.int64),
+            np.array([delta, max_window, margin]),
+            np.full(cap, np.inf),
+            np.full(cap, P_IDLE, dtype=np.int64),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap, dtype=np.int64),
+            np.zeros(cap, dtype=bool),
+        )
+        tab = KINDS * (Q_CACHE_MAX + 1)
+        self.qtab = List([np.empty((0, 0)) for _ in range(tab)])
+        self.wtab = List([np.empty(0) for _ in range(tab)])
+        self._log_events = log_events
+        start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
+
+    @property
+    def slipping(self) -> np.ndarray:
+        """Slipping flags, shape (N,) (a view: do not modify)."""
+        return self.st[2]
+
+    @property
+    def counts(self) -> dict[str, int]:
+        c = self.st[27]
+        return {
+            "stick": int(c[C_STICK]),
+            "slip": int(c[C_SLIP]),
+            "searches": int(c[C_SEARCH]),
+            "idle": int(c[C_IDLE]),
+            "work": int(c[C_WORK]),
+        }
+
+    @property
+    def log(self):
+        if not self._log_events:
+            return None
+        k = int(self.st[26][3])
+        if k >= self.st[28].size:
+            raise RuntimeError("event log full")
+        names = {EV_STICK: "stick", EV_SLIP: "slip"}
+        return [
+            (float(t), names[int(kind)], int(b))
+            for t, kind, b in zip(self.st[28][:k], self.st[29][:k], self.st[30][:k])
+        ]
+
+    def advance_to(self, t_target: float) -> None:
+        """Process every event up to ``t_target``; the state is then exact at it."""
+        advance_to(self.st, self.qtab, self.wtab, float(t_target), self._kinds)
+        self.t = float(t_target)
+
+    def state(self, t: float | None = None):
+        """``(x, v, slipping)`` as flat arrays at ``t`` (default: now)."""
+        t = self.t if t is None else float(t)
+        x, v = state_at(self.st, self.qtab, self.wtab, t)
+        return x, v, self.st[2].copy()
+
+
+def warm_up() -> None:
+    """Compile the loop (or load it from numba's cache) on a 3-block lattice."""
+    if not AVAILABLE:
+        return
+    from .exact import neighbour_table
+
+    nbr = neighbour_table(1, 3, "fixed")
+    lattice = LoopLattice(
+        np.array([0.9, 0.0, 0.0]),
+        np.array([0.0, 0.0, 0.0]),
+        np.array([True, False, False]),
+        nbr,
+        False,
+        0.0,
+        0.125,
+        16.0,
+        1e-9,
+    )
+    lattice.advance_to(4.0)
+    lattice.state()
