@@ -258,8 +258,9 @@ class NumbaEngine:
 
         dtype = np.float32 if scene.dtype == "f32" else np.float64
         self.scene = scene
-        self.x = np.ascontiguousarray(state.x, dtype=dtype)
-        self.v = np.ascontiguousarray(state.v, dtype=dtype)
+        # Copies: the kernels write x and v in place, and the caller keeps its State.
+        self.x = np.array(state.x, dtype=dtype, order="C", copy=True)
+        self.v = np.array(state.v, dtype=dtype, order="C", copy=True)
         self.f = force(self.x, "periodic", scene.dim).astype(dtype)
         self.flag = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
         self.shift = np.zeros_like(self.x)

@@ -55,7 +55,7 @@ def plot(rows: list[dict], size: int, reps: int):
     ax.set_xlabel("energy per block μ (eq. 10)")
     ax.set_ylabel("stuck fraction $C_{s,f}$")
     ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 3)")
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=8, loc="upper right")
     return fig
 
 

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from scipy.optimize import curve_fit
 
 from taichi_slider import observe
+from taichi_slider.ticks import log_axis
 
 BINS_PER_DECADE = 8
 BOOTSTRAP = 200
@@ -174,16 +175,22 @@ def report(out: Path) -> None:
         old_txt = "not steady"
         # The old criterion as a run would have met it: the first check (every 500)
         # at which every 2000-window from some time on changed by < 0.01.
+        # The long runs did not record the flags' turnover, which keeps both criteria
+        # from firing in the early flat phase (docs/STEADY.md): stand in for it with
+        # "churning" until the mean first comes within 0.1 of its final value.
+        churn = np.where(t < rise_time(d), 1.0, 0.0)
         for end in np.arange(2500, t[-1] + 1, 500):
             keep = t <= end
-            res = _old_criterion(t[keep], cs[:, keep])
+            res = _old_criterion(t[keep], cs[:, keep], churn[keep])
             if res is not None:
                 old_txt = f"{res[0]:g}, {res[1]:.4f}"
                 break
         new_txt = "not steady"
         for end in np.arange(2500, t[-1] + 1, 500):
             keep = t <= end
-            res = observe.detect_steady_state(t[keep], cs[:, keep], 2000, 0.01)
+            res = observe.detect_steady_state(
+                t[keep], cs[:, keep], 2000, 0.01, turnover=churn[keep]
+            )
             if res.reached:
                 new_txt = f"{res.t_steady:g} (run to {end:g}), {res.value_mean:.4f}"
                 break
@@ -213,13 +220,14 @@ def report(out: Path) -> None:
         if "snap_t" in d and len(d["snap_t"]):
             st = d["snap_t"]
             size = np.nanmean(d["mean_size"], axis=1)
+            style = "o-" if sc["dim"] == 1 else "s--"
             ax_size.plot(
-                st, size, "o-", ms=3, color=line.get_color(), label=f"{sc['dim']}D {label}"
+                st, size, style, ms=3, color=line.get_color(), label=f"{sc['dim']}D {label}"
             )
             ax_persist.plot(
                 st,
                 np.nanmean(d["persistence"], axis=1),
-                "o-",
+                style,
                 ms=3,
                 color=line.get_color(),
                 label=f"{sc['dim']}D {label}",
@@ -235,19 +243,19 @@ def report(out: Path) -> None:
         (ax_late1, "1D, late: realizations less their last-decade means"),
         (ax_late2, "2D, late: realizations less their last-decade means"),
     ):
-        ax.set_xscale("log")
+        log_axis(ax, "x")
         ax.set_xlabel("time T (nondimensional)")
         ax.set_ylabel("stuck fraction $C_s$ (mean ± SE, 25 realizations)")
         ax.set_title(title, fontsize=10)
         if ax.lines:
             ax.legend(fontsize=8)
-    ax_size.set_xscale("log")
+    log_axis(ax_size, "x")
     ax_size.set_yscale("log")
     ax_size.set_xlabel("time T")
     ax_size.set_ylabel("mean cluster size (blocks)")
     ax_size.set_title("coarsening: mean size of the slipping clusters")
     ax_size.legend(fontsize=7, ncol=2)
-    ax_persist.set_xscale("log")
+    log_axis(ax_persist, "x")
     ax_persist.set_xlabel("time T")
     ax_persist.set_ylabel("share of clusters unchanged 100 time units later")
     ax_persist.set_title("cluster persistence")
@@ -261,10 +269,18 @@ def report(out: Path) -> None:
     print(f"wrote {out / 'long_time.png'}")
 
 
-def _old_criterion(t, cs):
+def rise_time(d) -> float:
+    """When the ensemble mean first comes within 0.1 of its final value."""
+    t, mean = d["t"], d["cs"].mean(axis=0)
+    final = mean[t >= 0.9 * t[-1]].mean()
+    return float(t[np.flatnonzero(np.abs(mean - final) < 0.1)[0]])
+
+
+def _old_criterion(t, cs, churn):
     """The criterion before issue 14 (every 2000-window from t_s on changes by less
-    than 0.01, flags ignored): (t_s, Cs_f) or None."""
+    than 0.01, and the flags have settled): (t_s, Cs_f) or None."""
     drifts = observe.window_drifts(t, cs.mean(axis=0), 2000)
+    drifts[churn > 0] = np.inf
     valid = np.flatnonzero(~np.isnan(drifts))
     if not valid.size:
         return None

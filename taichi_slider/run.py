@@ -158,8 +158,8 @@ class Run:
     @property
     def late_drift(self) -> dict[str, Any]:
         """What ``Cs`` still does at the end of the run: its slope per decade of T
-        over the last half of the record, with the standard error, whether that is a drift, and
-        the value at the horizon (:func:`taichi_slider.observe.late_drift`)."""
+        over the last half of the record, with the standard error, whether that is a
+        drift, and the value at the horizon (:func:`taichi_slider.observe.late_drift`)."""
         from .observe.steady import late_drift
 
         return late_drift(self.t, self.stuck_fraction)
