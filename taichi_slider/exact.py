@@ -80,6 +80,51 @@ def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
     return lattice_neighbour_table(dim, size, bc, wall=WALL, none=NONE)
 
 
+def slip_candidates(f, df, delta: float, ids) -> list[tuple[int, int, int]]:
+    """Candidate slips of stuck neighbours from their sampled forces (eq. 9).
+
+    ``f`` and ``df``, shape ``(B, nS)``: each neighbour's force and its rate at the
+    samples.  A ``SLIP`` where ``|F| - 1`` changes sign upwards between two samples;
+    a ``SLIP_TOUCH`` where it stays below 0 but the rate turns while within about one
+    interval's change of 1.  Returns ``(sample interval, kind, ids[row])`` tuples."""
+    g = np.abs(f) - 1.0
+    g0, g1 = g[:, :-1], g[:, 1:]
+    up = (g0 < 0) & (g1 >= 0)
+    found = [(int(k), SLIP, int(ids[r])) for r, k in zip(*np.nonzero(up))]
+    d0, d1 = df[:, :-1], df[:, 1:]
+    bump = (
+        (d0 * d1 < 0)
+        & (g0 < 0)
+        & (g1 < 0)
+        & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
+    )
+    found += [(int(k), SLIP_TOUCH, int(ids[r])) for r, k in zip(*np.nonzero(bump))]
+    return found
+
+
+def earliest_event(candidates, times, refine):
+    """The earliest event among sampled candidates, or None.
+
+    Candidates ``(sample interval k, kind, index)`` are refined interval by interval
+    in time order, ``refine(kind, index, times[k], times[k + 1])`` returning
+    ``(t, kind, block)`` or None; the first interval that yields an event ends the
+    search, and the earliest event found in it is returned."""
+    candidates = sorted(candidates)
+    best = None
+    i = 0
+    while i < len(candidates):
+        k = candidates[i][0]
+        while i < len(candidates) and candidates[i][0] == k:
+            _, kind, j = candidates[i]
+            i += 1
+            found = refine(kind, j, times[k], times[k + 1])
+            if found is not None and (best is None or found[0] < best[0]):
+                best = found
+        if best is not None:
+            break
+    return best
+
+
 class _Cluster:
     """One cluster of slipping blocks and its exact trajectory from time ``t0``."""
 
@@ -322,33 +367,10 @@ class _ExactLattice:
         # Slip: a stuck neighbour's |F| reaches 1.
         if c.boundary.size:
             f, df = self._boundary_forces(c, cid, x, v, times)
-            g = np.abs(f) - 1.0
-            g0, g1 = g[:, :-1], g[:, 1:]
-            up = (g0 < 0) & (g1 >= 0)
-            for bi, k in zip(*np.nonzero(up)):
-                candidates.append((int(k), SLIP, int(bi)))
-            d0, d1 = df[:, :-1], df[:, 1:]
-            bump = (
-                (d0 * d1 < 0)
-                & (g0 < 0)
-                & (g1 < 0)
-                & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
-            )
-            for bi, k in zip(*np.nonzero(bump)):
-                candidates.append((int(k), SLIP_TOUCH, int(bi)))
-        candidates.sort()
-        best = None
-        i = 0
-        while i < len(candidates):
-            k = candidates[i][0]
-            while i < len(candidates) and candidates[i][0] == k:
-                _, kind, j = candidates[i]
-                i += 1
-                found = self._refine(c, kind, j, times[k], times[k + 1])
-                if found is not None and (best is None or found[0] < best[0]):
-                    best = found
-            if best is not None:
-                break
+            candidates += slip_candidates(f, df, delta, np.arange(c.boundary.size))
+        best = earliest_event(
+            candidates, times, lambda kind, j, lo, hi: self._refine(c, kind, j, lo, hi)
+        )
         if best is None:
             t_next = t_from + s[-1]
             c.window = min(2 * c.window, MAX_WINDOW)

@@ -69,14 +69,14 @@ from .exact import (
     MAX_WINDOW,
     NONE,
     ROOT_TOL,
-    SLIP,
     SLIP_MARGIN,
-    SLIP_TOUCH,
     STICK,
     STICK_TOUCH,
     ExactEngine,
     _Cluster,
     _ExactLattice,
+    earliest_event,
+    slip_candidates,
 )
 from .exact_loop import LoopLattice
 from .initial import State
@@ -350,33 +350,10 @@ class _FastLattice(_ExactLattice):
                 candidates.append((int(k), STICK_TOUCH, int(rows[r])))
         if bopen.size:
             f, df = self._open_forces(c, cid, bopen, times, qd, qv)
-            g = np.abs(f) - 1.0
-            g0, g1 = g[:, :-1], g[:, 1:]
-            up = (g0 < 0) & (g1 >= 0)
-            for r, k in zip(*np.nonzero(up)):
-                candidates.append((int(k), SLIP, int(bopen[r])))
-            d0, d1 = df[:, :-1], df[:, 1:]
-            bump = (
-                (d0 * d1 < 0)
-                & (g0 < 0)
-                & (g1 < 0)
-                & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
-            )
-            for r, k in zip(*np.nonzero(bump)):
-                candidates.append((int(k), SLIP_TOUCH, int(bopen[r])))
-        candidates.sort()
-        best = None
-        i = 0
-        while i < len(candidates):
-            k = candidates[i][0]
-            while i < len(candidates) and candidates[i][0] == k:
-                _, kind, j = candidates[i]
-                i += 1
-                found = self._refine(c, kind, j, times[k], times[k + 1])
-                if found is not None and (best is None or found[0] < best[0]):
-                    best = found
-            if best is not None:
-                break
+            candidates += slip_candidates(f, df, delta, bopen)
+        best = earliest_event(
+            candidates, times, lambda kind, j, lo, hi: self._refine(c, kind, j, lo, hi)
+        )
         if best is None:
             c.window = min(2 * c.window, MAX_WINDOW)
             self._push(t_from + s[-1], cid, "search", -1)

@@ -279,7 +279,19 @@ def test_the_bracketing_tests_catch_a_solver_without_the_touch_candidates(
 ):
     # A solver that brackets only sampled sign changes misses both events: the
     # test above would fail on it.
-    monkeypatch.setattr(exact_fast, touch, getattr(exact, plain))  # numpy searches
+    if (
+        touch == "SLIP_TOUCH"
+    ):  # numpy searches: the shared slip scan, touches as sign changes
+
+        def no_touch_slips(*args):
+            return [
+                (k, exact.SLIP if kind == exact.SLIP_TOUCH else kind, j)
+                for k, kind, j in exact.slip_candidates(*args)
+            ]
+
+        monkeypatch.setattr(exact_fast, "slip_candidates", no_touch_slips)
+    else:
+        monkeypatch.setattr(exact_fast, touch, getattr(exact, plain))
     no_touch = (1 << exact.STICK) | (1 << exact.SLIP)
     monkeypatch.setattr(exact_fast, "CANDIDATE_KINDS", no_touch)  # compiled ones
     _, _, (kind, block, t_true) = case()
