@@ -9,6 +9,7 @@ half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58
 2 < mu < 32.
 
     python scripts/fig3_steady_vs_mu.py [--quick] [--mu 2 3 ...] [--out-dir media]
+    python scripts/fig3_steady_vs_mu.py --integrator exact --mu 2 4 8 --out-dir out/fig3-exact
 """
 
 import dataclasses
@@ -82,6 +83,13 @@ def main():
     parser = figcommon.parser(__doc__)
     parser.add_argument("--mu", type=float, nargs="+", help="the mu values (full mode)")
     parser.add_argument("--replot", help="redraw from this saved CSV, and run nothing")
+    parser.add_argument(
+        "--integrator",
+        default="verlet",
+        choices=["verlet", "exact"],
+        help="verlet (dt = 0.05, the default) or the exact event-driven solver (no "
+        "time step: Cs_f free of time-step error; records every 5 time units)",
+    )
     args = parser.parse_args()
     if args.replot:
         replot(args.replot)
@@ -114,6 +122,8 @@ def main():
             seed=2,
             record_interval=5,
         )
+        if args.integrator == "exact":
+            scene = scene.replace(integrator="exact", dt=1.0)
         cap = until.t_cap if args.quick else max(2e4, 4400 * (mu / 2) ** 1.4)
         run = ts.simulate(
             scene,
@@ -137,6 +147,7 @@ def main():
                 cs_end=late["cs"],
                 cs_end_se=late["cs_se"],
                 energy_change=run.energy_relative_change,
+                integrator=args.integrator,
                 wall_seconds=round(run.wall_seconds, 1),
             )
         )
@@ -151,6 +162,7 @@ def main():
         {
             "size": size,
             "realizations": reps,
+            "integrator": args.integrator,
             "until_steady": {
                 **until.__dict__,
                 "t_cap": until.t_cap if args.quick else "max(2e4, 4400 (mu/2)^1.4)",
