@@ -20,10 +20,28 @@ f32).  Small lattices live in cache and may exceed that limit.
 
 Each figure is the best of ``--repeats`` timings of about ``--seconds`` seconds, with
 compilation excluded.  Needs ``pip install numba`` for the numba column.
+
+``--tuned`` compares the engine with a tuned same-rules numba kernel instead
+(``bench/numba_tuned.py``: bit for bit the oracle's numbers): 1D 4096 x 25 and 2D
+64x64 x 25, periodic, mu = 2, velocity Verlet dt = 0.05, f64 and f32, from the random
+start and from a steady state (the state at T = 3000 of a run from the random start,
+computed once with the Taichi engine and cached under ``--cache``, default
+``out/bench/``).  Each of ``--rounds`` rounds times the Taichi engine (its default
+stepping), the tuned kernel and the plain numba kernel in turn (``common.
+interleaved``), each from the same start for the same number of steps (about
+``--seconds`` of the engine's); the table gives per scene the median and the spread
+(min - max) over the rounds of the ratio engine / tuned of block-updates per second
+(> 1: the engine is faster), and the median M block-updates/s of each.
+
+    python bench/throughput.py --tuned --rounds 5 --json out/bench/tuned.json
+    python bench/throughput.py --tuned --quick   # small scenes, 1 round: a smoke test
+
+Ratios on a loaded machine are only rough.
 """
 
 import argparse
 import json
+import statistics
 import sys
 from pathlib import Path
 
@@ -31,7 +49,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import Stopwatch, machine_info
+from common import Stopwatch, interleaved, machine_info
 
 import taichi_slider as ts
 from taichi_slider.reference import ReferenceEngine
@@ -97,7 +115,164 @@ def copy_bandwidth(repeats=5):
     return {"numpy_copy": numpy_best, "taichi_copy": taichi_best}
 
 
-def main():
+TUNED_SCENES = {
+    "1D 4096 x 25": dict(dim=1, size=4096, realizations=25),
+    "2D 64x64 x 25": dict(dim=2, size=64, realizations=25),
+}
+TUNED_QUICK = {
+    "1D 512 x 9": dict(dim=1, size=512, realizations=9),
+    "2D 16x16 x 9": dict(dim=2, size=16, realizations=9),
+}
+STEADY_T, QUICK_STEADY_T = 3000.0, 100.0
+
+
+def tuned_scene(name, dtype, quick):
+    lattice = (TUNED_QUICK if quick else TUNED_SCENES)[name]
+    return ts.Scene(
+        bc="periodic", mu=2.0, dt=0.05, seed=1, dtype=dtype, integrator="verlet", **lattice
+    )
+
+
+def steady_state(scene, engine, t_steady, cache):
+    """The state at ``t_steady`` of a run from the random start (the Taichi
+    ``engine`` of ``scene``, its default stepping), cached in ``cache`` as an .npz."""
+    from taichi_slider.initial import State
+
+    name = (
+        f"steady_{scene.dim}d_{scene.size}_r{scene.realizations}_{scene.dtype}"
+        f"_mu{scene.mu:g}_dt{scene.dt:g}_seed{scene.seed}_T{t_steady:g}.npz"
+    )
+    path = Path(cache) / name
+    if path.exists():
+        data = np.load(path)
+        return State(data["x"], data["v"], data["slipping"])
+    engine.set_state(ts.initial_state(scene))
+    steps = int(round(t_steady / scene.dt))
+    chunk = 5000
+    for done in range(0, steps, chunk):
+        engine.advance(min(chunk, steps - done))
+    state = engine.get_state()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, x=state.x, v=state.v, slipping=state.slipping)
+    return state
+
+
+def tuned_measures(scene, state, engine, n):
+    """The three timings of one round, in block-updates/s: each from ``state`` for
+    ``n`` steps (the set-up, a new kernel object or the engine's ``set_state``, is not
+    timed)."""
+    from numba_baseline import NumbaEngine
+    from numba_tuned import TunedNumbaEngine
+
+    per_step = scene.realizations * scene.n_blocks
+
+    def timed(advance):
+        with Stopwatch() as watch:
+            advance(n)
+        return n * per_step / watch.seconds
+
+    def time_engine():
+        engine.set_state(state)
+        return timed(engine.advance)
+
+    def time_tuned():
+        kernel = TunedNumbaEngine(scene, state)
+        return timed(kernel.step)
+
+    def time_plain():
+        kernel = NumbaEngine(scene, state)
+        return timed(kernel.step)
+
+    return {"engine": time_engine, "tuned": time_tuned, "plain": time_plain}
+
+
+def tuned_rows(args):
+    """The --tuned comparison: rows of per-round rates and the engine / tuned ratios."""
+    from numba_baseline import NumbaEngine
+    from numba_tuned import TunedNumbaEngine
+
+    from taichi_slider.solver import make_engine
+
+    table = TUNED_QUICK if args.quick else TUNED_SCENES
+    names = args.scenes.split(",") if args.scenes else list(table)
+    t_steady = QUICK_STEADY_T if args.quick else STEADY_T
+    rows = []
+    for name in names:
+        for dtype in args.dtypes.split(","):
+            scene = tuned_scene(name, dtype, args.quick)
+            # One engine per scene (a new one would compile its kernels anew).
+            engine = make_engine(scene, state=ts.initial_state(scene))
+            engine.compile()
+            starts = {"random": ts.initial_state(scene)}
+            starts["steady"] = steady_state(scene, engine, t_steady, args.cache)
+            TunedNumbaEngine(scene, starts["random"]).compile()
+            NumbaEngine(scene, starts["random"]).step(1)  # compile its kernel
+            for start, state in starts.items():
+                engine.set_state(state)
+                # Steps per timing: about --seconds of the engine's, the same for all.
+                with Stopwatch() as watch:
+                    engine.advance(10)
+                n = max(10, int(args.seconds / max(watch.seconds, 1e-9) * 10))
+
+                rates = interleaved(tuned_measures(scene, state, engine, n), args.rounds)
+                ratios = [e / t for e, t in zip(rates["engine"], rates["tuned"])]
+                plain = [e / p for e, p in zip(rates["engine"], rates["plain"])]
+                row = dict(
+                    scene=name,
+                    dtype=dtype,
+                    start=start,
+                    steps=n,
+                    stepping=f"{engine.stepping}, {engine.lanes} lanes",
+                    rates=rates,
+                    ratio_median=statistics.median(ratios),
+                    ratio_min=min(ratios),
+                    ratio_max=max(ratios),
+                    engine_vs_plain_median=statistics.median(plain),
+                    **{f"{k}_median": statistics.median(v) for k, v in rates.items()},
+                )
+                rows.append(row)
+                print(
+                    f"| {name} | {dtype} | {start} | {row['stepping']} | "
+                    f"{row['ratio_median']:.2f} | {row['ratio_min']:.2f} - "
+                    f"{row['ratio_max']:.2f} | {row['engine_median'] / 1e6:.0f} | "
+                    f"{row['tuned_median'] / 1e6:.0f} | {row['plain_median'] / 1e6:.0f} | "
+                    f"{row['engine_vs_plain_median']:.2f} |",
+                    flush=True,
+                )
+            del engine
+    return rows
+
+
+def tuned_main(args, arch):
+    import numba
+    import taichi as ti
+
+    threads = ti.lang.impl.current_cfg().cpu_max_num_threads
+    info = machine_info(
+        arch=arch,
+        taichi_threads=threads,
+        numba=numba.__version__,
+        numba_threads=numba.get_num_threads(),
+    )
+    print(f"# {info}")
+    print(
+        f"# periodic, mu = 2, verlet dt = 0.05; steady: T = "
+        f"{QUICK_STEADY_T if args.quick else STEADY_T:g} from the random start; "
+        f"{args.rounds} interleaved rounds; ratio = engine / tuned (> 1: engine faster)"
+    )
+    print(
+        "| scene | dtype | start | engine stepping | engine / tuned (median) | spread "
+        "| engine M/s | tuned M/s | plain numba M/s | engine / plain |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    rows = tuned_rows(args)
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"info": info, "mode": "tuned", "rows": rows}, indent=2))
+
+
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--quick", action="store_true", help="small scenes, verlet only, one repeat"
@@ -108,10 +283,25 @@ def main():
     parser.add_argument("--scenes", default=None, help="comma-separated scene names")
     parser.add_argument("--no-numba", action="store_true")
     parser.add_argument("--json", help="also write the rows to this file")
-    args = parser.parse_args()
-    if args.quick:
+    parser.add_argument(
+        "--tuned",
+        action="store_true",
+        help="the engine against the tuned same-rules numba kernel (numba_tuned.py)",
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="--tuned: rounds")
+    parser.add_argument("--dtypes", default="f64,f32", help="--tuned: comma-separated")
+    parser.add_argument(
+        "--cache", default="out/bench", help="--tuned: folder of the steady states"
+    )
+    args = parser.parse_args(argv)
+    if args.tuned and args.quick:
+        args.rounds, args.seconds = 1, 0.2
+    elif args.quick:
         args.repeats, args.seconds = 1, 0.5
     arch = ts.init(args.arch)
+    if args.tuned:
+        tuned_main(args, arch)
+        return
     try:
         import numba
         from numba_baseline import NumbaEngine

@@ -9,7 +9,8 @@ half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58
 2 < mu < 32.
 
     python scripts/fig3_steady_vs_mu.py [--quick] [--mu 2 3 ...] [--out-dir media]
-    python scripts/fig3_steady_vs_mu.py --integrator exact --mu 2 4 8 --out-dir out/fig3-exact
+    python scripts/fig3_steady_vs_mu.py --integrator exact --mu 2 --out-dir out/fig3-exact
+    python scripts/fig3_steady_vs_mu.py --integrator exact --exact-from 3000 --mu 2 4 8
 """
 
 import dataclasses
@@ -19,7 +20,7 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
+from taichi_slider import observe, paper
 from taichi_slider.ticks import log_axis
 
 
@@ -79,6 +80,55 @@ def replot(path: str) -> None:
     print(f"wrote {out}")
 
 
+def hybrid(scene, t_from: float, t_end: float, progress):
+    """Verlet (the scene) from the random start to ``t_from``, then the exact
+    event-driven solver from that state to ``t_end``: the record of both, joined.
+
+    Returns ``t`` (nT,), ``Cs`` (R, nT), the exact part's energy change and the wall
+    seconds of both parts."""
+    exact_scene = scene.replace(integrator="exact", dt=1.0, t_end=t_end - t_from)
+    if t_from == 0:  # exact from the random start
+        exact = ts.simulate(exact_scene, progress=progress)
+        return (
+            exact.t,
+            exact.stuck_fraction,
+            exact.energy_relative_change,
+            exact.wall_seconds,
+        )
+    md = ts.simulate(scene.replace(t_end=t_from), progress=progress)
+    exact = ts.simulate(exact_scene, state=md.state, progress=progress)
+    keep = exact.t > 0  # its first record is the handover state, already in md's
+    t = np.concatenate([md.t, exact.t[keep] + t_from])
+    cs = np.concatenate([md.stuck_fraction, exact.stuck_fraction[:, keep]], axis=1)
+    return t, cs, exact.energy_relative_change, md.wall_seconds + exact.wall_seconds
+
+
+def hybrid_row(mu, scene, t_from, t_end, until, progress) -> dict:
+    """One Fig. 3 point from :func:`hybrid`: ``Cs_f`` over the last quarter of the
+    record (as for a run at its cap), the criterion applied to the whole record."""
+    t, cs, energy_change, wall = hybrid(scene, t_from, t_end, progress)
+    steady = observe.detect_steady_state(t, cs, until.window, until.tolerance)
+    late = observe.late_drift(t, cs)
+    cs_f = observe.late_stuck_fraction(t, cs)
+    return dict(
+        mu=mu,
+        steady=steady.reached,
+        cap_hit=True,
+        t_steady=float(steady.t_steady) if steady.reached else None,
+        t_final=float(t[-1]),
+        cs_f=float(cs_f.mean()),
+        cs_f_std=float(cs_f.std()),
+        drift_per_decade=late["per_decade"],
+        drift_per_decade_se=late["per_decade_se"],
+        drifting=late["drifting"],
+        cs_end=late["cs"],
+        cs_end_se=late["cs_se"],
+        energy_change=energy_change,
+        integrator=f"verlet to T = {t_from:g}, then exact" if t_from else "exact",
+        wall_seconds=round(wall, 1),
+    )
+
+
 def main():
     parser = figcommon.parser(__doc__)
     parser.add_argument("--mu", type=float, nargs="+", help="the mu values (full mode)")
@@ -90,10 +140,19 @@ def main():
         help="verlet (dt = 0.05, the default) or the exact event-driven solver (no "
         "time step: Cs_f free of time-step error; records every 5 time units)",
     )
+    parser.add_argument(
+        "--exact-from",
+        type=float,
+        metavar="T",
+        help="with --integrator exact: verlet through the transient to T (0: none), "
+        "the exact solver from there to the cap; Cs_f over the record's last quarter",
+    )
     args = parser.parse_args()
     if args.replot:
         replot(args.replot)
         return
+    if args.exact_from is not None and args.integrator != "exact":
+        parser.error("--exact-from: needs --integrator exact")
     ts.init(args.arch)
     if args.quick:
         size, reps, mus, until = (
@@ -122,9 +181,13 @@ def main():
             seed=2,
             record_interval=5,
         )
+        cap = until.t_cap if args.quick else max(2e4, 4400 * (mu / 2) ** 1.4)
+        if args.exact_from is not None:
+            rows.append(hybrid_row(mu, scene, args.exact_from, cap, until, args.progress))
+            print(rows[-1], flush=True)
+            continue
         if args.integrator == "exact":
             scene = scene.replace(integrator="exact", dt=1.0)
-        cap = until.t_cap if args.quick else max(2e4, 4400 * (mu / 2) ** 1.4)
         run = ts.simulate(
             scene,
             until_steady=dataclasses.replace(until, t_cap=cap),
@@ -163,6 +226,7 @@ def main():
             "size": size,
             "realizations": reps,
             "integrator": args.integrator,
+            "exact_from": args.exact_from,
             "until_steady": {
                 **until.__dict__,
                 "t_cap": until.t_cap if args.quick else "max(2e4, 4400 (mu/2)^1.4)",

@@ -97,6 +97,11 @@ COMPILED_MAX_WINDOW = 1024.0
 #: show that the bracketing tests catch a solver without them.)
 CANDIDATE_KINDS = 0b1111
 
+#: The compiled searches' safe lengths are taken times this (1: as proven; 0: every
+#: sample, the dense search; the tests take it above 1 to show that skipping past
+#: an event is caught).
+SKIP_SCALE = 1.0
+
 #: 2D mode cache: at most this many cluster patterns are kept (oldest dropped first).
 MODE_CACHE_SIZE = 4096
 
@@ -161,7 +166,7 @@ class _FastLattice(_ExactLattice):
             raise ImportError(
                 "compiled=True needs numba (pip install taichi-slider[exact])"
             )
-        self._out = np.zeros(4)
+        self._out = np.zeros(5)
         self.mode_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self.log: list[tuple[float, str, int]] | None = [] if log_events else None
         n = nbr.shape[0]
@@ -429,6 +434,7 @@ class _FastLattice(_ExactLattice):
             ROOT_TOL,
             SLIP_MARGIN,
             CANDIDATE_KINDS,
+            SKIP_SCALE,
             out,
         ):
             t_event, block = float(out[0]), int(blocks[int(out[2])])
@@ -583,6 +589,7 @@ class FastExactEngine(ExactEngine):
             0.25 / OMEGA_MAX[1],
             COMPILED_MAX_WINDOW,
             CERTIFY_MARGIN,
+            skip=SKIP_SCALE,
             log_events=self._log_events,
             kinds=CANDIDATE_KINDS,
         )

@@ -54,10 +54,6 @@ _MAXITER = 100
 
 AVAILABLE = _numba is not None
 
-#: Samples of the search grid take ``cos`` and ``sin`` of the phase afresh every
-#: this many steps and rotate them by ``omega delta`` in between (error ~1e-15).
-_ANCHOR = 16
-
 
 def _jit(func):
     # nogil: realizations run in threads at once (FastExactEngine.advance).
@@ -257,10 +253,33 @@ def _refine(kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0):
     return t_root
 
 
+#: The safe-stepping bounds rule an event out only with this much to spare:
+#: ``|A| >= 1 + SAFE_MARGIN`` where ``V`` may vanish, ``|F| <= 1 - SAFE_MARGIN``
+#: (the bounds' own rounding is ~1e-15, as the certificates').
+SAFE_MARGIN = 1e-9
+
+#: Safe stepping (module doc): a row's modes are *near* its leading frequency
+#: ``Omega`` in nested tiers, ``|omega_l - Omega| <= NEAR[j]``; a fourth tier holds
+#: all of them.  Zero modes (free translation) are in none (tier ``_TIERS``).
+NEAR = (0.15, 0.4, 1.0)
+_TIERS = 4
+
+#: The phases are rotated by ``omega delta 2**b``, ``b < _POWERS`` (a jump of ``J``
+#: intervals: the binary digits of ``J``), and taken afresh (``cos``, ``sin``) at
+#: least every ``_ANCHOR_STEPS`` intervals or ``_ANCHOR_ROT`` rotations (error
+#: ~1e-14 at most, far below the candidate filters' margins).
+_POWERS = 6
+_ANCHOR_STEPS = 64
+_ANCHOR_ROT = 24
+
+
 @_jit_fast
-def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, out):
+def search(
+    t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, skip, out
+):
     """Search ``m`` grid intervals of length ``delta`` from ``t_from`` for the first
-    event (``out``).
+    event (``out``), sampling each row only where the safe-stepping bounds (module
+    doc) cannot rule an event out.
 
     Parameters
     ----------
@@ -287,8 +306,12 @@ def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, k
     kinds : int
         Bit mask of the candidate kinds looked for (bit ``k``: kind ``k``; 15: all;
         the tests switch the touch kinds off to show that their absence is caught).
-    out : ndarray, shape (4,)
-        Receives ``(time, 1 stick or 2 slip, row, samples taken)``.
+    skip : float
+        Safe lengths are multiplied by this: 1 (the bounds as proven), 0 (every
+        sample of every row: the dense search); the tests take it above 1 to show
+        that a skip past an event is caught.
+    out : ndarray, shape (5,)
+        Receives ``(time, 1 stick or 2 slip, row, samples taken, row samples)``.
 
     Returns
     -------
@@ -296,77 +319,286 @@ def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, k
         1 when an event was found (in ``out``), 0 when none in the window.
     """
     rows = p.shape[0]
+    bmargin = SAFE_MARGIN
     modes = w.size
-    d = np.empty(modes)
-    d_prev = np.empty(modes)  # the last sample's modal displacements (for d2A/dT2)
-    dv = np.empty(modes)
-    # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A.
-    y0 = np.empty(rows)
-    y1 = np.empty(rows)
-    v0 = np.empty(rows)
-    v1 = np.empty(rows)
-    a0 = np.empty(rows)
-    a1 = np.empty(rows)
-    hits = np.empty(rows, dtype=np.int64)
-    samples = 0
-    ad = np.empty(modes)
-    w2 = w * w
-    w4 = w2 * w2
+    inf = np.inf
+    # ---- phases at t_from and the rotations by 2**b intervals
     cs = np.empty(modes)
     sn = np.empty(modes)
-    rot_c = np.empty(modes)
-    rot_s = np.empty(modes)
+    cs_p = np.zeros(modes)  # at the last sample (for d2A/dT2 at an interval's start)
+    sn_p = np.zeros(modes)
+    rot_c = np.empty((_POWERS, modes))
+    rot_s = np.empty((_POWERS, modes))
+    w2 = w * w
+    w4 = w2 * w2
     for l in range(modes):
-        rot_c[l] = math.cos(w[l] * delta)
-        rot_s[l] = math.sin(w[l] * delta)
-    k = 0
-    while k <= m:
-        t = t_from + delta * k
-        exact = k % _ANCHOR == 0
-        d, d_prev = d_prev, d
-        for l in range(modes):
+        wl = w[l]
+        if wl == 0.0:
+            cs[l] = 1.0
+            sn[l] = 0.0
+            for b in range(_POWERS):
+                rot_c[b, l] = 1.0
+                rot_s[b, l] = 0.0
+            continue
+        ph = wl * (t_from - t0[l])
+        cs[l] = math.cos(ph)
+        sn[l] = math.sin(ph)
+        rc = math.cos(wl * delta)
+        rs = math.sin(wl * delta)
+        for b in range(_POWERS):
+            rot_c[b, l] = rc
+            rot_s[b, l] = rs
+            rc, rs = rc * rc - rs * rs, 2.0 * rc * rs
+    # ---- rows over (cos, sin) of the phases: X = XC cos + XS sin (+ zero modes'
+    # drift), V = VC cos + VS sin, A = AC cos + AS sin; the quadratures of V and X
+    # (module doc) are VC sin - VS cos and XS cos - XC sin.
+    xc = np.zeros((rows, modes))
+    xs = np.zeros((rows, modes))
+    vc = np.zeros((rows, modes))
+    vs = np.zeros((rows, modes))
+    ac = np.zeros((rows, modes))
+    as_ = np.zeros((rows, modes))
+    tier = np.full((rows, modes), _TIERS, dtype=np.int64)
+    drift = np.zeros(rows)  # sum over zero modes of P b0 (a velocity)
+    drift_t = np.zeros(rows)  # ... of P b0 t0
+    m_t = np.zeros(rows)  # Taylor: bound on |d2V/dT2| (blocks), |d2F/dT2| (forces)
+    eta = np.zeros(rows)  # blocks: |V| <= eta counts as a zero of V
+    env = np.zeros(rows, dtype=np.bool_)
+    e_t = np.zeros((rows, _TIERS))  # per tier: rate of the envelope
+    need = np.zeros((rows, _TIERS))  # blocks: envelope needed; forces: room left
+    dz = np.zeros(rows)  # forces: |drift|
+    amp = np.zeros(modes)
+    for r in range(rows):
+        lim = n_own if r < n_stick else modes
+        is_block = r < n_stick
+        lead = -1.0
+        om = 0.0
+        zsum = 0.0
+        for l in range(lim):
+            coef = p[r, l]
             wl = w[l]
             if wl == 0.0:
-                d[l] = q0[l] + b0[l] * (t - t0[l])
-                dv[l] = b0[l]
+                xc[r, l] = coef * q0[l]
+                drift[r] += coef * b0[l]
+                drift_t[r] += coef * b0[l] * t0[l]
+                zsum += abs(coef * b0[l])
+                amp[l] = 0.0
                 continue
-            if exact:  # cos and sin of the phase afresh
-                ph = wl * (t - t0[l])
-                cs[l] = math.cos(ph)
-                sn[l] = math.sin(ph)
-            else:  # rotated by omega delta from the last sample
-                c_prev = cs[l]
-                cs[l] = c_prev * rot_c[l] - sn[l] * rot_s[l]
-                sn[l] = sn[l] * rot_c[l] + c_prev * rot_s[l]
-            d[l] = q0[l] * cs[l] + b0[l] * sn[l]
-            dv[l] = wl * (b0[l] * cs[l] - q0[l] * sn[l])
-        for l in range(modes):
-            ad[l] = -w2[l] * d[l]
-        n_hits = 0  # rows with a candidate, maybe, in the interval just closed
-        for r in range(n_stick):  # V and A of a block: its own modes only
-            v = 0.0
-            a = 0.0
-            for l in range(n_own):
-                coef = p[r, l]
-                v += coef * dv[l]
-                a += coef * ad[l]
-            v1[r] = v
-            a1[r] = a
-            if k > 0 and (v0[r] * v <= 0 or a0[r] * a < 0):
-                hits[n_hits] = r
-                n_hits += 1
-        for r in range(n_stick, rows):  # F and dF/dT of a boundary block
-            y = c[r]
-            v = 0.0
+            xc[r, l] = coef * q0[l]
+            xs[r, l] = coef * b0[l]
+            vc[r, l] = wl * coef * b0[l]
+            vs[r, l] = -wl * coef * q0[l]
+            ac[r, l] = -w2[l] * coef * q0[l]
+            as_[r, l] = -w2[l] * coef * b0[l]
+            a_l = abs(coef) * math.hypot(q0[l], b0[l])
+            amp[l] = a_l
+            key = a_l * w2[l] if is_block else a_l
+            if key > lead:
+                lead = key
+                om = wl
+        env[r] = lead > 0.0
+        s1 = 0.0
+        for l in range(lim):
+            if w[l] == 0.0:
+                continue
+            dist = abs(w[l] - om)
+            j = 0
+            while j < _TIERS - 1 and dist > NEAR[j]:
+                j += 1
+            tier[r, l] = j
+            s1 += amp[l] * w[l]
+            if is_block:
+                m_t[r] += amp[l] * w2[l] * w[l]
+            else:
+                m_t[r] += amp[l] * w2[l]
+        if is_block:
+            eta[r] = bmargin * (s1 + zsum)
+        else:
+            dz[r] = abs(drift[r])
+        if not env[r]:
+            continue
+        for j in range(_TIERS):
+            e_j = 0.0
+            far_v = 0.0
+            far_a = 0.0
+            for l in range(lim):
+                if w[l] == 0.0:
+                    continue
+                if tier[r, l] <= j:
+                    e_j += amp[l] * abs(w[l] - om) * (w[l] if is_block else 1.0)
+                elif is_block:
+                    far_v += amp[l] * w[l]
+                    far_a += amp[l] * w2[l]
+                else:
+                    far_v += amp[l]
+            e_t[r, j] = e_j
+            if is_block:
+                # |A| >= Omega sqrt(Z^2 - (far V + eta)^2) - e - far A where |V| <= eta
+                lhs = (1.0 + bmargin + e_j + far_a) / om
+                rhs = far_v + zsum + eta[r]
+                need[r, j] = math.sqrt(lhs * lhs + rhs * rhs)
+            else:
+                need[r, j] = 1.0 - bmargin - far_v
+    # ---- per row: values at its last sample (0) and this one (1), next sample
+    y0 = np.zeros(rows)
+    y1 = np.zeros(rows)
+    v0 = np.zeros(rows)
+    v1 = np.zeros(rows)
+    a0 = np.zeros(rows)
+    a1 = np.zeros(rows)
+    front = np.full(rows, -inf)  # no event of the row before this time
+    nxt = np.zeros(rows, dtype=np.int64)  # its next sample
+    chk = np.zeros(rows, dtype=np.bool_)  # the interval ending there is searched
+    hits = np.empty(rows, dtype=np.int64)
+    done = np.empty(rows, dtype=np.int64)
+    acc1 = np.zeros(_TIERS + 1)
+    acc2 = np.zeros(_TIERS + 1)
+    samples = 0
+    row_samples = 0
+    cur = 0  # the sample the phases are at
+    anchor = 0  # the last sample with phases afresh
+    n_rot = 0
+    t_end = t_from + delta * (m + 1)
+    while True:
+        k = m + 1
+        for r in range(rows):
+            if nxt[r] < k:
+                k = nxt[r]
+        if k > m:
+            break
+        t = t_from + delta * k
+        if k != cur:
+            jump = k - cur
             for l in range(modes):
-                coef = p[r, l]
-                y += coef * d[l]
-                v += coef * dv[l]
-            y1[r] = y
-            v1[r] = v
-            if k > 0 and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
-                hits[n_hits] = r
-                n_hits += 1
+                cs_p[l] = cs[l]
+                sn_p[l] = sn[l]
+            bits = 0
+            for b in range(_POWERS):
+                bits += (jump >> b) & 1
+            if jump >= (1 << _POWERS) or k - anchor >= _ANCHOR_STEPS or (
+                n_rot + bits > _ANCHOR_ROT
+            ):
+                for l in range(modes):
+                    if w[l] != 0.0:
+                        ph = w[l] * (t - t0[l])
+                        cs[l] = math.cos(ph)
+                        sn[l] = math.sin(ph)
+                anchor = k
+                n_rot = 0
+            else:
+                for b in range(_POWERS):
+                    if (jump >> b) & 1:
+                        for l in range(modes):
+                            c_prev = cs[l]
+                            cs[l] = c_prev * rot_c[b, l] - sn[l] * rot_s[b, l]
+                            sn[l] = sn[l] * rot_c[b, l] + c_prev * rot_s[b, l]
+                        n_rot += 1
+            cur = k
+        samples += 1
+        n_hits = 0
+        n_done = 0
+        for r in range(rows):
+            if nxt[r] != k:
+                continue
+            done[n_done] = r
+            n_done += 1
+            row_samples += 1
+            for j in range(_TIERS + 1):
+                acc1[j] = 0.0
+                acc2[j] = 0.0
+            s = 0.0
+            if r < n_stick:  # V and A of a block: its own modes only
+                v = drift[r]
+                a = 0.0
+                for l in range(n_own):
+                    cl = cs[l]
+                    sl = sn[l]
+                    tv = vc[r, l] * cl + vs[r, l] * sl
+                    v += tv
+                    a += ac[r, l] * cl + as_[r, l] * sl
+                    ti = tier[r, l]
+                    acc1[ti] += tv
+                    acc2[ti] += vc[r, l] * sl - vs[r, l] * cl
+                v1[r] = v
+                a1[r] = a
+                if chk[r] and (v0[r] * v <= 0 or a0[r] * a < 0):
+                    hits[n_hits] = r
+                    n_hits += 1
+                # Taylor: |V| - |A| s - max|V''| s^2 / 2 > eta
+                av = abs(v)
+                if av > eta[r]:
+                    aa = abs(a)
+                    if m_t[r] > 0.0:
+                        s = (math.sqrt(aa * aa + 2.0 * m_t[r] * (av - eta[r])) - aa) / m_t[r]
+                    elif aa > 0.0:
+                        s = (av - eta[r]) / aa
+                    else:
+                        s = inf
+                if env[r]:  # envelope: |A| > 1 wherever |V| <= eta
+                    vn = 0.0
+                    un = 0.0
+                    for j in range(_TIERS):
+                        vn += acc1[j]
+                        un += acc2[j]
+                        z = math.hypot(vn, un)
+                        if z > need[r, j]:
+                            if e_t[r, j] > 0.0:
+                                s = max(s, (z - need[r, j]) / e_t[r, j])
+                            else:
+                                s = inf
+            else:  # F and dF/dT of a boundary block
+                y = c[r] + drift[r] * t - drift_t[r]
+                v = drift[r]
+                for l in range(modes):
+                    cl = cs[l]
+                    sl = sn[l]
+                    tx = xc[r, l] * cl + xs[r, l] * sl
+                    y += tx
+                    v += vc[r, l] * cl + vs[r, l] * sl
+                    ti = tier[r, l]
+                    acc1[ti] += tx
+                    acc2[ti] += xs[r, l] * cl - xc[r, l] * sl
+                y1[r] = y
+                v1[r] = v
+                if chk[r] and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
+                    hits[n_hits] = r
+                    n_hits += 1
+                # Taylor: |F| + |F'| s + max|F''| s^2 / 2 < 1 - bmargin
+                g = 1.0 - bmargin - abs(y)
+                if g > 0.0:
+                    af = abs(v)
+                    if m_t[r] > 0.0:
+                        s = (math.sqrt(af * af + 2.0 * m_t[r] * g) - af) / m_t[r]
+                    elif af > 0.0:
+                        s = g / af
+                    else:
+                        s = inf
+                if env[r]:  # envelope: |F| <= |const| + far + |Z| + s (e + drift)
+                    const = abs(c[r] + acc1[_TIERS] + drift[r] * t - drift_t[r])
+                    xn = 0.0
+                    qn = 0.0
+                    for j in range(_TIERS):
+                        xn += acc1[j]
+                        qn += acc2[j]
+                        room = need[r, j] - const - math.hypot(xn, qn)
+                        if room > 0.0:
+                            rate = e_t[r, j] + dz[r]
+                            s = max(s, room / rate) if rate > 0.0 else inf
+            # The row's next sample: the start of its first interval not covered.
+            if skip > 0.0 and s > 0.0:
+                front[r] = max(front[r], t + s * skip)
+            if t_from + delta * (k + 1) <= front[r]:
+                chk[r] = False
+                if front[r] >= t_end:
+                    nxt[r] = m + 1
+                else:
+                    i = max(k + 1, int((front[r] - t_from) / delta) - 1)
+                    while t_from + delta * (i + 1) <= front[r]:
+                        i += 1
+                    nxt[r] = i
+            else:
+                chk[r] = True
+                nxt[r] = k + 1
         if n_hits:
             best = np.inf
             best_kind = -1
@@ -390,8 +622,8 @@ def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, k
                             snap0 = 0.0
                             snap1 = 0.0
                             for l in range(n_own):
-                                snap0 += p[r, l] * w4[l] * d_prev[l]
-                                snap1 += p[r, l] * w4[l] * d[l]
+                                snap0 += w4[l] * (xc[r, l] * cs_p[l] + xs[r, l] * sn_p[l])
+                                snap1 += w4[l] * (xc[r, l] * cs[l] + xs[r, l] * sn[l])
                             bend = max(abs(snap0), abs(snap1))
                             cand = (
                                 a_est
@@ -432,14 +664,16 @@ def search(t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, k
                 out[0] = best
                 out[1] = 1.0 if best_kind <= _STICK_TOUCH else 2.0
                 out[2] = best_row
-                out[3] = samples + 1
+                out[3] = samples
+                out[4] = row_samples
                 return 1
-        y0, y1 = y1, y0
-        v0, v1 = v1, v0
-        a0, a1 = a1, a0
-        samples += 1
-        k += 1
+        for h in range(n_done):
+            r = done[h]
+            y0[r] = y1[r]
+            v0[r] = v1[r]
+            a0[r] = a1[r]
     out[3] = samples
+    out[4] = row_samples
     return 0
 
 
@@ -462,8 +696,8 @@ EV_SEARCH, EV_STICK, EV_SLIP = 0, 1, 2
 #: one of its blocks, a slip of a boundary block; or nothing pending (all certified).
 P_WINDOW, P_STICK_ROW, P_BOUNDARY, P_IDLE = range(4)
 
-#: Counter slots: stick, slip, searches, idle, work (samples x modes x (rows + 1):
-#: the searches' cost in multiply-adds, up to a constant).
+#: Counter slots: stick, slip, searches, idle, work ((samples taken + row samples)
+#: x modes: the searches' cost in multiply-adds, up to a constant).
 C_STICK, C_SLIP, C_SEARCH, C_IDLE, C_WORK = range(5)
 
 
@@ -588,7 +822,7 @@ class _Arrays:
 
 
 # ints: [heap size, seq, free top, log count, periodic(1/0), log on(1/0)]
-# params: [delta, max window, certify margin]
+# params: [delta, max window, certify margin, skip scale (search's ``skip``)]
 
 
 @_jit
@@ -1050,9 +1284,10 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial):
         ROOT_TOL,
         SLIP_MARGIN,
         kinds,
+        st[31][3],
         out,
     )
-    counts[C_WORK] += int(out[3]) * modes * (rows + 1)
+    counts[C_WORK] += int(out[3] + out[4]) * modes
     max_window = st[31][1]
     if partial:
         t_event = out[0]
@@ -1243,7 +1478,7 @@ def start(st, qtab, wtab, x, v, t0, kinds):
     ``st``) and search each."""
     nbr, slipping = st[0], st[2]
     n_blocks = nbr.shape[0]
-    out = np.zeros(4)
+    out = np.zeros(5)
     periodic = st[26][4] == 1
     flags = slipping.copy()
     slipping[:] = False
@@ -1282,7 +1517,7 @@ def start(st, qtab, wtab, x, v, t0, kinds):
 @_jit
 def advance_to(st, qtab, wtab, t_target, kinds):
     """Process every event up to ``t_target``."""
-    out = np.zeros(4)
+    out = np.zeros(5)
     ints, counts = st[26], st[27]
     h_t = st[20]
     s_ver, s_alive = st[16], st[18]
@@ -1329,7 +1564,7 @@ def warm_up() -> None:
     """Compile the kernel (or load it from numba's cache) on a one-mode problem."""
     if not AVAILABLE:
         return
-    out = np.zeros(4)
+    out = np.zeros(5)
     one = np.ones(1)
     search(
         0.0,
@@ -1346,5 +1581,6 @@ def warm_up() -> None:
         1e-13,
         1e-12,
         15,
+        1.0,
         out,
     )

@@ -67,6 +67,9 @@ class LoopLattice:
         The clock.
     delta, max_window, margin : float
         Search grid spacing, largest search window, certificate margin.
+    skip : float
+        Scale of the searches' safe lengths (:func:`taichi_slider.exact_kernels.search`:
+        1 as proven, 0 dense).
     log_events : bool
         Keep ``(T, kind, block)`` of every event (:attr:`log`).
     """
@@ -82,6 +85,7 @@ class LoopLattice:
         delta,
         max_window,
         margin,
+        skip=1.0,
         log_events=False,
         kinds=15,
         log_capacity=1 << 20,
@@ -132,7 +136,7 @@ class LoopLattice:
             np.zeros(logs),
             np.zeros(logs, dtype=np.int64),
             np.zeros(logs, dtype=np.int64),
-            np.array([delta, max_window, margin]),
+            np.array([delta, max_window, margin, skip]),
             np.full(cap, np.inf),
             np.full(cap, P_IDLE, dtype=np.int64),
             np.zeros(cap, dtype=np.int64),
