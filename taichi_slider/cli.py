@@ -188,7 +188,7 @@ def _add_run_parser(sub) -> None:
     _add_record_interval(run)
     run.add_argument(
         "--stepping",
-        choices=("auto", "ensemble", "lattice"),
+        choices=("auto", "ensemble", "bands", "lattice"),
         default="auto",
         help="engine stepping strategy",
     )

@@ -17,11 +17,19 @@ strategies run the same passes:
     update is a SIMD operation over the group, and a step is one sweep with its
     passes interleaved line by line (``_pipelined_step``).  Best on a CPU (kernel
     launches are expensive there, and a launch per step would dominate).
+``"bands"``
+    for huge lattices on a CPU: each lattice is cut into bands of lines, one per
+    thread, and each band is swept like a group of the ``ensemble`` strategy (all
+    the realizations in its lanes, the passes interleaved line by line), so that the
+    state streams through memory once per step.  The lines next to a cut (its seam)
+    wait for the neighbouring band and are finished, pass by pass, by a second
+    launch; two launches per step (``_band_sweeps``, ``_band_seams``).
 ``"lattice"``
     a launch per pass, each a parallel loop over all blocks of all realizations.
-    Best on a GPU, and for one huge lattice on a CPU.
+    Best on a GPU.
 
-Both give the numpy oracle's numbers; ``"auto"`` picks by backend and ensemble.
+All give the numpy oracle's numbers; ``"auto"`` picks by backend and lattice size
+(``choose_strategy``).
 """
 
 import numpy as np
@@ -36,7 +44,11 @@ from .solver import SimulationError, require_finite
 STUCK = integrators.STUCK
 SLIPPING = integrators.SLIPPING
 
-STRATEGIES = ("auto", "ensemble", "lattice")
+STRATEGIES = ("auto", "ensemble", "bands", "lattice")
+
+#: Lattices of more blocks than this are cut into bands on a CPU (``"auto"``): their
+#: state no longer fits a core's L2 cache, and wide lanes matter more than groups.
+BANDS_FROM = 1 << 16
 
 #: Taichi's CPU backend cuts a top-level loop into one contiguous block per thread,
 #: each of at least 512 iterations, so a loop over a few groups would run on one
@@ -50,9 +62,9 @@ def choose_strategy(scene: Scene, arch: str) -> str:
     """The stepping strategy ``"auto"`` picks for ``scene`` on ``arch``."""
     if arch != "cpu":
         return "lattice"
-    if scene.realizations >= 2 or scene.n_blocks <= 1 << 16:
+    if scene.n_blocks <= BANDS_FROM:
         return "ensemble"
-    return "lattice"
+    return "bands"
 
 
 def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
@@ -61,7 +73,11 @@ def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
 
     The realizations are shared out so that each of ``threads`` CPU threads gets one
     group (at most 16 lanes): wider groups amortise the per-block loop overhead,
-    which measured costs more than the SIMD width gains (docs/BENCHMARKS.md)."""
+    which measured costs more than the SIMD width gains (docs/BENCHMARKS.md).  The
+    ``bands`` strategy puts every realization in the lanes of one group (at most 16;
+    more make more groups), since its threads share a lattice, not realizations."""
+    if stepping == "bands":
+        return min(16, 1 << (scene.realizations - 1).bit_length())
     if stepping != "ensemble" or scene.realizations == 1:
         return 1
     per_thread = -(-scene.realizations // max(1, threads))
@@ -79,14 +95,18 @@ class Engine:
         (dimension, boundary, integrator and dtype are compile-time structure).
     state : State, optional
         Initial state; default ``initial_state(scene)``.
-    stepping : {"auto", "ensemble", "lattice"}
-        Stepping strategy (module docstring). ``auto`` picks per backend.
+    stepping : {"auto", "ensemble", "bands", "lattice"}
+        Stepping strategy (module docstring). ``auto`` picks per backend and size.
     lanes : int, optional
-        Realizations per SIMD group in the ``ensemble`` strategy (a power of two);
-        default: one group per CPU thread, at most 16 lanes (``choose_lanes``).
+        Realizations per SIMD group in the ``ensemble`` and ``bands`` strategies (a
+        power of two); default (``choose_lanes``): ``ensemble``, one group per CPU
+        thread, at most 16 lanes; ``bands``, all realizations, at most 16.
     pipeline : bool
         ``ensemble`` strategy: run a step as one sweep with its passes interleaved
         line by line (default), or pass after pass (``False``). Same numbers.
+    bands : int, optional
+        ``bands`` strategy: how many bands each lattice is cut into; default one per
+        CPU thread (fewer when the lattice has too few lines).
 
     Notes
     -----
@@ -100,18 +120,21 @@ class Engine:
         stepping: str = "auto",
         lanes: int | None = None,
         pipeline: bool = True,
+        bands: int | None = None,
     ):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
         self.scene = scene
-        self._schedule(stepping, lanes, pipeline)
+        self._schedule(stepping, lanes, pipeline, bands)
         self._allocate()
         self._dt = scene.dt
         self.set_state(state if state is not None else initial_state(scene))
 
     # ------------------------------------------------------------------ layout
-    def _schedule(self, stepping: str, lanes: int | None, pipeline: bool) -> None:
+    def _schedule(
+        self, stepping: str, lanes: int | None, pipeline: bool, bands: int | None
+    ) -> None:
         """The scheduling: stepping strategy, lanes and groups of realizations, the
         passes of a step, the lines of the sweep and whether they are pipelined."""
         scene = self.scene
@@ -121,10 +144,9 @@ class Engine:
         if lanes is None:
             threads = ti.cfg.cpu_max_num_threads
             lanes = choose_lanes(scene, self.stepping, threads)
-        if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping != "ensemble"):
+        if lanes < 1 or lanes & (lanes - 1) or (lanes > 1 and self.stepping == "lattice"):
             raise ValueError(
-                f"lanes = {lanes}: must be a power of two, and 1 unless "
-                f"stepping = 'ensemble'"
+                f"lanes = {lanes}: must be a power of two, and 1 with stepping = 'lattice'"
             )
         self.lanes = lanes
         self.groups = -(-scene.realizations // lanes)
@@ -144,10 +166,31 @@ class Engine:
         )
         self.n_lines = scene.size if scene.dim == 2 else scene.size // self.line_length
         self.pipelined = (
-            self.stepping == "ensemble"
+            self.stepping in ("ensemble", "bands")
             and pipeline
             and self.n_lines >= 2 * len(self.passes) + 2
         )
+        # Bands: one per thread, each of at least 2 k + 2 lines (k passes), so that
+        # its inside is not empty and the seams at its two ends do not meet.
+        if self.stepping == "bands" and not self.pipelined:
+            raise ValueError(
+                f"stepping = 'bands' needs at least {2 * len(self.passes) + 2} lines "
+                f"(and pipeline = True); this lattice has {self.n_lines}"
+            )
+        most = max(1, self.n_lines // (2 * len(self.passes) + 2))
+        if bands is not None and not (1 <= bands <= most and self.stepping == "bands"):
+            raise ValueError(
+                f"bands = {bands}: needs stepping = 'bands' and 1 <= bands <= {most} "
+                f"(bands of at least {2 * len(self.passes) + 2} lines)"
+            )
+        if self.stepping != "bands":
+            self.n_bands = 1
+        else:
+            self.n_bands = bands or min(ti.cfg.cpu_max_num_threads, most)
+        # The cuts between bands (first line of each band but the first); on a
+        # periodic lattice line 0 is a cut too (the seam across the wrap).
+        first = 0 if scene.bc == "periodic" else 1
+        self.n_cuts = self.n_bands - first
 
     def _allocate(self) -> None:
         """The field layout: (groups, *lattice) fields, vectors of the group's
@@ -348,6 +391,10 @@ class Engine:
         dt = self._dt
         if self.stepping == "ensemble":
             self._advance_ensemble(n_steps, dt, self.time)
+        elif self.stepping == "bands":
+            for k in range(n_steps):
+                self._band_sweeps(dt, self.time + k * dt)
+                self._band_seams(dt, self.time + k * dt)
         else:
             for k in range(n_steps):
                 for p in range(len(self.passes)):
@@ -361,6 +408,12 @@ class Engine:
         """Compile every kernel of this engine without changing its state."""
         if self.stepping == "ensemble":
             self._advance_ensemble(0, self.scene.dt, 0.0)
+        elif self.stepping == "bands":
+            # Compiled on a copy of the state: a step is not free of side effects.
+            data = self.checkpoint()
+            self._band_sweeps(self.scene.dt, 0.0)
+            self._band_seams(self.scene.dt, 0.0)
+            self.restore(data)
         else:
             for p in range(len(self.passes)):
                 self._pass_kernel(p, 0, self.scene.dt, 0.0)
@@ -532,6 +585,65 @@ class Engine:
                 for q in range(2 * p - 1):
                     self._run_line(p, g, (n - (p - 1) + q) % n, sp)
 
+    @ti.func
+    def _band_edges(self, b):
+        """First and one-past-last line of band ``b`` (the bands share the lines out
+        evenly, in order)."""
+        return b * self.n_lines // self.n_bands, (b + 1) * self.n_lines // self.n_bands
+
+    @ti.kernel
+    def _band_sweeps(self, dt_arg: ti.f64, t_now: ti.f64):
+        """One step on the inside of every band of every group, one band per thread.
+
+        Pass p runs on the lines of its band whose neighbours pass p - 1 has done in
+        this band: lines ``lo + p .. hi - p - 1`` next to cuts (a lattice edge, not
+        a cut, holds nothing back).  The rest is ``_band_seams``'s."""
+        sp = self.step_params(
+            dt=ti.cast(dt_arg, self.dtype),
+            half_dt=ti.cast(dt_arg * 0.5, self.dtype),
+            sixth_dt=ti.cast(dt_arg / 6.0, self.dtype),
+            t_now=t_now,
+        )
+        k = ti.static(len(self.passes))
+        for t in range(self.groups * self.n_bands * SPREAD):
+            if t % SPREAD != 0:
+                continue
+            g = t // SPREAD // self.n_bands
+            b = t // SPREAD % self.n_bands
+            lo, hi = self._band_edges(b)
+            cut_lo = 1
+            cut_hi = 1
+            if ti.static(self.bc != "periodic"):
+                cut_lo = ti.select(b == 0, 0, 1)
+                cut_hi = ti.select(b == self.n_bands - 1, 0, 1)
+            for s in range(lo, hi + k - 1):
+                for p in ti.static(range(k)):
+                    j = s - p
+                    if lo + p * cut_lo <= j and j < hi - p * cut_hi:
+                        self._run_line(p, g, j, sp)
+
+    @ti.kernel
+    def _band_seams(self, dt_arg: ti.f64, t_now: ti.f64):
+        """The rest of the step, at every cut: pass p on the 2 p lines around it,
+        pass after pass (pass p - 1 has then done their neighbours)."""
+        sp = self.step_params(
+            dt=ti.cast(dt_arg, self.dtype),
+            half_dt=ti.cast(dt_arg * 0.5, self.dtype),
+            sixth_dt=ti.cast(dt_arg / 6.0, self.dtype),
+            t_now=t_now,
+        )
+        k = ti.static(len(self.passes))
+        n = ti.static(self.n_lines)
+        first = ti.static(0 if self.bc == "periodic" else 1)
+        for t in range(self.groups * self.n_cuts * SPREAD):
+            if t % SPREAD != 0:
+                continue
+            g = t // SPREAD // self.n_cuts
+            cut, _ = self._band_edges(t // SPREAD % self.n_cuts + first)
+            for p in ti.static(range(1, k)):
+                for q in range(2 * p):
+                    self._run_line(p, g, (cut - p + q + n) % n, sp)
+
     @ti.kernel
     def _pass_kernel(
         self,
@@ -557,7 +669,7 @@ class Engine:
 
     @ti.kernel
     def _measure(self):
-        if ti.static(self.stepping == "ensemble"):
+        if ti.static(self.stepping != "lattice"):
             # One group per thread, summed in a fixed order: deterministic.
             for t in range(self.groups * SPREAD):
                 if t % SPREAD != 0:

@@ -13,7 +13,7 @@ from taichi_slider.reference import ReferenceEngine
 
 BOUNDARIES = ["periodic", "fixed", "free"]
 INTEGRATORS = ["verlet", "rk4"]
-STRATEGIES = ["ensemble", "lattice"]
+STRATEGIES = ["ensemble", "bands", "lattice"]
 
 
 def small_scene(dim, bc, integrator, dtype="f64", **kw):
@@ -60,6 +60,59 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
     np.testing.assert_allclose(energy, ref.energy(), rtol=1e-12)
     np.testing.assert_allclose(stuck, 1 - ref.slipping.reshape(2, -1).mean(1))
     assert changed > 0, "the run exercised no stick or slip event"
+
+
+def banded_scene(dim, bc, integrator, dtype="f64", **kw):
+    """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4)."""
+    lines = 3 * (2 * (6 if integrator == "rk4" else 3) + 2)
+    return small_scene(dim, bc, integrator, dtype, **kw).replace(
+        size=32 * lines if dim == 1 else lines, realizations=3
+    )
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize("bc", BOUNDARIES)
+@pytest.mark.parametrize("dim", [1, 2])
+def test_bands_match_numpy_oracle_step_for_step(ts, dim, bc, integrator):
+    """One lattice cut into 3 bands (uneven: the cuts are not a multiple of anything),
+    their seams finished by the second launch: the oracle's numbers, and on a
+    periodic lattice the single sweep's bit for bit (elsewhere the two launches are
+    compiled apart, and fast math may round differently at the cuts)."""
+    scene = banded_scene(dim, bc, integrator)
+    engine = ts.Engine(scene, stepping="bands", bands=3)
+    assert (engine.n_bands, engine.lanes, engine.pipelined) == (3, 4, True)
+    ref = ReferenceEngine(scene)
+    changed = step_with_oracle(engine, ref, rounds=4, steps=50, atol=1e-11)
+    assert changed > 0, "the run exercised no stick or slip event"
+    energy, _ = engine.measure()
+    np.testing.assert_allclose(energy, ref.energy(), rtol=1e-12)
+    if bc == "periodic":
+        sweep = ts.Engine(scene, stepping="ensemble", lanes=4)
+        sweep.advance(200)
+        np.testing.assert_array_equal(engine.get_state().x, sweep.get_state().x)
+        np.testing.assert_array_equal(engine.get_force(), sweep.get_force())
+
+
+def test_bands_compile_leaves_the_state_and_huge_lattices_pick_them(ts):
+    from taichi_slider.engine import BANDS_FROM, choose_strategy
+
+    scene = banded_scene(1, "periodic", "verlet")
+    engine = ts.Engine(scene, stepping="bands")
+    before = engine.checkpoint()
+    engine.compile()
+    after = engine.checkpoint()
+    for name in before:
+        np.testing.assert_array_equal(before[name], after[name])
+    assert choose_strategy(Scene(size=4096, realizations=1), "cpu") == "ensemble"
+    huge = Scene(dim=2, size=1 + int(BANDS_FROM**0.5), realizations=4)
+    assert choose_strategy(huge, "cpu") == "bands"
+    assert choose_strategy(huge, "gpu") == "lattice"
+    with pytest.raises(ValueError, match="bands = 4"):
+        ts.Engine(scene, stepping="bands", bands=4)
+    with pytest.raises(ValueError, match="bands = 2"):
+        ts.Engine(scene, stepping="ensemble", bands=2)
+    with pytest.raises(ValueError, match="at least 8 lines"):
+        ts.Engine(Scene(size=6, realizations=2, t_end=1), stepping="bands")
 
 
 @pytest.mark.parametrize(
@@ -319,6 +372,8 @@ def test_lane_choice_gives_each_thread_a_group():
     assert lanes(4) == 2 and lanes(3) == 2 and lanes(8) == 4
     assert lanes(1) == 1 and lanes(25, stepping="lattice") == 1
     assert lanes(100) == 16 and lanes(25, threads=1) == 16 and lanes(25, threads=16) == 2
+    assert lanes(4, stepping="bands") == 4 and lanes(25, stepping="bands") == 16
+    assert lanes(1, stepping="bands") == 1
 
 
 def test_bad_lanes_are_clear_errors(ts):
