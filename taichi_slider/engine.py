@@ -67,21 +67,29 @@ def choose_strategy(scene: Scene, arch: str) -> str:
     return "bands"
 
 
+#: Bytes of the SIMD vectors the CPU backend's code generator uses (LLVM keeps to
+#: 256-bit vectors on x86 even where AVX-512 is there): a group of lanes fills one.
+SIMD_BYTES = 32
+
+
 def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
     """Realizations per SIMD group for ``stepping`` (1 means one realization per
     group, no vector lanes).  The ``lattice`` strategy always uses 1.
 
-    The realizations are shared out so that each of ``threads`` CPU threads gets one
-    group (at most 16 lanes): wider groups amortise the per-block loop overhead,
-    which measured costs more than the SIMD width gains (docs/BENCHMARKS.md).  The
-    ``bands`` strategy puts every realization in the lanes of one group (at most 16;
-    more make more groups), since its threads share a lattice, not realizations."""
-    if stepping == "bands":
-        return min(16, 1 << (scene.realizations - 1).bit_length())
-    if stepping != "ensemble" or scene.realizations == 1:
+    A group fills one SIMD vector (:data:`SIMD_BYTES`: 4 lanes in f64, 8 in f32),
+    and has fewer lanes where the realizations would otherwise leave a thread
+    without a group (``ensemble``: at most ``R / threads`` per group, rounded up to
+    a power of two).  Narrow groups measured faster than wide ones (16 lanes) on the
+    development machine: a vector per block, its group's state in the core's L2
+    (docs/BENCHMARKS.md).  The ``bands`` strategy shares each lattice out among the
+    threads, so its groups are as wide as the realizations allow."""
+    if stepping == "lattice" or scene.realizations == 1:
         return 1
-    per_thread = -(-scene.realizations // max(1, threads))
-    return min(16, 1 << (per_thread - 1).bit_length())
+    vector = SIMD_BYTES // (4 if scene.dtype == "f32" else 8)
+    share = scene.realizations
+    if stepping == "ensemble":
+        share = -(-scene.realizations // max(1, threads))
+    return min(vector, 1 << (share - 1).bit_length())
 
 
 @ti.data_oriented
@@ -99,8 +107,8 @@ class Engine:
         Stepping strategy (module docstring). ``auto`` picks per backend and size.
     lanes : int, optional
         Realizations per SIMD group in the ``ensemble`` and ``bands`` strategies (a
-        power of two); default (``choose_lanes``): ``ensemble``, one group per CPU
-        thread, at most 16 lanes; ``bands``, all realizations, at most 16.
+        power of two); default (``choose_lanes``): one SIMD vector (4 in f64, 8 in
+        f32), fewer where a thread would otherwise get no group.
     pipeline : bool
         ``ensemble`` strategy: run a step as one sweep with its passes interleaved
         line by line (default), or pass after pass (``False``). Same numbers.

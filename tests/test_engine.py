@@ -362,18 +362,18 @@ def test_bad_state_and_arguments_are_clear_errors(ts):
         ts.Engine(scene, stepping="fast")
 
 
-def test_lane_choice_gives_each_thread_a_group():
+def test_lane_choice_fills_a_vector_and_gives_each_thread_a_group():
     from taichi_slider.engine import choose_lanes
 
-    def lanes(R, threads=2, stepping="ensemble"):
-        return choose_lanes(Scene(realizations=R), stepping, threads)
+    def lanes(R, threads=2, stepping="ensemble", dtype="f64"):
+        return choose_lanes(Scene(realizations=R, dtype=dtype), stepping, threads)
 
-    assert lanes(25) == 16 and -(-25 // 16) == 2
-    assert lanes(4) == 2 and lanes(3) == 2 and lanes(8) == 4
+    assert lanes(25) == 4 and lanes(25, dtype="f32") == 8  # one 256-bit vector
+    assert lanes(4) == 2 and lanes(3) == 2 and lanes(8) == 4 and lanes(8, dtype="f32") == 4
     assert lanes(1) == 1 and lanes(25, stepping="lattice") == 1
-    assert lanes(100) == 16 and lanes(25, threads=1) == 16 and lanes(25, threads=16) == 2
-    assert lanes(4, stepping="bands") == 4 and lanes(25, stepping="bands") == 16
-    assert lanes(1, stepping="bands") == 1
+    assert lanes(100) == 4 and lanes(25, threads=1) == 4 and lanes(25, threads=16) == 2
+    assert lanes(4, stepping="bands") == 4 and lanes(25, stepping="bands") == 4
+    assert lanes(3, stepping="bands", dtype="f32") == 4 and lanes(1, stepping="bands") == 1
 
 
 def test_bad_lanes_are_clear_errors(ts):
