@@ -15,7 +15,8 @@ MD of that round, and the table gives the median and the spread (min - max) of t
 ratios over ``--rounds``.  The exact solvers are ``exact`` (taichi_slider.exact_fast,
 the default of ``integrator = "exact"``) and, with ``--reference``, the plain
 ``exact-reference`` (taichi_slider.exact: slow, for the per-event comparison).
-Events per time unit per block and seconds per event are reported per solver.
+Events per time unit per block and seconds per event are reported per solver (and,
+in the JSON, the searches' sampling work of the compiled solver).
 Compilation is excluded (Taichi: one warm-up step; numba: ``compile()`` on a small
 scene, which loads the kernels from numba's cache); the exact solvers' construction
 (the first search of every cluster) is included.
@@ -122,6 +123,8 @@ def phase(args, name, md_start, exact_start, span):
                 "ratio_max": max(ratios),
                 "events": n_events,
                 "searches": counts.get("searches", 0),
+                # (samples taken + row samples) x modes: the searches' sampling work
+                "work": counts.get("work", 0),
                 "events_per_time_per_block": n_events / span / args.size,
                 "seconds_per_event": seconds / max(n_events, 1),
             }

@@ -5,7 +5,7 @@ The physics, the event rules and the root finding are those of
 a cluster of slipping blocks between stuck neighbours (or walls) is a linear system
 ``d2X/dT2 = -K X + b`` (eq. 7 / eq. 25 with the stuck blocks frozen), evolved exactly
 through its normal modes (eqs. 11-12); a stick is a velocity zero with ``|F| < 1``
-(eq. 8), a slip a stuck block's ``|F|`` reaching 1 (eq. 9).  Three things make it
+(eq. 8), a slip a stuck block's ``|F|`` reaching 1 (eq. 9).  Four things make it
 cheaper, none of them changes an event:
 
 * **Closed-form 1D modes.**  A 1D cluster is a chain of ``n`` blocks whose ends are
@@ -50,9 +50,17 @@ cheaper, none of them changes an event:
   touching zero inside an interval (the acceleration's sign change), ``|F|`` crossing
   1 and ``|F|`` touching 1 inside an interval are all candidates.
 
+* **Safe stepping** (the compiled search, :func:`taichi_slider.exact_kernels.search`):
+  after each sample of a row, a rigorous bound on the row's trigonometric sum (a
+  Taylor bound, and an envelope bound in the frame turning with the cluster's
+  leading frequency) gives a time over which its event cannot happen; the grid
+  intervals inside it are not sampled.  The intervals that are sampled are
+  bracketed and refined as above, so the events are the same; in the steady state a
+  search samples about a quarter of its grid (a row, less than a tenth).
+
 Event logs (``(T, kind, block)`` in processing order) are kept on request
 (``FastExactEngine(..., log_events=True)``; ``engine.event_log(r)``) for the
-agreement tests against the reference.  Computation is float64, in numpy.
+agreement tests against the reference.  Computation is float64, in numpy (and numba).
 """
 
 from __future__ import annotations
@@ -313,7 +321,7 @@ class _FastLattice(_ExactLattice):
                 self.counts["idle"] = self.counts.get("idle", 0) + 1
                 return  # nothing can happen until an event touches the cluster
             m = max(2, int(math.ceil(c.window / delta)))
-            self._search_compiled(c, cid, t_from, m)
+            self._search_compiled(c, cid, t_from, m, expiry)
             return
         rows = np.flatnonzero(~c.calm)
         bopen = self._open_boundaries(c)
@@ -414,9 +422,10 @@ class _FastLattice(_ExactLattice):
         blocks = np.concatenate([c.idx[rows], bnd])
         return blocks, n_stick, p, const, w, q0, b0, t0
 
-    def _search_compiled(self, c, cid, t_from, m):
+    def _search_compiled(self, c, cid, t_from, m, expiry=False):
         """:meth:`_search`'s sampling and refinement in the compiled kernel, on the
-        cluster's :meth:`_kernel_args`."""
+        cluster's :meth:`_kernel_args` (``expiry``: no dense start,
+        :func:`taichi_slider.exact_kernels.search`)."""
         blocks, n_stick, p, const, w, q0, b0, t0 = c.args
         out = self._out
         if _kernels.search(
@@ -435,6 +444,7 @@ class _FastLattice(_ExactLattice):
             SLIP_MARGIN,
             CANDIDATE_KINDS,
             SKIP_SCALE,
+            0 if expiry else _kernels.DENSE_FIRST,
             out,
         ):
             t_event, block = float(out[0]), int(blocks[int(out[2])])

@@ -4,13 +4,17 @@ optional: ``pip install taichi-slider[exact]``).
 The loop's functions (the second half of this file) are described in
 :mod:`taichi_slider.exact_loop`, which drives them; the search is described here.
 
-One call searches one cluster's window for its next event, exactly as
-:meth:`taichi_slider.exact_fast._FastLattice._search` does in numpy (the same grid, the
-same candidate filters, the same refinements and Brent's method, ported from scipy's
-``brentq``; the samples' phases rotated by ``omega delta`` from one sample to the
-next, afresh every 16), but streaming: it samples one grid interval at a time and
-stops at the first interval that holds an event, so a search costs as much as the
-time it looks ahead, not its whole window.
+One call searches one cluster's window for its next event, with the events of
+:meth:`taichi_slider.exact_fast._FastLattice._search` (numpy): the same grid, the same
+candidate filters on the intervals it looks at, the same refinements and Brent's
+method (ported from scipy's ``brentq``).  It streams (it stops at the first interval
+that holds an event, so a search costs as much as the time it looks ahead, not its
+whole window), and it steps safely: a row is sampled only where a rigorous bound
+cannot rule out its event (below), so most grid intervals of most rows are never
+looked at (after its first :data:`DENSE_FIRST` intervals, sampled densely: most
+searches of the transient end there, and cost less without the bounds' set-up).  The
+samples' phases are rotated by ``omega delta 2**b`` (the binary digits of a jump),
+afresh from ``cos`` and ``sin`` every 1024 intervals at most.
 
 Why numba and not Taichi: a search is a small, variable-size job (one cluster's
 modes, a few rows) launched ~1e4-1e5 times per realization, with a root finder inside;
@@ -28,6 +32,49 @@ with ``tau = T - t0_l`` (eqs. 11-12), the modes ``l`` those of the searched clus
 of the clusters next to its open boundaries.  The first ``n_stick`` rows are
 displacements of slipping blocks (stick candidates, from ``V`` and ``A``), the others
 forces on stuck boundary blocks (slip candidates, from ``F`` and ``dF/dT``).
+
+**Safe stepping.**  After every sample of a row the search proves, from the row's
+values there, a length ``s`` over which the row cannot have its event, and skips the
+grid intervals that lie inside ``[T, T + s]``: the row is sampled next at the start of
+its first interval not covered (two consecutive samples then bracket that interval,
+with the reference's candidate filters, as before).  An interval skipped is one where
+the reference cannot find an event either: a stick needs ``V = 0`` with ``|A| < 1``
+(eq. 8), a slip ``|F| >= 1`` (eq. 9), and the bounds exclude both with a margin
+(:data:`SAFE_MARGIN`) far above rounding.  With ``A_l = |P_rl| R_l`` (``R_l`` the
+mode's amplitude) the bounds are, for a block row,
+
+* *Taylor*: ``|V(T + s)| >= |V| - |A| s - M s^2 / 2 > eta``, ``M = sum_l A_l
+  omega_l^3`` (``eta``: ``|V| <= eta`` counts as a zero, ``SAFE_MARGIN`` times the
+  row's scale);
+* *envelope*: for a frequency ``Omega`` and the modes *near* it (``|omega_l - Omega|
+  <= kappa``, :data:`NEAR`, nested tiers), the complex envelope ``W = V_N + i U_N``,
+  ``U_N = sum_near omega_l P_rl d_l``, turns at about ``Omega``: ``A_N + Omega U_N =
+  sum_near omega_l (Omega - omega_l) P_rl d_l``, bounded by ``e1 = sum_near A_l
+  omega_l |omega_l - Omega|``, and ``|W|`` changes at most at that rate, with second
+  derivative at most ``e2 = sum_near A_l omega_l (omega_l - Omega)^2`` in the frame
+  turning at ``Omega``.  Where ``|V| <= eta``, ``|V_N| <= V_far + eta`` (the far
+  modes' ``sum A_l omega_l``), so ``|A| >= Omega sqrt(|W|^2 - (V_far + eta)^2) - e1
+  - A_far``; with ``|W(T + s)| >= |W| + s d|W|/dT - e2 s^2 / 2`` (or ``|W| - e1 s``)
+  that stays ``>= 1 + SAFE_MARGIN`` for the ``s`` solved for;
+
+and for a force row
+
+* *Taylor*: ``|F(T + s)| <= |F| + |F'| s + M s^2 / 2 < 1 - SAFE_MARGIN``, ``M = sum_l
+  A_l omega_l^2``;
+* *envelope*: ``|F| <= |c| + X_far + |Z|``, ``Z = sum_near A e^{i omega tau}`` (the
+  near modes' displacement and its quadrature), ``|Z(T + s)| <= |Z| + s d|Z|/dT +
+  s^2 (|Z'|^2 / (2 |Z|) + e2 / 2)`` (``Z'`` in the frame turning at ``Omega``, ``e2 =
+  sum_near A_l (omega_l - Omega)^2``), or ``|Z| + e1 s``, ``e1 = sum_near A_l
+  |omega_l - Omega|``; zero modes (free translation) are in ``c``, which drifts at
+  their rate.
+
+``Omega`` is the cluster's leading frequency (the largest summed ``A_l omega_l^2`` of
+the block rows, ``A_l`` of the force rows).  In the steady state the clusters ring
+mostly in their top mode (``omega`` near 2), so ``e1`` and ``e2`` are small and a row
+is sampled a few times per period instead of 8 times per time unit.  The ``skip``
+argument scales the safe lengths (0: every sample, the dense search; the tests take
+it above 1 to show that a skip past an event is caught by the comparison with the
+reference).
 """
 
 from __future__ import annotations
@@ -38,12 +85,14 @@ from typing import Any
 
 import numpy as np
 
-from .exact import FIRST_WINDOW, NONE, ROOT_TOL, SLIP_MARGIN
+from .exact import NONE, ROOT_TOL, SLIP_MARGIN
 
 try:
     _numba: Any = import_module("numba")
+    List: Any = import_module("numba.typed").List
 except ImportError:  # pragma: no cover - numba is optional
     _numba = None
+    List = None
 
 #: The candidate kinds of taichi_slider.exact (STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
 _STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
@@ -267,338 +316,109 @@ _TIERS = 4
 #: The phases are rotated by ``omega delta 2**b``, ``b < _POWERS`` (a jump of ``J``
 #: intervals: the binary digits of ``J``), and taken afresh (``cos``, ``sin``) at
 #: least every ``_ANCHOR_STEPS`` intervals or ``_ANCHOR_ROT`` rotations (error
-#: ~1e-14 at most, far below the candidate filters' margins).
+#: ~1e-13 at most, far below the candidate filters' margins and the bounds').
 _POWERS = 6
-_ANCHOR_STEPS = 64
-_ANCHOR_ROT = 24
+_ANCHOR_STEPS = 1024
+_ANCHOR_ROT = 128
+
+#: A sample taken for one row also samples the rows due within this many intervals
+#: (their bounds may reach further from there).
+_LOOKAHEAD = 3
+
+#: A search's first intervals are sampled densely (:func:`_search_dense`): most
+#: searches of the transient end there, and cost less without the bounds' set-up.
+DENSE_FIRST = 32
+
+#: The safe-stepping search gives up (for the dense one) after this many samples
+#: or more where it advanced by fewer than 2 intervals a sample.
+_GIVE_UP = 32
+
+#: The dense search takes the phases afresh every this many samples and rotates
+#: them by ``omega delta`` in between (error ~1e-15).
+_DENSE_ANCHOR = 16
 
 
 @_jit_fast
-def search(
-    t_from, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, skip, out
+def _search_dense(
+    t_from, k0, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, out
 ):
-    """Search ``m`` grid intervals of length ``delta`` from ``t_from`` for the first
-    event (``out``), sampling each row only where the safe-stepping bounds (module
-    doc) cannot rule an event out.
-
-    Parameters
-    ----------
-    t_from : float
-        Start of the window (nondimensional time).
-    m : int
-        Intervals to search at most.
-    delta : float
-        Grid spacing (``0.25 / omega_max``, the reference's).
-    n_stick : int
-        Rows ``0 .. n_stick - 1`` are block displacements, the rest boundary forces.
-    n_own : int
-        The searched cluster's modes come first: ``0 .. n_own - 1`` (a block row has
-        coefficients only there).
-    p : ndarray, shape (rows, modes)
-        Row coefficients over the modes.
-    c : ndarray, shape (rows,)
-        Row constants (equilibria; stuck and wall terms of a force).
-    w, q0, b0, t0 : ndarray, shape (modes,)
-        Frequencies, modal coefficients (``b0 = p0 / omega``, ``p0`` for omega 0)
-        and the start time of each mode's cluster.
-    tol, margin : float
-        Brent's absolute tolerance; the slip margin (``|F| >= 1 + margin``).
-    kinds : int
-        Bit mask of the candidate kinds looked for (bit ``k``: kind ``k``; 15: all;
-        the tests switch the touch kinds off to show that their absence is caught).
-    skip : float
-        Safe lengths are multiplied by this: 1 (the bounds as proven), 0 (every
-        sample of every row: the dense search); the tests take it above 1 to show
-        that a skip past an event is caught.
-    out : ndarray, shape (5,)
-        Receives ``(time, 1 stick or 2 slip, row, samples taken, row samples)``.
-
-    Returns
-    -------
-    int
-        1 when an event was found (in ``out``), 0 when none in the window.
-    """
+    """:func:`search` from sample ``k0`` on (intervals ``k0 .. m - 1``), sampling
+    every row at every sample: no bounds to set up, the cheaper way through a
+    search's first intervals (where most events of the transient are found) and
+    where the bounds do not skip; ``out[4]`` receives the row samples, ``out[3]``
+    times the rows."""
     rows = p.shape[0]
-    bmargin = SAFE_MARGIN
     modes = w.size
-    inf = np.inf
-    # ---- phases at t_from and the rotations by 2**b intervals
-    cs = np.empty(modes)
-    sn = np.empty(modes)
-    cs_p = np.zeros(modes)  # at the last sample (for d2A/dT2 at an interval's start)
-    sn_p = np.zeros(modes)
-    rot_c = np.empty((_POWERS, modes))
-    rot_s = np.empty((_POWERS, modes))
+    d = np.empty(modes)
+    d_prev = np.empty(modes)  # the last sample's modal displacements (for d2A/dT2)
+    dv = np.empty(modes)
+    # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A.
+    y0 = np.empty(rows)
+    y1 = np.empty(rows)
+    v0 = np.empty(rows)
+    v1 = np.empty(rows)
+    a0 = np.empty(rows)
+    a1 = np.empty(rows)
+    hits = np.empty(rows, dtype=np.int64)
+    samples = 0
+    ad = np.empty(modes)
     w2 = w * w
     w4 = w2 * w2
+    cs = np.empty(modes)
+    sn = np.empty(modes)
+    rot_c = np.empty(modes)
+    rot_s = np.empty(modes)
     for l in range(modes):
-        wl = w[l]
-        if wl == 0.0:
-            cs[l] = 1.0
-            sn[l] = 0.0
-            for b in range(_POWERS):
-                rot_c[b, l] = 1.0
-                rot_s[b, l] = 0.0
-            continue
-        ph = wl * (t_from - t0[l])
-        cs[l] = math.cos(ph)
-        sn[l] = math.sin(ph)
-        rc = math.cos(wl * delta)
-        rs = math.sin(wl * delta)
-        for b in range(_POWERS):
-            rot_c[b, l] = rc
-            rot_s[b, l] = rs
-            rc, rs = rc * rc - rs * rs, 2.0 * rc * rs
-    # ---- rows over (cos, sin) of the phases: X = XC cos + XS sin (+ zero modes'
-    # drift), V = VC cos + VS sin, A = AC cos + AS sin; the quadratures of V and X
-    # (module doc) are VC sin - VS cos and XS cos - XC sin.
-    xc = np.zeros((rows, modes))
-    xs = np.zeros((rows, modes))
-    vc = np.zeros((rows, modes))
-    vs = np.zeros((rows, modes))
-    ac = np.zeros((rows, modes))
-    as_ = np.zeros((rows, modes))
-    tier = np.full((rows, modes), _TIERS, dtype=np.int64)
-    drift = np.zeros(rows)  # sum over zero modes of P b0 (a velocity)
-    drift_t = np.zeros(rows)  # ... of P b0 t0
-    m_t = np.zeros(rows)  # Taylor: bound on |d2V/dT2| (blocks), |d2F/dT2| (forces)
-    eta = np.zeros(rows)  # blocks: |V| <= eta counts as a zero of V
-    env = np.zeros(rows, dtype=np.bool_)
-    e_t = np.zeros((rows, _TIERS))  # per tier: rate of the envelope
-    need = np.zeros((rows, _TIERS))  # blocks: envelope needed; forces: room left
-    dz = np.zeros(rows)  # forces: |drift|
-    amp = np.zeros(modes)
-    for r in range(rows):
-        lim = n_own if r < n_stick else modes
-        is_block = r < n_stick
-        lead = -1.0
-        om = 0.0
-        zsum = 0.0
-        for l in range(lim):
-            coef = p[r, l]
+        rot_c[l] = math.cos(w[l] * delta)
+        rot_s[l] = math.sin(w[l] * delta)
+    k = k0
+    while k <= m:
+        t = t_from + delta * k
+        exact = k == k0 or k % _DENSE_ANCHOR == 0
+        d, d_prev = d_prev, d
+        for l in range(modes):
             wl = w[l]
             if wl == 0.0:
-                xc[r, l] = coef * q0[l]
-                drift[r] += coef * b0[l]
-                drift_t[r] += coef * b0[l] * t0[l]
-                zsum += abs(coef * b0[l])
-                amp[l] = 0.0
+                d[l] = q0[l] + b0[l] * (t - t0[l])
+                dv[l] = b0[l]
                 continue
-            xc[r, l] = coef * q0[l]
-            xs[r, l] = coef * b0[l]
-            vc[r, l] = wl * coef * b0[l]
-            vs[r, l] = -wl * coef * q0[l]
-            ac[r, l] = -w2[l] * coef * q0[l]
-            as_[r, l] = -w2[l] * coef * b0[l]
-            a_l = abs(coef) * math.hypot(q0[l], b0[l])
-            amp[l] = a_l
-            key = a_l * w2[l] if is_block else a_l
-            if key > lead:
-                lead = key
-                om = wl
-        env[r] = lead > 0.0
-        s1 = 0.0
-        for l in range(lim):
-            if w[l] == 0.0:
-                continue
-            dist = abs(w[l] - om)
-            j = 0
-            while j < _TIERS - 1 and dist > NEAR[j]:
-                j += 1
-            tier[r, l] = j
-            s1 += amp[l] * w[l]
-            if is_block:
-                m_t[r] += amp[l] * w2[l] * w[l]
-            else:
-                m_t[r] += amp[l] * w2[l]
-        if is_block:
-            eta[r] = bmargin * (s1 + zsum)
-        else:
-            dz[r] = abs(drift[r])
-        if not env[r]:
-            continue
-        for j in range(_TIERS):
-            e_j = 0.0
-            far_v = 0.0
-            far_a = 0.0
-            for l in range(lim):
-                if w[l] == 0.0:
-                    continue
-                if tier[r, l] <= j:
-                    e_j += amp[l] * abs(w[l] - om) * (w[l] if is_block else 1.0)
-                elif is_block:
-                    far_v += amp[l] * w[l]
-                    far_a += amp[l] * w2[l]
-                else:
-                    far_v += amp[l]
-            e_t[r, j] = e_j
-            if is_block:
-                # |A| >= Omega sqrt(Z^2 - (far V + eta)^2) - e - far A where |V| <= eta
-                lhs = (1.0 + bmargin + e_j + far_a) / om
-                rhs = far_v + zsum + eta[r]
-                need[r, j] = math.sqrt(lhs * lhs + rhs * rhs)
-            else:
-                need[r, j] = 1.0 - bmargin - far_v
-    # ---- per row: values at its last sample (0) and this one (1), next sample
-    y0 = np.zeros(rows)
-    y1 = np.zeros(rows)
-    v0 = np.zeros(rows)
-    v1 = np.zeros(rows)
-    a0 = np.zeros(rows)
-    a1 = np.zeros(rows)
-    front = np.full(rows, -inf)  # no event of the row before this time
-    nxt = np.zeros(rows, dtype=np.int64)  # its next sample
-    chk = np.zeros(rows, dtype=np.bool_)  # the interval ending there is searched
-    hits = np.empty(rows, dtype=np.int64)
-    done = np.empty(rows, dtype=np.int64)
-    acc1 = np.zeros(_TIERS + 1)
-    acc2 = np.zeros(_TIERS + 1)
-    samples = 0
-    row_samples = 0
-    cur = 0  # the sample the phases are at
-    anchor = 0  # the last sample with phases afresh
-    n_rot = 0
-    t_end = t_from + delta * (m + 1)
-    while True:
-        k = m + 1
-        for r in range(rows):
-            if nxt[r] < k:
-                k = nxt[r]
-        if k > m:
-            break
-        t = t_from + delta * k
-        if k != cur:
-            jump = k - cur
+            if exact:  # cos and sin of the phase afresh
+                ph = wl * (t - t0[l])
+                cs[l] = math.cos(ph)
+                sn[l] = math.sin(ph)
+            else:  # rotated by omega delta from the last sample
+                c_prev = cs[l]
+                cs[l] = c_prev * rot_c[l] - sn[l] * rot_s[l]
+                sn[l] = sn[l] * rot_c[l] + c_prev * rot_s[l]
+            d[l] = q0[l] * cs[l] + b0[l] * sn[l]
+            dv[l] = wl * (b0[l] * cs[l] - q0[l] * sn[l])
+        for l in range(modes):
+            ad[l] = -w2[l] * d[l]
+        n_hits = 0  # rows with a candidate, maybe, in the interval just closed
+        for r in range(n_stick):  # V and A of a block: its own modes only
+            v = 0.0
+            a = 0.0
+            for l in range(n_own):
+                coef = p[r, l]
+                v += coef * dv[l]
+                a += coef * ad[l]
+            v1[r] = v
+            a1[r] = a
+            if k > k0 and (v0[r] * v <= 0 or a0[r] * a < 0):
+                hits[n_hits] = r
+                n_hits += 1
+        for r in range(n_stick, rows):  # F and dF/dT of a boundary block
+            y = c[r]
+            v = 0.0
             for l in range(modes):
-                cs_p[l] = cs[l]
-                sn_p[l] = sn[l]
-            bits = 0
-            for b in range(_POWERS):
-                bits += (jump >> b) & 1
-            if jump >= (1 << _POWERS) or k - anchor >= _ANCHOR_STEPS or (
-                n_rot + bits > _ANCHOR_ROT
-            ):
-                for l in range(modes):
-                    if w[l] != 0.0:
-                        ph = w[l] * (t - t0[l])
-                        cs[l] = math.cos(ph)
-                        sn[l] = math.sin(ph)
-                anchor = k
-                n_rot = 0
-            else:
-                for b in range(_POWERS):
-                    if (jump >> b) & 1:
-                        for l in range(modes):
-                            c_prev = cs[l]
-                            cs[l] = c_prev * rot_c[b, l] - sn[l] * rot_s[b, l]
-                            sn[l] = sn[l] * rot_c[b, l] + c_prev * rot_s[b, l]
-                        n_rot += 1
-            cur = k
-        samples += 1
-        n_hits = 0
-        n_done = 0
-        for r in range(rows):
-            if nxt[r] != k:
-                continue
-            done[n_done] = r
-            n_done += 1
-            row_samples += 1
-            for j in range(_TIERS + 1):
-                acc1[j] = 0.0
-                acc2[j] = 0.0
-            s = 0.0
-            if r < n_stick:  # V and A of a block: its own modes only
-                v = drift[r]
-                a = 0.0
-                for l in range(n_own):
-                    cl = cs[l]
-                    sl = sn[l]
-                    tv = vc[r, l] * cl + vs[r, l] * sl
-                    v += tv
-                    a += ac[r, l] * cl + as_[r, l] * sl
-                    ti = tier[r, l]
-                    acc1[ti] += tv
-                    acc2[ti] += vc[r, l] * sl - vs[r, l] * cl
-                v1[r] = v
-                a1[r] = a
-                if chk[r] and (v0[r] * v <= 0 or a0[r] * a < 0):
-                    hits[n_hits] = r
-                    n_hits += 1
-                # Taylor: |V| - |A| s - max|V''| s^2 / 2 > eta
-                av = abs(v)
-                if av > eta[r]:
-                    aa = abs(a)
-                    if m_t[r] > 0.0:
-                        s = (math.sqrt(aa * aa + 2.0 * m_t[r] * (av - eta[r])) - aa) / m_t[r]
-                    elif aa > 0.0:
-                        s = (av - eta[r]) / aa
-                    else:
-                        s = inf
-                if env[r]:  # envelope: |A| > 1 wherever |V| <= eta
-                    vn = 0.0
-                    un = 0.0
-                    for j in range(_TIERS):
-                        vn += acc1[j]
-                        un += acc2[j]
-                        z = math.hypot(vn, un)
-                        if z > need[r, j]:
-                            if e_t[r, j] > 0.0:
-                                s = max(s, (z - need[r, j]) / e_t[r, j])
-                            else:
-                                s = inf
-            else:  # F and dF/dT of a boundary block
-                y = c[r] + drift[r] * t - drift_t[r]
-                v = drift[r]
-                for l in range(modes):
-                    cl = cs[l]
-                    sl = sn[l]
-                    tx = xc[r, l] * cl + xs[r, l] * sl
-                    y += tx
-                    v += vc[r, l] * cl + vs[r, l] * sl
-                    ti = tier[r, l]
-                    acc1[ti] += tx
-                    acc2[ti] += xs[r, l] * cl - xc[r, l] * sl
-                y1[r] = y
-                v1[r] = v
-                if chk[r] and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
-                    hits[n_hits] = r
-                    n_hits += 1
-                # Taylor: |F| + |F'| s + max|F''| s^2 / 2 < 1 - bmargin
-                g = 1.0 - bmargin - abs(y)
-                if g > 0.0:
-                    af = abs(v)
-                    if m_t[r] > 0.0:
-                        s = (math.sqrt(af * af + 2.0 * m_t[r] * g) - af) / m_t[r]
-                    elif af > 0.0:
-                        s = g / af
-                    else:
-                        s = inf
-                if env[r]:  # envelope: |F| <= |const| + far + |Z| + s (e + drift)
-                    const = abs(c[r] + acc1[_TIERS] + drift[r] * t - drift_t[r])
-                    xn = 0.0
-                    qn = 0.0
-                    for j in range(_TIERS):
-                        xn += acc1[j]
-                        qn += acc2[j]
-                        room = need[r, j] - const - math.hypot(xn, qn)
-                        if room > 0.0:
-                            rate = e_t[r, j] + dz[r]
-                            s = max(s, room / rate) if rate > 0.0 else inf
-            # The row's next sample: the start of its first interval not covered.
-            if skip > 0.0 and s > 0.0:
-                front[r] = max(front[r], t + s * skip)
-            if t_from + delta * (k + 1) <= front[r]:
-                chk[r] = False
-                if front[r] >= t_end:
-                    nxt[r] = m + 1
-                else:
-                    i = max(k + 1, int((front[r] - t_from) / delta) - 1)
-                    while t_from + delta * (i + 1) <= front[r]:
-                        i += 1
-                    nxt[r] = i
-            else:
-                chk[r] = True
-                nxt[r] = k + 1
+                coef = p[r, l]
+                y += coef * d[l]
+                v += coef * dv[l]
+            y1[r] = y
+            v1[r] = v
+            if k > k0 and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
+                hits[n_hits] = r
+                n_hits += 1
         if n_hits:
             best = np.inf
             best_kind = -1
@@ -622,8 +442,450 @@ def search(
                             snap0 = 0.0
                             snap1 = 0.0
                             for l in range(n_own):
-                                snap0 += w4[l] * (xc[r, l] * cs_p[l] + xs[r, l] * sn_p[l])
-                                snap1 += w4[l] * (xc[r, l] * cs[l] + xs[r, l] * sn[l])
+                                snap0 += p[r, l] * w4[l] * d_prev[l]
+                                snap1 += p[r, l] * w4[l] * d[l]
+                            bend = max(abs(snap0), abs(snap1))
+                            cand = (
+                                a_est
+                                < 1.0 + 1e-3 + abs(ab - aa) + 0.25 * delta * delta * bend
+                            )
+                    elif kind == _STICK_TOUCH and is_block:
+                        va, vb, aa, ab = v0[r], v1[r], a0[r], a1[r]
+                        cross = (va * vb < 0) or (vb == 0 and va != 0)
+                        cand = (
+                            aa * ab < 0
+                            and not cross
+                            and va != 0
+                            and min(abs(va), abs(vb)) < 2 * delta * max(abs(aa), abs(ab))
+                        )
+                    elif kind == _SLIP and not is_block:
+                        g0 = abs(y0[r]) - 1.0
+                        g1 = abs(y1[r]) - 1.0
+                        cand = g0 < 0 and g1 >= 0
+                    elif kind == _SLIP_TOUCH and not is_block:
+                        g0 = abs(y0[r]) - 1.0
+                        g1 = abs(y1[r]) - 1.0
+                        da, db = v0[r], v1[r]
+                        cand = (
+                            da * db < 0
+                            and g0 < 0
+                            and g1 < 0
+                            and max(g0, g1) > -2 * delta * max(abs(da), abs(db))
+                        )
+                    if cand:
+                        found = _refine(
+                            kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0
+                        )
+                        if not np.isnan(found) and found < best:
+                            best = found
+                            best_kind = kind
+                            best_row = r
+            if best_kind >= 0:
+                out[0] = best
+                out[1] = 1.0 if best_kind <= _STICK_TOUCH else 2.0
+                out[2] = best_row
+                out[3] = samples + 1
+                out[4] = (samples + 1) * rows
+                return 1
+        y0, y1 = y1, y0
+        v0, v1 = v1, v0
+        a0, a1 = a1, a0
+        samples += 1
+        k += 1
+    out[3] = samples
+    out[4] = samples * rows
+    return 0
+
+
+@_jit_fast
+def _search_safe(
+    t_from, k0, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds, skip, out
+):
+    """:func:`search` with safe stepping from sample ``k0`` on (intervals ``k0 ..
+    m - 1``; the grid is still ``t_from + k delta``).  Returns 2, with the sample
+    reached in ``out[2]``, where it skips too little to pay for its bounds (at
+    least :data:`_GIVE_UP` samples, fewer than 2 intervals a sample): the intervals
+    before that sample are searched, the next ones are left to
+    :func:`_search_dense`."""
+    rows = p.shape[0]
+    modes = w.size
+    bmargin = SAFE_MARGIN
+    inf = np.inf
+    # ---- amplitudes |P_rl| R_l, and the leading frequency Omega of the rows
+    amp = np.zeros((rows, modes))
+    key = np.zeros(modes)
+    for r in range(rows):
+        lim = n_own if r < n_stick else modes
+        for l in range(lim):
+            if w[l] != 0.0 and p[r, l] != 0.0:
+                a_l = abs(p[r, l]) * math.sqrt(q0[l] * q0[l] + b0[l] * b0[l])
+                amp[r, l] = a_l
+                key[l] += a_l * w[l] * w[l] if r < n_stick else a_l
+    om = 0.0
+    lead = 0.0
+    for l in range(modes):
+        if key[l] > lead:
+            lead = key[l]
+            om = w[l]
+    # ---- the moving modes, own first, each part in tiers of |omega - Omega|
+    order = np.empty(modes, dtype=np.int64)
+    ends = np.zeros((2, _TIERS + 1), dtype=np.int64)
+    n_mov = 0
+    for part in range(2):
+        lo = 0 if part == 0 else n_own
+        hi = n_own if part == 0 else modes
+        ends[part, 0] = n_mov
+        for j in range(_TIERS):
+            for l in range(lo, hi):
+                if w[l] == 0.0:
+                    continue
+                dist = abs(w[l] - om)
+                tj = 0
+                while tj < _TIERS - 1 and dist > NEAR[tj]:
+                    tj += 1
+                if tj == j:
+                    order[n_mov] = l
+                    n_mov += 1
+            ends[part, j + 1] = n_mov
+    own_end = ends[0, _TIERS]
+    # ---- their phases at t_from, and the rotations by 2**b intervals
+    wm = np.empty(n_mov)
+    t0m = np.empty(n_mov)
+    cs = np.empty(n_mov)
+    sn = np.empty(n_mov)
+    rot_c = np.empty((_POWERS, n_mov))
+    rot_s = np.empty((_POWERS, n_mov))
+    for i in range(n_mov):
+        l = order[i]
+        wl = w[l]
+        wm[i] = wl
+        t0m[i] = t0[l]
+        phase = wl * (t_from + delta * k0 - t0[l])
+        cs[i] = math.cos(phase)
+        sn[i] = math.sin(phase)
+        rc = math.cos(wl * delta)
+        rs = math.sin(wl * delta)
+        for b in range(_POWERS):
+            rot_c[b, i] = rc
+            rot_s[b, i] = rs
+            rc, rs = rc * rc - rs * rs, 2.0 * rc * rs
+    # ---- rows over the moving modes: P d = xc cos + xs sin (xc = P q0, xs = P b0);
+    # per row: zero modes' drift (P b0 summed) and its t0 moment, constant (with
+    # the zero modes' P q0), Taylor bound, eta, |drift|, envelope on (1/0), 1 /
+    # Taylor bound
+    xc = np.zeros((rows, n_mov))
+    xs = np.zeros((rows, n_mov))
+    rb = np.zeros((rows, 8))
+    # per row and tier: envelope rates e1, e2, what is needed (blocks) or the room
+    # left (forces), 1 / e1, 1 / e2
+    tb = np.zeros((5, rows, _TIERS))
+    for r in range(rows):
+        is_block = r < n_stick
+        lim = n_own if is_block else modes
+        zsum = 0.0
+        drift = 0.0
+        drift_t = 0.0
+        const = c[r]
+        for l in range(lim):
+            coef = p[r, l]
+            if w[l] == 0.0 and coef != 0.0:
+                const += coef * q0[l]
+                drift += coef * b0[l]
+                drift_t += coef * b0[l] * t0[l]
+                zsum += abs(coef * b0[l])
+        top = own_end if is_block else n_mov
+        s1 = 0.0
+        mt = 0.0
+        tot_v = 0.0
+        tot_a = 0.0
+        for i in range(top):
+            l = order[i]
+            xc[r, i] = p[r, l] * q0[l]
+            xs[r, i] = p[r, l] * b0[l]
+            a_l = amp[r, l]
+            wl = w[l]
+            s1 += a_l * wl
+            if is_block:
+                mt += a_l * wl * wl * wl
+                tot_v += a_l * wl
+                tot_a += a_l * wl * wl
+            else:
+                mt += a_l * wl * wl
+                tot_v += a_l
+        rb[r, 0] = drift
+        rb[r, 1] = drift_t
+        rb[r, 2] = const
+        rb[r, 3] = mt
+        rb[r, 7] = 1.0 / mt if mt > 0.0 else 0.0
+        rb[r, 4] = bmargin * (s1 + zsum)
+        rb[r, 5] = abs(drift)
+        if om <= 0.0 or tot_v <= 0.0:
+            continue
+        rb[r, 6] = 1.0
+        e1 = 0.0
+        e2 = 0.0
+        near_v = 0.0
+        near_a = 0.0
+        for j in range(_TIERS):
+            for part in range(2 if not is_block else 1):
+                for i in range(ends[part, j], ends[part, j + 1]):
+                    l = order[i]
+                    a_l = amp[r, l]
+                    dist = abs(w[l] - om)
+                    if is_block:
+                        e1 += a_l * w[l] * dist
+                        e2 += a_l * w[l] * dist * dist
+                        near_v += a_l * w[l]
+                        near_a += a_l * w[l] * w[l]
+                    else:
+                        e1 += a_l * dist
+                        e2 += a_l * dist * dist
+                        near_v += a_l
+            far_v = max(tot_v - near_v, 0.0) if j < _TIERS - 1 else 0.0
+            far_a = max(tot_a - near_a, 0.0) if j < _TIERS - 1 else 0.0
+            tb[0, r, j] = e1
+            tb[2, r, j] = e2
+            tb[3, r, j] = 1.0 / e1 if e1 > 0.0 else 0.0
+            tb[4, r, j] = 1.0 / e2 if e2 > 0.0 else 0.0
+            if is_block:
+                # |A| >= Omega sqrt(Z^2 - (far V + eta)^2) - e1 - far A where |V| <= eta
+                lhs = (1.0 + bmargin + e1 + far_a) / om
+                rhs = far_v + zsum + rb[r, 4]
+                tb[1, r, j] = math.sqrt(lhs * lhs + rhs * rhs)
+            else:
+                tb[1, r, j] = 1.0 - bmargin - far_v
+    # ---- per row: values at its last sample (0) and this one (1), next sample
+    vals = np.zeros((7, rows))
+    y0 = vals[0]
+    y1 = vals[1]
+    v0 = vals[2]
+    v1 = vals[3]
+    a0 = vals[4]
+    a1 = vals[5]
+    front = vals[6]  # no event of the row before this time
+    front[:] = -inf
+    ints = np.zeros((4, rows), dtype=np.int64)
+    nxt = ints[0]  # the row's next sample
+    nxt[:] = k0
+    chk = ints[1]  # 1: the interval ending there is searched
+    hits = ints[2]
+    done = ints[3]
+    tz = np.empty((4, _TIERS))
+    samples = 0
+    row_samples = 0
+    cur = k0  # the sample the phases are at
+    anchor = k0  # the last sample with phases afresh
+    n_rot = 0
+    t_end = t_from + delta * m  # covered beyond it: no sample left for the row
+    inv_delta = 1.0 / delta
+    while True:
+        k = m + 1
+        for r in range(rows):
+            if nxt[r] < k:
+                k = nxt[r]
+        if k > m:
+            break
+        t = t_from + delta * k
+        if k != cur:
+            jump = k - cur
+            bits = 0
+            for b in range(_POWERS):
+                bits += (jump >> b) & 1
+            if (
+                jump >= (1 << _POWERS)
+                or k - anchor >= _ANCHOR_STEPS
+                or (n_rot + bits > _ANCHOR_ROT)
+            ):
+                for i in range(n_mov):
+                    phase = wm[i] * (t - t0m[i])
+                    cs[i] = math.cos(phase)
+                    sn[i] = math.sin(phase)
+                anchor = k
+                n_rot = 0
+            else:
+                for b in range(_POWERS):
+                    if (jump >> b) & 1:
+                        for i in range(n_mov):
+                            c_prev = cs[i]
+                            cs[i] = c_prev * rot_c[b, i] - sn[i] * rot_s[b, i]
+                            sn[i] = sn[i] * rot_c[b, i] + c_prev * rot_s[b, i]
+                        n_rot += 1
+            cur = k
+        samples += 1
+        n_hits = 0
+        n_done = 0
+        for r in range(rows):
+            if nxt[r] > k + _LOOKAHEAD:
+                continue
+            done[n_done] = r
+            n_done += 1
+            row_samples += 1
+            s = 0.0
+            if r < n_stick:  # V and A of a block: its own modes only
+                vn = 0.0
+                un = 0.0
+                an = 0.0
+                bn = 0.0
+                for j in range(_TIERS):
+                    for i in range(ends[0, j], ends[0, j + 1]):
+                        wl = wm[i]
+                        d = wl * (xc[r, i] * cs[i] + xs[r, i] * sn[i])
+                        q = wl * (xs[r, i] * cs[i] - xc[r, i] * sn[i])
+                        vn += q
+                        un += d
+                        an -= wl * d
+                        bn += wl * q
+                    tz[0, j] = vn
+                    tz[1, j] = un
+                    tz[2, j] = an
+                    tz[3, j] = bn
+                v = rb[r, 0] + vn
+                a = an
+                v1[r] = v
+                a1[r] = a
+                if chk[r] and (v0[r] * v <= 0 or a0[r] * a < 0):
+                    hits[n_hits] = r
+                    n_hits += 1
+                # Taylor: |V| - |A| s - max|V''| s^2 / 2 > eta
+                av = abs(v)
+                eta = rb[r, 4]
+                if av > eta:
+                    aa = abs(a)
+                    if rb[r, 3] > 0.0:
+                        s = (math.sqrt(aa * aa + 2.0 * rb[r, 3] * (av - eta)) - aa) * rb[
+                            r, 7
+                        ]
+                    elif aa > 0.0:
+                        s = (av - eta) / aa
+                    else:
+                        s = inf
+                if rb[r, 6] > 0.0:  # envelope: |A| > 1 wherever |V| <= eta
+                    for j in range(_TIERS):
+                        nd = tb[1, r, j]
+                        z2 = tz[0, j] * tz[0, j] + tz[1, j] * tz[1, j]
+                        if z2 <= nd * nd:
+                            continue
+                        if tb[0, r, j] <= 0.0:
+                            s = inf
+                            break
+                        z = math.sqrt(z2)
+                        gap = z - nd
+                        s = max(s, gap * tb[3, r, j])
+                        # |Z(t + s)| >= |Z| + s d|Z|/dT - e2 s^2 / 2
+                        dz = (tz[0, j] * tz[2, j] + tz[1, j] * tz[3, j]) / z
+                        e2 = tb[2, r, j]
+                        s = max(s, (dz + math.sqrt(dz * dz + 2.0 * e2 * gap)) * tb[4, r, j])
+            else:  # F and dF/dT of a boundary block
+                const = rb[r, 2] + rb[r, 0] * t - rb[r, 1]
+                xn = 0.0
+                qn = 0.0
+                fn = 0.0
+                un = 0.0
+                for j in range(_TIERS):
+                    for part in range(2):
+                        for i in range(ends[part, j], ends[part, j + 1]):
+                            wl = wm[i]
+                            d = xc[r, i] * cs[i] + xs[r, i] * sn[i]
+                            q = xs[r, i] * cs[i] - xc[r, i] * sn[i]
+                            xn += d
+                            qn += q
+                            fn += wl * q
+                            un += wl * d
+                    tz[0, j] = xn
+                    tz[1, j] = qn
+                    tz[2, j] = fn
+                    tz[3, j] = un
+                y = const + xn
+                v = rb[r, 0] + fn
+                y1[r] = y
+                v1[r] = v
+                if chk[r] and ((abs(y) >= 1.0 and abs(y0[r]) < 1.0) or v0[r] * v < 0):
+                    hits[n_hits] = r
+                    n_hits += 1
+                # Taylor: |F| + |F'| s + max|F''| s^2 / 2 < 1 - margin
+                g = 1.0 - bmargin - abs(y)
+                if g > 0.0:
+                    af = abs(v)
+                    if rb[r, 3] > 0.0:
+                        s = (math.sqrt(af * af + 2.0 * rb[r, 3] * g) - af) * rb[r, 7]
+                    elif af > 0.0:
+                        s = g / af
+                    else:
+                        s = inf
+                if rb[r, 6] > 0.0:  # envelope: |F| <= |const| + far + |Z| + ...
+                    ac = abs(const)
+                    dzr = rb[r, 5]
+                    for j in range(_TIERS):
+                        room = tb[1, r, j] - ac
+                        if room <= 0.0:
+                            continue
+                        z2 = tz[0, j] * tz[0, j] + tz[1, j] * tz[1, j]
+                        if z2 >= room * room:
+                            continue
+                        rate = tb[0, r, j] + dzr
+                        if rate <= 0.0:
+                            s = inf
+                            break
+                        z = math.sqrt(z2)
+                        gap = room - z
+                        s = max(s, gap / rate)
+                        if z > 0.0:
+                            # |Z(t + s)| <= |Z| + s d|Z|/dT + s^2 (|Z'|^2 / 2|Z| + e2 / 2),
+                            # Z' in the frame turning at Omega
+                            dz = (tz[0, j] * tz[2, j] - tz[1, j] * tz[3, j]) / z
+                            pr = tz[2, j] - om * tz[1, j]
+                            pi = tz[3, j] - om * tz[0, j]
+                            c2 = 0.5 * ((pr * pr + pi * pi) / z + tb[2, r, j])
+                            b1 = dz + dzr
+                            if c2 > 0.0:
+                                s = max(
+                                    s,
+                                    (math.sqrt(b1 * b1 + 4.0 * c2 * gap) - b1) / (2.0 * c2),
+                                )
+            # The row's next sample: the start of its first interval not covered.
+            if skip > 0.0 and s > 0.0:
+                front[r] = max(front[r], t + s * skip)
+            if t_from + delta * (k + 1) <= front[r]:
+                chk[r] = 0
+                if front[r] >= t_end:
+                    nxt[r] = m + 1
+                else:
+                    i = max(k + 1, int((front[r] - t_from) * inv_delta) - 1)
+                    while t_from + delta * (i + 1) <= front[r]:
+                        i += 1
+                    nxt[r] = i
+            else:
+                chk[r] = 1
+                nxt[r] = k + 1
+        if n_hits:
+            best = np.inf
+            best_kind = -1
+            best_row = -1
+            t_lo = t_from + delta * (k - 1)
+            t_hi = t
+            # The reference's order within an interval: kind, then row.
+            for kind in range(4):
+                if not (kinds >> kind) & 1:
+                    continue
+                for h in range(n_hits):
+                    r = hits[h]
+                    is_block = r < n_stick
+                    cand = False
+                    if kind == _STICK and is_block:
+                        va, vb, aa, ab = v0[r], v1[r], a0[r], a1[r]
+                        if (va * vb < 0) or (vb == 0 and va != 0):
+                            frac = va / (va - vb)
+                            a_est = abs(aa + frac * (ab - aa))
+                            # d2A/dT2 at both ends, for the rows that need it.
+                            snap0 = 0.0
+                            snap1 = 0.0
+                            for i in range(own_end):
+                                w4 = wm[i] ** 4
+                                # the phases one interval back (the last sample)
+                                c_b = cs[i] * rot_c[0, i] + sn[i] * rot_s[0, i]
+                                s_b = sn[i] * rot_c[0, i] - cs[i] * rot_s[0, i]
+                                snap0 += w4 * (xc[r, i] * c_b + xs[r, i] * s_b)
+                                snap1 += w4 * (xc[r, i] * cs[i] + xs[r, i] * sn[i])
                             bend = max(abs(snap0), abs(snap1))
                             cand = (
                                 a_est
@@ -672,9 +934,162 @@ def search(
             y0[r] = y1[r]
             v0[r] = v1[r]
             a0[r] = a1[r]
+        if samples >= _GIVE_UP and k - k0 < 2 * samples:
+            out[2] = k
+            out[3] = samples
+            out[4] = row_samples
+            return 2
     out[3] = samples
     out[4] = row_samples
     return 0
+
+
+@_jit
+def search(
+    t_from,
+    m,
+    delta,
+    n_stick,
+    n_own,
+    p,
+    c,
+    w,
+    q0,
+    b0,
+    t0,
+    tol,
+    margin,
+    kinds,
+    skip,
+    first,
+    out,
+):
+    """Search ``m`` grid intervals of length ``delta`` from ``t_from`` for the first
+    event (``out``), sampling each row only where the safe-stepping bounds (module
+    doc) cannot rule an event out.
+
+    The first ``first`` intervals are searched densely (every row at every sample,
+    :func:`_search_dense`: no bounds to set up), the rest with safe stepping
+    (:func:`_search_safe`), back to dense stretches (4 times longer each time, from
+    :data:`DENSE_FIRST`) where the bounds skip too little; all of them densely when
+    ``skip`` is 0.
+
+    Parameters
+    ----------
+    t_from : float
+        Start of the window (nondimensional time).
+    m : int
+        Intervals to search at most.
+    delta : float
+        Grid spacing (``0.25 / omega_max``, the reference's).
+    n_stick : int
+        Rows ``0 .. n_stick - 1`` are block displacements, the rest boundary forces.
+    n_own : int
+        The searched cluster's modes come first: ``0 .. n_own - 1`` (a block row has
+        coefficients only there).
+    p : ndarray, shape (rows, modes)
+        Row coefficients over the modes.
+    c : ndarray, shape (rows,)
+        Row constants (equilibria; stuck and wall terms of a force).
+    w, q0, b0, t0 : ndarray, shape (modes,)
+        Frequencies, modal coefficients (``b0 = p0 / omega``, ``p0`` for omega 0)
+        and the start time of each mode's cluster.
+    tol, margin : float
+        Brent's absolute tolerance; the slip margin (``|F| >= 1 + margin``).
+    kinds : int
+        Bit mask of the candidate kinds looked for (bit ``k``: kind ``k``; 15: all;
+        the tests switch the touch kinds off to show that their absence is caught).
+    skip : float
+        Safe lengths are taken times this: 1 (the bounds as proven), 0 (every
+        sample of every row: the dense search); the tests take it above 1 to show
+        that a skip past an event is caught.
+    first : int
+        Intervals searched densely first: :data:`DENSE_FIRST` after an event (most
+        searches of the transient end there), 0 where a window ran out with nothing
+        changed (the steady state's searches: long ones).
+    out : ndarray, shape (5,)
+        Receives ``(time, 1 stick or 2 slip, row, samples taken, row samples)``.
+
+    Returns
+    -------
+    int
+        1 when an event was found (in ``out``), 0 when none in the window.
+    """
+    if skip <= 0.0:
+        return _search_dense(
+            t_from, 0, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin,
+            kinds, out,
+        )  # fmt: skip
+    samples = 0.0
+    row_samples = 0.0
+    k = 0
+    dense = first
+    while True:
+        end = min(m, k + dense)
+        if end > k:
+            found = _search_dense(
+                t_from, k, end, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol,
+                margin, kinds, out,
+            )  # fmt: skip
+            samples += out[3]
+            row_samples += out[4]
+            if found or end == m:
+                break
+        found = _search_safe(
+            t_from, end, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin,
+            kinds, skip, out,
+        )  # fmt: skip
+        samples += out[3]
+        row_samples += out[4]
+        if found != 2:
+            break
+        # The bounds do not skip here: densely for a while (longer each time),
+        # from the sample they reached, then safely again.
+        k = int(out[2])
+        dense = 4 * max(dense, DENSE_FIRST)
+    out[3] = samples
+    out[4] = row_samples
+    return found
+    samples = out[3]
+    row_samples = out[4]
+    found = _search_safe(
+        t_from, dense, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin,
+        kinds, skip, out,
+    )  # fmt: skip
+    if found == 2:  # the bounds do not skip here: densely from where they stopped
+        samples += out[3]
+        row_samples += out[4]
+        found = _search_dense(
+            t_from, int(out[2]), m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol,
+            margin, kinds, out,
+        )  # fmt: skip
+    out[3] += samples
+    out[4] += row_samples
+    return found
+    samples = out[3]
+    row_samples = out[4]
+    found = _search_safe(
+        t_from,
+        dense,
+        m,
+        delta,
+        n_stick,
+        n_own,
+        p,
+        c,
+        w,
+        q0,
+        b0,
+        t0,
+        tol,
+        margin,
+        kinds,
+        skip,
+        out,
+    )
+    out[3] += samples
+    out[4] += row_samples
+    return found
 
 
 # ---------------------------------------------------------------------------
@@ -766,6 +1181,18 @@ def _chain_modes(n, kind):
 
 
 @_jit
+def new_tables(n):
+    """The mode tables of a lattice (:func:`_modes`): ``n`` empty entries each
+    (built here: a typed list filled from Python costs ~4 us an entry)."""
+    qtab = List()
+    wtab = List()
+    for _ in range(n):
+        qtab.append(np.empty((0, 0)))
+        wtab.append(np.empty(0))
+    return qtab, wtab
+
+
+@_jit
 def _modes(qtab, wtab, n, kind):
     if n <= Q_CACHE_MAX:
         i = n * KINDS + kind
@@ -822,7 +1249,8 @@ class _Arrays:
 
 
 # ints: [heap size, seq, free top, log count, periodic(1/0), log on(1/0)]
-# params: [delta, max window, certify margin, skip scale (search's ``skip``)]
+# params: [delta, max window, certify margin, skip scale (search's ``skip``), first
+# window]
 
 
 @_jit
@@ -1032,7 +1460,7 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
     st[14][slot] = kind
     st[15][slot] = t0
     st[16][slot] += 1
-    st[17][slot] = FIRST_WINDOW
+    st[17][slot] = st[31][4]
     st[18][slot] = True
     st[36][slot] = True  # fresh: its first search is a full one
     zero_mode = False
@@ -1145,13 +1573,14 @@ def _sampled_here(st, b, slot):
 
 
 @_jit
-def _search(st, qtab, wtab, slot, t_from, kinds, out, partial):
+def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     """Search the cluster in ``slot`` for its next event from ``t_from`` and push it.
 
     ``partial``: the cluster itself is unchanged and only the forces on its
     boundary may have changed (a neighbour's event): its blocks' sticks are known
     up to its pending event (``s_pt``, eq. 8 depends on the cluster alone), so only
-    the boundary rows are sampled, up to that horizon (module doc)."""
+    the boundary rows are sampled, up to that horizon (module doc).  ``expiry``: the
+    cluster's window ran out with nothing changed (no dense start, :func:`search`)."""
     nbr, degree, slipping, x_stuck = st[0], st[1], st[2], st[3]
     owner, local, x_eq, calm = st[4], st[5], st[6], st[7]
     om, q0b, b0b = st[9], st[10], st[11]
@@ -1285,6 +1714,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial):
         SLIP_MARGIN,
         kinds,
         st[31][3],
+        0 if expiry else DENSE_FIRST,
         out,
     )
     counts[C_WORK] += int(out[3] + out[4]) * modes
@@ -1528,7 +1958,7 @@ def advance_to(st, qtab, wtab, t_target, kinds):
         if not s_alive[slot] or s_ver[slot] != ver:
             continue
         if kind == EV_SEARCH:
-            _search(st, qtab, wtab, slot, t, kinds, out, False)
+            _search(st, qtab, wtab, slot, t, kinds, out, False, True)
             continue
         if ints[5] == 1 and ints[3] < st[28].size:
             st[28][ints[3]] = t
@@ -1582,5 +2012,6 @@ def warm_up() -> None:
         1e-12,
         15,
         1.0,
+        DENSE_FIRST,
         out,
     )

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import exact_kernels as _kernels
+from .exact import FIRST_WINDOW
 from .exact_kernels import (
     C_IDLE,
     C_SEARCH,
@@ -39,16 +40,12 @@ from .exact_kernels import (
     P_IDLE,
     Q_CACHE_MAX,
     advance_to,
+    new_tables,
     start,
     state_at,
 )
 
 AVAILABLE = _kernels.AVAILABLE
-
-try:
-    from numba.typed import List
-except ImportError:  # pragma: no cover - numba is optional
-    List = None
 
 
 class LoopLattice:
@@ -70,6 +67,9 @@ class LoopLattice:
     skip : float
         Scale of the searches' safe lengths (:func:`taichi_slider.exact_kernels.search`:
         1 as proven, 0 dense).
+    first_window : float
+        Search window of a new cluster (doubling up to ``max_window`` while nothing
+        happens).
     log_events : bool
         Keep ``(T, kind, block)`` of every event (:attr:`log`).
     """
@@ -86,6 +86,7 @@ class LoopLattice:
         max_window,
         margin,
         skip=1.0,
+        first_window=FIRST_WINDOW,
         log_events=False,
         kinds=15,
         log_capacity=1 << 20,
@@ -136,7 +137,7 @@ class LoopLattice:
             np.zeros(logs),
             np.zeros(logs, dtype=np.int64),
             np.zeros(logs, dtype=np.int64),
-            np.array([delta, max_window, margin, skip]),
+            np.array([delta, max_window, margin, skip, first_window]),
             np.full(cap, np.inf),
             np.full(cap, P_IDLE, dtype=np.int64),
             np.zeros(cap, dtype=np.int64),
@@ -144,8 +145,7 @@ class LoopLattice:
             np.zeros(cap, dtype=bool),
         )
         tab = KINDS * (Q_CACHE_MAX + 1)
-        self.qtab = List([np.empty((0, 0)) for _ in range(tab)])
-        self.wtab = List([np.empty(0) for _ in range(tab)])
+        self.qtab, self.wtab = new_tables(tab)
         self._log_events = log_events
         start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
 

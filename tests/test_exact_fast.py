@@ -352,6 +352,139 @@ def test_certificates_are_sound_on_dense_trajectories(dim, size, bc, n, scale):
     assert certified_boundaries > (4 if dim == 1 and bc == "periodic" else 0)
 
 
+# ---------------------------------------------------------------- safe stepping
+COMPILED = pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+
+
+def mode_states(dim, size, bc, n, scale, seeds):
+    """Clusters near an exact mode (docs/MODEL.md), perturbed at random: long-lived
+    ones, whose searches sample ~100 intervals before their first event."""
+    scene = exact_scene(dim=dim, size=size, bc=bc, initial="mode", mode_size=n)
+    mode = initial_state(scene)
+    s = mode.slipping
+    for seed in seeds:
+        noise = scale * np.random.default_rng(seed).standard_normal((2,) + s.shape)
+        state = State(np.where(s, mode.x + noise[0], 0.0), np.where(s, noise[1], 0.0), s)
+        yield scene, state
+
+
+def search_problems():
+    """The compiled search's problems (``_FastLattice._kernel_args``) of every
+    cluster with something to sample, from three start times each: mode states in
+    1D (periodic, fixed; some with no event for long) and 2D, a random start (short
+    searches), a whole slipping ring and a free chain (zero modes: free
+    translation)."""
+    states = [
+        *mode_states(1, 24, "periodic", 12, 0.3, range(8)),
+        *mode_states(1, 40, "fixed", 20, 0.5, range(4)),
+        *mode_states(2, 9, "periodic", 5, 0.2, range(4)),
+        *mode_states(1, 24, "fixed", 12, 0.12, range(4)),
+    ]
+    scene = exact_scene(dim=1, size=128, bc="periodic", seed=5)
+    states.append((scene, initial_state(scene)))
+    rng = np.random.default_rng(4)
+    x, v = 0.8 * rng.standard_normal((1, 20)), 0.3 * rng.standard_normal((1, 20))
+    for bc in ("periodic", "free"):
+        states.append(
+            (exact_scene(dim=1, size=20, bc=bc), State(x, v, np.ones((1, 20), dtype=bool)))
+        )
+    problems = []
+    for scene, state in states:
+        lattice = FastExactEngine(scene, state=state, compiled=False).lattices[0]
+        for cid, c in lattice.clusters.items():
+            args = lattice._kernel_args(c, cid)
+            if args[0] is None:
+                continue
+            _, n_stick, p, const, w, q0, b0, t0 = args
+            for offset in (0.0, 7.3, 21.1):
+                problems.append(
+                    (c.t0 + offset, n_stick, c.omega.size, p, const, w, q0, b0, t0)
+                )
+    return problems, lattice.delta
+
+
+def first_events(problems, delta, skip, intervals=800, first=None):
+    """Each problem's first event ``(time, kind, row)`` or None, and the samples the
+    searches took (``first`` intervals dense first: the kernel's default)."""
+    first = exact_kernels.DENSE_FIRST if first is None else first
+    events, samples = [], 0
+    for t_from, n_stick, n_own, p, const, w, q0, b0, t0 in problems:
+        out = np.zeros(5)
+        found = exact_kernels.search(
+            t_from, intervals, delta, n_stick, n_own, p, const, w, q0, b0, t0,
+            exact.ROOT_TOL, exact.SLIP_MARGIN, exact_fast.CANDIDATE_KINDS, skip, first,
+            out,
+        )  # fmt: skip
+        events.append((out[0], int(out[1]), int(out[2])) if found else None)
+        samples += int(out[3])
+    return events, samples
+
+
+def same_event(a, b):
+    if a is None or b is None:
+        return a is b
+    return a[1:] == b[1:] and abs(a[0] - b[0]) <= 1e-12
+
+
+@COMPILED
+def test_safe_stepping_finds_the_dense_searchs_events_with_fewer_samples():
+    # skip = 0 samples every interval of every row (the reference's grid); skip = 1
+    # skips what the bounds rule out (after the dense start).  Same first event on
+    # every problem, with or without one in the window.
+    problems, delta = search_problems()
+    dense, dense_samples = first_events(problems, delta, 0.0)
+    safe, safe_samples = first_events(problems, delta, 1.0)
+    assert len(problems) > 100 and sum(e is not None for e in dense) > 80
+    assert all(same_event(a, b) for a, b in zip(dense, safe))
+    assert safe_samples < 0.7 * dense_samples
+
+
+@COMPILED
+def test_the_tests_catch_a_skip_past_an_event(monkeypatch):
+    # Safe lengths taken 30 times too long skip past events: the first events found
+    # after the dense start of a search differ from the dense search's, and the
+    # event-for-event comparison with the reference fails, on the compiled loop (1D)
+    # and on the compiled searches (2D).
+    problems, delta = search_problems()
+    dense, _ = first_events(problems, delta, 0.0)
+    broken, _ = first_events(problems, delta, 30.0)
+    late = [  # events after the first, dense, intervals of a search
+        i
+        for i, (problem, event) in enumerate(zip(problems, dense))
+        if event is not None and event[0] - problem[0] > exact_kernels.DENSE_FIRST * delta
+    ]
+    assert len(late) > 20
+    assert sum(not same_event(dense[i], broken[i]) for i in late) > len(late) // 2
+    monkeypatch.setattr(exact_fast, "SKIP_SCALE", 30.0)
+    for scene, state in long_searches():
+        fast = FastExactEngine(scene, state=state, log_events=True, compiled=True)
+        ref = reference_engine(scene, state=state)
+        fast.advance(30)
+        ref.advance(30)
+        assert first_disagreement(ref.lattices[0].log, fast.event_log(0)) is not None
+
+
+def long_searches():
+    """Mode states in 1D and 2D whose searches run past their dense start (few
+    events: 8 and 37 in 200 time units)."""
+    return [
+        next(mode_states(1, 24, "periodic", 12, 0.3, [0])),
+        next(mode_states(2, 9, "periodic", 5, 0.2, [1])),
+    ]
+
+
+@pytest.mark.parametrize("compiled", VARIANTS)
+def test_agrees_on_long_searches(compiled):
+    for scene, state in long_searches():
+        fast = FastExactEngine(scene, state=state, log_events=True, compiled=compiled)
+        ref = reference_engine(scene, state=state)
+        fast.advance(200)
+        ref.advance(200)
+        log_ref = ref.lattices[0].log
+        assert len(log_ref) > 5
+        assert first_disagreement(log_ref, fast.event_log(0)) is None
+
+
 # ---------------------------------------------------------------- the reference's tests
 @pytest.fixture
 def fast_as_exact(monkeypatch):
