@@ -80,10 +80,10 @@ METHODS: dict[str, Method] = {
             0,
             "semianalytical (the paper's): exact cluster normal modes between events "
             "found by root finding; energy to 1e-13; cost grows with the events: with "
-            "numba (taichi-slider[exact]) a compiled event loop, ~10x verlet per "
-            "realization through the transient and below it in the steady state (1D "
-            "4096, mu = 2, bench/exact_cost.py), numpy searches otherwise; dt is only "
-            "the recording unit",
+            "numba (taichi-slider[exact]) a compiled event loop, ~28x verlet (dt = "
+            "0.025) per realization through the transient and ~0.4x in the steady "
+            "state (1D 4096, mu = 2, bench/exact_cost.py), numpy searches otherwise; "
+            "dt is only the recording unit",
         ),
     )
 }
@@ -168,10 +168,12 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             "f64",
             {1: 0.025, 2: 0.025},
             1e-12,
-            400.0,
+            28.0,
             None,
             "the semianalytical solver: no time step (dt is the recording unit); "
-            "~400x the figure level per realization",
+            "per realization ~28x the figure level through the transient (random "
+            "start to T = 1000) and ~0.4x in the steady state (1D 4096, mu = 2, "
+            "bench/exact_cost.py)",
         ),
     )
 }
