@@ -24,6 +24,7 @@ scene, which loads the kernels from numba's cache); the exact solvers' construct
     python bench/exact_cost.py                        # both phases, 3 rounds
     python bench/exact_cost.py --phases steady --reference --steady-t 200
     python bench/exact_cost.py --quick                # 1024 blocks, short spans
+    python bench/exact_cost.py --dim 2 --size 64      # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
 
 Run it on a quiet machine: ratios on a loaded one are only rough.
@@ -48,7 +49,7 @@ from taichi_slider.solver import make_engine
 
 def md_scene(args, realizations):
     return ts.Scene(
-        dim=1,
+        dim=args.dim,
         size=args.size,
         bc="periodic",
         mu=args.mu,
@@ -125,7 +126,7 @@ def phase(args, name, md_start, exact_start, span):
                 "searches": counts.get("searches", 0),
                 # (samples taken + row samples) x modes: the searches' sampling work
                 "work": counts.get("work", 0),
-                "events_per_time_per_block": n_events / span / args.size,
+                "events_per_time_per_block": n_events / span / args.size**args.dim,
                 "seconds_per_event": seconds / max(n_events, 1),
             }
         )
@@ -134,7 +135,8 @@ def phase(args, name, md_start, exact_start, span):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", type=int, default=4096)
+    parser.add_argument("--dim", type=int, choices=(1, 2), default=1)
+    parser.add_argument("--size", type=int, default=4096, help="blocks (2D: per side)")
     parser.add_argument("--mu", type=float, default=2.0)
     parser.add_argument("--md-realizations", type=int, default=8)
     parser.add_argument("--steady-from", type=float, default=3000.0)
@@ -158,7 +160,7 @@ def main(argv=None):
     if "transient" in phases:
         rows += phase(args, "transient", None, None, args.transient_t)
     print(
-        f"1D {args.size} periodic, mu = {args.mu:g}; MD: verlet dt = 0.025, "
+        f"{args.dim}D {args.size} periodic, mu = {args.mu:g}; MD: verlet dt = 0.025, "
         f"{args.md_realizations} realizations (per realization); exact: 1 realization; "
         f"{args.rounds} interleaved rounds"
     )

@@ -131,7 +131,7 @@ def hybrid_row(mu, scene, t_from, t_end, until, progress) -> dict:
 
 def main():
     parser = figcommon.parser(__doc__)
-    parser.add_argument("--mu", type=float, nargs="+", help="the mu values (full mode)")
+    parser.add_argument("--mu", type=float, nargs="+", help="the mu values")
     parser.add_argument("--replot", help="redraw from this saved CSV, and run nothing")
     parser.add_argument(
         "--integrator",
@@ -158,7 +158,7 @@ def main():
         size, reps, mus, until = (
             256,
             4,
-            [2.0, 4.0, 8.0],
+            args.mu or [2.0, 4.0, 8.0],
             ts.UntilSteady(window=300, tolerance=0.03, t_cap=3000),
         )
     else:

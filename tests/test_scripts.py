@@ -74,3 +74,30 @@ def test_accuracy_bench_quick_derives_recommendations(tmp_path):
     from taichi_slider import Scene
 
     assert (Scene().integrator, Scene().dtype, Scene().dt) == ("verlet", "f64", 0.025)
+
+
+@pytest.mark.slow
+def test_fig3_hybrid_runs_verlet_then_the_exact_solver(tmp_path):
+    """--integrator exact --exact-from T: Verlet to T, the exact solver after; the
+    rows say so, the exact part keeps energy to rounding."""
+    import csv
+
+    pytest.importorskip("numba")
+    script = str(ROOT / "scripts" / "fig3_steady_vs_mu.py")
+    base = [sys.executable, script, "--quick", "--no-progress", "--out-dir", str(tmp_path)]
+    proc = subprocess.run(
+        base + ["--integrator", "exact", "--exact-from", "500", "--mu", "2"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with open(tmp_path / "fig3_steady_vs_mu.csv") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["integrator"] == "verlet to T = 500, then exact"
+    assert float(row["t_final"]) == 3000 and 0.3 < float(row["cs_f"]) < 0.7
+    assert abs(float(row["energy_change"])) < 1e-10
+    wrong = subprocess.run(base + ["--exact-from", "500"], capture_output=True, text=True)
+    assert (
+        wrong.returncode == 2 and "--exact-from: needs --integrator exact" in wrong.stderr
+    )
