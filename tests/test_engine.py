@@ -70,7 +70,9 @@ def banded_scene(dim, bc, integrator, dtype="f64", **kw):
     )
 
 
-@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize(
+    "integrator", ["verlet", pytest.param("rk4", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("bc", BOUNDARIES)
 @pytest.mark.parametrize("dim", [1, 2])
 def test_bands_match_numpy_oracle_step_for_step(ts, dim, bc, integrator):
