@@ -110,8 +110,11 @@ CANDIDATE_KINDS = 0b1111
 #: an event is caught).
 SKIP_SCALE = 1.0
 
-#: 2D mode cache: at most this many cluster patterns are kept (oldest dropped first).
+#: 2D mode cache: at most this many cluster patterns are kept (oldest dropped first),
+#: and at most this many bytes of keys and modes (a cluster of n blocks costs 16 n^2:
+#: without the second bound a 2D 64 x 64 steady state filled 16 GB in minutes).
 MODE_CACHE_SIZE = 4096
+MODE_CACHE_BYTES = 256 << 20
 
 
 class _FastCluster(_Cluster):
@@ -176,6 +179,7 @@ class _FastLattice(_ExactLattice):
             )
         self._out = np.zeros(5)
         self.mode_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self.mode_cache_bytes = 0
         self.log: list[tuple[float, str, int]] | None = [] if log_events else None
         n = nbr.shape[0]
         # Per block, from its cluster: equilibrium and amplitude bound (certificates).
@@ -228,9 +232,18 @@ class _FastLattice(_ExactLattice):
             w2, q = np.linalg.eigh(k)
             zero = w2 < 1e-12 * max(1.0, float(w2.max()))
             omega = np.where(zero, 0.0, np.sqrt(np.maximum(w2, 0.0)))
-            if len(self.mode_cache) >= MODE_CACHE_SIZE:
-                self.mode_cache.pop(next(iter(self.mode_cache)))
-            self.mode_cache[key] = hit = (q, omega)
+            hit = (q, omega)
+            size = len(key) + q.nbytes + omega.nbytes
+            if size <= MODE_CACHE_BYTES:  # larger ones are not kept at all
+                while self.mode_cache and (
+                    len(self.mode_cache) >= MODE_CACHE_SIZE
+                    or self.mode_cache_bytes + size > MODE_CACHE_BYTES
+                ):
+                    old_key = next(iter(self.mode_cache))
+                    old_q, old_w = self.mode_cache.pop(old_key)
+                    self.mode_cache_bytes -= len(old_key) + old_q.nbytes + old_w.nbytes
+                self.mode_cache[key] = hit
+                self.mode_cache_bytes += size
         return hit[0], hit[1], b
 
     def _make_cluster(self, idx, x, v, t0):

@@ -106,6 +106,22 @@ def test_1d_clusters_use_closed_form_modes_and_2d_reuse_cached_ones():
     assert 0 < len(lattice.mode_cache) < made  # patterns repeat: modes reused
 
 
+def test_2d_mode_cache_keeps_to_its_byte_budget_and_changes_no_event(monkeypatch):
+    from taichi_slider import exact_fast
+
+    scene = exact_scene(dim=2, size=8, bc="fixed", seed=2)
+    free = FastExactEngine(scene, log_events=True)
+    free.advance(10)
+    monkeypatch.setattr(exact_fast, "MODE_CACHE_BYTES", 200_000)
+    tight = FastExactEngine(scene, log_events=True)
+    tight.advance(10)
+    lattice = tight.lattices[0]
+    held = sum(len(k) + q.nbytes + w.nbytes for k, (q, w) in lattice.mode_cache.items())
+    assert held == lattice.mode_cache_bytes <= 200_000 and held > 0
+    assert len(lattice.mode_cache) < len(free.lattices[0].mode_cache)
+    assert tight.event_log(0) == free.event_log(0)
+
+
 # ---------------------------------------------------------------- agreement
 #: Solver variants: the numpy searches, and the compiled ones (1D: the whole loop).
 VARIANTS = [
