@@ -7,7 +7,7 @@ methods take and give numpy arrays of shape ``(R, N)`` or ``(R, L, L)``.
 
 One time step is a sequence of *passes*; each pass visits every block once and
 reads its neighbours only in fields that the pass does not write, so a pass may run
-over the blocks in any order or in parallel (see ``integrators.py``).  Two stepping
+over the blocks in any order or in parallel (see ``integrators.py``).  Three stepping
 strategies run the same passes:
 
 ``"ensemble"``
