@@ -227,9 +227,9 @@ class Engine:
         self.v = field(self.dtype)
         self.force = field(self.dtype)
         self.shift = field(self.dtype)
-        # Flags in the state's float type: comparisons and selects then stay in the
-        # same SIMD registers as the numbers (an i8 flag costs conversions).
-        self.flag_dtype = self.dtype
+        # Flags in one byte: stuck, slipping, sticking. Measured 8-13% faster than
+        # flags in the state's float type (docs/BENCHMARKS.md, issue 16).
+        self.flag_dtype = ti.i8
         self.flag = field(self.flag_dtype)
         if scene.integrator == "rk4":
             # Stage buffers: two for stage positions (ping-pong), one for the stage
@@ -276,7 +276,7 @@ class Engine:
         np_dtype = np.float32 if self.dtype == ti.f32 else np.float64
         self.x.from_numpy(self._to_fields(state.x.astype(np_dtype)))
         self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
-        flags = np.where(state.slipping, SLIPPING, STUCK).astype(np_dtype)
+        flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
         self.flag.from_numpy(self._to_fields(flags))
         self.steps_done = 0
         self.time = float(time)
@@ -326,7 +326,7 @@ class Engine:
                     f"checkpoint field {name!r} has shape {value.shape}, "
                     f"expected {expected}"
                 )
-            np_dtype = np.float32 if field.dtype == ti.f32 else np.float64
+            np_dtype = {ti.f32: np.float32, ti.i8: np.int8}.get(field.dtype, np.float64)
             field.from_numpy(self._to_fields(value.astype(np_dtype)))
         self.time = float(data["time"])
         self.steps_done = int(data["steps_done"])
