@@ -594,6 +594,17 @@ class Engine:
                     self._run_line(p, g, (n - (p - 1) + q) % n, sp)
 
     @ti.func
+    def _step_params_of(self, dt_arg, t_now):
+        """The step's parameters (``integrators.step_params``) from the f64 step
+        ``dt_arg`` and ``t_now``, the time at the step's start."""
+        return self.step_params(
+            dt=ti.cast(dt_arg, self.dtype),
+            half_dt=ti.cast(dt_arg * 0.5, self.dtype),
+            sixth_dt=ti.cast(dt_arg / 6.0, self.dtype),
+            t_now=t_now,
+        )
+
+    @ti.func
     def _band_edges(self, b):
         """First and one-past-last line of band ``b`` (the bands share the lines out
         evenly, in order)."""
@@ -606,12 +617,7 @@ class Engine:
         Pass p runs on the lines of its band whose neighbours pass p - 1 has done in
         this band: lines ``lo + p .. hi - p - 1`` next to cuts (a lattice edge, not
         a cut, holds nothing back).  The rest is ``_band_seams``'s."""
-        sp = self.step_params(
-            dt=ti.cast(dt_arg, self.dtype),
-            half_dt=ti.cast(dt_arg * 0.5, self.dtype),
-            sixth_dt=ti.cast(dt_arg / 6.0, self.dtype),
-            t_now=t_now,
-        )
+        sp = self._step_params_of(dt_arg, t_now)
         k = ti.static(len(self.passes))
         for t in range(self.groups * self.n_bands * SPREAD):
             if t % SPREAD != 0:
@@ -634,12 +640,7 @@ class Engine:
     def _band_seams(self, dt_arg: ti.f64, t_now: ti.f64):
         """The rest of the step, at every cut: pass p on the 2 p lines around it,
         pass after pass (pass p - 1 has then done their neighbours)."""
-        sp = self.step_params(
-            dt=ti.cast(dt_arg, self.dtype),
-            half_dt=ti.cast(dt_arg * 0.5, self.dtype),
-            sixth_dt=ti.cast(dt_arg / 6.0, self.dtype),
-            t_now=t_now,
-        )
+        sp = self._step_params_of(dt_arg, t_now)
         k = ti.static(len(self.passes))
         n = ti.static(self.n_lines)
         first = ti.static(0 if self.bc == "periodic" else 1)
@@ -660,11 +661,8 @@ class Engine:
         dt_arg: ti.f64,
         t_now: ti.f64,
     ):
-        dt = ti.cast(dt_arg, self.dtype)
-        half_dt = ti.cast(dt_arg * 0.5, self.dtype)
-        sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
-            sp = self.step_params(dt=dt, half_dt=half_dt, sixth_dt=sixth_dt, t_now=t_now)
+            sp = self._step_params_of(dt_arg, t_now)
             self._run_pass(p, I, sp)
 
     @ti.kernel
