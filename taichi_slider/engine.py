@@ -92,6 +92,21 @@ def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
     return min(vector, 1 << (share - 1).bit_length())
 
 
+class Interior:
+    """The engine as seen from blocks that are not at an edge along ``axes`` (lattice
+    axes, 1 or 2): the same fields and structure, but their neighbours' indices
+    along those axes need no wrap and no test of the edge.  Handed to the per-block
+    functions (``integrators``) in place of the engine, for the inner lines of a
+    sweep; the code is the same, less the edge handling."""
+
+    def __init__(self, engine: "Engine", axes: tuple[int, ...]):
+        self._engine = engine
+        self.interior_axes = axes
+
+    def __getattr__(self, name):
+        return getattr(self._engine, name)
+
+
 @ti.data_oriented
 class Engine:
     """An ensemble of lattices in Taichi fields, advanced by one integrator.
@@ -161,13 +176,14 @@ class Engine:
         self.passes = integrators.PASSES[scene.integrator]
         # The single-sweep order needs room for the lag of every pass and for the
         # seam of a periodic lattice; tiny lattices run pass after pass.
-        # A "line" is the unit of the sweep: a row in 2D, a tile of blocks in 1D.
+        # A "line" is the unit of the sweep: a row in 2D, a tile of blocks in 1D
+        # (8 measured best: against 32, 1D f64 +10%; docs/BENCHMARKS.md).
         self.line_length = (
             scene.size
             if scene.dim == 2
             else next(
                 t
-                for t in (32, 16, 8, 4, 2, 1)
+                for t in (8, 4, 2, 1)
                 if (scene.size % t == 0 and scene.size // t >= 2 * len(self.passes) + 2)
                 or t == 1
             )
@@ -212,6 +228,9 @@ class Engine:
         self.bc = scene.bc
         self.realizations = scene.realizations
         self.lattice_shape = scene.lattice_shape
+        self.interior_axes: tuple[int, ...] = ()  # every block may be at an edge
+        # The view for the inner lines of a 1D sweep (no block at an edge).
+        self._inner_1 = Interior(self, (1,))
 
         # Fields are (groups, *lattice); with lanes > 1 each element is a vector of
         # the group's realizations.
@@ -260,6 +279,15 @@ class Engine:
             self.direction = field(self.dtype)
         # Per line (block in 1D, row in 2D): did a block of it stick in this step?
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
+        # The line strategies keep the shifts of a line that did not stick at zero
+        # and write shifts only where a block sticks (and clear a line that stuck
+        # in the step before): one store per block less in the rules pass.  With
+        # friction every turning block has a shift; the naive rule has none.
+        self.lazy_shift = (
+            self.stepping in ("ensemble", "bands")
+            and not self.has_friction
+            and scene.stick_rule != "naive"
+        )
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
 
@@ -328,6 +356,7 @@ class Engine:
                 )
             np_dtype = {ti.f32: np.float32, ti.i8: np.int8}.get(field.dtype, np.float64)
             field.from_numpy(self._to_fields(value.astype(np_dtype)))
+        self.shift.fill(0)  # lazy_shift: no line carries a shift into the step
         self.time = float(data["time"])
         self.steps_done = int(data["steps_done"])
         self._set_plate_time()
@@ -503,13 +532,15 @@ class Engine:
 
     @ti.kernel
     def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, t_start: ti.f64):
-        dt = ti.cast(dt_arg, self.dtype)
-        half_dt = ti.cast(dt_arg * 0.5, self.dtype)
-        sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
         for t in range(self.groups * SPREAD):
             if t % SPREAD != 0:
                 continue
             g = t // SPREAD
+            # The step's numbers made here, in the task, not before the loop: there
+            # they would live in the runtime's memory and be reloaded per block.
+            dt = ti.cast(dt_arg, self.dtype)
+            half_dt = ti.cast(dt_arg * 0.5, self.dtype)
+            sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
             for step in range(n_steps):
                 sp = self.step_params(  # t_now: the step's start (f64)
                     dt=dt, half_dt=half_dt, sixth_dt=sixth_dt, t_now=t_start + step * dt_arg
@@ -544,29 +575,59 @@ class Engine:
             if need:
                 self._run_line_blocks(p, g, j, sp)
         elif ti.static(self.passes[p] == "rules"):
+            if ti.static(self.lazy_shift):
+                if self.line_sticks[g, j]:
+                    self._clear_line_shift(g, j)
             self.line_sticks[g, j] = self._run_line_blocks(p, g, j, sp)
         else:
             self._run_line_blocks(p, g, j, sp)
 
     @ti.func
     def _run_line_blocks(self, p: ti.template(), g, j, sp):
-        """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking."""
+        """Pass ``p`` on every block of line ``j``; returns 1 if one of them is sticking.
+
+        In 1D the lines inside the lattice run the pass without the edge handling
+        (:class:`Interior`): 7-18% faster.  In 2D the wrap of a row's neighbours is
+        the same for the whole row (the compiler hoists it), and cutting the rows to
+        spare the columns' wrap measured slower (docs/BENCHMARKS.md)."""
         sticking = 0
         if ti.static(self.dim == 1):
-            for c in range(self.line_length):
-                I = ti.Vector([g, j * self.line_length + c])
-                self._run_pass(p, I, sp)
-                sticking = sticking | integrators.any_equal(
-                    self.flag, I, integrators.STICKING
-                )
+            n, length = ti.static(self.n_lines, self.line_length)
+            if 0 < j and j < n - 1:
+                sticking = self._run_blocks(p, self._inner_1, g, j, 0, length, sp)
+            else:
+                sticking = self._run_blocks(p, self, g, j, 0, length, sp)
         else:
-            for c in range(self.size):
-                I = ti.Vector([g, j, c])
-                self._run_pass(p, I, sp)
-                sticking = sticking | integrators.any_equal(
-                    self.flag, I, integrators.STICKING
-                )
+            sticking = self._run_blocks(p, self, g, j, 0, self.size, sp)
         return sticking
+
+    @ti.func
+    def _line_block(self, g, j, c):
+        """Index of block ``c`` of line ``j`` of group ``g``."""
+        if ti.static(self.dim == 1):
+            return ti.Vector([g, j * self.line_length + c])
+        else:
+            return ti.Vector([g, j, c])
+
+    @ti.func
+    def _run_blocks(self, p: ti.template(), view: ti.template(), g, j, lo, hi, sp):
+        """Pass ``p`` on blocks ``lo .. hi - 1`` of line ``j`` of group ``g``, with the
+        engine seen as ``view`` (itself or an :class:`Interior`); returns 1 if one of
+        them is sticking."""
+        sticking = 0
+        for c in range(lo, hi):
+            I = self._line_block(g, j, c)
+            integrators.run_pass(view, p, I, sp)
+            sticking = sticking | integrators.any_equal(self.flag, I, integrators.STICKING)
+        return sticking
+
+    @ti.func
+    def _clear_line_shift(self, g, j):
+        """Zero the shifts of line ``j`` of group ``g`` (it stuck in the step before;
+        with ``lazy_shift`` the rules pass writes only the shifts of sticking
+        blocks)."""
+        for c in range(self.line_length):
+            self.shift[self._line_block(g, j, c)] = ti.cast(0, self.dtype)
 
     @ti.func
     def _pipelined_step(self, g, sp):
@@ -617,11 +678,11 @@ class Engine:
         Pass p runs on the lines of its band whose neighbours pass p - 1 has done in
         this band: lines ``lo + p .. hi - p - 1`` next to cuts (a lattice edge, not
         a cut, holds nothing back).  The rest is ``_band_seams``'s."""
-        sp = self._step_params_of(dt_arg, t_now)
         k = ti.static(len(self.passes))
         for t in range(self.groups * self.n_bands * SPREAD):
             if t % SPREAD != 0:
                 continue
+            sp = self._step_params_of(dt_arg, t_now)  # in the task (_advance_ensemble)
             g = t // SPREAD // self.n_bands
             b = t // SPREAD % self.n_bands
             lo, hi = self._band_edges(b)
@@ -640,13 +701,13 @@ class Engine:
     def _band_seams(self, dt_arg: ti.f64, t_now: ti.f64):
         """The rest of the step, at every cut: pass p on the 2 p lines around it,
         pass after pass (pass p - 1 has then done their neighbours)."""
-        sp = self._step_params_of(dt_arg, t_now)
         k = ti.static(len(self.passes))
         n = ti.static(self.n_lines)
         first = ti.static(0 if self.bc == "periodic" else 1)
         for t in range(self.groups * self.n_cuts * SPREAD):
             if t % SPREAD != 0:
                 continue
+            sp = self._step_params_of(dt_arg, t_now)  # in the task (_advance_ensemble)
             g = t // SPREAD // self.n_cuts
             cut, _ = self._band_edges(t // SPREAD % self.n_cuts + first)
             for p in ti.static(range(1, k)):

@@ -36,10 +36,12 @@ PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
 @ti.func
 def neighbour(eng: ti.template(), I, d: ti.template(), step: ti.template()):
     """Index of the neighbour of block ``I`` one ``step`` (+-1) along lattice axis
-    ``d`` (1 or 2); wrapped for a periodic lattice, possibly outside otherwise."""
+    ``d`` (1 or 2); wrapped for a periodic lattice, possibly outside otherwise.
+    Along ``eng.interior_axes`` (an :class:`~taichi_slider.engine.Interior` view of
+    the engine) the block is known not to be at an edge: no wrap."""
     J = I
     J[d] = I[d] + step
-    if ti.static(eng.bc == "periodic"):
+    if ti.static(eng.bc == "periodic" and d not in eng.interior_axes):
         if ti.static(step < 0):
             if J[d] < 0:
                 J[d] = eng.size - 1
@@ -58,13 +60,14 @@ def inside(eng: ti.template(), J, d: ti.template()):
 def spring_sum(eng: ti.template(), a: ti.template(), I):
     """``sum over neighbours j of (a_j - a_i)``: the force (eqs. 7, 25) when ``a`` is
     the displacement field.  Beyond a fixed edge ``a_j = 0``; beyond a free edge there
-    is no spring.  Summed axis by axis, lower neighbour first (as ``lattice.force``)."""
+    is no spring.  Summed axis by axis, lower neighbour first (as ``lattice.force``).
+    Along ``eng.interior_axes`` both neighbours are known to be inside: no test."""
     ai = a[I]
     total = ai * 0
     for d in ti.static(range(1, eng.dim + 1)):
         for step in ti.static((-1, 1)):
             J = neighbour(eng, I, d, step)
-            if ti.static(eng.bc == "periodic"):
+            if ti.static(eng.bc == "periodic" or d in eng.interior_axes):
                 total = total + (a[J] - ai)
             else:
                 if inside(eng, J, d):
@@ -244,7 +247,7 @@ def stick_slip(eng: ti.template(), I, x0, v0, x1, v1, f0, f1, sp):
     elif any_equal(eng.flag, I, STICKING):
         s = ti.select(sticks, v0 / ti.select(sticks, v0 - v1, zero + 1), zero)
         eng.shift[I] = ti.select(sticks, hermite(s, x0, v0, x1, v1, sp.dt) - x1, zero)
-    else:
+    elif ti.static(not eng.lazy_shift):
         eng.shift[I] = zero
     if ti.static(eng.has_plate):
         x_end = ti.cast(x1 + eng.shift[I], ti.f64)

@@ -5,6 +5,16 @@ Run once on the engine *before* a change that must leave plain scenes untouched
 the engine's results with these fingerprints bit for bit.
 
     python tests/golden_plain.py
+
+Re-recorded (2026-12-14, Intel Xeon; the first record was made on an AMD EPYC) after
+three changes of the line sweep's code (issue 16: shifts written only where a block
+sticks, the step's numbers kept in registers, 1D inner lines without the edge
+handling).  They change no formula, but with fast-math LLVM may round a
+reassociated sum differently in differently shaped code: in the f32 RK4 case one
+block's x differed by 1 ulp at step 3 (the old and the new engine each differ from
+the numpy oracle by 1 ulp in 26 and 27 blocks there), which the chaotic dynamics grow
+to 2.5e-5 of ``x_sum`` by step 400; the f64 RK4 case moved by 3e-15.  The other two
+cases kept their fingerprints bit for bit.
 """
 
 import hashlib

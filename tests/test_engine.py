@@ -63,10 +63,11 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
 
 
 def banded_scene(dim, bc, integrator, dtype="f64", **kw):
-    """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4)."""
+    """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4), and
+    no more (a 1D line is a tile of 8 blocks)."""
     lines = 3 * (2 * (6 if integrator == "rk4" else 3) + 2)
     return small_scene(dim, bc, integrator, dtype, **kw).replace(
-        size=32 * lines if dim == 1 else lines, realizations=3
+        size=8 * lines if dim == 1 else lines, realizations=3
     )
 
 
