@@ -62,6 +62,16 @@ def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path
     assert changed > 0, "the run exercised no stick or slip event"
 
 
+@pytest.mark.parametrize("path", ["sweep", "lattice"])
+@pytest.mark.parametrize("dim", [1, 2])
+def test_periodic_lattice_of_a_power_of_two_matches_the_oracle(ts, dim, path):
+    # Its wrap is an AND of the index (integrators.neighbour), not compare-and-select.
+    scene = small_scene(dim, "periodic", "verlet").replace(size=32 if dim == 1 else 16)
+    engine = ts.Engine(scene, **PATHS[path])
+    ref = ReferenceEngine(scene)
+    assert step_with_oracle(engine, ref, rounds=4, steps=50, atol=1e-11) > 0
+
+
 def banded_scene(dim, bc, integrator, dtype="f64", **kw):
     """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4), and
     no more (a 1D line is a tile of 8 blocks)."""
