@@ -293,12 +293,29 @@ def main(argv=None):
     parser.add_argument(
         "--cache", default="out/bench", help="--tuned: folder of the steady states"
     )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU threads of Taichi and numba (default: all); --threads 1 takes the "
+        "balance of groups over threads out of --tuned's ratios",
+    )
     args = parser.parse_args(argv)
+    if args.threads is not None and args.threads < 1:
+        parser.error(f"--threads {args.threads}: must be at least 1")
     if args.tuned and args.quick:
         args.rounds, args.seconds = 1, 0.2
     elif args.quick:
         args.repeats, args.seconds = 1, 0.5
-    arch = ts.init(args.arch)
+    threads = {} if args.threads is None else {"cpu_max_num_threads": args.threads}
+    arch = ts.init(args.arch, **threads)
+    if args.threads is not None:
+        try:
+            import numba
+
+            numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+        except ImportError:
+            pass
     if args.tuned:
         tuned_main(args, arch)
         return
