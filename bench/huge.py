@@ -8,15 +8,26 @@ cut into one band per thread, all realizations in the lanes of one group) and th
 strategies it replaced, ``ensemble`` (one group of realizations per thread: 2 lanes)
 and ``lattice`` (a launch per pass).  The machine's limit is measured in the same
 run, before and after the rounds: the bandwidth of a copy far larger than the caches
-(numpy's or a Taichi kernel's, the larger; read + write counted), divided by the
+(numpy's, a Taichi kernel's, numba's parallel loop's) or of a kernel updating such an
+array in place (Taichi, numba), the largest (read + write counted; numba's
+parallel copy was the largest on the development machine), divided by the
 bytes a block-update must move at least when the state streams through memory once
 per step: x, v, force and flag, each read and written, 64 bytes in f64, 32 in f32
 (``bench/throughput.py``'s definition).  The table gives the median and the spread
 (min - max) over the rounds of the rate (M block-updates/s) and of its fraction of
 that limit.
 
-``--giant`` also runs 1D 2^24 and 2D 4096 x 4096 (4 realizations, Verlet, f64, the
-default stepping) once each and reports their speed and the process's peak memory.
+A lattice whose state fits in the last-level cache is not bound by the memory: on a
+machine with a large L3 (480 MiB on the development machine of 2026-12-14) the 2^20
+lattices are such, and they run faster than that limit.  So each scene is also given
+against a copy of its own size (the engine's per-block fields, x, v, force, flag and
+shift, copied from one half of that many bytes to the other), measured after its
+rounds: the limit of a state in whatever cache holds it.
+
+``--giant`` also runs 1D 2^24 and 2D 4096 x 4096 (4 realizations, f64, Verlet and
+RK4, the default stepping; their state is larger than the caches) once each and
+reports their speed, its fraction of the memory's limit and the process's peak
+memory.
 
     python bench/huge.py                       # everything, about 10 minutes here
     python bench/huge.py --quick               # 2^16 blocks, one round, seconds
@@ -97,6 +108,8 @@ def measure_scene(name, lattice, dtype, integrator, args, bandwidth):
         {s: (lambda e=e: rate_of(e, steps)) for s, e in engines.items()}, args.rounds
     )
     limit = limit_rate(bandwidth, dtype)
+    same_size = max(copy_bandwidth(n=state_bytes(engines["bands"]) // 16).values())
+    same_limit = same_size / BYTES_PER_UPDATE[dtype]
     rows = []
     for stepping, values in rates.items():
         engine = engines[stepping]
@@ -114,53 +127,73 @@ def measure_scene(name, lattice, dtype, integrator, args, bandwidth):
                 fraction=statistics.median(values) / limit,
                 fraction_min=min(values) / limit,
                 fraction_max=max(values) / limit,
+                same_size_copy=same_size,
+                fraction_same_size=statistics.median(values) / same_limit,
             )
         )
     del engines
     return rows
 
 
-def giant_rows(args):
+def state_bytes(engine: Engine) -> int:
+    """Bytes of the engine's per-block fields of the state: x, v, force, flag, shift."""
+    per_block = 4 * (4 if engine.scene.dtype == "f32" else 8) + 1
+    return engine.scene.n_blocks * engine.groups * engine.lanes * per_block
+
+
+def giant_rows(args, bandwidth):
     rows = []
     for name, lattice in GIANT.items():
-        scene = scene_of(lattice, "f64", "verlet")
-        with Stopwatch() as setup:
-            engine = Engine(scene)
-            engine.compile()
-        engine.advance(1)
-        rate = rate_of(engine, args.giant_steps)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (KiB in)
-        rows.append(
-            dict(
-                scene=name,
-                stepping=engine.stepping,
-                lanes=engine.lanes,
-                bands=engine.n_bands,
-                setup_seconds=setup.seconds,
-                steps=args.giant_steps,
-                rate=rate,
-                peak_rss_gib=peak,
-            )
-        )
-        print(
-            f"{name}: {engine.stepping}, {engine.lanes} lanes, {engine.n_bands} bands: "
-            f"{rate / 1e6:.0f} M/s over {args.giant_steps} steps; set-up "
-            f"{setup.seconds:.1f} s; peak memory of the process {peak:.1f} GiB",
-            flush=True,
-        )
-        del engine
+        for integrator in args.integrators.split(","):
+            rows.append(giant_row(name, lattice, integrator, args, bandwidth))
     return rows
+
+
+def giant_row(name, lattice, integrator, args, bandwidth):
+    """One giant lattice (f64): set-up time, speed, fraction of the memory's limit."""
+    scene = scene_of(lattice, "f64", integrator)
+    with Stopwatch() as setup:
+        engine = Engine(scene)
+        engine.compile()
+    engine.advance(1)
+    rate = rate_of(engine, args.giant_steps)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (KiB in)
+    row = dict(
+        scene=name,
+        integrator=integrator,
+        stepping=engine.stepping,
+        lanes=engine.lanes,
+        bands=engine.n_bands,
+        setup_seconds=setup.seconds,
+        steps=args.giant_steps,
+        rate=rate,
+        fraction=rate / limit_rate(bandwidth, "f64"),
+        peak_rss_gib=peak,
+    )
+    print(
+        f"{name} {integrator}: {engine.stepping}, {engine.lanes} lanes, "
+        f"{engine.n_bands} bands: {rate / 1e6:.0f} M/s over {args.giant_steps} steps "
+        f"({row['fraction']:.2f} of the memory's limit); set-up {setup.seconds:.1f} s; "
+        f"peak memory of the process {peak:.1f} GiB",
+        flush=True,
+    )
+    del engine
+    return row
 
 
 def print_table(rows, bandwidth):
     print(
         f"\ncopy bandwidth (read + write): numpy {bandwidth['numpy_copy'] / 1e9:.1f} GB/s, "
-        f"Taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s (median of before and after)\n"
+        f"Taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s, numba (parallel) "
+        f"{bandwidth.get('numba_copy', 0) / 1e9:.1f} GB/s; in-place update: Taichi "
+        f"{bandwidth['taichi_update'] / 1e9:.1f} GB/s, numba "
+        f"{bandwidth.get('numba_update', 0) / 1e9:.1f} GB/s (median of before and after)\n"
     )
     print(
-        "| scene | dtype | integrator | stepping | M/s, median (spread) | of bandwidth limit |"
+        "| scene | dtype | integrator | stepping | M/s, median (spread) "
+        "| of the memory's limit | same-size copy GB/s | of its limit |"
     )
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         layout = f"{r['stepping']}, {r['lanes']} lanes" + (
             f", {r['bands']} bands" if r["stepping"] == "bands" else ""
@@ -169,7 +202,8 @@ def print_table(rows, bandwidth):
             f"| {r['scene']} | {r['dtype']} | {r['integrator']} | {layout} | "
             f"{r['median'] / 1e6:.0f} ({min(r['rates']) / 1e6:.0f}-"
             f"{max(r['rates']) / 1e6:.0f}) | {r['fraction']:.2f} "
-            f"({r['fraction_min']:.2f}-{r['fraction_max']:.2f}) |"
+            f"({r['fraction_min']:.2f}-{r['fraction_max']:.2f}) | "
+            f"{r['same_size_copy'] / 1e9:.1f} | {r['fraction_same_size']:.2f} |"
         )
 
 
@@ -208,7 +242,7 @@ def main(argv=None):
         r["fraction"] = r["median"] / lim
         r["fraction_min"], r["fraction_max"] = min(r["rates"]) / lim, max(r["rates"]) / lim
     print_table(rows, bandwidth)
-    giant = giant_rows(args) if args.giant else []
+    giant = giant_rows(args, bandwidth) if args.giant else []
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(

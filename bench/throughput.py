@@ -77,11 +77,14 @@ def best_rate(step, updates_per_step, seconds, repeats):
     return best
 
 
-def copy_bandwidth(repeats=5):
-    """Bytes/s of a large copy (read + write counted): numpy and a Taichi kernel."""
+def copy_bandwidth(repeats=5, n=1 << 26):
+    """Bytes/s of a copy of ``n`` f64 (read + write counted): numpy and a Taichi
+    kernel, and a Taichi kernel updating one array in place (a copy's writes also
+    read their lines first, which an in-place update does not; a step updates its
+    state in place).  The default, 512 MiB per array, is far larger than the caches:
+    the memory's bandwidth."""
     import taichi as ti
 
-    n = 1 << 26  # 512 MiB per f64 array
     a = np.ones(n)
     b = np.empty_like(a)
     numpy_best = 0.0
@@ -90,8 +93,12 @@ def copy_bandwidth(repeats=5):
             np.copyto(b, a)
         numpy_best = max(numpy_best, 2 * a.nbytes / watch.seconds)
     del a, b
-    src = ti.field(ti.f64, n)
-    dst = ti.field(ti.f64, n)
+    # Its own SNode tree, destroyed at the end: the memory goes back.
+    builder = ti.FieldsBuilder()
+    src = ti.field(ti.f64)
+    dst = ti.field(ti.f64)
+    builder.dense(ti.i, n).place(src, dst)
+    tree = builder.finalize()
 
     @ti.kernel
     def fill():
@@ -103,6 +110,11 @@ def copy_bandwidth(repeats=5):
         for i in src:
             dst[i] = src[i]
 
+    @ti.kernel
+    def update():  # in place, as a step updates its state: no write-allocate reads
+        for i in src:
+            src[i] = src[i] * 0.5
+
     fill()
     copy()
     ti.sync()
@@ -112,7 +124,54 @@ def copy_bandwidth(repeats=5):
             copy()
             ti.sync()
         taichi_best = max(taichi_best, 2 * 8 * n / watch.seconds)
-    return {"numpy_copy": numpy_best, "taichi_copy": taichi_best}
+    update_best = 0.0
+    for _ in range(repeats):
+        with Stopwatch() as watch:
+            update()
+            ti.sync()
+        update_best = max(update_best, 2 * 8 * n / watch.seconds)
+    tree.destroy()
+    found = {
+        "numpy_copy": numpy_best,
+        "taichi_copy": taichi_best,
+        "taichi_update": update_best,
+    }
+    return found | numba_bandwidth(repeats, n)
+
+
+def numba_bandwidth(repeats, n):
+    """Bytes/s of numba's parallel (every thread) copy and in-place update of ``n``
+    f64, read + write counted; {} without numba.  On the development machine these
+    are the fastest: numpy's copy runs on one thread, and Taichi's loops over a
+    field reach less."""
+    try:
+        import numba
+    except ImportError:
+        return {}
+
+    @numba.njit(parallel=True)
+    def copy(a, b):
+        for i in numba.prange(a.size):
+            b[i] = a[i]
+
+    @numba.njit(parallel=True)
+    def update(a):
+        for i in numba.prange(a.size):
+            a[i] = a[i] * 0.5
+
+    a = np.ones(n)
+    b = np.empty_like(a)
+    copy(a, b)
+    update(a)
+    best = {"numba_copy": 0.0, "numba_update": 0.0}
+    for _ in range(repeats):
+        with Stopwatch() as watch:
+            copy(a, b)
+        best["numba_copy"] = max(best["numba_copy"], 2 * a.nbytes / watch.seconds)
+        with Stopwatch() as watch:
+            update(a)
+        best["numba_update"] = max(best["numba_update"], 2 * a.nbytes / watch.seconds)
+    return best
 
 
 TUNED_SCENES = {
@@ -338,7 +397,10 @@ def main(argv=None):
     print(f"# {info}")
     print(
         f"# copy bandwidth: numpy {bandwidth['numpy_copy'] / 1e9:.1f} GB/s, "
-        f"taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s (read + write)"
+        f"taichi {bandwidth['taichi_copy'] / 1e9:.1f} GB/s, in-place update "
+        f"{bandwidth['taichi_update'] / 1e9:.1f} GB/s, numba (parallel) "
+        f"{bandwidth.get('numba_copy', 0) / 1e9:.1f} and "
+        f"{bandwidth.get('numba_update', 0) / 1e9:.1f} GB/s (read + write)"
     )
     print(
         "| scene | dtype | integrator | stepping | Taichi M/s | numpy M/s | numba M/s "

@@ -168,3 +168,42 @@ def test_throughput_tuned_quick(tmp_path):
         assert r["ratio_min"] <= r["ratio_median"] <= r["ratio_max"]
         assert all(len(r["rates"][k]) == 1 for k in ("engine", "tuned", "plain"))
     assert list((tmp_path / "cache").glob("steady_1d_512_r9_f64_*.npz"))
+
+
+@pytest.mark.slow
+def test_huge_quick(tmp_path):
+    """bench/huge.py --quick runs and writes its rows: every stepping strategy per
+    scene, the bandwidths it divides by (numba's parallel ones included), and each
+    scene's same-size copy."""
+    import json
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "huge.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(root / "bench" / "huge.py"),
+            "--quick",
+            "--dtypes",
+            "f64",
+            "--integrators",
+            "verlet",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads(out.read_text())
+    assert {"numpy_copy", "taichi_copy", "taichi_update", "numba_copy"} <= set(
+        data["bandwidth"]["used"]
+    )
+    limit = max(data["bandwidth"]["used"].values()) / 64
+    rows = data["rows"]
+    assert {r["stepping"] for r in rows} == {"bands", "ensemble", "lattice"}
+    for r in rows:
+        assert r["fraction"] == pytest.approx(r["median"] / limit)
+        assert r["same_size_copy"] > 0 and r["fraction_same_size"] > 0
