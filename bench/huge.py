@@ -22,7 +22,9 @@ machine with a large L3 (480 MiB on the development machine of 2026-12-14) the 2
 lattices are such, and they run faster than that limit.  So each scene is also given
 against a copy of its own size (the engine's per-block fields, x, v, force, flag and
 shift, copied from one half of that many bytes to the other), measured after its
-rounds: the limit of a state in whatever cache holds it.
+rounds: the limit of a state in whatever cache holds it (the best of the copies and
+in-place updates at that size; on the quick scenes' small copies a launch's overhead
+weighs, so their fraction of it reads high).
 
 ``--giant`` also runs 1D 2^24 and 2D 4096 x 4096 (4 realizations, f64, Verlet and
 RK4, the default stepping; their state is larger than the caches) once each and

@@ -139,26 +139,40 @@ def copy_bandwidth(repeats=5, n=1 << 26):
     return found | numba_bandwidth(repeats, n)
 
 
+_STREAM_KERNELS: list = []
+
+
+def _numba_stream_kernels():
+    """numba's parallel copy and in-place update (compiled once), or None."""
+    if not _STREAM_KERNELS:
+        try:
+            import numba
+        except ImportError:
+            return None
+
+        @numba.njit(parallel=True)
+        def copy(a, b):
+            for i in numba.prange(a.size):
+                b[i] = a[i]
+
+        @numba.njit(parallel=True)
+        def update(a):
+            for i in numba.prange(a.size):
+                a[i] = a[i] * 0.5
+
+        _STREAM_KERNELS.extend((copy, update))
+    return tuple(_STREAM_KERNELS)
+
+
 def numba_bandwidth(repeats, n):
     """Bytes/s of numba's parallel (every thread) copy and in-place update of ``n``
     f64, read + write counted; {} without numba.  On the development machine these
     are the fastest: numpy's copy runs on one thread, and Taichi's loops over a
     field reach less."""
-    try:
-        import numba
-    except ImportError:
+    kernels = _numba_stream_kernels()
+    if kernels is None:
         return {}
-
-    @numba.njit(parallel=True)
-    def copy(a, b):
-        for i in numba.prange(a.size):
-            b[i] = a[i]
-
-    @numba.njit(parallel=True)
-    def update(a):
-        for i in numba.prange(a.size):
-            a[i] = a[i] * 0.5
-
+    copy, update = kernels
     a = np.ones(n)
     b = np.empty_like(a)
     copy(a, b)

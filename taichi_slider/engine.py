@@ -56,6 +56,9 @@ BANDS_FROM = 1 << 16
 #: of which every SPREAD-th does the work of one group: the groups spread over the
 #: threads while every other loop keeps Taichi's (vectorising) default.
 SPREAD = 512
+#: Blocks in a line (tile) of a 1D sweep: 8 measured best on the development
+#: machine (against 32: 1D f64 +10%; docs/BENCHMARKS.md).
+LINE_BLOCKS = 8
 
 
 def choose_strategy(scene: Scene, arch: str) -> str:
@@ -93,17 +96,21 @@ def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
 
 
 class Interior:
-    """The engine as seen from blocks that are not at an edge along ``axes`` (lattice
-    axes, 1 or 2): the same fields and structure, but their neighbours' indices
-    along those axes need no wrap and no test of the edge.  Handed to the per-block
-    functions (``integrators``) in place of the engine, for the inner lines of a
-    sweep; the code is the same, less the edge handling."""
+    """The engine as seen from blocks that are not at an edge along the lattice axes
+    ``axes``: the same fields and structure, but their neighbours' indices along
+    those axes need no wrap and no test of the edge.  Handed to the per-block
+    functions (``integrators``) in place of the engine; the code is the same, less
+    the edge handling.  Used for the inner lines of a 1D sweep (``axes = (1,)``)."""
+
+    __slots__ = ("_engine", "interior_axes")
 
     def __init__(self, engine: "Engine", axes: tuple[int, ...]):
         self._engine = engine
         self.interior_axes = axes
 
     def __getattr__(self, name):
+        if name in Interior.__slots__:  # not set (a copy being made): no recursion
+            raise AttributeError(name)
         return getattr(self._engine, name)
 
 
@@ -176,14 +183,14 @@ class Engine:
         self.passes = integrators.PASSES[scene.integrator]
         # The single-sweep order needs room for the lag of every pass and for the
         # seam of a periodic lattice; tiny lattices run pass after pass.
-        # A "line" is the unit of the sweep: a row in 2D, a tile of blocks in 1D
-        # (8 measured best: against 32, 1D f64 +10%; docs/BENCHMARKS.md).
+        # A "line" is the unit of the sweep: a row in 2D, a tile of LINE_BLOCKS
+        # blocks in 1D (fewer where the lattice is small).
         self.line_length = (
             scene.size
             if scene.dim == 2
             else next(
                 t
-                for t in (8, 4, 2, 1)
+                for t in (LINE_BLOCKS, 4, 2, 1)
                 if (scene.size % t == 0 and scene.size // t >= 2 * len(self.passes) + 2)
                 or t == 1
             )
@@ -277,7 +284,11 @@ class Engine:
         if self.has_friction:
             # Direction of the friction force in the current step (+1 or -1).
             self.direction = field(self.dtype)
-        # Per line (block in 1D, row in 2D): did a block of it stick in this step?
+        # Per line (tile in 1D, row in 2D): did a block of it stick in this step?
+        # With lazy_shift, also the rule that keeps the shifts right: between steps
+        # a line's shifts are nonzero only where its line_sticks is 1 (the rules
+        # pass clears such a line before writing the shifts of the blocks that
+        # stick).
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
         # The line strategies keep the shifts of a line that did not stick at zero
         # and write shifts only where a block sticks (and clear a line that stuck
@@ -356,7 +367,9 @@ class Engine:
                 )
             np_dtype = {ti.f32: np.float32, ti.i8: np.int8}.get(field.dtype, np.float64)
             field.from_numpy(self._to_fields(value.astype(np_dtype)))
-        self.shift.fill(0)  # lazy_shift: no line carries a shift into the step
+        # The shifts of the stopped run: zero them, so that line_sticks (not saved)
+        # cannot leave a stale one where the rule above needs a zero.
+        self.shift.fill(0)
         self.time = float(data["time"])
         self.steps_done = int(data["steps_done"])
         self._set_plate_time()
@@ -526,10 +539,6 @@ class Engine:
                     result = energy[q]
             return result
 
-    @ti.func
-    def _run_pass(self, p: ti.template(), I, sp):
-        integrators.run_pass(self, p, I, sp)
-
     @ti.kernel
     def _advance_ensemble(self, n_steps: ti.i32, dt_arg: ti.f64, t_start: ti.f64):
         for t in range(self.groups * SPREAD):
@@ -592,13 +601,13 @@ class Engine:
         spare the columns' wrap measured slower (docs/BENCHMARKS.md)."""
         sticking = 0
         if ti.static(self.dim == 1):
-            n, length = ti.static(self.n_lines, self.line_length)
+            n = ti.static(self.n_lines)
             if 0 < j and j < n - 1:
-                sticking = self._run_blocks(p, self._inner_1, g, j, 0, length, sp)
+                sticking = self._run_blocks(p, self._inner_1, g, j, sp)
             else:
-                sticking = self._run_blocks(p, self, g, j, 0, length, sp)
+                sticking = self._run_blocks(p, self, g, j, sp)
         else:
-            sticking = self._run_blocks(p, self, g, j, 0, self.size, sp)
+            sticking = self._run_blocks(p, self, g, j, sp)
         return sticking
 
     @ti.func
@@ -610,12 +619,12 @@ class Engine:
             return ti.Vector([g, j, c])
 
     @ti.func
-    def _run_blocks(self, p: ti.template(), view: ti.template(), g, j, lo, hi, sp):
-        """Pass ``p`` on blocks ``lo .. hi - 1`` of line ``j`` of group ``g``, with the
-        engine seen as ``view`` (itself or an :class:`Interior`); returns 1 if one of
-        them is sticking."""
+    def _run_blocks(self, p: ti.template(), view: ti.template(), g, j, sp):
+        """Pass ``p`` on the blocks of line ``j`` of group ``g``, with the engine seen
+        as ``view`` (itself or an :class:`Interior`); returns 1 if one of them is
+        sticking."""
         sticking = 0
-        for c in range(lo, hi):
+        for c in range(self.line_length):
             I = self._line_block(g, j, c)
             integrators.run_pass(view, p, I, sp)
             sticking = sticking | integrators.any_equal(self.flag, I, integrators.STICKING)
@@ -682,7 +691,7 @@ class Engine:
         for t in range(self.groups * self.n_bands * SPREAD):
             if t % SPREAD != 0:
                 continue
-            sp = self._step_params_of(dt_arg, t_now)  # in the task (_advance_ensemble)
+            sp = self._step_params_of(dt_arg, t_now)  # here, not above: _advance_ensemble
             g = t // SPREAD // self.n_bands
             b = t // SPREAD % self.n_bands
             lo, hi = self._band_edges(b)
@@ -707,7 +716,7 @@ class Engine:
         for t in range(self.groups * self.n_cuts * SPREAD):
             if t % SPREAD != 0:
                 continue
-            sp = self._step_params_of(dt_arg, t_now)  # in the task (_advance_ensemble)
+            sp = self._step_params_of(dt_arg, t_now)  # here, not above: _advance_ensemble
             g = t // SPREAD // self.n_cuts
             cut, _ = self._band_edges(t // SPREAD % self.n_cuts + first)
             for p in ti.static(range(1, k)):
@@ -724,7 +733,7 @@ class Engine:
     ):
         for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
             sp = self._step_params_of(dt_arg, t_now)
-            self._run_pass(p, I, sp)
+            integrators.run_pass(self, p, I, sp)
 
     @ti.kernel
     def _init_force(self):

@@ -44,7 +44,7 @@ def neighbour(eng: ti.template(), I, d: ti.template(), step: ti.template()):
     if ti.static(
         eng.bc == "periodic"
         and d not in eng.interior_axes
-        and eng.size & (eng.size - 1) == 0
+        and (eng.size & (eng.size - 1)) == 0
     ):
         J[d] = J[d] & (eng.size - 1)  # a power of two: one AND (2D +5-8%)
     elif ti.static(eng.bc == "periodic" and d not in eng.interior_axes):

@@ -14,7 +14,11 @@ reassociated sum differently in differently shaped code: in the f32 RK4 case one
 block's x differed by 1 ulp at step 3 (the old and the new engine each differ from
 the numpy oracle by 1 ulp in 26 and 27 blocks there), which the chaotic dynamics grow
 to 2.5e-5 of ``x_sum`` by step 400; the f64 RK4 case moved by 3e-15.  The other two
-cases kept their fingerprints bit for bit.
+cases kept their sha256 (x, v and the flags) bit for bit; their energies moved by
+1-2 ulp (the sum of the energy compiled for this CPU).  The first record is in the
+git history (commit 21e282f and before); the guard compares the plain engine with
+the options compiled in against the plain engine as it now is, and checks the
+sha256 only on the CPU model that recorded it (elsewhere to 1e-6).
 """
 
 import hashlib

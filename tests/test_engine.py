@@ -74,10 +74,12 @@ def test_periodic_lattice_of_a_power_of_two_matches_the_oracle(ts, dim, path):
 
 def banded_scene(dim, bc, integrator, dtype="f64", **kw):
     """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4), and
-    no more (a 1D line is a tile of 8 blocks)."""
+    no more (a 1D line is a tile of LINE_BLOCKS blocks)."""
+    from taichi_slider.engine import LINE_BLOCKS
+
     lines = 3 * (2 * (6 if integrator == "rk4" else 3) + 2)
     return small_scene(dim, bc, integrator, dtype, **kw).replace(
-        size=8 * lines if dim == 1 else lines, realizations=3
+        size=LINE_BLOCKS * lines if dim == 1 else lines, realizations=3
     )
 
 
