@@ -77,6 +77,16 @@ def best_rate(step, updates_per_step, seconds, repeats):
     return best
 
 
+def best_bandwidth(run, nbytes, repeats):
+    """The best of ``repeats`` timings of ``run()``, as ``nbytes`` per second."""
+    best = 0.0
+    for _ in range(repeats):
+        with Stopwatch() as watch:
+            run()
+        best = max(best, nbytes / watch.seconds)
+    return best
+
+
 def copy_bandwidth(repeats=5, n=1 << 26):
     """Bytes/s of a copy of ``n`` f64 (read + write counted): numpy and a Taichi
     kernel, and a Taichi kernel updating one array in place (a copy's writes also
@@ -87,11 +97,11 @@ def copy_bandwidth(repeats=5, n=1 << 26):
 
     a = np.ones(n)
     b = np.empty_like(a)
-    numpy_best = 0.0
-    for _ in range(repeats):
-        with Stopwatch() as watch:
-            np.copyto(b, a)
-        numpy_best = max(numpy_best, 2 * a.nbytes / watch.seconds)
+    found = {
+        "numpy_copy": best_bandwidth(
+            lambda a=a, b=b: np.copyto(b, a), 2 * a.nbytes, repeats
+        )
+    }
     del a, b
     # Its own SNode tree, destroyed at the end: the memory goes back.
     builder = ti.FieldsBuilder()
@@ -118,24 +128,9 @@ def copy_bandwidth(repeats=5, n=1 << 26):
     fill()
     copy()
     ti.sync()
-    taichi_best = 0.0
-    for _ in range(repeats):
-        with Stopwatch() as watch:
-            copy()
-            ti.sync()
-        taichi_best = max(taichi_best, 2 * 8 * n / watch.seconds)
-    update_best = 0.0
-    for _ in range(repeats):
-        with Stopwatch() as watch:
-            update()
-            ti.sync()
-        update_best = max(update_best, 2 * 8 * n / watch.seconds)
+    for name, kernel in (("taichi_copy", copy), ("taichi_update", update)):
+        found[name] = best_bandwidth(lambda k=kernel: (k(), ti.sync()), 2 * 8 * n, repeats)
     tree.destroy()
-    found = {
-        "numpy_copy": numpy_best,
-        "taichi_copy": taichi_best,
-        "taichi_update": update_best,
-    }
     return found | numba_bandwidth(repeats, n)
 
 
@@ -177,15 +172,10 @@ def numba_bandwidth(repeats, n):
     b = np.empty_like(a)
     copy(a, b)
     update(a)
-    best = {"numba_copy": 0.0, "numba_update": 0.0}
-    for _ in range(repeats):
-        with Stopwatch() as watch:
-            copy(a, b)
-        best["numba_copy"] = max(best["numba_copy"], 2 * a.nbytes / watch.seconds)
-        with Stopwatch() as watch:
-            update(a)
-        best["numba_update"] = max(best["numba_update"], 2 * a.nbytes / watch.seconds)
-    return best
+    return {
+        "numba_copy": best_bandwidth(lambda: copy(a, b), 2 * a.nbytes, repeats),
+        "numba_update": best_bandwidth(lambda: update(a), 2 * a.nbytes, repeats),
+    }
 
 
 TUNED_SCENES = {

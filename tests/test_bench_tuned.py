@@ -133,34 +133,41 @@ def test_tuned_kernel_refuses_other_rules(change):
         TunedNumbaEngine(scene, initial_state(scene))
 
 
-def test_throughput_tuned_quick(tmp_path):
-    """bench/throughput.py --tuned --quick runs (one small scene here) and writes its
-    rows: the engine, the tuned and the plain kernel from both starts."""
-    import json
+def run_bench(script, *args):
+    """Run ``bench/<script>`` with ``args`` in a new process; its completed process
+    (a failure shows its stderr's end)."""
     import subprocess
 
     root = Path(__file__).resolve().parents[1]
-    out = tmp_path / "tuned.json"
     proc = subprocess.run(
-        [
-            sys.executable,
-            str(root / "bench" / "throughput.py"),
-            "--tuned",
-            "--quick",
-            "--scenes",
-            "1D 512 x 9",
-            "--dtypes",
-            "f64",
-            "--cache",
-            str(tmp_path / "cache"),
-            "--json",
-            str(out),
-        ],
+        [sys.executable, str(root / "bench" / script), *args],
         capture_output=True,
         text=True,
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc
+
+
+def test_throughput_tuned_quick(tmp_path):
+    """bench/throughput.py --tuned --quick runs (one small scene here) and writes its
+    rows: the engine, the tuned and the plain kernel from both starts."""
+    import json
+
+    out = tmp_path / "tuned.json"
+    proc = run_bench(
+        "throughput.py",
+        "--tuned",
+        "--quick",
+        "--scenes",
+        "1D 512 x 9",
+        "--dtypes",
+        "f64",
+        "--cache",
+        str(tmp_path / "cache"),
+        "--json",
+        str(out),
+    )
     assert "| 1D 512 x 9 | f64 | steady |" in proc.stdout
     rows = json.loads(out.read_text())["rows"]
     assert [r["start"] for r in rows] == ["random", "steady"]
@@ -176,27 +183,18 @@ def test_huge_quick(tmp_path):
     scene, the bandwidths it divides by (numba's parallel ones included), and each
     scene's same-size copy."""
     import json
-    import subprocess
 
-    root = Path(__file__).resolve().parents[1]
     out = tmp_path / "huge.json"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(root / "bench" / "huge.py"),
-            "--quick",
-            "--dtypes",
-            "f64",
-            "--integrators",
-            "verlet",
-            "--json",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+    run_bench(
+        "huge.py",
+        "--quick",
+        "--dtypes",
+        "f64",
+        "--integrators",
+        "verlet",
+        "--json",
+        str(out),
     )
-    assert proc.returncode == 0, proc.stderr[-3000:]
     data = json.loads(out.read_text())
     assert {"numpy_copy", "taichi_copy", "taichi_update", "numba_copy"} <= set(
         data["bandwidth"]["used"]
