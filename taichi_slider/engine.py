@@ -285,14 +285,11 @@ class Engine:
             # Direction of the friction force in the current step (+1 or -1).
             self.direction = field(self.dtype)
         # Per line (tile in 1D, row in 2D): did a block of it stick in this step?
-        # With lazy_shift, also the rule that keeps the shifts right: between steps
-        # a line's shifts are nonzero only where its line_sticks is 1 (the rules
-        # pass clears such a line before writing the shifts of the blocks that
-        # stick).
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
-        # The line strategies keep the shifts of a line that did not stick at zero
-        # and write shifts only where a block sticks (and clear a line that stuck
-        # in the step before): one store per block less in the rules pass.  With
+        # lazy_shift: the line strategies write shifts only where a block sticks,
+        # one store per block less in the rules pass.  The rule that keeps them
+        # right: between steps a line's shifts are nonzero only where its
+        # line_sticks is 1, and the rules pass clears such a line first.  With
         # friction every turning block has a shift; the naive rule has none.
         self.lazy_shift = (
             self.stepping in ("ensemble", "bands")
@@ -545,15 +542,8 @@ class Engine:
             if t % SPREAD != 0:
                 continue
             g = t // SPREAD
-            # The step's numbers made here, in the task, not before the loop: there
-            # they would live in the runtime's memory and be reloaded per block.
-            dt = ti.cast(dt_arg, self.dtype)
-            half_dt = ti.cast(dt_arg * 0.5, self.dtype)
-            sixth_dt = ti.cast(dt_arg / 6.0, self.dtype)
             for step in range(n_steps):
-                sp = self.step_params(  # t_now: the step's start (f64)
-                    dt=dt, half_dt=half_dt, sixth_dt=sixth_dt, t_now=t_start + step * dt_arg
-                )
+                sp = self._step_params_of(dt_arg, t_start + step * dt_arg)
                 if ti.static(self.pipelined):
                     self._pipelined_step(g, sp)
                 else:
@@ -666,7 +656,11 @@ class Engine:
     @ti.func
     def _step_params_of(self, dt_arg, t_now):
         """The step's parameters (``integrators.step_params``) from the f64 step
-        ``dt_arg`` and ``t_now``, the time at the step's start."""
+        ``dt_arg`` and ``t_now``, the time at the step's start.
+
+        Made inside each thread's task (the kernels' loops), not before the loop:
+        there they would live in the runtime's memory and be reloaded for every
+        block (docs/BENCHMARKS.md, issue 16)."""
         return self.step_params(
             dt=ti.cast(dt_arg, self.dtype),
             half_dt=ti.cast(dt_arg * 0.5, self.dtype),
@@ -691,7 +685,7 @@ class Engine:
         for t in range(self.groups * self.n_bands * SPREAD):
             if t % SPREAD != 0:
                 continue
-            sp = self._step_params_of(dt_arg, t_now)  # here, not above: _advance_ensemble
+            sp = self._step_params_of(dt_arg, t_now)
             g = t // SPREAD // self.n_bands
             b = t // SPREAD % self.n_bands
             lo, hi = self._band_edges(b)
@@ -716,7 +710,7 @@ class Engine:
         for t in range(self.groups * self.n_cuts * SPREAD):
             if t % SPREAD != 0:
                 continue
-            sp = self._step_params_of(dt_arg, t_now)  # here, not above: _advance_ensemble
+            sp = self._step_params_of(dt_arg, t_now)
             g = t // SPREAD // self.n_cuts
             cut, _ = self._band_edges(t // SPREAD % self.n_cuts + first)
             for p in ti.static(range(1, k)):
