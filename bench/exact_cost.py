@@ -3,11 +3,17 @@
 Issue 15's two ratios, measured in one run on 1D 4096 periodic, mu = 2 (by default):
 
 * **steady**: from an MD state at ``--steady-from`` (T = 3000), ``--steady-t`` (500)
-  time units more: the exact solver (one realization: realization 0 of the MD
-  ensemble's state) against MD (verlet, dt = 0.025, an ``--md-realizations``
-  ensemble, 8, from the same states; its time divided by the ensemble size);
+  time units more: the exact solver (``--exact-realizations`` of them, by default one
+  per core: the first realizations of the MD ensemble's state) against MD (verlet,
+  dt = 0.025, an ``--md-realizations`` ensemble, 8, from the same states);
 * **transient**: from the random start to ``--transient-t`` (T = 1000), the exact
-  solver (one realization, seed 0) against MD (the same ensemble size, seeds 0..7).
+  solver (the same realizations as the MD ensemble's first ones) against MD.
+
+Both sides are costs per realization: the wall time of the ensemble divided by its
+size, every core busy on both sides (MD spreads its lanes over the cores, the exact
+solver runs one realization per core, :class:`~taichi_slider.exact_fast.FastExactEngine`).
+``--exact-realizations 1`` gives the exact solver's single-realization cost, on one
+core, as in the first measurements of docs/BENCHMARKS.md.
 
 Each round times every solver once, in turn (``common.interleaved``: A B A B ...),
 so that the machine's slow drifts fall on all alike; the ratio of a round is exact /
@@ -34,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 from pathlib import Path
@@ -61,7 +68,7 @@ def md_scene(args, realizations):
 
 
 def exact_scene(args):
-    return md_scene(args, 1).replace(integrator="exact", dt=1.0)
+    return md_scene(args, args.exact_realizations).replace(integrator="exact", dt=1.0)
 
 
 def md_state(args):
@@ -86,15 +93,15 @@ def md_measure(args, state, span):
 
 
 def exact_measure(args, solver, state, span, record):
-    """Seconds of one realization of the exact solver over ``span`` (construction
-    included); its event counts go to ``record``."""
+    """Seconds per realization of the exact solver over ``span`` (construction
+    included); its event counts, summed over the realizations, go to ``record``."""
     scene = exact_scene(args)
     make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
     with Stopwatch() as watch:
         engine = make_engine(scene, state=state, solver=solver)
         engine.advance(int(round(span)))
     record[solver] = dict(engine.event_counts)
-    return watch.seconds
+    return watch.seconds / scene.realizations
 
 
 def phase(args, name, md_start, exact_start, span):
@@ -107,10 +114,13 @@ def phase(args, name, md_start, exact_start, span):
         )
     times = interleaved(measures, args.rounds)
     rows = []
+    cores = min(args.exact_realizations, os.cpu_count() or 1)
     for solver in solvers:
         ratios = [e / m for e, m in zip(times[solver], times["md"])]
         counts = events[solver]
-        n_events = counts.get("stick", 0) + counts.get("slip", 0)
+        n_events = (
+            counts.get("stick", 0) + counts.get("slip", 0)
+        ) / args.exact_realizations
         seconds = statistics.median(times[solver])
         rows.append(
             {
@@ -122,12 +132,14 @@ def phase(args, name, md_start, exact_start, span):
                 "ratio_median": statistics.median(ratios),
                 "ratio_min": min(ratios),
                 "ratio_max": max(ratios),
+                # per realization
                 "events": n_events,
-                "searches": counts.get("searches", 0),
+                "searches": counts.get("searches", 0) / args.exact_realizations,
                 # (samples taken + row samples) x modes: the searches' sampling work
-                "work": counts.get("work", 0),
+                "work": counts.get("work", 0) / args.exact_realizations,
                 "events_per_time_per_block": n_events / span / args.size**args.dim,
-                "seconds_per_event": seconds / max(n_events, 1),
+                # core seconds: the realizations share the cores
+                "seconds_per_event": seconds * cores / max(n_events, 1),
             }
         )
     return rows
@@ -139,6 +151,12 @@ def main(argv=None):
     parser.add_argument("--size", type=int, default=4096, help="blocks (2D: per side)")
     parser.add_argument("--mu", type=float, default=2.0)
     parser.add_argument("--md-realizations", type=int, default=8)
+    parser.add_argument(
+        "--exact-realizations",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="exact solver's realizations, one per core (default: the cores)",
+    )
     parser.add_argument("--steady-from", type=float, default=3000.0)
     parser.add_argument("--steady-t", type=float, default=500.0)
     parser.add_argument("--transient-t", type=float, default=1000.0)
@@ -151,28 +169,35 @@ def main(argv=None):
     if args.quick:
         args.size, args.steady_from, args.steady_t, args.transient_t = 1024, 500, 50, 10
         args.rounds = 1
+    if not 1 <= args.exact_realizations <= args.md_realizations:
+        parser.error(
+            f"--exact-realizations must be 1 to --md-realizations "
+            f"({args.md_realizations}), not {args.exact_realizations}"
+        )
     rows = []
     phases = args.phases.split(",")
     if "steady" in phases:
         state = md_state(args)
-        first = State(state.x[:1], state.v[:1], state.slipping[:1])
+        k = args.exact_realizations
+        first = State(state.x[:k], state.v[:k], state.slipping[:k])
         rows += phase(args, "steady", state, first, args.steady_t)
     if "transient" in phases:
         rows += phase(args, "transient", None, None, args.transient_t)
     print(
         f"{args.dim}D {args.size} periodic, mu = {args.mu:g}; MD: verlet dt = 0.025, "
-        f"{args.md_realizations} realizations (per realization); exact: 1 realization; "
-        f"{args.rounds} interleaved rounds"
+        f"{args.md_realizations} realizations; exact: {args.exact_realizations} "
+        f"realization(s) on {min(args.exact_realizations, os.cpu_count() or 1)} core(s); "
+        f"costs per realization; {args.rounds} interleaved rounds"
     )
     print(
-        "| phase | solver | T span | exact / MD (median) | spread | events | "
-        "events / (T block) | s / event |"
+        "| phase | solver | T span | exact / MD (median) | spread | events per "
+        "realization | events / (T block) | core s / event |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         print(
             f"| {r['phase']} | {r['solver']} | {r['span']:g} | {r['ratio_median']:.3g} | "
-            f"{r['ratio_min']:.3g} - {r['ratio_max']:.3g} | {r['events']} | "
+            f"{r['ratio_min']:.3g} - {r['ratio_max']:.3g} | {r['events']:.0f} | "
             f"{r['events_per_time_per_block']:.2e} | {r['seconds_per_event']:.2e} |"
         )
     if args.json:

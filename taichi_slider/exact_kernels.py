@@ -109,6 +109,15 @@ def _jit(func):
     return _numba.njit(cache=True, nogil=True)(func) if _numba is not None else func
 
 
+def _jit_bare(func):
+    """``_jit`` without reference counting, for small helpers that take the state
+    tuple and allocate nothing: with it, every call increfs and decrefs each of the
+    tuple's arrays (atomic operations; a third of the transient's time)."""
+    if _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, _nrt=False)(func)
+
+
 def _jit_fast(func):
     """``_jit`` with reassociation and contraction allowed (SIMD sums on the samples;
     rounding of a sample moves by ~1e-16, the refinements are not affected)."""
@@ -349,26 +358,32 @@ def _search_dense(
     times the rows."""
     rows = p.shape[0]
     modes = w.size
-    d = np.empty(modes)
-    d_prev = np.empty(modes)  # the last sample's modal displacements (for d2A/dT2)
-    dv = np.empty(modes)
+    # The work arrays, views of one allocation (most searches of the transient are
+    # short: an allocation each cost more than their sampling).
+    per_mode = np.empty((10, modes))
+    d = per_mode[0]
+    d_prev = per_mode[1]  # the last sample's modal displacements (for d2A/dT2)
+    dv = per_mode[2]
+    ad = per_mode[3]
+    w2 = per_mode[4]
+    w4 = per_mode[5]
+    cs = per_mode[6]
+    sn = per_mode[7]
+    rot_c = per_mode[8]
+    rot_s = per_mode[9]
     # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A.
-    y0 = np.empty(rows)
-    y1 = np.empty(rows)
-    v0 = np.empty(rows)
-    v1 = np.empty(rows)
-    a0 = np.empty(rows)
-    a1 = np.empty(rows)
+    per_row = np.empty((6, rows))
+    y0 = per_row[0]
+    y1 = per_row[1]
+    v0 = per_row[2]
+    v1 = per_row[3]
+    a0 = per_row[4]
+    a1 = per_row[5]
     hits = np.empty(rows, dtype=np.int64)
     samples = 0
-    ad = np.empty(modes)
-    w2 = w * w
-    w4 = w2 * w2
-    cs = np.empty(modes)
-    sn = np.empty(modes)
-    rot_c = np.empty(modes)
-    rot_s = np.empty(modes)
     for l in range(modes):
+        w2[l] = w[l] * w[l]
+        w4[l] = w2[l] * w2[l]
         rot_c[l] = math.cos(w[l] * delta)
         rot_s[l] = math.sin(w[l] * delta)
     k = k0
@@ -1050,46 +1065,6 @@ def search(
     out[3] = samples
     out[4] = row_samples
     return found
-    samples = out[3]
-    row_samples = out[4]
-    found = _search_safe(
-        t_from, dense, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin,
-        kinds, skip, out,
-    )  # fmt: skip
-    if found == 2:  # the bounds do not skip here: densely from where they stopped
-        samples += out[3]
-        row_samples += out[4]
-        found = _search_dense(
-            t_from, int(out[2]), m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol,
-            margin, kinds, out,
-        )  # fmt: skip
-    out[3] += samples
-    out[4] += row_samples
-    return found
-    samples = out[3]
-    row_samples = out[4]
-    found = _search_safe(
-        t_from,
-        dense,
-        m,
-        delta,
-        n_stick,
-        n_own,
-        p,
-        c,
-        w,
-        q0,
-        b0,
-        t0,
-        tol,
-        margin,
-        kinds,
-        skip,
-        out,
-    )
-    out[3] += samples
-    out[4] += row_samples
-    return found
 
 
 # ---------------------------------------------------------------------------
@@ -1253,7 +1228,7 @@ class _Arrays:
 # window]
 
 
-@_jit
+@_jit_bare
 def _heap_push(st, t, slot, ver, kind, block):
     h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
         st[20],
@@ -1302,13 +1277,13 @@ def _heap_push(st, t, slot, ver, kind, block):
     )
 
 
-@_jit
+@_jit_bare
 def _less(st, a, b):
     h_t, h_seq = st[20], st[21]
     return h_t[a] < h_t[b] or (h_t[a] == h_t[b] and h_seq[a] < h_seq[b])
 
 
-@_jit
+@_jit_bare
 def _swap(st, a, b):
     h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
         st[20],
@@ -1326,7 +1301,7 @@ def _swap(st, a, b):
     h_block[a], h_block[b] = h_block[b], h_block[a]
 
 
-@_jit
+@_jit_bare
 def _sift_down(st, i):
     size = st[26][0]
     while True:
@@ -1344,7 +1319,7 @@ def _sift_down(st, i):
             return
 
 
-@_jit
+@_jit_bare
 def _heap_pop(st):
     ints = st[26]
     size = ints[0] - 1
@@ -1355,7 +1330,7 @@ def _heap_pop(st):
     return size  # index of the popped entry
 
 
-@_jit
+@_jit_bare
 def _chain_block(st, slot, k):
     n_blocks = st[0].shape[0]
     return (st[12][slot] + k) % n_blocks
@@ -1394,7 +1369,7 @@ def _cluster_at(st, qtab, wtab, slot, t):
     return x, v
 
 
-@_jit
+@_jit_bare
 def _ends(st, start, n):
     """Outer neighbours of a run (``NONE``/wall markers as in the table), or -3 for a
     whole ring."""
@@ -1424,25 +1399,20 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
     else:
         kind = FREE_FREE
     q, omega = _modes(qtab, wtab, n, kind)
-    b = np.zeros(n)
-    if lo >= 0:
-        b[0] += x_stuck[lo]
-    if hi >= 0:
-        b[n - 1] += x_stuck[hi]
-    # x_eq = Q diag(1/omega^2) Q^T b (zero modes left out), eq. 7 with K x_eq = b.
-    qb = np.zeros(n)
-    for m in range(n):
-        if omega[m] > 0.0:
-            s = 0.0
-            for k in range(n):
-                s += q[k, m] * b[k]
-            qb[m] = s / (omega[m] * omega[m])
+    # The equilibrium, eq. 7 with K x_eq = b (b: the held ends' springs; zero modes
+    # left out), in closed form: K is the chain's -Laplacian, so x_eq is linear
+    # between two held ends (a wall holds at 0), the held value with one free end,
+    # and 0 with none (free-free, ring: b = 0).
+    left = x_stuck[lo] if lo >= 0 else 0.0
+    right = x_stuck[hi] if hi >= 0 else 0.0
     x_eq = np.zeros(n)
     for k in range(n):
-        s = 0.0
-        for m in range(n):
-            s += q[k, m] * qb[m]
-        x_eq[k] = s
+        if kind == HELD_HELD:
+            x_eq[k] = left + (right - left) * (k + 1) / (n + 1)
+        elif kind == HELD_FREE:
+            x_eq[k] = left
+        elif kind == FREE_HELD:
+            x_eq[k] = right
     q0 = np.zeros(n)
     p0 = np.zeros(n)
     for k in range(n):
@@ -1517,7 +1487,7 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
     return slot
 
 
-@_jit
+@_jit_bare
 def _drop(st, slot):
     n_blocks = st[0].shape[0]
     for k in range(st[13][slot]):
@@ -1530,7 +1500,7 @@ def _drop(st, slot):
     ints[2] += 1
 
 
-@_jit
+@_jit_bare
 def _boundary(st, slot):
     """The cluster's stuck outer neighbours (up to 2; ``-1`` for none)."""
     lo, hi = _ends(st, st[12][slot], st[13][slot])
@@ -1539,7 +1509,7 @@ def _boundary(st, slot):
     return b0, b1
 
 
-@_jit
+@_jit_bare
 def _force_bound_open(st, b):
     """No certificate for boundary block ``b`` (it may slip)."""
     nbr, degree, slipping, x_stuck, x_eq, amp = st[0], st[1], st[2], st[3], st[6], st[8]
@@ -1557,7 +1527,7 @@ def _force_bound_open(st, b):
     return not (abs(const) + total < 1.0 - st[31][2])
 
 
-@_jit
+@_jit_bare
 def _sampled_here(st, b, slot):
     """Whether the search of cluster ``slot`` samples the force on its boundary
     block ``b``: of the clusters next to ``b``, the one in the lowest slot does (each
@@ -1621,11 +1591,14 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
         return False
     else:
         m_int = max(2, int(math.ceil(st[17][slot] / delta)))
-    # The group of clusters: own, then those across the open boundaries.
-    group = np.full(5, -1)
+    # The group of clusters: own, then those across the open boundaries (small
+    # arrays in one allocation, as the per-mode ones below: most searches of the
+    # transient are short, and an allocation costs about what a sample does).
+    small = np.full(13, -1)
+    group = small[:5]
     group[0] = slot
     n_group = 1
-    bl = np.full(2, -1)
+    bl = small[5:7]
     nbl = 0
     if open0:
         bl[nbl] = b0
@@ -1646,14 +1619,16 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
                 if not seen:
                     group[n_group] = g
                     n_group += 1
-    offset = np.zeros(n_group + 1, dtype=np.int64)
+    offset = small[7 : 8 + n_group]
+    offset[0] = 0
     for u in range(n_group):
         offset[u + 1] = offset[u] + st[13][group[u]]
     modes = offset[n_group]
-    w = np.empty(modes)
-    q0 = np.empty(modes)
-    b0v = np.empty(modes)
-    t0 = np.empty(modes)
+    per_mode = np.empty((4, modes))
+    w = per_mode[0]
+    q0 = per_mode[1]
+    b0v = per_mode[2]
+    t0 = per_mode[3]
     for u in range(n_group):
         g = group[u]
         for m in range(st[13][g]):
@@ -1745,7 +1720,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     return False
 
 
-@_jit
+@_jit_bare
 def _pend(st, slot, ver, t, kind, block, where):
     """Push the cluster's next event and remember it (``where`` it came from)."""
     st[32][slot] = t
@@ -1755,7 +1730,7 @@ def _pend(st, slot, ver, t, kind, block, where):
     _heap_push(st, t, slot, ver, kind, block)
 
 
-@_jit
+@_jit_bare
 def _repush(st, slot, ver):
     """After a partial search found nothing earlier: the pending event stands if it
     came from a block (a stick: the cluster is unchanged) or a window's end (pushed
