@@ -2,18 +2,19 @@
 
 Issue 15's two ratios, measured in one run on 1D 4096 periodic, mu = 2 (by default):
 
-* **steady**: from an MD state at ``--steady-from`` (T = 3000), ``--steady-t`` (500)
-  time units more: the exact solver (``--exact-realizations`` of them, by default one
-  per core: the first realizations of the MD ensemble's state) against MD (verlet,
-  dt = 0.025, an ``--md-realizations`` ensemble, 8, from the same states);
+* **steady**: from an MD state at ``--steady-from`` (T = 3000), ``--steady-t``
+  (2000, issue 15's span) time units more: the exact solver against MD (verlet,
+  dt = 0.025), both on the same ``--md-realizations`` (8) states;
 * **transient**: from the random start to ``--transient-t`` (T = 1000), the exact
-  solver (the same realizations as the MD ensemble's first ones) against MD.
+  solver against MD on the same ensemble (seeds of realizations 0..7).
 
 Both sides are costs per realization: the wall time of the ensemble divided by its
-size, every core busy on both sides (MD spreads its lanes over the cores, the exact
-solver runs one realization per core, :class:`~taichi_slider.exact_fast.FastExactEngine`).
-``--exact-realizations 1`` gives the exact solver's single-realization cost, on one
-core, as in the first measurements of docs/BENCHMARKS.md.
+size, with every core busy on both sides (MD spreads its lanes over the cores; the
+exact solver runs its realizations in threads, one per core at a time,
+:class:`~taichi_slider.exact_fast.FastExactEngine`).  ``--exact-realizations K``
+runs the exact solver on the ensemble's first K realizations only: ``1`` gives its
+single-realization cost on one core, as in the first measurements of
+docs/BENCHMARKS.md (which used a 500-unit steady span).
 
 Each round times every solver once, in turn (``common.interleaved``: A B A B ...),
 so that the machine's slow drifts fall on all alike; the ratio of a round is exact /
@@ -154,11 +155,10 @@ def main(argv=None):
     parser.add_argument(
         "--exact-realizations",
         type=int,
-        default=os.cpu_count() or 1,
-        help="exact solver's realizations, one per core (default: the cores)",
+        help="exact solver's realizations: the MD ensemble's first ones (default: all)",
     )
     parser.add_argument("--steady-from", type=float, default=3000.0)
-    parser.add_argument("--steady-t", type=float, default=500.0)
+    parser.add_argument("--steady-t", type=float, default=2000.0)
     parser.add_argument("--transient-t", type=float, default=1000.0)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--phases", default="steady,transient")
@@ -169,6 +169,8 @@ def main(argv=None):
     if args.quick:
         args.size, args.steady_from, args.steady_t, args.transient_t = 1024, 500, 50, 10
         args.rounds = 1
+    if args.exact_realizations is None:
+        args.exact_realizations = args.md_realizations
     if not 1 <= args.exact_realizations <= args.md_realizations:
         parser.error(
             f"--exact-realizations must be 1 to --md-realizations "
