@@ -1,0 +1,67 @@
+"""bench/exact_profile.py: the pieces that do not need perf (names, the perf map,
+addresses to functions, the refusal without perf)."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("numba")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+
+import exact_profile
+
+
+def test_short_names_of_numba_symbols():
+    mangled = (
+        "_ZN13taichi_slider13exact_kernels13_search_denseB4v121B88c8tJTIeFIjxB2IKS"
+        "gI4CrvQClYb5wBbdC9XqRcCUUpyfrK6joJ6cn1dSlJhcol6rCQzUIphmpNQEFtEEAA_3d_3dE"
+    )
+    assert exact_profile.short_name(mangled) == "_search_dense"
+    listed = "_ZN5numba5typed10listobject12impl_getitem12_3clocals_3e21integer_non"
+    assert exact_profile.short_name(listed) == "typed list impl_getitem"
+    assert exact_profile.short_name("NRT_incref") == "NRT_incref"
+
+
+def test_perf_map_and_symbol_table(tmp_path):
+    functions = [(0x1000, "_ZN13taichi_slider13exact_kernels6_stickB4v1E"), (0x1400, "b")]
+    path = tmp_path / "perf.map"
+    exact_profile.write_perf_map(functions, path)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "1000 400 _ZN13taichi_slider13exact_kernels6_stickB4v1E"
+    assert lines[1].startswith("1400 10000 b")
+    symbols = exact_profile.SymbolTable(functions)
+    assert symbols(0x1000) == "_stick"
+    assert symbols(0x13FF) == "_stick"
+    assert symbols(0x1400) == "b"
+    assert symbols(0xFFF) is None
+    assert symbols(0x1400 + 65536) is None
+
+
+def test_compiled_functions_are_listed_from_a_fresh_compile():
+    # Functions compiled in this process keep their names (loaded from numba's
+    # cache, they would not: the script compiles into a fresh cache).
+    from numba import njit
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    twice(1)
+
+    class Module:
+        pass
+
+    module = Module()
+    module.twice = twice
+    found = exact_profile.compiled_functions(module)
+    assert any("twice" in name for _, name in found)
+    assert all(address > 0 for address, _ in found)
+
+
+def test_refuses_without_perf(monkeypatch, capsys):
+    monkeypatch.setattr(exact_profile.shutil, "which", lambda name: None)
+    with pytest.raises(SystemExit) as raised:
+        exact_profile.main(["--phase", "steady"])
+    assert raised.value.code == 2
+    assert "perf" in capsys.readouterr().err
