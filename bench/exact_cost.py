@@ -31,7 +31,7 @@ scene, which loads the kernels from numba's cache); the exact solvers' construct
     python bench/exact_cost.py                        # both phases, 3 rounds
     python bench/exact_cost.py --phases steady --reference --steady-t 200
     python bench/exact_cost.py --quick                # 1024 blocks, short spans
-    python bench/exact_cost.py --dim 2 --size 64      # 2D 64 x 64
+    python bench/exact_cost.py --dim 2 --size 64 --exact-realizations 1   # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
 
 Run it on a quiet machine: ratios on a loaded one are only rough.

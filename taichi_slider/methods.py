@@ -80,10 +80,10 @@ METHODS: dict[str, Method] = {
             0,
             "semianalytical (the paper's): exact cluster normal modes between events "
             "found by root finding; energy to 1e-13; cost grows with the events: with "
-            "numba (taichi-slider[exact]) a compiled event loop, ~38x verlet (dt = "
-            "0.025) per realization through the transient and ~0.56x in the steady "
-            "state (1D 4096, mu = 2, bench/exact_cost.py), numpy searches otherwise; "
-            "dt is only the recording unit",
+            "numba (taichi-slider[exact]) a compiled event loop, ~13x verlet (dt = "
+            "0.025) per realization through the transient and ~0.17x in the steady "
+            "state (1D 4096, mu = 2, 8 realizations on all cores, bench/exact_cost.py),"
+            " numpy searches otherwise; dt is only the recording unit",
         ),
     )
 }
@@ -168,11 +168,12 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
             "f64",
             {1: 0.025, 2: 0.025},
             1e-12,
-            38.0,
+            13.0,
             None,
             "the semianalytical solver: no time step (dt is the recording unit); "
-            "per realization ~38x the figure level through the transient (random "
-            "start to T = 1000) and ~0.56x in the steady state (1D 4096, mu = 2, "
+            "per realization ~13x the figure level through the transient (random "
+            "start to T = 1000) and ~0.17x in the steady state (T = 2000 from an MD "
+            "state at T = 3000; 1D 4096, mu = 2, 8 realizations on all cores, "
             "bench/exact_cost.py)",
         ),
     )
