@@ -14,6 +14,11 @@ under Linux ``perf`` and prints
 ``--phase steady`` the span ``--t`` (default 20000: the steady state's events are
 rare) from an MD state (verlet, dt = 0.025) at ``--steady-from`` (3000).
 
+``--dim 2`` (2D ``--size`` x ``--size``, default 64) profiles the 2D solver, whose
+event loop is Python (:class:`taichi_slider.exact_fast._FastLattice`), with
+cProfile instead: the functions by their own time (default spans 100 steady, 20
+transient).
+
 perf names compiled code through a map file, ``/tmp/perf-<pid>.map``, written here
 from numba's libraries.  Numba keeps a function's code but not its names when it
 loads it from its cache, so this script compiles into a fresh cache directory
@@ -22,6 +27,7 @@ loads it from its cache, so this script compiles into a fresh cache directory
     python bench/exact_profile.py --phase transient
     python bench/exact_profile.py --phase steady --t 20000
     python bench/exact_profile.py --phase transient --json out/exact_profile.json
+    python bench/exact_profile.py --dim 2 --phase steady
 
 Needs ``perf`` (Debian: ``linux-perf``), allowed to sample this user's processes
 (``kernel.perf_event_paranoid`` at most 2).
@@ -112,7 +118,7 @@ def scene_and_state(args):
     from taichi_slider.solver import make_engine
 
     scene = ts.Scene(
-        dim=1,
+        dim=args.dim,
         size=args.size,
         bc="periodic",
         mu=args.mu,
@@ -180,10 +186,56 @@ def parse_samples(perf_data: Path, symbols: SymbolTable):
     return own, callers
 
 
+def profile_python(args) -> int:
+    """The 2D solver's Python loop under cProfile: functions by their own time."""
+    import cProfile
+    import pstats
+
+    from taichi_slider.solver import make_engine
+
+    scene, state = scene_and_state(args)
+    make_engine(scene.replace(size=4)).compile()
+    engine = make_engine(scene, state=state)
+    profile = cProfile.Profile()
+    start = time.perf_counter()
+    profile.enable()
+    engine.advance(int(round(args.t)))
+    profile.disable()
+    seconds = time.perf_counter() - start
+    counts = engine.event_counts
+    events = counts.get("stick", 0) + counts.get("slip", 0)
+    print(
+        f"2D {args.size} x {args.size} periodic, mu = {args.mu:g}, {args.phase}, "
+        f"{args.t:g} time units: {seconds:.2f} s, {events} events, "
+        f"{counts.get('searches', 0)} searches"
+    )
+    stats = pstats.Stats(profile).stats  # (file, line, name) -> (cc, nc, tt, ct, ...)
+    rows = sorted(stats.items(), key=lambda kv: -kv[1][2])[: args.top]
+    print("\n| function | calls | own time | share |\n| --- | --- | --- | --- |")
+    for (file, line, name), (_cc, calls, own, _cum, _callers) in rows:
+        where = f"{Path(file).name}:{line}" if line else file
+        print(f"| {name} ({where}) | {calls} | {own:.3f} s | {100 * own / seconds:.1f}% |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(
+            json.dumps(
+                {
+                    "args": vars(args) | {"json": str(args.json)},
+                    "seconds": seconds,
+                    "events": counts,
+                    "own_seconds": {f"{f}:{ln}({n})": v[2] for (f, ln, n), v in rows},
+                },
+                indent=1,
+            )
+        )
+    return 0
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--phase", choices=("transient", "steady"), default="transient")
-    parser.add_argument("--size", type=int, default=4096)
+    parser.add_argument("--dim", type=int, choices=(1, 2), default=1)
+    parser.add_argument("--size", type=int, help="blocks (2D: per side; 4096, 2D 64)")
     parser.add_argument("--mu", type=float, default=2.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--t", type=float, help="span (default 1000, steady 20000)")
@@ -192,8 +244,13 @@ def main(argv=None):
     parser.add_argument("--top", type=int, default=20)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
+    if args.size is None:
+        args.size = 4096 if args.dim == 1 else 64
     if args.t is None:
-        args.t = 1000.0 if args.phase == "transient" else 20000.0
+        spans = {1: (1000.0, 20000.0), 2: (20.0, 100.0)}[args.dim]
+        args.t = spans[0] if args.phase == "transient" else spans[1]
+    if args.dim == 2:
+        return profile_python(args)
     if shutil.which("perf") is None:
         parser.error("needs Linux perf on PATH (Debian: apt-get install linux-perf)")
 

@@ -1,6 +1,7 @@
 """bench/exact_profile.py: the pieces that do not need perf (names, the perf map,
 addresses to functions, the refusal without perf)."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -65,3 +66,30 @@ def test_refuses_without_perf(monkeypatch, capsys):
         exact_profile.main(["--phase", "steady"])
     assert raised.value.code == 2
     assert "perf" in capsys.readouterr().err
+
+
+def test_2d_profile_runs_under_cprofile_without_perf(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(exact_profile.shutil, "which", lambda name: None)
+    out = tmp_path / "profile.json"
+    code = exact_profile.main(
+        [
+            "--dim",
+            "2",
+            "--size",
+            "6",
+            "--phase",
+            "transient",
+            "--t",
+            "5",
+            "--json",
+            str(out),
+        ]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "2D 6 x 6 periodic" in printed
+    assert "| function | calls | own time | share |" in printed
+
+    saved = json.loads(out.read_text())
+    assert saved["events"]["stick"] + saved["events"]["slip"] > 0
+    assert saved["own_seconds"]
