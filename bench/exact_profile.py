@@ -186,6 +186,14 @@ def parse_samples(perf_data: Path, symbols: SymbolTable):
     return own, callers
 
 
+def write_json(args, seconds, counts, **profile) -> None:
+    """The run and its profile to ``--json`` (if given)."""
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        run = {"args": vars(args) | {"json": str(args.json)}, "seconds": seconds}
+        args.json.write_text(json.dumps(run | {"events": counts} | profile, indent=1))
+
+
 def profile_python(args) -> int:
     """The 2D solver's Python loop under cProfile: functions by their own time."""
     import cProfile
@@ -215,19 +223,8 @@ def profile_python(args) -> int:
     for (file, line, name), (_cc, calls, own, _cum, _callers) in rows:
         where = f"{Path(file).name}:{line}" if line else file
         print(f"| {name} ({where}) | {calls} | {own:.3f} s | {100 * own / seconds:.1f}% |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                {
-                    "args": vars(args) | {"json": str(args.json)},
-                    "seconds": seconds,
-                    "events": counts,
-                    "own_seconds": {f"{f}:{ln}({n})": v[2] for (f, ln, n), v in rows},
-                },
-                indent=1,
-            )
-        )
+    own_seconds = {f"{f}:{ln}({n})": v[2] for (f, ln, n), v in rows}
+    write_json(args, seconds, counts, own_seconds=own_seconds)
     return 0
 
 
@@ -299,20 +296,7 @@ def main(argv=None):
     )
     for name, n in callers.most_common(args.top):
         print(f"| {name} | {100 * n / max(refcounts, 1):.1f}% |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                {
-                    "args": vars(args) | {"json": str(args.json)},
-                    "seconds": seconds,
-                    "events": counts,
-                    "samples": dict(own),
-                    "refcount_callers": dict(callers),
-                },
-                indent=1,
-            )
-        )
+    write_json(args, seconds, counts, samples=dict(own), refcount_callers=dict(callers))
     return 0
 
 

@@ -112,9 +112,13 @@ def _jit(func):
 def _jit_bare(func):
     """``_jit`` without reference counting, for small helpers that take the state
     tuple and allocate nothing: with it, every call increfs and decrefs each of the
-    tuple's arrays (atomic operations; a third of the transient's time)."""
+    tuple's arrays (atomic operations; a third of the transient's time,
+    ``bench/exact_profile.py``).  ``_nrt`` is numba's own (underscored) option; a
+    numba without it gets plain ``_jit``, slower and the same."""
     if _numba is None:
         return func
+    if not hasattr(import_module("numba.core.cpu").CPUTargetOptions, "_nrt"):
+        return _jit(func)  # pragma: no cover - numba 0.68 has it
     return _numba.njit(cache=True, nogil=True, _nrt=False)(func)
 
 
