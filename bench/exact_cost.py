@@ -11,8 +11,10 @@ Issue 15's two ratios, measured in one run on 1D 4096 periodic, mu = 2 (by defau
 Both sides are costs per realization: the wall time of the ensemble divided by its
 size, with every core busy on both sides (MD spreads its lanes over the cores; the
 exact solver runs its realizations in threads, one per core at a time,
-:class:`~taichi_slider.exact_fast.FastExactEngine`).  ``--exact-realizations K``
-runs the exact solver on the ensemble's first K realizations only: ``1`` gives its
+:class:`~taichi_slider.exact_fast.FastExactEngine`).  ``--chunk C`` advances both in
+steps of C time units, as a run that records every C does (``record_interval``, 1
+by default); without it each span goes at once.  ``--exact-realizations K`` runs
+the exact solver on the ensemble's first K realizations only: ``1`` gives its
 single-realization cost on one core, as in the first measurements of
 docs/BENCHMARKS.md (which used a 500-unit steady span).
 
@@ -30,6 +32,7 @@ scene, which loads the kernels from numba's cache); the exact solvers' construct
 
     python bench/exact_cost.py                        # both phases, 3 rounds
     python bench/exact_cost.py --phases steady --reference --steady-t 200
+    python bench/exact_cost.py --chunk 1              # as a run recording every unit
     python bench/exact_cost.py --quick                # 1024 blocks, short spans
     python bench/exact_cost.py --dim 2 --size 64 --exact-realizations 1   # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
@@ -87,9 +90,11 @@ def md_measure(args, state, span):
     engine = make_engine(scene, state=state)
     engine.compile()
     engine.advance(1)  # compiles the kernels
-    steps = int(round(span / scene.dt))
+    steps = int(round(span / scene.dt)) - 1
+    per_chunk = steps if args.chunk is None else int(round(args.chunk / scene.dt))
     with Stopwatch() as watch:
-        engine.advance(steps - 1)
+        for done in range(0, steps, per_chunk):
+            engine.advance(min(per_chunk, steps - done))
     return watch.seconds / scene.realizations
 
 
@@ -98,9 +103,12 @@ def exact_measure(args, solver, state, span, record):
     included); its event counts, summed over the realizations, go to ``record``."""
     scene = exact_scene(args)
     make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
+    units = int(round(span))
+    per_chunk = units if args.chunk is None else int(round(args.chunk))
     with Stopwatch() as watch:
         engine = make_engine(scene, state=state, solver=solver)
-        engine.advance(int(round(span)))
+        for done in range(0, units, per_chunk):
+            engine.advance(min(per_chunk, units - done))
     record[solver] = dict(engine.event_counts)
     return watch.seconds / scene.realizations
 
@@ -156,6 +164,12 @@ def main(argv=None):
         "--exact-realizations",
         type=int,
         help="exact solver's realizations: the MD ensemble's first ones (default: all)",
+    )
+    parser.add_argument(
+        "--chunk",
+        type=float,
+        help="advance in steps of this many time units, as a run recording that often "
+        "does (default: each span at once)",
     )
     parser.add_argument("--steady-from", type=float, default=3000.0)
     parser.add_argument("--steady-t", type=float, default=2000.0)

@@ -68,6 +68,8 @@ from __future__ import annotations
 import heapq
 import math
 import os
+import time
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -114,6 +116,11 @@ SKIP_SCALE = 1.0
 #: and at most this many bytes of keys and modes (a cluster of n blocks costs 16 n^2:
 #: without the second bound a 2D 64 x 64 steady state filled 16 GB in minutes).
 MODE_CACHE_SIZE = 4096
+#: An advance runs its realizations in threads (compiled 1D loop, several
+#: realizations) when the last one took at least this long per realization: below,
+#: handing them to threads costs more than it saves (docs/BENCHMARKS.md, round 3).
+THREADS_FROM = 1e-4
+
 MODE_CACHE_BYTES = 256 << 20
 
 
@@ -560,6 +567,9 @@ class FastExactEngine(ExactEngine):
     ):
         self._log_events = log_events
         self._compiled = compiled
+        self._pool: ThreadPoolExecutor | None = None
+        # Seconds per realization of the last advance (inf: the first is threaded).
+        self._seconds_per_lattice = math.inf
         super().__init__(scene, state=state)
 
     def _load(self, state: State) -> None:
@@ -587,17 +597,37 @@ class FastExactEngine(ExactEngine):
             self.lattices.append(lattice)
 
     def advance(self, n_steps: int) -> None:
-        """Advance by ``n_steps * dt`` exactly; realizations on the compiled loop run
-        in threads at once (it releases the GIL), one per core."""
+        """Advance by ``n_steps * dt`` exactly.
+
+        Realizations on the compiled loop (it releases the GIL) run in threads, one
+        per core, when the last advance took at least :data:`THREADS_FROM` seconds
+        per realization: a short advance (the steady state's events are rare, and a
+        run records every time unit by default) costs less in turn than handed to
+        threads (docs/BENCHMARKS.md, round 3)."""
         self.steps_done += int(n_steps)
         t = self.time
         workers = min(len(self.lattices), os.cpu_count() or 1)
-        if workers > 1 and all(isinstance(lat, LoopLattice) for lat in self.lattices):
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                list(pool.map(lambda lat: lat.advance_to(t), self.lattices))
-            return
-        for lat in self.lattices:
-            lat.advance_to(t)
+        threaded = (
+            workers > 1
+            and self._seconds_per_lattice >= THREADS_FROM
+            and all(isinstance(lat, LoopLattice) for lat in self.lattices)
+        )
+        start = time.perf_counter()
+        if threaded:
+            pool = self._thread_pool(workers)
+            list(pool.map(lambda lat: lat.advance_to(t), self.lattices))
+        else:
+            for lat in self.lattices:
+                lat.advance_to(t)
+        seconds = (time.perf_counter() - start) * (workers if threaded else 1)
+        self._seconds_per_lattice = seconds / len(self.lattices)
+
+    def _thread_pool(self, workers: int) -> ThreadPoolExecutor:
+        """The engine's threads, made once (shut down with the engine)."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="exact")
+            weakref.finalize(self, self._pool.shutdown, wait=False)
+        return self._pool
 
     def _loop_lattice(self, state: State, r: int):
         from .scene import OMEGA_MAX

@@ -199,6 +199,46 @@ def test_default_exact_solver_is_the_fast_one_and_the_reference_is_kept():
 
 
 @pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+def test_realizations_in_threads_or_in_turn_give_the_same_states(monkeypatch):
+    # FastExactEngine.advance hands the realizations to threads when the last
+    # advance was long (THREADS_FROM), else runs them in turn: the same arithmetic.
+    scene = exact_scene(dim=1, size=48, bc="periodic", realizations=4, seed=5)
+    monkeypatch.setattr(exact_fast.os, "cpu_count", lambda: 2)
+    states, pools = {}, {}
+    for mode, threads_from in (("threads", 0.0), ("in turn", math.inf)):
+        monkeypatch.setattr(exact_fast, "THREADS_FROM", threads_from)
+        engine = FastExactEngine(scene)
+        engine._seconds_per_lattice = 0.0  # no threaded first advance either
+        for _ in range(6):
+            engine.advance(5)
+        states[mode] = engine.get_state()
+        pools[mode] = engine._pool
+    assert pools["threads"] is not None and pools["in turn"] is None
+    np.testing.assert_array_equal(states["threads"].x, states["in turn"].x)
+    np.testing.assert_array_equal(states["threads"].v, states["in turn"].v)
+    np.testing.assert_array_equal(states["threads"].slipping, states["in turn"].slipping)
+
+
+@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
+    scene = exact_scene(dim=1, size=48, bc="periodic", realizations=3, seed=5)
+    engine = FastExactEngine(scene)
+    monkeypatch.setattr(exact_fast.os, "cpu_count", lambda: 2)
+    engine.advance(1)  # the first advance: threaded (no measurement yet)
+    assert engine._pool is not None
+    monkeypatch.setattr(exact_fast, "THREADS_FROM", math.inf)
+    engine.advance(1)  # measured below the threshold: in turn from now on
+    pool = engine._pool
+    calls = []
+    monkeypatch.setattr(pool, "map", lambda *a: calls.append(a) or [])
+    engine.advance(1)
+    assert calls == []
+    monkeypatch.setattr(exact_fast, "THREADS_FROM", 0.0)
+    engine.advance(1)
+    assert len(calls) == 1
+
+
+@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
 def test_the_compiled_loop_runs_1d_and_grants_the_same_certificates():
     from taichi_slider.exact_loop import LoopLattice
 
