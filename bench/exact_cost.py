@@ -75,6 +75,13 @@ def exact_scene(args):
     return md_scene(args, args.exact_realizations).replace(integrator="exact", dt=1.0)
 
 
+def advance_in_chunks(engine, steps, per_chunk):
+    """``engine.advance(steps)`` in calls of ``per_chunk`` steps (the last one
+    shorter), as a run that records every ``per_chunk`` does."""
+    for done in range(0, steps, per_chunk):
+        engine.advance(min(per_chunk, steps - done))
+
+
 def md_state(args):
     """The MD ensemble's state at ``--steady-from`` (from the random start)."""
     engine = make_engine(md_scene(args, args.md_realizations))
@@ -93,8 +100,7 @@ def md_measure(args, state, span):
     steps = int(round(span / scene.dt)) - 1
     per_chunk = steps if args.chunk is None else int(round(args.chunk / scene.dt))
     with Stopwatch() as watch:
-        for done in range(0, steps, per_chunk):
-            engine.advance(min(per_chunk, steps - done))
+        advance_in_chunks(engine, steps, per_chunk)
     return watch.seconds / scene.realizations
 
 
@@ -104,11 +110,10 @@ def exact_measure(args, solver, state, span, record):
     scene = exact_scene(args)
     make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
     units = int(round(span))
-    per_chunk = units if args.chunk is None else int(round(args.chunk))
+    per_chunk = units if args.chunk is None else args.chunk
     with Stopwatch() as watch:
         engine = make_engine(scene, state=state, solver=solver)
-        for done in range(0, units, per_chunk):
-            engine.advance(min(per_chunk, units - done))
+        advance_in_chunks(engine, units, per_chunk)
     record[solver] = dict(engine.event_counts)
     return watch.seconds / scene.realizations
 
@@ -123,7 +128,6 @@ def phase(args, name, md_start, exact_start, span):
         )
     times = interleaved(measures, args.rounds)
     rows = []
-    cores = min(args.exact_realizations, os.cpu_count() or 1)
     for solver in solvers:
         ratios = [e / m for e, m in zip(times[solver], times["md"])]
         counts = events[solver]
@@ -148,7 +152,7 @@ def phase(args, name, md_start, exact_start, span):
                 "work": counts.get("work", 0) / args.exact_realizations,
                 "events_per_time_per_block": n_events / span / args.size**args.dim,
                 # core seconds: the realizations share the cores
-                "seconds_per_event": seconds * cores / max(n_events, 1),
+                "seconds_per_event": seconds * args.cores / max(n_events, 1),
             }
         )
     return rows
@@ -167,9 +171,9 @@ def main(argv=None):
     )
     parser.add_argument(
         "--chunk",
-        type=float,
-        help="advance in steps of this many time units, as a run recording that often "
-        "does (default: each span at once)",
+        type=int,
+        help="advance in steps of this many time units (a whole number), as a run "
+        "recording that often does (default: each span at once)",
     )
     parser.add_argument("--steady-from", type=float, default=3000.0)
     parser.add_argument("--steady-t", type=float, default=2000.0)
@@ -183,6 +187,8 @@ def main(argv=None):
     if args.quick:
         args.size, args.steady_from, args.steady_t, args.transient_t = 1024, 500, 50, 10
         args.rounds = 1
+    if args.chunk is not None and args.chunk < 1:
+        parser.error(f"--chunk must be 1 time unit or more, not {args.chunk}")
     if args.exact_realizations is None:
         args.exact_realizations = args.md_realizations
     if not 1 <= args.exact_realizations <= args.md_realizations:
@@ -190,6 +196,7 @@ def main(argv=None):
             f"--exact-realizations must be 1 to --md-realizations "
             f"({args.md_realizations}), not {args.exact_realizations}"
         )
+    args.cores = min(args.exact_realizations, os.cpu_count() or 1)  # the exact side's
     rows = []
     phases = args.phases.split(",")
     if "steady" in phases:
@@ -202,7 +209,7 @@ def main(argv=None):
     print(
         f"{args.dim}D {args.size} periodic, mu = {args.mu:g}; MD: verlet dt = 0.025, "
         f"{args.md_realizations} realizations; exact: {args.exact_realizations} "
-        f"realization(s) on {min(args.exact_realizations, os.cpu_count() or 1)} core(s); "
+        f"realization(s) on {args.cores} core(s); "
         f"costs per realization; {args.rounds} interleaved rounds"
     )
     print(

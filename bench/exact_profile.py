@@ -88,23 +88,31 @@ def compiled_functions(module) -> list[tuple[int, str]]:
     return sorted(found)
 
 
+def function_spans(functions: list[tuple[int, str]]) -> list[tuple[int, int, str]]:
+    """``(start, end, symbol)``: each function runs to the next one's start (numba
+    does not record sizes), at least 16 and at most 1 MiB; the last one 64 KiB."""
+    spans = []
+    for i, (address, name) in enumerate(functions):
+        end = functions[i + 1][0] if i + 1 < len(functions) else address + 65536
+        spans.append((address, address + max(min(end - address, 1 << 20), 16), name))
+    return spans
+
+
 def write_perf_map(functions: list[tuple[int, str]], path: Path) -> None:
-    """perf's map of JIT code (``start size name`` in hex): each function runs to
-    the next one's start (numba does not record sizes)."""
+    """perf's map of JIT code (``start size name`` in hex)."""
     with path.open("w") as out:
-        for i, (address, name) in enumerate(functions):
-            end = functions[i + 1][0] if i + 1 < len(functions) else address + 65536
-            size = max(min(end - address, 1 << 20), 16)
-            out.write(f"{address:x} {size:x} {name}\n")
+        for start, end, name in function_spans(functions):
+            out.write(f"{start:x} {end - start:x} {name}\n")
 
 
 class SymbolTable:
     """Addresses to compiled functions' short names (the spans of the perf map)."""
 
     def __init__(self, functions: list[tuple[int, str]]):
-        self.starts = [address for address, _ in functions]
-        self.ends = self.starts[1:] + [self.starts[-1] + 65536] if functions else []
-        self.names = [short_name(name) for _, name in functions]
+        spans = function_spans(functions)
+        self.starts = [start for start, _, _ in spans]
+        self.ends = [end for _, end, _ in spans]
+        self.names = [short_name(name) for _, _, name in spans]
 
     def __call__(self, address: int) -> str | None:
         i = bisect.bisect_right(self.starts, address) - 1

@@ -116,12 +116,12 @@ SKIP_SCALE = 1.0
 #: and at most this many bytes of keys and modes (a cluster of n blocks costs 16 n^2:
 #: without the second bound a 2D 64 x 64 steady state filled 16 GB in minutes).
 MODE_CACHE_SIZE = 4096
+MODE_CACHE_BYTES = 256 << 20
+
 #: An advance runs its realizations in threads (compiled 1D loop, several
 #: realizations) when the last one took at least this long per realization: below,
 #: handing them to threads costs more than it saves (docs/BENCHMARKS.md, round 3).
 THREADS_FROM = 1e-4
-
-MODE_CACHE_BYTES = 256 << 20
 
 
 class _FastCluster(_Cluster):
