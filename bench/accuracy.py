@@ -50,7 +50,7 @@ from common import Stopwatch, machine
 
 import taichi_slider as ts
 from taichi_slider.observe.steady import transient_length
-from taichi_slider.run import AccuracyWarning
+from taichi_slider.run.simulate import AccuracyWarning
 
 LADDER = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 SETTINGS = [(integ, dtype) for integ in ("verlet", "rk4") for dtype in ("f64", "f32")]
@@ -113,8 +113,7 @@ def mode_errors(args, integrator, dtype, ladder):
     engine = ts.run.make_engine(scene, state=state)
     out = []
     for dt in ladder:
-        engine.dt = dt
-        engine.set_state(state)
+        engine.set_state(state, dt=dt)
         steps = int(round(args.mode_t / dt))
         # Advance in chunks short enough for the phase error to grow by < pi in one,
         # so that the accumulated phase error is followed (unwrapped) past 2 pi.
@@ -220,7 +219,7 @@ LABEL_PLACES = {
 def plot(rows, modes, path):
     from matplotlib.figure import Figure
 
-    from taichi_slider.ticks import log_axis
+    from taichi_slider.render.ticks import log_axis
 
     fig = Figure(figsize=(12, 4.8))
     axes = fig.subplots(1, 2)

@@ -2,7 +2,7 @@
 
 The benches import it as ``common`` (``bench/`` is the script's folder, so it is on
 ``sys.path`` when a bench runs as ``python bench/NAME.py``).  The provenance of a
-simulation run is the library's (:func:`taichi_slider.run.provenance`); this is the
+simulation run is the library's (:func:`taichi_slider.run.simulate.provenance`); this is the
 benches' own.
 """
 

@@ -15,7 +15,7 @@ import numpy as np
 from common import Stopwatch, machine
 
 import taichi_slider as ts
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.solvers.reference import ReferenceEngine
 
 
 def main():

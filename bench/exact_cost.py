@@ -11,7 +11,7 @@ Issue 15's two ratios, measured in one run on 1D 4096 periodic, mu = 2 (by defau
 Both sides are costs per realization: the wall time of the ensemble divided by its
 size, with every core busy on both sides (MD spreads its lanes over the cores; the
 exact solver runs its realizations in threads, one per core at a time,
-:class:`~taichi_slider.exact_fast.FastExactEngine`).  ``--chunk C`` advances both in
+:class:`~taichi_slider.solvers.exact.engine.FastExactEngine`).  ``--chunk C`` advances both in
 steps of C time units, as a run that records every C does (``record_interval``, 1
 by default); without it each span goes at once.  ``--exact-realizations K`` runs
 the exact solver on the ensemble's first K realizations only: ``1`` gives its
@@ -21,9 +21,9 @@ docs/BENCHMARKS.md (which used a 500-unit steady span).
 Each round times every solver once, in turn (``common.interleaved``: A B A B ...),
 so that the machine's slow drifts fall on all alike; the ratio of a round is exact /
 MD of that round, and the table gives the median and the spread (min - max) of the
-ratios over ``--rounds``.  The exact solvers are ``exact`` (taichi_slider.exact_fast,
+ratios over ``--rounds``.  The exact solvers are ``exact`` (taichi_slider.solvers.exact.engine,
 the default of ``integrator = "exact"``) and, with ``--reference``, the plain
-``exact-reference`` (taichi_slider.exact: slow, for the per-event comparison).
+``exact-reference`` (taichi_slider.solvers.exact.plain: slow, for the per-event comparison).
 Events per time unit per block and seconds per event are reported per solver (and,
 in the JSON, the searches' sampling work of the compiled solver).
 Compilation is excluded (Taichi: one warm-up step; numba: ``compile()`` on a small
@@ -54,8 +54,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import Stopwatch, interleaved, machine_info
 
 import taichi_slider as ts
-from taichi_slider.initial import State
-from taichi_slider.solver import make_engine
+from taichi_slider.model.initial import State
+from taichi_slider.solvers.registry import make_engine
 
 
 def md_scene(args, realizations):

@@ -15,7 +15,7 @@ under Linux ``perf`` and prints
 rare) from an MD state (verlet, dt = 0.025) at ``--steady-from`` (3000).
 
 ``--dim 2`` (2D ``--size`` x ``--size``, default 64) profiles the 2D solver, whose
-event loop is Python (:class:`taichi_slider.exact_fast._FastLattice`), with
+event loop is Python (:class:`taichi_slider.solvers.exact.engine._FastLattice`), with
 cProfile instead: the functions by their own time (default spans 100 steady, 20
 transient).
 
@@ -55,7 +55,7 @@ REFCOUNTS = ("NRT_incref", "NRT_decref")
 
 
 def short_name(symbol: str) -> str:
-    """``taichi_slider.exact_kernels._search_dense`` -> ``_search_dense`` (numba's
+    """``taichi_slider.solvers.exact.kernels._search_dense`` -> ``_search_dense`` (numba's
     mangled names: ``..13exact_kernels13_search_denseB4v..``), others unchanged."""
     m = re.search(r"(\d+)exact_kernels(\d+)", symbol)
     if m:
@@ -123,7 +123,7 @@ class SymbolTable:
 
 def scene_and_state(args):
     import taichi_slider as ts
-    from taichi_slider.solver import make_engine
+    from taichi_slider.solvers.registry import make_engine
 
     scene = ts.Scene(
         dim=args.dim,
@@ -207,7 +207,7 @@ def profile_python(args) -> int:
     import cProfile
     import pstats
 
-    from taichi_slider.solver import make_engine
+    from taichi_slider.solvers.registry import make_engine
 
     scene, state = scene_and_state(args)
     make_engine(scene.replace(size=4)).compile()
@@ -261,8 +261,8 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory(prefix="exact_profile_") as tmp:
         os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")  # names kept
-        from taichi_slider import exact_kernels
-        from taichi_slider.solver import make_engine
+        from taichi_slider.solvers.exact import kernels as exact_kernels
+        from taichi_slider.solvers.registry import make_engine
 
         scene, state = scene_and_state(args)
         print("compiling the exact solver (a fresh numba cache) ...", flush=True)

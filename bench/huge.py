@@ -55,7 +55,7 @@ from common import Stopwatch, interleaved, machine_info
 from throughput import copy_bandwidth
 
 import taichi_slider as ts
-from taichi_slider.engine import Engine
+from taichi_slider.solvers.taichi.engine import Engine
 
 SCENES = {
     "1D 2^20 x 4": dict(dim=1, size=1 << 20),

@@ -1,6 +1,6 @@
 """The accuracy levels measured where the 1D rules were not: 2D and the scene options.
 
-For each level (``taichi_slider.methods.ACCURACY_LEVELS``) and each case, one
+For each level (``taichi_slider.model.methods.ACCURACY_LEVELS``) and each case, one
 ensemble (8 realizations, mu = 2, T = 2000, seed 0) at the level's settings for that
 case, and the level's rule checked: the energy change (or, with plate work or
 friction, the energy balance error) below the level's bound.  Prints a table and
@@ -18,7 +18,7 @@ from pathlib import Path
 from common import machine_info
 
 import taichi_slider as ts
-from taichi_slider.methods import ACCURACY_LEVELS
+from taichi_slider.model.methods import ACCURACY_LEVELS
 
 CASES = {
     "1D 4096 periodic": dict(dim=1, size=4096),

@@ -254,7 +254,7 @@ class NumbaEngine:
     def __init__(self, scene, state):
         if scene.bc != "periodic":
             raise ValueError("the numba baseline implements periodic boundaries only")
-        from taichi_slider.lattice import force
+        from taichi_slider.model.lattice import force
 
         dtype = np.float32 if scene.dtype == "f32" else np.float64
         self.scene = scene

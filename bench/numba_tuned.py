@@ -2,7 +2,7 @@
 
 What a performance-minded user would write for the same model, velocity Verlet on a
 periodic lattice, with the engine's passes and order of floating-point operations,
-so that its results equal the numpy oracle (``taichi_slider.reference``) bit for
+so that its results equal the numpy oracle (``taichi_slider.solvers.reference``) bit for
 bit, f64 and f32 (``tests/test_bench_tuned.py``).  Unlike ``numba_baseline.py``
 (plain loops, ``fastmath``), it is laid out and ordered for speed:
 
@@ -25,7 +25,7 @@ bit, f64 and f32 (``tests/test_bench_tuned.py``).  Unlike ``numba_baseline.py``
 - **rare work after the sweep**: a tile where some lane stuck is flagged by the sweep
   (an or-reduction in the vector loop); only those tiles' flags are read again,
   eight at a time as 64-bit words, to list the lanes that stuck: their turning points
-  (Hermite, :mod:`taichi_slider.formulas`), the force corrections by the shifts'
+  (Hermite, :mod:`taichi_slider.model.formulas`), the force corrections by the shifts'
   springs on them and their neighbours (each block once), and the shifts.  A lane
   that sticks leaves ``v_half`` in ``v`` and ``f0`` in ``f`` for this pass, which
   recomputes ``f1`` from the unshifted displacements.
@@ -432,7 +432,7 @@ class TunedNumbaEngine:
 
     def __init__(self, scene, state, lanes: int = 7, tile: int = 32):
         check_scene(scene)
-        from taichi_slider.lattice import force
+        from taichi_slider.model.lattice import force
 
         if lanes < 1 or tile < 1:
             raise ValueError(f"lanes = {lanes}, tile = {tile}: must be >= 1")
@@ -514,7 +514,7 @@ class TunedNumbaEngine:
     def compile(self) -> None:
         """Compile (or load from numba's cache) the kernel of this scene's dimension
         and dtype, on a small copy: the state is left alone."""
-        from taichi_slider.initial import State
+        from taichi_slider.model.initial import State
 
         small = self.scene.replace(size=4, realizations=2)
         zeros = np.zeros(small.shape)
@@ -553,6 +553,6 @@ class TunedNumbaEngine:
         return self._from_groups(self.S[:, : self.M])
 
     def get_state(self):
-        from taichi_slider.initial import State
+        from taichi_slider.model.initial import State
 
         return State(self.x, self.v, self.slipping)

@@ -52,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import Stopwatch, interleaved, machine_info
 
 import taichi_slider as ts
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.solvers.reference import ReferenceEngine
 
 SCENES = {
     "1D 4096 x 25": dict(dim=1, size=4096, realizations=25),
@@ -199,7 +199,7 @@ def tuned_scene(name, dtype, quick):
 def steady_state(scene, engine, t_steady, cache):
     """The state at ``t_steady`` of a run from the random start (the Taichi
     ``engine`` of ``scene``, its default stepping), cached in ``cache`` as an .npz."""
-    from taichi_slider.initial import State
+    from taichi_slider.model.initial import State
 
     name = (
         f"steady_{scene.dim}d_{scene.size}_r{scene.realizations}_{scene.dtype}"
@@ -254,7 +254,7 @@ def tuned_rows(args):
     from numba_baseline import NumbaEngine
     from numba_tuned import TunedNumbaEngine
 
-    from taichi_slider.solver import make_engine
+    from taichi_slider.solvers.registry import make_engine
 
     table = TUNED_QUICK if args.quick else TUNED_SCENES
     names = args.scenes.split(",") if args.scenes else list(table)

@@ -21,12 +21,12 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
 from taichi_slider.observe import (
     ClusterLifetimes,
     cluster_sizes,
     mean_cluster_size,
 )
+from taichi_slider.render import paper
 
 
 def run_scene(scene, progress, tracker=None, track_from=0.0):

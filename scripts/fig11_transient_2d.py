@@ -10,8 +10,8 @@ Cs settles near 0.76 over a wide range of mu.
 import figcommon
 
 import taichi_slider as ts
-from taichi_slider import paper
-from taichi_slider.ticks import log_axis
+from taichi_slider.render import paper
+from taichi_slider.render.ticks import log_axis
 
 
 def main():

@@ -10,8 +10,8 @@ The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
 import figcommon
 
 import taichi_slider as ts
-from taichi_slider import paper
-from taichi_slider.ticks import log_axis
+from taichi_slider.render import paper
+from taichi_slider.render.ticks import log_axis
 
 
 def main():

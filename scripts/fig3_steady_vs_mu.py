@@ -20,8 +20,9 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import observe, paper
-from taichi_slider.ticks import log_axis
+from taichi_slider import observe
+from taichi_slider.render import paper
+from taichi_slider.render.ticks import log_axis
 
 
 def plot(rows: list[dict], size: int, reps: int):

@@ -12,9 +12,9 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
-from taichi_slider.lattice import block_energy
+from taichi_slider.model.lattice import block_energy
 from taichi_slider.observe import label_lattice
+from taichi_slider.render import paper
 
 
 def main():

@@ -14,8 +14,8 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
 from taichi_slider.observe import label_lattice, mode_frequencies, velocity_spectrum
+from taichi_slider.render import paper
 
 
 def main():

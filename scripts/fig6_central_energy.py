@@ -14,8 +14,8 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
 from taichi_slider.observe import e_kem_theory
+from taichi_slider.render import paper
 
 
 def main():

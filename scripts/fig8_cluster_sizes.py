@@ -13,8 +13,8 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
 from taichi_slider.observe import mean_cluster_size, size_distribution
+from taichi_slider.render import paper
 
 
 def main():

@@ -12,8 +12,8 @@ import figcommon
 import numpy as np
 
 import taichi_slider as ts
-from taichi_slider import paper
-from taichi_slider.ticks import log_axis
+from taichi_slider.render import paper
+from taichi_slider.render.ticks import log_axis
 
 
 def main():

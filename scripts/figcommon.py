@@ -1,7 +1,7 @@
 """The figure scripts' command line: one parser, the same flags for every figure.
 
 Only script-level input/output lives here; the runs, samples, panels and the files a
-figure writes are in :mod:`taichi_slider.paper`, the physics in taichi_slider.
+figure writes are in :mod:`taichi_slider.render.paper`, the physics in taichi_slider.
 """
 
 import argparse

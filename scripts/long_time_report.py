@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from scipy.optimize import curve_fit
 
 from taichi_slider import observe
-from taichi_slider.ticks import log_axis
+from taichi_slider.render.ticks import log_axis
 
 BINS_PER_DECADE = 8
 BOOTSTRAP = 200

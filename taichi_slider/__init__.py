@@ -13,17 +13,17 @@ _os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 # rerouting the print() of kernels (ours never print) into the notebook.
 _os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
+from ._version import __version__
 from .checkdt import check_dt
-from .engine import Engine
-from .initial import State, initial_state, mode_frequency, mode_shape
-from .methods import METHODS
-from .reference import ReferenceEngine
-from .run import AccuracyWarning, Run, UntilSteady, simulate
-from .runtime import init
-from .scene import INTEGRATOR_NOTES, Scene, stability_limit
-from .solver import SOLVERS, SimulationError, Solver, make_engine
-
-__version__ = "0.1.0"
+from .model.initial import State, initial_state, mode_frequency, mode_shape
+from .model.methods import METHODS
+from .model.scene import INTEGRATOR_NOTES, Scene, stability_limit
+from .run.simulate import AccuracyWarning, Run, UntilSteady, simulate
+from .solvers.protocol import SimulationError, Solver
+from .solvers.reference import ReferenceEngine
+from .solvers.registry import SOLVERS, make_engine
+from .solvers.taichi.engine import Engine
+from .solvers.taichi.runtime import init
 
 __all__ = [
     "INTEGRATOR_NOTES",

@@ -12,7 +12,7 @@ differences (mean over realizations and its standard error) and a verdict:
     within 2 standard errors of zero (or exactly zero);
 energy change ``max |E(t)/E(0) - 1|`` (the energy balance with plate or friction)
     converged when it stays below the bound of the scene's accuracy level
-    (:data:`taichi_slider.methods.ACCURACY_LEVELS`): the energy's own convergence
+    (:data:`taichi_slider.model.methods.ACCURACY_LEVELS`): the energy's own convergence
     is known (dt^2, dt^4), what matters is whether it is small enough.
 """
 
@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from .methods import ACCURACY_LEVELS
-from .run import AccuracyWarning, Run, simulate
-from .scene import Scene
+from .model.methods import ACCURACY_LEVELS
+from .model.scene import Scene
+from .run.simulate import AccuracyWarning, Run, simulate
 
 QUANTITIES = ("cs_f", "transient_length", "mean_cluster_size", "energy_change")
 LABELS = {
@@ -66,7 +66,7 @@ class DtCheck:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (``null`` where a number is undefined)."""
-        from .outputs import json_safe
+        from .io.outputs import json_safe
 
         return json_safe(
             {

@@ -51,8 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from .checks import is_number
-from .outputs import (
+from .io.outputs import (
     OutputError,
     check_output,
     is_sweep_dir,
@@ -63,8 +62,9 @@ from .outputs import (
     temporary_sibling,
     write_text_atomically,
 )
-from .run import Run, UntilSteady, simulate
-from .scene import Scene, did_you_mean, read_toml
+from .model.checks import is_number
+from .model.scene import Scene, did_you_mean, read_toml
+from .run.simulate import Run, UntilSteady, simulate
 
 _LOG = logging.getLogger(__name__)
 
@@ -294,7 +294,7 @@ def _refuse_duplicates(points: list[Point], source: str) -> None:
 
 def _check_initial_files(points: list[Point], source: str) -> None:
     """Every ``initial = "file"`` point's file loads and fits its scene, now."""
-    from .initial import file_state
+    from .model.initial import file_state
 
     for i, point in enumerate(points):
         if point.scene.initial == "file":
@@ -336,7 +336,7 @@ def run_point(task: Task) -> dict:
     scene) is set aside and run again; a damaged checkpoint is set aside and the point
     restarts.  The run is saved atomically; its checkpoint is removed after.
     """
-    from .runtime import ensure_initialized
+    from .solvers.taichi.runtime import ensure_initialized
 
     out = Path(task.out)
     done = out / "points" / task.key
@@ -413,8 +413,8 @@ def point_row(point: Point, run: Run) -> dict:
 def _init_worker(arch: str, parent: int) -> None:
     """A pool worker: ends with its parent (any signal, even SIGKILL), leaves Ctrl-C
     to the parent, prints warnings in one line, and starts Taichi."""
-    from .outputs import one_line_warnings
-    from .runtime import ensure_initialized
+    from .io.outputs import one_line_warnings
+    from .solvers.taichi.runtime import ensure_initialized
 
     _die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -523,7 +523,7 @@ def run_sweep(
 
 def check_sweep_output(sweep: Sweep, out: str | os.PathLike, overwrite: bool) -> Path:
     """Check, before anything is written, that ``sweep`` may run into ``out``
-    (:class:`~taichi_slider.outputs.OutputError` otherwise); return it as a Path."""
+    (:class:`~taichi_slider.io.outputs.OutputError` otherwise); return it as a Path."""
     final = check_output(out, overwrite=overwrite, kind="sweep")
     _target(sweep, final, overwrite)
     return final
@@ -597,7 +597,7 @@ def _run_into(
 
 def _points_bar(total: int, enabled: bool, label: str):
     """The bar over the points, labelled with the sweep's name."""
-    from .progress import bar
+    from .io.progress import bar
 
     return bar(total, desc=label, unit="point", enabled=enabled)
 
@@ -752,9 +752,9 @@ def write_results(
 def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
     """The table as an xarray dataset (netCDF), over the grid's axes or points, each
     column with its dtype, units and description
-    (:func:`taichi_slider.labelled.sweep_dataset`)."""
-    from . import __version__
-    from .labelled import sweep_dataset
+    (:func:`taichi_slider.run.labelled.sweep_dataset`)."""
+    from ._version import __version__
+    from .run.labelled import sweep_dataset
 
     try:
         dataset = sweep_dataset(

@@ -21,7 +21,7 @@ COMPARE = textwrap.dedent("""
     import json, sys
     import numpy as np
     import taichi_slider as ts
-    from taichi_slider.reference import ReferenceEngine
+    from taichi_slider.solvers.reference import ReferenceEngine
     arch = ts.init("gpu")
     out = {"arch": arch, "cases": []}
     for dim, size in ((1, 64), (2, 12)):

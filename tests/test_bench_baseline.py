@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.initial import initial_state
+from taichi_slider.model.initial import initial_state
 
 pytest.importorskip("numba")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))

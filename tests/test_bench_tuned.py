@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.initial import initial_state
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.model.initial import initial_state
+from taichi_slider.solvers.reference import ReferenceEngine
 
 pytest.importorskip("numba")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))

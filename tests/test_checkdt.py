@@ -5,9 +5,9 @@ import json
 import pytest
 
 from taichi_slider.checkdt import check_dt, judge, paired
-from taichi_slider.cli import main
-from taichi_slider.methods import ACCURACY_LEVELS
-from taichi_slider.scene import Scene, level_settings
+from taichi_slider.cli.main import main
+from taichi_slider.model.methods import ACCURACY_LEVELS
+from taichi_slider.model.scene import Scene, level_settings
 
 
 @pytest.mark.parametrize("level", list(ACCURACY_LEVELS))
@@ -82,7 +82,7 @@ def test_help_lists_the_levels_with_error_and_cost(capsys):
 
 
 def test_accuracy_warning_names_a_level_that_meets_the_bound(ts):
-    from taichi_slider.run import AccuracyWarning, simulate
+    from taichi_slider.run.simulate import AccuracyWarning, simulate
 
     scene = Scene(size=32, t_end=200, dt=0.9, realizations=2, record_interval=5)
     with pytest.warns(AccuracyWarning, match=r"accuracy = 'quick'.*dt = 0.1"):

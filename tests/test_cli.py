@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from taichi_slider.cli import main
+from taichi_slider.cli.main import main
 
 
 def test_console_script_end_to_end(tmp_path):
@@ -15,7 +15,7 @@ def test_console_script_end_to_end(tmp_path):
         [
             sys.executable,
             "-m",
-            "taichi_slider.cli",
+            "taichi_slider.cli.main",
             "run",
             "--dim",
             "1",
@@ -107,7 +107,7 @@ def test_help_lists_every_integrator(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    from taichi_slider.scene import INTEGRATOR_NOTES, INTEGRATORS
+    from taichi_slider.model.scene import INTEGRATOR_NOTES, INTEGRATORS
 
     for name in INTEGRATORS:  # one line each, with its accuracy and cost
         assert f"{name} {' '.join(INTEGRATOR_NOTES[name].split())}" in text, name

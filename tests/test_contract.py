@@ -6,9 +6,10 @@ A new solver is added to ``SOLVER_CASES`` and must pass them unchanged.
 import numpy as np
 import pytest
 
-from taichi_slider.initial import State
-from taichi_slider.scene import Scene
-from taichi_slider.solver import SOLVERS, SimulationError, Solver, make_engine
+from taichi_slider.model.initial import State
+from taichi_slider.model.scene import Scene
+from taichi_slider.solvers.protocol import SimulationError, Solver
+from taichi_slider.solvers.registry import SOLVERS, make_engine
 
 #: (id, solver name or None for the table's default, scene changes)
 SOLVER_CASES = [
@@ -66,6 +67,42 @@ def test_advance_moves_the_clock_by_whole_units(case):
     solver.advance(13)
     assert solver.steps_done == 20
     assert solver.time == pytest.approx(20 * scene.dt, rel=1e-12)
+
+
+def test_one_clock_time_is_t0_plus_steps_times_dt(case):
+    scene, make = case
+    solver = make()
+    state = solver.get_state()
+    solver.set_state(state, time=3.0)
+    for _ in range(10):
+        solver.advance(1)
+    # Written once, never accumulated: ten steps of 1 read as t0 + 10 dt exactly.
+    assert solver.steps_done == 10
+    assert solver.time == 3.0 + 10 * scene.dt
+
+
+def test_a_new_step_is_a_restart_that_keeps_the_past(case):
+    scene, make = case
+    solver = make()
+    solver.advance(20)
+    before = solver.time
+    with pytest.raises(AttributeError):
+        solver.dt = scene.dt / 5  # no setter: it would rewrite the clock's past
+    assert solver.time == before
+    solver.set_state(solver.get_state(), time=before, dt=scene.dt / 5)
+    assert (solver.dt, solver.time, solver.steps_done) == (scene.dt / 5, before, 0)
+    assert solver.scene == scene.replace(dt=scene.dt / 5)
+    solver.advance(5)
+    assert solver.time == pytest.approx(before + scene.dt, rel=1e-12)
+
+
+def test_advance_refuses_what_is_not_a_whole_number_of_steps(case):
+    _, make = case
+    solver = make()
+    for bad in (-1, 2.5, "3", True):
+        with pytest.raises(ValueError, match="n_steps"):
+            solver.advance(bad)
+    assert solver.steps_done == 0
 
 
 def test_state_shapes_and_round_trip(case):
@@ -146,7 +183,7 @@ def test_make_engine_refuses_a_solver_that_cannot_run_the_integrator(ts):
 
 def test_render_and_simulate_run_every_integrator_through_the_contract(ts, tmp_path):
     from taichi_slider.render import RenderSpec, render
-    from taichi_slider.run import simulate
+    from taichi_slider.run.simulate import simulate
 
     for integrator in ("verlet", "rk4", "exact"):
         scene = Scene(**{**BASE, "integrator": integrator})

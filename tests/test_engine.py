@@ -7,9 +7,9 @@ import pytest
 from oracle import step_with_oracle
 
 from taichi_slider import Scene, State
-from taichi_slider.initial import mode_frequency, mode_shape
-from taichi_slider.lattice import force, total_energy
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.model.initial import mode_frequency, mode_shape
+from taichi_slider.model.lattice import force, total_energy
+from taichi_slider.solvers.reference import ReferenceEngine
 
 BOUNDARIES = ["periodic", "fixed", "free"]
 INTEGRATORS = ["verlet", "rk4"]
@@ -75,7 +75,7 @@ def test_periodic_lattice_of_a_power_of_two_matches_the_oracle(ts, dim, path):
 def banded_scene(dim, bc, integrator, dtype="f64", **kw):
     """Big enough for 3 bands of at least 2 k + 2 lines (k passes: 6 for RK4), and
     no more (a 1D line is a tile of LINE_BLOCKS blocks)."""
-    from taichi_slider.engine import LINE_BLOCKS
+    from taichi_slider.solvers.taichi.engine import LINE_BLOCKS
 
     lines = 3 * (2 * (6 if integrator == "rk4" else 3) + 2)
     return small_scene(dim, bc, integrator, dtype, **kw).replace(
@@ -109,7 +109,7 @@ def test_bands_match_numpy_oracle_step_for_step(ts, dim, bc, integrator):
 
 
 def test_bands_compile_leaves_the_state_and_huge_lattices_pick_them(ts):
-    from taichi_slider.engine import BANDS_FROM, choose_strategy
+    from taichi_slider.solvers.taichi.engine import BANDS_FROM, choose_strategy
 
     scene = banded_scene(1, "periodic", "verlet")
     engine = ts.Engine(scene, stepping="bands")
@@ -239,8 +239,7 @@ def test_exact_mode_phase_and_amplitude_converge_at_order(
     initial = engine.get_state()
     errors = []
     for dt in (0.1, 0.05):
-        engine.set_state(initial)
-        engine.dt = dt
+        engine.set_state(initial, dt=dt)
         errors.append(mode_error(engine, scene, 60.0, check_every=100))
     # Verlet's phase error ~ dt^2 w^3 T / 24, RK4's ~ dt^4 w^5 T / 120.
     bound = {"verlet": 0.15, "rk4": 0.01}[integrator]
@@ -281,8 +280,7 @@ def test_energy_change_bounded_and_tightens_with_dt(ts, integrator, dtype):
     initial = engine.get_state()
     changes = {}
     for dt in (0.1, 0.05):
-        engine.set_state(initial)
-        engine.dt = dt
+        engine.set_state(initial, dt=dt)
         e0, stuck0 = engine.measure()
         worst = 0.0
         for _ in range(24):
@@ -369,8 +367,10 @@ def test_bad_state_and_arguments_are_clear_errors(ts):
         engine.set_state(State(np.zeros(7), np.zeros(7), np.zeros(7, bool)))
     with pytest.raises(ValueError, match="stuck blocks"):
         engine.set_state(State(np.zeros(8), np.ones(8), np.zeros(8, bool)))
-    with pytest.raises(ValueError, match="dt = 1.0"):
-        engine.dt = 1.0
+    with pytest.raises(ValueError, match="Scene.dt = 1.0: must satisfy 0 < dt <"):
+        engine.set_state(engine.get_state(), dt=1.0)
+    with pytest.raises(AttributeError):
+        engine.dt = 0.01  # a new step is a restart, never a change under the run
     with pytest.raises(ValueError, match="n_steps"):
         engine.advance(-1)
     with pytest.raises(ValueError, match="stepping"):
@@ -378,7 +378,7 @@ def test_bad_state_and_arguments_are_clear_errors(ts):
 
 
 def test_lane_choice_fills_a_vector_and_gives_each_thread_a_group():
-    from taichi_slider.engine import choose_lanes
+    from taichi_slider.solvers.taichi.engine import choose_lanes
 
     def lanes(R, threads=2, stepping="ensemble", dtype="f64"):
         return choose_lanes(Scene(realizations=R, dtype=dtype), stepping, threads)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene, State
-from taichi_slider.exact import ExactEngine, neighbour_table
-from taichi_slider.initial import mode_frequency
-from taichi_slider.lattice import force
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.model.initial import mode_frequency
+from taichi_slider.model.lattice import force
+from taichi_slider.solvers.exact.plain import ExactEngine, neighbour_table
+from taichi_slider.solvers.reference import ReferenceEngine
 
 
 def exact_scene(**kw):
@@ -125,7 +125,7 @@ def test_neighbour_table_matches_the_force_of_the_lattice():
 
 def test_simulate_and_set_state_with_the_exact_integrator(tmp_path):
     from taichi_slider import simulate
-    from taichi_slider.run import Run
+    from taichi_slider.run.simulate import Run
 
     scene = exact_scene(
         dim=1,

@@ -10,14 +10,14 @@ import pytest
 import test_exact as base
 from scipy.optimize import brentq
 
-import taichi_slider.exact as exact
-import taichi_slider.exact_fast as exact_fast
-import taichi_slider.exact_kernels as exact_kernels
+import taichi_slider.solvers.exact.engine as exact_fast
+import taichi_slider.solvers.exact.kernels as exact_kernels
+import taichi_slider.solvers.exact.plain as exact
 from taichi_slider import Scene, State
-from taichi_slider.exact import ExactEngine, _ExactLattice
-from taichi_slider.exact_fast import FastExactEngine, chain_modes
-from taichi_slider.initial import initial_state
-from taichi_slider.solver import make_engine
+from taichi_slider.model.initial import initial_state
+from taichi_slider.solvers.exact.engine import FastExactEngine, chain_modes
+from taichi_slider.solvers.exact.plain import ExactEngine, _ExactLattice
+from taichi_slider.solvers.registry import make_engine
 
 #: Event times of the two solvers agree to this (absolute, nondimensional time).
 TIME_TOL = 1e-9
@@ -80,7 +80,7 @@ def test_chain_modes_are_the_eigenmodes_of_the_chain(n, ends):
 @pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
 @pytest.mark.parametrize("n", [3, 4, 7, 10])
 def test_compiled_modes_match_the_closed_forms_and_the_ring(n):
-    from taichi_slider import exact_kernels as exact_loop
+    from taichi_slider.solvers.exact import kernels as exact_loop
 
     for kind, ends in enumerate(
         [(True, True), (True, False), (False, True), (False, False)]
@@ -107,7 +107,7 @@ def test_1d_clusters_use_closed_form_modes_and_2d_reuse_cached_ones():
 
 
 def test_2d_mode_cache_keeps_to_its_byte_budget_and_changes_no_event(monkeypatch):
-    from taichi_slider import exact_fast
+    from taichi_slider.solvers.exact import engine as exact_fast
 
     scene = exact_scene(dim=2, size=8, bc="fixed", seed=2)
     free = FastExactEngine(scene, log_events=True)
@@ -240,7 +240,7 @@ def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
 
 @pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
 def test_the_compiled_loop_runs_1d_and_grants_the_same_certificates():
-    from taichi_slider.exact_loop import LoopLattice
+    from taichi_slider.solvers.exact.loop import LoopLattice
 
     scene = exact_scene(dim=1, size=24, bc="fixed", initial="mode", mode_size=12)
     mode = initial_state(scene)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene, State
-from taichi_slider.initial import mode_frequency
-from taichi_slider.lattice import applied_force
+from taichi_slider.model.initial import mode_frequency
+from taichi_slider.model.lattice import applied_force
 
 GOLDEN = Path(__file__).parent / "data" / "golden_plain.json"
 
@@ -231,7 +231,7 @@ def test_plate_lowers_the_stability_limit():
 def test_engine_matches_the_numpy_oracle_with_plate_and_friction(ts, dim, bc, integrator):
     from oracle import step_with_oracle
 
-    from taichi_slider.reference import ReferenceEngine
+    from taichi_slider.solvers.reference import ReferenceEngine
 
     scene = Scene(
         dim=dim,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene, simulate
-from taichi_slider.reference import ReferenceEngine
+from taichi_slider.solvers.reference import ReferenceEngine
 
 
 def test_tiny_mu_nothing_ever_slips(ts):
@@ -48,7 +48,7 @@ def test_smallest_lattices_match_the_oracle(ts, bc, size):
 @pytest.mark.parametrize("integrator", ["verlet", "rk4"])
 def test_stable_but_inaccurate_dt_is_flagged_not_silent(ts, integrator, tmp_path, capsys):
     from taichi_slider import AccuracyWarning, stability_limit
-    from taichi_slider.cli import main
+    from taichi_slider.cli.main import main
 
     dt = 0.99 * stability_limit(integrator, 1)
     scene = Scene(

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_slider.cli import main
-from taichi_slider.outputs import OutputError, OutputLock, is_run_dir
-from taichi_slider.run import Run
-from taichi_slider.scene import Scene
+from taichi_slider.cli.main import main
+from taichi_slider.io.outputs import OutputError, OutputLock, is_run_dir
+from taichi_slider.model.scene import Scene
+from taichi_slider.run.simulate import Run
 from taichi_slider.sweep import Sweep, SweepError, run_sweep
 
 RUN = [
@@ -110,7 +110,7 @@ def saved_run(ts, tmp_path_factory):
 
 def cli(*args, cwd=None, **kwargs) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "taichi_slider.cli", *args],
+        [sys.executable, "-m", "taichi_slider.cli.main", *args],
         cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -500,7 +500,7 @@ def test_truncated_point_file_is_set_aside_and_rerun(ts, tmp_path):
 
 def make_checkpoint(ts, tmp_path) -> tuple[Scene, Path]:
     """A real checkpoint of a run stopped at T = 20 of 40."""
-    from taichi_slider.run import simulate
+    from taichi_slider.run.simulate import simulate
 
     scene = Scene(size=32, t_end=40, dt=0.05, realizations=2, record_interval=1)
     path = tmp_path / "ck.npz"
@@ -561,7 +561,7 @@ def edited(path: Path, **changes) -> None:
 def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(
     ts, tmp_path, change, reason
 ):
-    from taichi_slider.run import simulate
+    from taichi_slider.run.simulate import simulate
 
     scene, path = make_checkpoint(ts, tmp_path)
     edited(path, **change)
@@ -576,7 +576,7 @@ def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(
 
 # ---------------------------------------------------------------------- locks
 HOLD_LOCK = (
-    "import sys, time; from taichi_slider.outputs import OutputLock; "
+    "import sys, time; from taichi_slider.io.outputs import OutputLock; "
     "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
     "time.sleep(60)"
 )

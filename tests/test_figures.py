@@ -63,7 +63,7 @@ def test_axes_labels_key_and_colour_bars():
         block_axes,
         figure_around,
     )
-    from taichi_slider.ticks import tick_label_overlaps
+    from taichi_slider.render.ticks import tick_label_overlaps
 
     time = Axis(TIME_LABEL, 0, 5000)
     block = Axis("block $i$", -0.5, 749.5)
@@ -163,7 +163,7 @@ def test_render_writes_axes_around_the_diagram(ts, tmp_path):
 def test_log_axis_labels_never_collide():
     from matplotlib.figure import Figure
 
-    from taichi_slider.ticks import log_axis, tick_label_overlaps
+    from taichi_slider.render.ticks import log_axis, tick_label_overlaps
 
     # Matplotlib's default labels Fig. 3's axis (2 .. 32) with colliding minor labels.
     fig = Figure(figsize=(6, 4))

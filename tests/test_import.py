@@ -12,7 +12,7 @@ def test_import_does_not_initialise_taichi():
         import taichi_slider
         runtime = impl.get_runtime()
         assert runtime.prog is None, "ti.init ran at import"
-        assert not taichi_slider.runtime.is_initialized()
+        assert not taichi_slider.solvers.taichi.runtime.is_initialized()
         print("clean")
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from taichi_slider.labelled import COLUMN_ATTRS, sweep_dataset
+from taichi_slider.run.labelled import COLUMN_ATTRS, sweep_dataset
 
 xr = pytest.importorskip("xarray")
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.initial import mode_frequency, mode_state
+from taichi_slider.model.initial import mode_frequency, mode_state
 
 scipy = pytest.importorskip("scipy")
 from scipy import ndimage

@@ -1,4 +1,5 @@
-"""taichi_slider.plot: the usual pictures on matplotlib Axes, with units and keys, the
+"""taichi_slider.render.plot: the usual pictures on matplotlib Axes, with units and keys,
+the
 object-oriented API only and no backend set."""
 
 import subprocess
@@ -12,7 +13,7 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.figure import Figure
 
-from taichi_slider import plot
+from taichi_slider.render import plot
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from taichi_slider.cli import main
+from taichi_slider.cli.main import main
 
 
 def test_python_m_help_and_import_print_no_banner():

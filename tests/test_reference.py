@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.initial import initial_state, random_state
-from taichi_slider.lattice import block_energy, force, spring_energy, total_energy
-from taichi_slider.reference import ReferenceEngine, hermite, stick_slip
+from taichi_slider.model.initial import initial_state, random_state
+from taichi_slider.model.lattice import block_energy, force, spring_energy, total_energy
+from taichi_slider.solvers.reference import ReferenceEngine, hermite, stick_slip
 
 X4 = np.array([[1.0, 2.0, 3.0, 4.0]])
 # Hand-computed forces F_i = sum_j (X_j - X_i) on the chain X = 1, 2, 3, 4.

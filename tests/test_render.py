@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.cli import main
+from taichi_slider.cli.main import main
 
 pytest.importorskip("imageio")
 pytest.importorskip("PIL")

@@ -127,3 +127,17 @@ def test_until_steady_stops_when_steady_or_at_the_cap(ts):
     assert capped.info["steady"]["cap_hit"] and capped.t[-1] == pytest.approx(300)
     with pytest.raises(ValueError, match="window"):
         UntilSteady(window=0)
+
+
+def test_the_recorder_stamps_the_solvers_own_clock():
+    from taichi_slider import make_engine
+    from taichi_slider.run.simulate import Recorder
+
+    scene = Scene(size=16, t_end=1, dt=0.05)
+    solver = make_engine(scene, solver="reference")
+    solver.set_state(solver.get_state(), time=5.0, dt=0.01)
+    solver.advance(3)
+    recorder = Recorder(scene, turnover=False)
+    recorder.sample(solver)
+    # Not steps_done * scene.dt (0.15): the time the solver says it is.
+    assert recorder.lists["times"] == [solver.time] == [5.0 + 3 * 0.01]

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from taichi_slider.scene import Scene, stability_limit
+from taichi_slider.model.scene import Scene, stability_limit
 
 
 def test_defaults_are_valid_and_frozen():

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_slider.cli import main
-from taichi_slider.run import Run
+from taichi_slider.cli.main import main
+from taichi_slider.run.simulate import Run
 from taichi_slider.sweep import Sweep, SweepError, power_law, run_sweep
 
 SMALL = """
@@ -100,7 +100,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(ts, tmp_path):
     command = [
         sys.executable,
         "-m",
-        "taichi_slider.cli",
+        "taichi_slider.cli.main",
         "sweep",
         str(path),
         "--out",

@@ -11,14 +11,14 @@ from pathlib import Path
 
 import pytest
 
-from taichi_slider.cli import (
+from taichi_slider.cli.main import (
     build_parser,
     default_check_dt_json,
     default_out,
     default_sweep_out,
     main,
 )
-from taichi_slider.scene import Scene
+from taichi_slider.model.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--size", "8", "--t-end", "1", "--no-progress"]
@@ -197,7 +197,7 @@ def test_sweep_bar_is_labelled_and_point_lines_sit_above_it(ts, tmp_path, capsys
 def test_a_notebook_without_ipywidgets_gets_a_plain_bar_and_no_warning():
     code = textwrap.dedent("""
         import sys, types, warnings
-        from taichi_slider.progress import bar
+        from taichi_slider.io.progress import bar
         # What tqdm sees in a Jupyter kernel; ipywidgets missing.
         sys.modules["ipykernel.zmqshell"] = types.ModuleType("ipykernel.zmqshell")
         ipython = types.ModuleType("IPython")

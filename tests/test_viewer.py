@@ -75,7 +75,7 @@ def test_ggui_1d_scrolls_a_spacetime_diagram(gui):
 def test_missing_vulkan_message_points_to_offscreen(ts, monkeypatch, capsys):
     import taichi as ti
 
-    from taichi_slider.cli import main
+    from taichi_slider.cli.main import main
 
     def no_vulkan(*args, **kwargs):
         raise RuntimeError("[vulkan_device_creator.cpp] Vulkan is not available")

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from ..lattice import block_energy, neighbours
+from ..model.lattice import block_energy, neighbours
 from .clusters import label_lattice
 
 

@@ -10,7 +10,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from ..scene import stability_limit
+from ..model.scene import stability_limit
 from .paint import Painter, default_slipping_white
 
 
@@ -126,7 +126,7 @@ class Renderer:
         """The Taichi engine whose fields the painter reads: the solver itself, or,
         for a solver without Taichi fields (the exact solver, the numpy reference),
         a mirror engine loaded with its present state."""
-        from ..engine import Engine
+        from ..solvers.taichi.engine import Engine
 
         if isinstance(self.engine, Engine):
             return self.engine

@@ -7,7 +7,7 @@ diagrams.  Rendering only reads the engine's fields; it never changes the physic
 import numpy as np
 import taichi as ti
 
-from ..integrators import SLIPPING
+from ..solvers.taichi.passes import SLIPPING
 
 #: Colour modes: stuck/slipping (the paper's figures), velocity, energy.
 MODES = ("state", "velocity", "energy")

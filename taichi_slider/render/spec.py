@@ -9,8 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..checks import Checks
-from ..scene import from_fields, read_toml
+from ..model.checks import Checks
+from ..model.clock import steps_in
+from ..model.scene import from_fields, read_toml
 from .paint import MODES
 from .writer import check_suffix, write_animation, write_png
 
@@ -171,13 +172,13 @@ def render(
     """Run ``scene`` and write what ``spec`` asks for to ``path``.
 
     Returns the path written.  Raises ``ValueError`` for a kind that does not fit the
-    scene or the file type, and :class:`~taichi_slider.outputs.OutputError` for an
+    scene or the file type, and :class:`~taichi_slider.io.outputs.OutputError` for an
     existing ``path`` (unless ``overwrite``, and then only a picture of ours is
     replaced), before anything runs.
     """
-    from ..outputs import check_output
-    from ..run import progress_bar
-    from ..runtime import ensure_initialized
+    from ..io.outputs import check_output
+    from ..run.simulate import progress_bar
+    from ..solvers.taichi.runtime import ensure_initialized
 
     path = check_output(path, overwrite=overwrite, kind="picture")
     kind = resolve_kind(scene, spec, path)
@@ -195,7 +196,7 @@ def render(
 def _metadata(scene, spec: RenderSpec, kind: str, command: str | None, path) -> dict:
     """How the picture was made: the scene, the render settings (with the file
     actually written as ``output``), version, command."""
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "scene": scene.to_dict(),
@@ -215,7 +216,7 @@ class _Job:
         self.opts = dict(realization=spec.realization, scale=scale, mode=spec.color)
 
     def renderer(self, scene=None, **extra):
-        from ..solver import make_engine
+        from ..solvers.registry import make_engine
         from .frames import Renderer
 
         return Renderer(make_engine(scene or self.scene), **self.opts, **extra)
@@ -285,7 +286,7 @@ class _Job:
         times = sorted(self.spec.times or [scene.t_end * k / 5 for k in range(6)])
         images, titles = [], []
         for time in times:
-            n = int(round(time / scene.dt)) - engine.steps_done
+            n = steps_in(time, scene.dt, at_least=0) - engine.steps_done
             if n > 0:
                 engine.advance(n)
                 if bar is not None:

@@ -48,7 +48,7 @@ class Viewer:
         mode="state",
         frames_dir="out/frames",
     ):
-        from ..solver import make_engine
+        from ..solvers.registry import make_engine
 
         if scene.integrator == "exact":
             raise ValueError(
@@ -107,7 +107,7 @@ class Viewer:
 
     def reset(self, seed=None, mu=None):
         """Restart from a new initial state (new seed and/or mu)."""
-        from ..solver import make_engine
+        from ..solvers.registry import make_engine
 
         changes = {}
         if seed is not None:

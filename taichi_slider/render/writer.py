@@ -118,7 +118,7 @@ def write_animation(
     finally:
         tmp.unlink(missing_ok=True)
     if metadata is not None:
-        from ..outputs import write_text_atomically
+        from ..io.outputs import write_text_atomically
 
         write_text_atomically(
             Path(str(path) + ".json"),

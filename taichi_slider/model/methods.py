@@ -19,7 +19,7 @@ class Method:
     name : str
         The ``Scene.integrator`` value.
     solver : {"taichi", "exact"}
-        Which solver runs it (:data:`taichi_slider.solver.SOLVERS`).
+        Which solver runs it (:data:`taichi_slider.solvers.registry.SOLVERS`).
     order : int or None
         Order of accuracy in ``dt`` (None: no time step).
     passes : tuple of str

@@ -27,15 +27,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .observe import (
-    cluster_centres,
-    cluster_energies,
-    cluster_sizes,
-    label_lattice,
-)
-from .run import Run, UntilSteady, simulate
-from .scene import Scene
-from .solver import make_engine
+from ..model.clock import steps_in
+from ..model.scene import Scene
+from ..observe import cluster_centres, cluster_energies, cluster_sizes, label_lattice
+from ..run.simulate import Run, UntilSteady, simulate
+from ..solvers.registry import make_engine
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -321,7 +317,7 @@ def cluster_samples(
         rs = np.array([c[0] for c in centres], int)
         ks = np.array([c[1] for c in centres], int)
         peak = np.zeros(len(centres))
-        for _ in range(int(window / scene.dt)):
+        for _ in range(steps_in(window, scene.dt, at_least=0)):
             engine.advance(1)
             v = engine.get_state().v[rs, ks]
             peak = np.maximum(peak, 0.5 * v * v)

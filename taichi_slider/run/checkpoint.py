@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .outputs import remove_path, remove_stale_temporaries, set_aside
-from .scene import Scene
+from ..io.outputs import remove_path, remove_stale_temporaries, set_aside
+from ..model.scene import Scene
 
 #: The lists a run records, in checkpoint order.
 RECORD_NAMES = ("times", "energy", "stuck", "turnover", "work", "dissipated")
@@ -46,7 +46,7 @@ class Checkpointer:
         The scene being run; a checkpoint of another scene is set aside.
     warn : callable, optional
         Called with the one-line message when a file is set aside (default:
-        :func:`warnings.warn` with :class:`~taichi_slider.outputs.DamagedFileWarning`).
+        :func:`warnings.warn` with :class:`~taichi_slider.io.outputs.DamagedFileWarning`).
     """
 
     def __init__(
@@ -224,7 +224,7 @@ def restore_engine(engine: Any, data: dict[str, np.ndarray]) -> None:
 
 
 def _version() -> str:
-    from . import __version__
+    from .._version import __version__
 
     return __version__
 

@@ -2,10 +2,11 @@
 optional: ``pip install taichi-slider[exact]``).
 
 The loop's functions (the second half of this file) are described in
-:mod:`taichi_slider.exact_loop`, which drives them; the search is described here.
+:mod:`taichi_slider.solvers.exact.loop`, which drives them; the search is described here.
 
 One call searches one cluster's window for its next event, with the events of
-:meth:`taichi_slider.exact_fast._FastLattice._search` (numpy): the same grid, the same
+:meth:`taichi_slider.solvers.exact.engine._FastLattice._search` (numpy): the same grid, the
+same
 candidate filters on the intervals it looks at, the same refinements and Brent's
 method (ported from scipy's ``brentq``).  It streams (it stops at the first interval
 that holds an event, so a search costs as much as the time it looks ahead, not its
@@ -85,7 +86,7 @@ from typing import Any
 
 import numpy as np
 
-from .exact import NONE, ROOT_TOL, SLIP_MARGIN
+from .plain import NONE, ROOT_TOL, SLIP_MARGIN
 
 try:
     _numba: Any = import_module("numba")
@@ -94,7 +95,8 @@ except ImportError:  # pragma: no cover - numba is optional
     _numba = None
     List = None
 
-#: The candidate kinds of taichi_slider.exact (STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
+#: The candidate kinds of taichi_slider.solvers.exact.plain (STICK, STICK_TOUCH, SLIP,
+#: SLIP_TOUCH).
 _STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
 
 #: scipy.optimize.brentq's defaults.
@@ -258,7 +260,8 @@ def _brentq(sel, tc, tm, level, xa, xb, xtol):
 
 @_jit
 def _root(sel, tc, tm, level, lo, hi, tol):
-    """taichi_slider.exact._ExactLattice._root: NaN where the bracket does not hold."""
+    """taichi_slider.solvers.exact.plain._ExactLattice._root: NaN where the bracket does
+    not hold."""
     f_lo = _fun(sel, tc, tm, lo, level)
     f_hi = _fun(sel, tc, tm, hi, level)
     if f_lo == 0:
@@ -272,7 +275,8 @@ def _root(sel, tc, tm, level, lo, hi, tol):
 
 @_jit
 def _refine(kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0):
-    """taichi_slider.exact._ExactLattice._refine for row ``r``: the event time, or
+    """taichi_slider.solvers.exact.plain._ExactLattice._refine for row ``r``: the event
+    time, or
     NaN (on the row's Taylor polynomial about the interval's middle)."""
     lo = t_lo
     hi = t_hi
@@ -1072,7 +1076,7 @@ def search(
 
 
 # ---------------------------------------------------------------------------
-# The 1D event loop (taichi_slider.exact_loop.LoopLattice drives it).  It lives
+# The 1D event loop (taichi_slider.solvers.exact.loop.LoopLattice drives it).  It lives
 # in this file with the search it calls: numba's cache checks only the file of
 # a function, so a loop cached apart from a changed search would run stale code.
 #
@@ -1098,7 +1102,8 @@ C_STICK, C_SLIP, C_SEARCH, C_IDLE, C_WORK = range(5)
 @_jit
 def _chain_modes(n, kind):
     """Orthonormal modes (columns, chain order) and frequencies of a chain of ``n``
-    (:func:`taichi_slider.exact_fast.chain_modes`; ``RING``: the real Fourier modes
+    (:func:`taichi_slider.solvers.exact.engine.chain_modes`; ``RING``: the real Fourier
+    modes
     of a periodic ring of ``n``, ``omega_l = 2 sin(pi l / n)``)."""
     q = np.empty((n, n))
     omega = np.empty(n)
@@ -1462,7 +1467,7 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
             amp[i] = np.inf
             calm[i] = False
             continue
-        # Certificates (taichi_slider.exact_fast._FastLattice._certify).
+        # Certificates (taichi_slider.solvers.exact.engine._FastLattice._certify).
         total = 0.0
         lead_a = -1.0
         lead_v = 0.0

@@ -1,7 +1,8 @@
 """The event-driven exact solver, made cheaper per event (integrator "exact", fast).
 
 The physics, the event rules and the root finding are those of
-:mod:`taichi_slider.exact` (the reference, kept as the oracle of the agreement tests):
+:mod:`taichi_slider.solvers.exact.plain` (the reference, kept as the oracle of the
+agreement tests):
 a cluster of slipping blocks between stuck neighbours (or walls) is a linear system
 ``d2X/dT2 = -K X + b`` (eq. 7 / eq. 25 with the stuck blocks frozen), evolved exactly
 through its normal modes (eqs. 11-12); a stick is a velocity zero with ``|F| < 1``
@@ -45,12 +46,14 @@ cheaper, none of them changes an event:
 * **Only what is needed is sampled**: the trajectory of the uncertified rows, the
   force of the uncertified boundaries (their neighbours' rows only), on the
   reference's grid (``delta = 0.25 / omega_max``) and with the reference's candidate
-  filters and refinements (:meth:`taichi_slider.exact._ExactLattice._refine`), so
+  filters and refinements
+  (:meth:`taichi_slider.solvers.exact.plain._ExactLattice._refine`), so
   the bracketing has the reference's guarantees: a velocity sign change, a velocity
   touching zero inside an interval (the acceleration's sign change), ``|F|`` crossing
   1 and ``|F|`` touching 1 inside an interval are all candidates.
 
-* **Safe stepping** (the compiled search, :func:`taichi_slider.exact_kernels.search`):
+* **Safe stepping** (the compiled search,
+:func:`taichi_slider.solvers.exact.kernels.search`):
   after each sample of a row, a rigorous bound on the row's trigonometric sum (a
   Taylor bound, and an envelope bound in the frame turning with the cluster's
   leading frequency) gives a time over which its event cannot happen; the grid
@@ -74,8 +77,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import exact_kernels as _kernels
-from .exact import (
+from ...model.initial import State
+from ...model.scene import Scene
+from . import kernels as _kernels
+from .loop import LoopLattice
+from .plain import (
     MAX_WINDOW,
     NONE,
     ROOT_TOL,
@@ -88,9 +94,6 @@ from .exact import (
     earliest_event,
     slip_candidates,
 )
-from .exact_loop import LoopLattice
-from .initial import State
-from .scene import Scene
 
 #: A certificate (no slip of a boundary, no stick of a block, for the cluster's
 #: life) needs its bound to clear the threshold 1 by this much (relative); the
@@ -125,7 +128,7 @@ THREADS_FROM = 1e-4
 
 
 class _FastCluster(_Cluster):
-    """A :class:`~taichi_slider.exact._Cluster` with its certificates.
+    """A :class:`~taichi_slider.solvers.exact.plain._Cluster` with its certificates.
 
     Extra attributes: ``calm`` (bool, (n,)): the block cannot stick while the cluster
     lives; ``amp`` (float, (n,)): ``sum_l |Q_jl| R_l``, a bound on ``|X_j - X_eq,j|``
@@ -397,7 +400,7 @@ class _FastLattice(_ExactLattice):
 
     def _kernel_args(self, c, cid):
         """The rows-over-modes form of what the cluster's search samples
-        (:func:`taichi_slider.exact_kernels.search`): ``(blocks, n_stick, p, const,
+        (:func:`taichi_slider.solvers.exact.kernels.search`): ``(blocks, n_stick, p, const,
         w, q0, b0, t0)``, ``blocks`` the block (stick rows) or boundary block (force
         rows) of every row; ``(None,)`` when everything is certified."""
         rows = np.flatnonzero(~c.calm)
@@ -445,7 +448,7 @@ class _FastLattice(_ExactLattice):
     def _search_compiled(self, c, cid, t_from, m, expiry=False):
         """:meth:`_search`'s sampling and refinement in the compiled kernel, on the
         cluster's :meth:`_kernel_args` (``expiry``: no dense start,
-        :func:`taichi_slider.exact_kernels.search`)."""
+        :func:`taichi_slider.solvers.exact.kernels.search`)."""
         blocks, n_stick, p, const, w, q0, b0, t0 = c.args
         out = self._out
         if _kernels.search(
@@ -510,7 +513,8 @@ class _FastLattice(_ExactLattice):
     # ------------------------------------------------------------------ events
     def advance_to(self, t_target: float) -> None:
         """Process every event up to ``t_target``
-        (:meth:`taichi_slider.exact._ExactLattice.advance_to`, telling a search at
+        (:meth:`taichi_slider.solvers.exact.plain._ExactLattice.advance_to`, telling a
+        search at
         the end of a window from one after an event)."""
         heap = self.heap
         while heap and heap[0][0] <= t_target:
@@ -541,7 +545,8 @@ class _FastLattice(_ExactLattice):
 
 class FastExactEngine(ExactEngine):
     """The exact solver with closed-form 1D modes, cached 2D modes and certificates
-    (:mod:`taichi_slider.exact_fast`); the :class:`~taichi_slider.exact.ExactEngine`
+    (:mod:`taichi_slider.solvers.exact.engine`); the
+    :class:`~taichi_slider.solvers.exact.plain.ExactEngine`
     interface (the solver contract), the same events.
 
     Parameters
@@ -554,7 +559,7 @@ class FastExactEngine(ExactEngine):
         Keep every realization's events, ``(T, kind, block)`` in processing order
         (:meth:`event_log`).
     compiled : bool, optional
-        Search with the compiled kernel (:mod:`taichi_slider.exact_kernels`, needs
+        Search with the compiled kernel (:mod:`taichi_slider.solvers.exact.kernels`, needs
         numba) or in numpy; default: compiled where numba is installed.
     """
 
@@ -596,7 +601,7 @@ class FastExactEngine(ExactEngine):
                 )
             self.lattices.append(lattice)
 
-    def advance(self, n_steps: int) -> None:
+    def _advance(self, n_steps: int) -> None:
         """Advance by ``n_steps * dt`` exactly.
 
         Realizations on the compiled loop (it releases the GIL) run in threads, one
@@ -604,8 +609,7 @@ class FastExactEngine(ExactEngine):
         per realization: a short advance (the steady state's events are rare, and a
         run records every time unit by default) costs less in turn than handed to
         threads (docs/BENCHMARKS.md, round 3)."""
-        self.steps_done += int(n_steps)
-        t = self.time
+        t = self.clock.step_time(n_steps)
         workers = min(len(self.lattices), os.cpu_count() or 1)
         threaded = (
             workers > 1
@@ -630,7 +634,7 @@ class FastExactEngine(ExactEngine):
         return self._pool
 
     def _loop_lattice(self, state: State, r: int):
-        from .scene import OMEGA_MAX
+        from ...model.scene import OMEGA_MAX
 
         return LoopLattice(
             state.x[r],
@@ -656,7 +660,7 @@ class FastExactEngine(ExactEngine):
         """Compile the kernels (or load them from numba's cache), so that timing
         excludes it; nothing without numba."""
         if self.compiled:
-            from . import exact_loop
+            from . import loop as exact_loop
 
             _kernels.warm_up()
             exact_loop.warm_up()

@@ -24,6 +24,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 from .checks import Checks, is_int, is_number
+from .clock import steps_in
 from .methods import ACCURACY_LEVELS, DEFAULT_ACCURACY, METHODS
 
 BOUNDARIES = ("periodic", "fixed", "free")
@@ -47,7 +48,7 @@ ADDED = ("stick_rule", "threshold", "random_distribution")
 OMEGA_MAX = {1: 2.0, 2: 2.0 * math.sqrt(2.0)}
 
 #: Stability of each scheme on the harmonic oscillator, as the largest stable
-#: ``dt * omega`` (the integrator table, :data:`taichi_slider.methods.METHODS`).
+#: ``dt * omega`` (the integrator table, :data:`taichi_slider.model.methods.METHODS`).
 STABILITY_DT_OMEGA = {name: m.stability_dt_omega for name, m in METHODS.items()}
 
 #: One line per integrator, for ``--help`` and the docs.
@@ -175,7 +176,8 @@ class Scene:
         Seed of the initial states (realization ``r`` uses ``[seed, r]``), >= 0.
     integrator : {"verlet", "rk4", "exact"}
         Time-stepping scheme; both locate the turning point inside the step.
-        ``exact``: the semianalytical event-driven solver (:mod:`taichi_slider.exact`),
+        ``exact``: the semianalytical event-driven solver
+        (:mod:`taichi_slider.solvers.exact.plain`),
         float64 only, no plate or friction; ``dt`` is then only the unit of
         recording.  Default: the accuracy level's (figure: verlet).
     dtype : {"f32", "f64"}
@@ -211,7 +213,7 @@ class Scene:
         magnitude ``f_dynamic`` against its velocity; ``0 <= f_dynamic < 1`` (below
         the static threshold).  See docs/EXTENSIONS.md.
     accuracy : {"quick", "figure", "publication", "exact"}
-        Named accuracy level (:data:`taichi_slider.methods.ACCURACY_LEVELS`): sets
+        Named accuracy level (:data:`taichi_slider.model.methods.ACCURACY_LEVELS`): sets
         ``integrator``, ``dtype`` and ``dt`` where they are not given (explicit values
         win; :attr:`accuracy_report` says which did).  ``dt`` follows ``dt *
         omega_max`` of the level, so 2D lattices and plates get smaller steps.
@@ -508,12 +510,12 @@ class Scene:
     @property
     def n_steps(self) -> int:
         """Number of time steps, ``round(t_end / dt)``."""
-        return max(1, int(round(self.t_end / self.dt)))
+        return steps_in(self.t_end, self.dt)
 
     @property
     def record_steps(self) -> int:
         """Steps between recorded samples (at least 1)."""
-        return max(1, int(round(self.record_interval / self.dt)))
+        return steps_in(self.record_interval, self.dt)
 
     @property
     def stability_limit(self) -> float:

@@ -9,13 +9,13 @@ its fractions, the time) are run-time values handed down in one struct, ``sp``
 A step is a tuple of passes (``PASSES``).  Each pass reads neighbours only in fields
 that the pass itself does not write, so the blocks of a pass can be visited in any
 order or in parallel, and every stepping strategy gives the same numbers.  The numpy
-twin of these passes is :mod:`taichi_slider.reference`.
+twin of these passes is :mod:`taichi_slider.solvers.reference`.
 """
 
 import taichi as ti
 
-from . import formulas
-from .methods import METHODS
+from ...model import formulas
+from ...model.methods import METHODS
 
 STUCK = 0
 SLIPPING = 1
@@ -28,7 +28,7 @@ K_PLATE, V_PLATE, F_DYNAMIC, X_PLATE = range(4)
 N_OPTIONS = 4
 
 #: The passes of one step, per time-stepping integrator (the integrator table,
-#: :data:`taichi_slider.methods.METHODS`).
+#: :data:`taichi_slider.model.methods.METHODS`).
 PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
 
 
@@ -37,7 +37,8 @@ PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
 def neighbour(eng: ti.template(), I, d: ti.template(), step: ti.template()):
     """Index of the neighbour of block ``I`` one ``step`` (+-1) along lattice axis
     ``d`` (1 or 2); wrapped for a periodic lattice, possibly outside otherwise.
-    Along ``eng.interior_axes`` (an :class:`~taichi_slider.engine.Interior` view of
+    Along ``eng.interior_axes`` (an :class:`~taichi_slider.solvers.taichi.engine.Interior`
+    view of
     the engine) the block is known not to be at an edge: no wrap."""
     J = I
     J[d] = I[d] + step

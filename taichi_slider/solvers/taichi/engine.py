@@ -7,7 +7,7 @@ methods take and give numpy arrays of shape ``(R, N)`` or ``(R, L, L)``.
 
 One time step is a sequence of *passes*; each pass visits every block once and
 reads its neighbours only in fields that the pass does not write, so a pass may run
-over the blocks in any order or in parallel (see ``integrators.py``).  Three stepping
+over the blocks in any order or in parallel (see ``passes.py``).  Three stepping
 strategies run the same passes:
 
 ``"ensemble"``
@@ -35,14 +35,14 @@ All give the numpy oracle's numbers; ``"auto"`` picks by backend and lattice siz
 import numpy as np
 import taichi as ti
 
-from . import integrators
-from .initial import State, initial_state, state_from_arrays
+from ...model.initial import State, state_from_arrays
+from ...model.scene import Scene
+from ..protocol import Clocked, SimulationError, require_finite, start_state
+from . import passes
 from .runtime import current_arch, ensure_initialized
-from .scene import Scene
-from .solver import SimulationError, require_finite
 
-STUCK = integrators.STUCK
-SLIPPING = integrators.SLIPPING
+STUCK = passes.STUCK
+SLIPPING = passes.SLIPPING
 
 STRATEGIES = ("auto", "ensemble", "bands", "lattice")
 
@@ -99,7 +99,7 @@ class Interior:
     """The engine as seen from blocks that are not at an edge along the lattice axes
     ``axes``: the same fields and structure, but their neighbours' indices along
     those axes need no wrap and no test of the edge.  Handed to the per-block
-    functions (``integrators``) in place of the engine; the code is the same, less
+    functions (``passes``) in place of the engine; the code is the same, less
     the edge handling.  Used for the inner lines of a 1D sweep (``axes = (1,)``)."""
 
     __slots__ = ("_engine", "interior_axes")
@@ -115,7 +115,7 @@ class Interior:
 
 
 @ti.data_oriented
-class Engine:
+class Engine(Clocked):
     """An ensemble of lattices in Taichi fields, advanced by one integrator.
 
     Parameters
@@ -158,8 +158,7 @@ class Engine:
         self.scene = scene
         self._schedule(stepping, lanes, pipeline, bands)
         self._allocate()
-        self._dt = scene.dt
-        self.set_state(state if state is not None else initial_state(scene))
+        self.set_state(start_state(scene, state))
 
     # ------------------------------------------------------------------ layout
     def _schedule(
@@ -180,7 +179,7 @@ class Engine:
             )
         self.lanes = lanes
         self.groups = -(-scene.realizations // lanes)
-        self.passes = integrators.PASSES[scene.integrator]
+        self.passes = passes.PASSES[scene.integrator]
         # The single-sweep order needs room for the lag of every pass and for the
         # seam of a periodic lattice; tiny lattices run pass after pass.
         # A "line" is the unit of the sweep: a row in 2D, a tile of LINE_BLOCKS
@@ -228,7 +227,7 @@ class Engine:
         realizations when lanes > 1; the scene options' fields only when on."""
         scene, lanes = self.scene, self.lanes
         self.dtype = ti.f32 if scene.dtype == "f32" else ti.f64
-        self.step_params = integrators.step_params(self.dtype)
+        self.step_params = passes.step_params(self.dtype)
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
         self.size = scene.size
@@ -271,11 +270,11 @@ class Engine:
         self.has_plate = scene.has_plate
         self.has_friction = scene.has_friction
         if self.has_plate or self.has_friction:
-            self.options = ti.Vector.field(integrators.N_OPTIONS, ti.f64, ())
-            values = [0.0] * integrators.N_OPTIONS
-            values[integrators.K_PLATE] = scene.k_plate
-            values[integrators.V_PLATE] = scene.v_plate
-            values[integrators.F_DYNAMIC] = scene.f_dynamic
+            self.options = ti.Vector.field(passes.N_OPTIONS, ti.f64, ())
+            values = [0.0] * passes.N_OPTIONS
+            values[passes.K_PLATE] = scene.k_plate
+            values[passes.V_PLATE] = scene.v_plate
+            values[passes.F_DYNAMIC] = scene.f_dynamic
             self.options[None] = values
             # Energy flows per block, accumulated in f64: work done by the plate and
             # energy dissipated by dynamic friction.
@@ -300,10 +299,11 @@ class Engine:
         self.stuck_count = ti.field(ti.i64, scene.realizations)
 
     # ------------------------------------------------------------------ state
-    def set_state(self, state: State, time: float = 0.0) -> None:
+    def set_state(self, state: State, time: float = 0.0, dt: float | None = None) -> None:
         """Load a state (numpy arrays of the ensemble shape) and compute its forces.
 
-        The clock is set to ``time`` and the step count to 0.  Arrays of one
+        The clock starts again at ``time`` (with step ``dt`` if given: a restart at
+        another step size, validated as ``Scene.dt``).  Arrays of one
         realization's shape are used for every realization; ``ValueError`` for a wrong
         shape, NaN/Inf, or a stuck block with nonzero velocity."""
         state = state_from_arrays(
@@ -314,18 +314,19 @@ class Engine:
         self.v.from_numpy(self._to_fields(state.v.astype(np_dtype)))
         flags = np.where(state.slipping, SLIPPING, STUCK).astype(np.int8)
         self.flag.from_numpy(self._to_fields(flags))
-        self.steps_done = 0
-        self.time = float(time)
+        self._start_clock(time, dt)
         if self.has_plate or self.has_friction:
             self.work.fill(0.0)
             self.dissipated.fill(0.0)
             self._set_plate_time()
         self._init_force()
 
-    def _set_plate_time(self) -> None:
-        """Put the plate where it is at ``self.time`` (for forces and energies)."""
+    def _set_plate_time(self, time: float | None = None) -> None:
+        """Put the plate where it is at ``time`` (default: now), for forces and
+        energies."""
         if self.has_plate:
-            self.options[None][integrators.X_PLATE] = self.scene.v_plate * self.time
+            now = self.time if time is None else time
+            self.options[None][passes.X_PLATE] = self.scene.v_plate * now
 
     def energy_flows(self) -> tuple[np.ndarray, np.ndarray]:
         """Work done by the plate and energy dissipated by friction since the state
@@ -347,8 +348,7 @@ class Engine:
             name: self._from_fields(getattr(self, name).to_numpy())
             for name in self._checkpoint_fields()
         }
-        data["time"] = np.array(self.time, dtype=np.float64)
-        data["steps_done"] = np.array(self.steps_done, dtype=np.int64)
+        data.update(self.clock.to_arrays())
         return data
 
     def restore(self, data: dict[str, np.ndarray]) -> None:
@@ -367,8 +367,7 @@ class Engine:
         # The shifts of the stopped run: zero them, so that line_sticks (not saved)
         # cannot leave a stale one where the rule above needs a zero.
         self.shift.fill(0)
-        self.time = float(data["time"])
-        self.steps_done = int(data["steps_done"])
+        self.clock.restore(data)
         self._set_plate_time()
 
     def _checkpoint_fields(self) -> tuple[str, ...]:
@@ -411,31 +410,11 @@ class Engine:
         flat = grouped.reshape((self.groups * self.lanes,) + grouped.shape[2:])
         return np.ascontiguousarray(flat[: self.scene.realizations])
 
-    @property
-    def dt(self) -> float:
-        """Time step used by :meth:`advance`: a run-time number (a kernel argument),
-        initially ``scene.dt``; may be changed between calls within the scheme's
-        stability limit."""
-        return self._dt
-
-    @dt.setter
-    def dt(self, value: float) -> None:
-        limit = self.scene.stability_limit
-        if not 0 < value < limit:
-            raise ValueError(
-                f"dt = {value!r}: must satisfy 0 < dt < {limit:.6g} "
-                f"({self.scene.integrator}, {self.dim}D)"
-            )
-        self._dt = float(value)
-
     # ------------------------------------------------------------------ stepping
-    def advance(self, n_steps: int) -> None:
-        """Advance every realization by ``n_steps`` time steps (blocks until done)."""
-        if n_steps < 0:
-            raise ValueError(f"n_steps = {n_steps}: must be >= 0")
-        if n_steps == 0:
-            return
-        dt = self._dt
+    def _advance(self, n_steps: int) -> None:
+        """Advance every realization by ``n_steps`` time steps (blocks until done);
+        ``dt`` is a kernel argument, so a restart at another step compiles nothing."""
+        dt = self.dt
         if self.stepping == "ensemble":
             self._advance_ensemble(n_steps, dt, self.time)
         elif self.stepping == "bands":
@@ -447,9 +426,7 @@ class Engine:
                 for p in range(len(self.passes)):
                     self._pass_kernel(p, self.groups, dt, self.time + k * dt)
         ti.sync()
-        self.steps_done += n_steps
-        self.time += n_steps * dt
-        self._set_plate_time()
+        self._set_plate_time(self.clock.step_time(n_steps))
 
     def compile(self) -> None:
         """Compile every kernel of this engine without changing its state."""
@@ -494,7 +471,7 @@ class Engine:
         finite."""
         require_finite(
             energy,
-            f"by step {self.steps_done} (T = {self.time:g}); dt = {self._dt:g} with "
+            f"by step {self.steps_done} (T = {self.time:g}); dt = {self.dt:g} with "
             f"{self.scene.integrator} must stay below {self.scene.stability_limit:g}",
         )
 
@@ -526,10 +503,10 @@ class Engine:
         """Energy of block ``J`` of realization ``r`` (f64), whatever the lane layout."""
         I = self._index(r // self.lanes, J)
         if ti.static(self.lanes == 1):
-            return integrators.block_energy(self, I)
+            return passes.block_energy(self, I)
         else:
             k = r % self.lanes
-            energy = integrators.block_energy(self, I)
+            energy = passes.block_energy(self, I)
             result = energy[0]
             for q in ti.static(range(1, self.lanes)):
                 if k == q:
@@ -616,8 +593,8 @@ class Engine:
         sticking = 0
         for c in range(self.line_length):
             I = self._line_block(g, j, c)
-            integrators.run_pass(view, p, I, sp)
-            sticking = sticking | integrators.any_equal(self.flag, I, integrators.STICKING)
+            passes.run_pass(view, p, I, sp)
+            sticking = sticking | passes.any_equal(self.flag, I, passes.STICKING)
         return sticking
 
     @ti.func
@@ -655,7 +632,7 @@ class Engine:
 
     @ti.func
     def _step_params_of(self, dt_arg, t_now):
-        """The step's parameters (``integrators.step_params``) from the f64 step
+        """The step's parameters (``passes.step_params``) from the f64 step
         ``dt_arg`` and ``t_now``, the time at the step's start.
 
         Made inside each thread's task (the kernels' loops), not before the loop:
@@ -727,14 +704,12 @@ class Engine:
     ):
         for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
             sp = self._step_params_of(dt_arg, t_now)
-            integrators.run_pass(self, p, I, sp)
+            passes.run_pass(self, p, I, sp)
 
     @ti.kernel
     def _init_force(self):
         for I in ti.grouped(self.x):
-            self.force[I] = integrators.applied_force(
-                self, self.x, I, integrators.plate_now(self)
-            )
+            self.force[I] = passes.applied_force(self, self.x, I, passes.plate_now(self))
             self.shift[I] = ti.cast(0, self.dtype)
 
     @ti.kernel
@@ -754,7 +729,7 @@ class Engine:
                 )
                 for J in ti.grouped(ti.ndrange(*self.lattice_shape)):
                     I = self._index(g, J)
-                    energy = energy + integrators.block_energy(self, I)
+                    energy = energy + passes.block_energy(self, I)
                     stuck = stuck + ti.cast(self.flag[I] != SLIPPING, ti.i64)
                 if ti.static(self.lanes == 1):
                     self.energy_sum[g] = energy
@@ -770,14 +745,14 @@ class Engine:
                 self.energy_sum[r] = 0.0
                 self.stuck_count[r] = 0
             for I in ti.grouped(self.x):
-                self.energy_sum[I[0]] += integrators.block_energy(self, I)
+                self.energy_sum[I[0]] += passes.block_energy(self, I)
                 if self.flag[I] != SLIPPING:
                     self.stuck_count[I[0]] += 1
 
     @ti.kernel
     def _fill_block_energy(self, out: ti.types.ndarray()):
         for I in ti.grouped(self.x):
-            energy = integrators.block_energy(self, I)
+            energy = passes.block_energy(self, I)
             if ti.static(self.lanes == 1):
                 out[I] = energy
             else:

@@ -28,19 +28,20 @@ from typing import Any
 
 import numpy as np
 
-from .checkpoint import Checkpointer
-from .checks import Checks
-from .initial import State
-from .outputs import (
+from ..io.outputs import (
     check_output,
-    json_safe,
     remove_path,
     remove_stale_temporaries,
     replace_atomically,
     temporary_sibling,
 )
-from .scene import Scene
-from .solver import make_engine
+from ..model.checks import Checks
+from ..model.clock import steps_in
+from ..model.initial import State
+from ..model.scene import Scene
+from ..solvers.registry import make_engine
+from .checkpoint import Checkpointer
+from .summary import summary_json
 
 SUMMARY = "summary.json"
 
@@ -58,7 +59,7 @@ STATE = "state.npz"
 
 
 def _version() -> str:
-    from . import __version__
+    from .._version import __version__
 
     return __version__
 
@@ -151,7 +152,7 @@ class Run:
         """``Cs_f`` per realization, shape (R,): from the steady time on where the
         run's steady-state criterion held, else over the last quarter of the record
         (:func:`taichi_slider.observe.steady_stuck_fraction`, the one definition)."""
-        from .observe.steady import steady_stuck_fraction
+        from ..observe.steady import steady_stuck_fraction
 
         return steady_stuck_fraction(self.t, self.stuck_fraction, self._t_steady)
 
@@ -160,7 +161,7 @@ class Run:
         """What ``Cs`` still does at the end of the run: its slope per decade of T
         over the last half of the record, with the standard error, whether that is a
         drift, and the value at the horizon (:func:`taichi_slider.observe.late_drift`)."""
-        from .observe.steady import late_drift
+        from ..observe.steady import late_drift
 
         return late_drift(self.t, self.stuck_fraction)
 
@@ -195,7 +196,7 @@ class Run:
             "wall_seconds": self.wall_seconds,
             "stepping_seconds": self.stepping_seconds,
             "block_updates_per_second": self.block_updates_per_second,
-            "steps": int(round(self.t[-1] / self.scene.dt)),
+            "steps": steps_in(self.t[-1], self.scene.dt, at_least=0),
             "t_final": float(self.t[-1]),
             **{k: v for k, v in self.info.items() if k != "version"},
         }
@@ -209,7 +210,7 @@ class Run:
         ``displacement``, ``velocity``, ``slipping`` of shape (R, N) or (R, L, L);
         the scene and :meth:`summary` in the attributes (JSON text).  Needs xarray
         (``ImportError`` in one line otherwise); see
-        :func:`taichi_slider.labelled.run_dataset`.
+        :func:`taichi_slider.run.labelled.run_dataset`.
         """
         from .labelled import run_dataset
 
@@ -221,7 +222,7 @@ class Run:
         filled, then renamed into place, so no half-written run is ever left, and an
         old run being replaced goes only once the new one is complete.
 
-        Raises :class:`~taichi_slider.outputs.OutputError` if ``directory`` exists
+        Raises :class:`~taichi_slider.io.outputs.OutputError` if ``directory`` exists
         (and is not an empty folder), unless ``overwrite``; even then only a run
         directory of ours is replaced (never a folder or file of the user's, ``.``,
         a parent of the working folder or a symbolic link).
@@ -335,27 +336,10 @@ class RunFileError(ValueError):
     """A run directory whose files are missing, damaged or inconsistent."""
 
 
-def summary_json(summary: dict[str, Any]) -> str:
-    """``summary.json``'s text: always valid JSON.  A number that is undefined for the
-    run (NaN or Inf, e.g. a relative change of a zero energy) is written ``null``, and
-    ``undefined`` maps its key to the reason."""
-    reasons: dict[str, str] = {}
-    clean = json_safe(summary, reasons)
-    if summary.get("energy_initial_mean") == 0:
-        for key in reasons:
-            if key.startswith("energy_"):
-                reasons[key] = (
-                    "E(0) = 0: a change relative to the initial energy is undefined"
-                )
-    if reasons:
-        clean["undefined"] = {**clean.get("undefined", {}), **reasons}
-    return json.dumps(clean, indent=2, allow_nan=False) + "\n"
-
-
 def progress_bar(total: int, enabled: bool | str, desc: str | None = None):
-    """A labelled step bar (:func:`taichi_slider.progress.bar`: a widget or a plain
+    """A labelled step bar (:func:`taichi_slider.io.progress.bar`: a widget or a plain
     bar in a notebook, never tqdm's warning), or None.  ``enabled`` may be the label."""
-    from .progress import bar
+    from ..io.progress import bar
 
     label = enabled if isinstance(enabled, str) else desc
     return bar(total, desc=label, enabled=bool(enabled))
@@ -437,7 +421,7 @@ class Recorder:
         e, c = engine.measure()
         engine.check_finite(e)
         lists = self.lists
-        lists["times"].append(engine.steps_done * self.scene.dt)
+        lists["times"].append(engine.time)
         lists["energy"].append(e)
         lists["stuck"].append(c)
         if self.flows:
@@ -445,7 +429,7 @@ class Recorder:
             lists["work"].append(w)
             lists["dissipated"].append(d)
         if self.track_turnover:
-            from .observe.steady import flag_turnover
+            from ..observe.steady import flag_turnover
 
             now = engine.get_slipping()
             lists["turnover"].append(
@@ -470,12 +454,10 @@ def _limits(scene: Scene, until: UntilSteady | None) -> tuple[int, int | None, i
     if until is None:
         return n_steps, n_steps, None
     cap = (
-        max(n_steps, int(round(until.t_cap / scene.dt)))
-        if np.isfinite(until.t_cap)
-        else None
+        max(n_steps, steps_in(until.t_cap, scene.dt)) if np.isfinite(until.t_cap) else None
     )
     check = max(
-        scene.record_steps, int(round((until.check_every or until.window / 4) / scene.dt))
+        scene.record_steps, steps_in(until.check_every or until.window / 4, scene.dt)
     )
     return n_steps, cap, check
 
@@ -533,7 +515,7 @@ def simulate(
         run would (time-stepping engines; the exact integrator restarts from the
         checkpointed state, equal to rounding).  A checkpoint that does not load or
         does not agree with the scene (clock, steps, record lengths) is set aside
-        (renamed, one :class:`~taichi_slider.outputs.DamagedFileWarning`) and the
+        (renamed, one :class:`~taichi_slider.io.outputs.DamagedFileWarning`) and the
         run starts afresh.  Written atomically; the caller removes it once the run
         is saved.
     checkpoint_every : float, optional
@@ -611,7 +593,7 @@ class Schedule:
     ) -> Schedule:
         n_steps, cap, check = _limits(scene, until)
         every = scene.record_steps
-        ckpt = max(every, int(round((checkpoint_every or scene.t_end / 10) / scene.dt)))
+        ckpt = max(every, steps_in(checkpoint_every or scene.t_end / 10, scene.dt))
         return cls(n_steps, cap, check, every, ckpt, max(1, min(every, n_steps // 100)))
 
     def limit(self, steps_done: int, until_steady: bool) -> int | None:
@@ -729,8 +711,8 @@ def _as_run(engine, recorder: Recorder, loop: _Loop, info: dict[str, Any]) -> Ru
 def _better_level(scene: Scene) -> str:
     """The advice of the accuracy warning: the cheapest level whose bound is far
     below the warning's, with its settings for this scene."""
-    from .methods import ACCURACY_LEVELS
-    from .scene import level_settings
+    from ..model.methods import ACCURACY_LEVELS
+    from ..model.scene import level_settings
 
     for name, level in ACCURACY_LEVELS.items():
         settings = level_settings(name, scene.dim, scene.k_plate)
@@ -785,7 +767,7 @@ def _warn_accuracy(run: Run) -> None:
 
 
 def _check_steady(recorder: Recorder, until: UntilSteady):
-    from .observe.steady import detect_steady_state
+    from ..observe.steady import detect_steady_state
 
     t = recorder.array("times")
     if t[-1] - t[0] < until.window:

@@ -15,11 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .methods import ACCURACY_LEVELS
-from .render.paint import MODES
-from .render.spec import KINDS
-from .runtime import ARCHS
-from .scene import (
+from ..model.methods import ACCURACY_LEVELS
+from ..model.scene import (
     BOUNDARIES,
     DTYPES,
     INTEGRATOR_NOTES,
@@ -29,8 +26,11 @@ from .scene import (
     THRESHOLDS,
     Scene,
 )
+from ..render.paint import MODES
+from ..render.spec import KINDS
+from ..solvers.taichi.runtime import ARCHS
 
-_LOG = logging.getLogger("taichi_slider.cli")
+_LOG = logging.getLogger("taichi_slider.cli.main")
 
 # CLI flag -> Scene field, for the flags that set scene fields.
 SCENE_FLAGS = {
@@ -74,14 +74,14 @@ SCENE_HELP = "scene TOML file, or a shipped scene's name (see render --help); op
 
 
 def _shipped() -> str:
-    from .scenes import names
+    from ..scenes import names
 
     return ", ".join(names())
 
 
 def _integrator_help() -> str:
-    from .methods import ACCURACY_LEVELS
-    from .scene import level_settings
+    from ..model.methods import ACCURACY_LEVELS
+    from ..model.scene import level_settings
 
     lines = ["integrators (--integrator):"]
     lines += [f"  {name:8s} {note}" for name, note in INTEGRATOR_NOTES.items()]
@@ -98,7 +98,7 @@ def _integrator_help() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .._version import __version__
 
     parser = argparse.ArgumentParser(
         prog="taichi-slider",
@@ -403,7 +403,7 @@ def scene_file(name: str) -> Path:
     """A scene argument as a file: a path, or the name of a shipped scene
     (``patches``: :mod:`taichi_slider.scenes`); one line listing the shipped scenes
     otherwise."""
-    from .scenes import resolve
+    from ..scenes import resolve
 
     try:
         return resolve(name)
@@ -472,9 +472,9 @@ def default_check_dt_json(scene: str | None) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .outputs import OutputLock, check_output
-    from .runtime import init
-    from .solver import SimulationError
+    from ..io.outputs import OutputLock, check_output
+    from ..solvers.protocol import SimulationError
+    from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
     _LOG.debug("scene: %s", scene.to_dict())
@@ -520,7 +520,7 @@ def _simulate_quietly(scene: Scene, args: argparse.Namespace, checkpoint: Path |
     """``simulate`` with the CLI's options; the accuracy warning is reported after."""
     import warnings
 
-    from .run import AccuracyWarning, simulate
+    from ..run.simulate import AccuracyWarning, simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
@@ -578,9 +578,9 @@ RENDER_FLAGS = {
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .render import RenderSpec, render
-    from .render.spec import resolve_kind
-    from .runtime import init
+    from ..render import RenderSpec, render
+    from ..render.spec import resolve_kind
+    from ..solvers.taichi.runtime import init
 
     if args.out and len(args.scenes) > 1:
         raise CliError("--out names one file: give one scene, or use --out-dir")
@@ -647,7 +647,7 @@ def _inside(folder: Path, name: str, source: str) -> Path:
 def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
     """An existing picture is replaced only with --overwrite and only if ours; two
     scenes never write one file."""
-    from .outputs import check_output
+    from ..io.outputs import check_output
 
     if path.resolve() in {p.resolve() for p in earlier}:
         raise CliError(f"{path}: two scenes render to the same file")
@@ -658,8 +658,8 @@ def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .render.viewer import Viewer, VulkanMissing
-    from .runtime import init
+    from ..render.viewer import Viewer, VulkanMissing
+    from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
     init(args.arch)
@@ -678,9 +678,9 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .outputs import OutputLock
-    from .solver import SimulationError
-    from .sweep import Sweep, check_sweep_output, run_sweep
+    from ..io.outputs import OutputLock
+    from ..solvers.protocol import SimulationError
+    from ..sweep import Sweep, check_sweep_output, run_sweep
 
     if args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be >= 1")
@@ -733,9 +733,9 @@ def _cmd_sweep(args) -> int:
 def _cmd_check_dt(args: argparse.Namespace) -> int:
     import json
 
-    from .checkdt import check_dt
-    from .outputs import OutputLock, write_text_atomically
-    from .runtime import init
+    from ..checkdt import check_dt
+    from ..io.outputs import OutputLock, write_text_atomically
+    from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
     path = Path(args.json) if args.json else default_check_dt_json(args.scene)
@@ -778,7 +778,7 @@ def _configure_logging(args: argparse.Namespace):
     """Show the package's log records on stderr above the progress bars, at the
     level of ``-q`` (warnings), the default (info) or ``-v`` (debug); returns the
     function that undoes it."""
-    from .progress import TqdmHandler
+    from ..io.progress import TqdmHandler
 
     logger = logging.getLogger("taichi_slider")
     handler = TqdmHandler()
@@ -859,7 +859,7 @@ COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     import signal
 
-    from .outputs import one_line_warnings
+    from ..io.outputs import one_line_warnings
 
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -22,7 +22,7 @@ import numpy as np
 if TYPE_CHECKING:
     import xarray as xr
 
-    from .run import Run
+    from .simulate import Run
 
 __all__ = ["COLUMN_ATTRS", "SCENE_ATTRS", "run_dataset", "sweep_dataset", "xarray"]
 
@@ -126,7 +126,7 @@ def run_dataset(run: Run) -> xr.Dataset:
         (R, L, L).  Attributes: ``scene`` and ``summary`` (JSON text, as in
         ``summary.json``), and the main numbers as plain scalars.
     """
-    from .run import summary_json
+    from .summary import summary_json
 
     xr = xarray()
     scene = run.scene

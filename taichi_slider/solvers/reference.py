@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .formulas import hermite
-from .initial import NUMPY_DTYPES, State, initial_state
-from .lattice import force, plate_force, scene_energy
-from .scene import Scene
+from ..model.formulas import hermite
+from ..model.initial import NUMPY_DTYPES, State
+from ..model.lattice import force, plate_force, scene_energy
+from ..model.scene import Scene
+from .protocol import Clocked, require_finite, start_state
 
 
 def stick_slip_naive(x0, v0, x1, v1, f0, f1, slipping, dt, threshold=1.0, signed=False):
@@ -110,7 +111,7 @@ def friction_turns(x0, v0, x1, v1, sticks, turning, v, shift, dt, push):
     return v, shift, path
 
 
-class ReferenceEngine:
+class ReferenceEngine(Clocked):
     """Numpy twin of :class:`taichi_slider.Engine` (same state, same steps).
 
     With a driver plate or dynamic friction (docs/EXTENSIONS.md) it follows the
@@ -141,15 +142,7 @@ class ReferenceEngine:
         self.rule = self.STICK_RULES[stick_rule]
         self.scene = scene
         self.dtype = NUMPY_DTYPES[scene.dtype]
-        state = (state or initial_state(scene)).copy()
-        self.x = state.x.astype(self.dtype)
-        self.v = state.v.astype(self.dtype)
-        self.slipping = state.slipping.astype(bool)
-        self.time = 0.0
-        self.work = np.zeros(self.x.shape)
-        self.dissipated = np.zeros(self.x.shape)
-        self.f = self._applied(self.x, 0.0)
-        self.steps_done = 0
+        self.set_state(start_state(scene, state))
 
     def _force(self, x):
         return force(x, self.scene.bc, self.scene.dim)
@@ -167,28 +160,24 @@ class ReferenceEngine:
     arch = "numpy"
     stepping = "reference"
 
-    @property
-    def dt(self) -> float:
-        """The time step."""
-        return self.scene.dt
-
     def compile(self) -> None:
         """Nothing to compile (the solver contract)."""
 
-    def advance(self, n_steps: int) -> None:
-        """Advance ``n_steps`` steps (the contract's name for :meth:`step`)."""
-        self.step(int(n_steps))
+    def _advance(self, n_steps: int) -> None:
+        start = self.time
+        for k in range(n_steps):
+            self._step(start + k * self.dt)
 
     def get_state(self) -> State:
         return self.state
 
-    def set_state(self, state: State, time: float = 0.0) -> None:
-        """Load a state at ``time``; forces recomputed, flows and step count reset."""
+    def set_state(self, state: State, time: float = 0.0, dt: float | None = None) -> None:
+        """Load a state at ``time`` (with step ``dt`` if given); forces recomputed,
+        flows and step count reset."""
         self.x = np.asarray(state.x).astype(self.dtype)
         self.v = np.asarray(state.v).astype(self.dtype)
         self.slipping = np.asarray(state.slipping, dtype=bool).copy()
-        self.time = float(time)
-        self.steps_done = 0
+        self._start_clock(time, dt)
         self.work = np.zeros(self.x.shape)
         self.dissipated = np.zeros(self.x.shape)
         self.f = self._applied(self.x, self.time)
@@ -202,7 +191,7 @@ class ReferenceEngine:
         return self.energy(), stuck
 
     def block_energy(self) -> np.ndarray:
-        from .lattice import block_energy
+        from ..model.lattice import block_energy
 
         return block_energy(self.x, self.v, self.scene.bc, self.scene.dim)
 
@@ -214,8 +203,6 @@ class ReferenceEngine:
         )
 
     def check_finite(self, energy: np.ndarray) -> None:
-        from .solver import require_finite
-
         require_finite(
             energy, f"by step {self.steps_done} (T = {self.time:g}; numpy reference)"
         )
@@ -228,8 +215,7 @@ class ReferenceEngine:
             "force": self.f.copy(),
             "work": self.work.copy(),
             "dissipated": self.dissipated.copy(),
-            "time": np.array(self.time),
-            "steps_done": np.array(self.steps_done),
+            **self.clock.to_arrays(),
         }
 
     def restore(self, data: dict[str, np.ndarray]) -> None:
@@ -245,8 +231,7 @@ class ReferenceEngine:
         self.f = np.array(data["force"], dtype=self.dtype)
         self.work = np.array(data["work"], dtype=np.float64)
         self.dissipated = np.array(data["dissipated"], dtype=np.float64)
-        self.time = float(data["time"])
-        self.steps_done = int(data["steps_done"])
+        self.clock.restore(data)
 
     @property
     def state(self) -> State:
@@ -258,12 +243,8 @@ class ReferenceEngine:
         return scene_energy(self.x, self.v, self.scene, self.time)
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` steps."""
-        start = self.time
-        for k in range(n):
-            self._step(start + k * self.scene.dt)
-        self.steps_done += n
-        self.time = start + n * self.scene.dt
+        """Advance ``n`` steps (:meth:`advance`)."""
+        self.advance(n)
 
     def _step(self, t: float) -> None:
         scene = self.scene

@@ -24,13 +24,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .initial import State
-from .lattice import block_energy
+from ..model.initial import State
+from ..model.lattice import block_energy
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from .run import Run
+    from ..run.simulate import Run
 
 __all__ = ["SlippingHistory", "cs_curve", "energy", "frame", "spacetime"]
 
@@ -282,7 +282,7 @@ def frame(
         Which realization.
     color : {"state", "velocity", "energy"}
         What the colours show.  ``energy``: each block's spring and kinetic energy
-        (:func:`taichi_slider.lattice.block_energy`; a plate's springs not counted).
+        (:func:`taichi_slider.model.lattice.block_energy`; a plate's springs not counted).
     bc : str, optional
         The boundary, for ``energy`` from a bare State (a Run knows its own;
         default periodic).

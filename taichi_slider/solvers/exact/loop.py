@@ -1,12 +1,13 @@
 """The whole 1D event loop of the fast exact solver, compiled (numba; optional).
 
-The same solver as :class:`taichi_slider.exact_fast._FastLattice` (and so the same
-events as the reference, :mod:`taichi_slider.exact`), with no Python in the loop:
+The same solver as :class:`taichi_slider.solvers.exact.engine._FastLattice` (and so the same
+events as the reference, :mod:`taichi_slider.solvers.exact.plain`), with no Python in the
+loop:
 the heap of pending events, the clusters, their closed-form modes (eqs. 11-12, sine
 modes of a chain with held or free ends, Fourier modes of a whole ring), the
-certificates, the searches (:func:`taichi_slider.exact_kernels.search`) and the
+certificates, the searches (:func:`taichi_slider.solvers.exact.kernels.search`) and the
 stick (eq. 8) and slip (eq. 9) events are all ``@njit`` code on flat arrays, in
-:mod:`taichi_slider.exact_kernels` beside the search they call (numba's cache checks
+:mod:`taichi_slider.solvers.exact.kernels` beside the search they call (numba's cache checks
 only a function's own file: kept apart, a cached loop could run a stale search).
 This module holds the Python side, :class:`LoopLattice`.
 
@@ -19,16 +20,15 @@ cluster.  The mode matrix ``Q`` depends only on ``n`` and the kind of ends, and 
 cached per ``(n, kind)`` up to :data:`Q_CACHE_MAX` blocks.
 
 Only 1D lattices of 3 or more blocks come here (:class:`LoopLattice`); 2D and tiny
-lattices keep :class:`taichi_slider.exact_fast._FastLattice`.
+lattices keep :class:`taichi_slider.solvers.exact.engine._FastLattice`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import exact_kernels as _kernels
-from .exact import FIRST_WINDOW
-from .exact_kernels import (
+from . import kernels as _kernels
+from .kernels import (
     C_IDLE,
     C_SEARCH,
     C_SLIP,
@@ -44,13 +44,14 @@ from .exact_kernels import (
     start,
     state_at,
 )
+from .plain import FIRST_WINDOW
 
 AVAILABLE = _kernels.AVAILABLE
 
 
 class LoopLattice:
     """One realization on the compiled loop, with the lattice interface that
-    :class:`taichi_slider.exact.ExactEngine` uses (``advance_to``, ``state``,
+    :class:`taichi_slider.solvers.exact.plain.ExactEngine` uses (``advance_to``, ``state``,
     ``slipping``, ``counts``, ``log``).
 
     Parameters
@@ -58,14 +59,15 @@ class LoopLattice:
     x, v, slipping : ndarray, shape (N,)
         State (slipping blocks' velocities; stuck blocks at rest).
     nbr : ndarray, shape (N, 2)
-        :func:`taichi_slider.exact.neighbour_table` of a 1D lattice, N >= 3.
+        :func:`taichi_slider.solvers.exact.plain.neighbour_table` of a 1D lattice, N >= 3.
     periodic : bool
     t0 : float
         The clock.
     delta, max_window, margin : float
         Search grid spacing, largest search window, certificate margin.
     skip : float
-        Scale of the searches' safe lengths (:func:`taichi_slider.exact_kernels.search`:
+        Scale of the searches' safe lengths
+        (:func:`taichi_slider.solvers.exact.kernels.search`:
         1 as proven, 0 dense).
     first_window : float
         Search window of a new cluster (doubling up to ``max_window`` while nothing
@@ -194,7 +196,7 @@ def warm_up() -> None:
     """Compile the loop (or load it from numba's cache) on a 3-block lattice."""
     if not AVAILABLE:
         return
-    from .exact import neighbour_table
+    from .plain import neighbour_table
 
     nbr = neighbour_table(1, 3, "fixed")
     lattice = LoopLattice(

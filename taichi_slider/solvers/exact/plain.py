@@ -40,11 +40,11 @@ import math
 
 import numpy as np
 
-from .initial import State, initial_state
-from .lattice import force, total_energy
-from .lattice import neighbour_table as lattice_neighbour_table
-from .scene import OMEGA_MAX, Scene
-from .solver import require_finite
+from ...model.initial import State
+from ...model.lattice import force, total_energy
+from ...model.lattice import neighbour_table as lattice_neighbour_table
+from ...model.scene import OMEGA_MAX, Scene
+from ..protocol import Clocked, require_finite, start_state
 
 WALL = -1  # neighbour beyond a fixed edge: the virtual block at X = 0
 NONE = -2  # no neighbour beyond a free edge: no spring
@@ -76,7 +76,7 @@ def _brentq():
 
 def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
     """Neighbours of every block, :data:`WALL` beyond a fixed edge and :data:`NONE`
-    beyond a free one (:func:`taichi_slider.lattice.neighbour_table`)."""
+    beyond a free one (:func:`taichi_slider.model.lattice.neighbour_table`)."""
     return lattice_neighbour_table(dim, size, bc, wall=WALL, none=NONE)
 
 
@@ -546,7 +546,7 @@ class _ExactLattice:
         return x, v, self.slipping.copy()
 
 
-class ExactEngine:
+class ExactEngine(Clocked):
     """The semianalytical solver with the :class:`~taichi_slider.Engine` interface.
 
     Selected by ``integrator = "exact"``; :func:`~taichi_slider.simulate` and the CLI
@@ -570,12 +570,8 @@ class ExactEngine:
                 f"ExactEngine needs integrator = 'exact', not {scene.integrator!r}"
             )
         self.scene = scene
-        state = state if state is not None else initial_state(scene)
-        nbr = neighbour_table(scene.dim, scene.size, scene.bc)
-        self._nbr = nbr
-        self._dt = scene.dt
-        self.steps_done = 0
-        self._load(state)
+        self._nbr = neighbour_table(scene.dim, scene.size, scene.bc)
+        self.set_state(start_state(scene, state))
 
     def _load(self, state: State) -> None:
         if state.x.shape != self.scene.shape:
@@ -595,21 +591,6 @@ class ExactEngine:
         ]
 
     @property
-    def dt(self) -> float:
-        """The unit of :meth:`advance` (not a time step: nothing depends on it)."""
-        return self._dt
-
-    @dt.setter
-    def dt(self, value: float) -> None:
-        if not value > 0:
-            raise ValueError(f"dt = {value!r}: must be > 0")
-        self._dt = float(value)
-
-    @property
-    def time(self) -> float:
-        return self.steps_done * self._dt
-
-    @property
     def event_counts(self) -> dict[str, int]:
         """Events processed so far, summed over realizations: stick, slip, searches."""
         total: dict[str, int] = {}
@@ -621,11 +602,11 @@ class ExactEngine:
     def compile(self) -> None:
         """Nothing to compile (interface of :class:`~taichi_slider.Engine`)."""
 
-    def advance(self, n_steps: int) -> None:
-        """Advance by ``n_steps * dt`` exactly."""
-        self.steps_done += int(n_steps)
+    def _advance(self, n_steps: int) -> None:
+        """Advance by ``n_steps * dt`` exactly (``dt``: the recording unit)."""
+        target = self.clock.step_time(n_steps)
         for lat in self.lattices:
-            lat.advance_to(self.time)
+            lat.advance_to(target)
 
     def _arrays(self):
         shape = self.scene.shape
@@ -640,9 +621,9 @@ class ExactEngine:
         x, v, s = self._arrays()
         return State(x, v, s)
 
-    def set_state(self, state: State, time: float = 0.0) -> None:
-        """Restart from ``state`` at time ``time`` (rounded to a multiple of dt)."""
-        self.steps_done = int(round(time / self._dt))
+    def set_state(self, state: State, time: float = 0.0, dt: float | None = None) -> None:
+        """Restart from ``state`` at time ``time`` (with unit ``dt`` if given)."""
+        self._start_clock(time, dt)
         self._load(state)
 
     def get_slipping(self) -> np.ndarray:
@@ -660,7 +641,7 @@ class ExactEngine:
         return energy, stuck
 
     def block_energy(self) -> np.ndarray:
-        from .lattice import block_energy
+        from ...model.lattice import block_energy
 
         x, v, _ = self._arrays()
         return block_energy(x, v, self.scene.bc, self.scene.dim)
@@ -678,8 +659,7 @@ class ExactEngine:
             "x": state.x,
             "v": state.v,
             "slipping": state.slipping,
-            "time": np.array(self.time),
-            "steps_done": np.array(self.steps_done),
+            **self.clock.to_arrays(),
         }
 
     def restore(self, data: dict[str, np.ndarray]) -> None:
@@ -689,7 +669,7 @@ class ExactEngine:
             np.asarray(data["v"], dtype=np.float64),
             np.asarray(data["slipping"], dtype=bool),
         )
-        self.steps_done = int(data["steps_done"])
+        self.clock.restore(data)
         self._load(state)
 
     def check_finite(self, energy: np.ndarray) -> None:

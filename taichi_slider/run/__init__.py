@@ -1,0 +1,3 @@
+"""Runs: :func:`~.simulate.simulate` (a solver, a recorder, stop rules, checkpoints,
+provenance), the :class:`~.simulate.Run` it returns, checkpoints
+(:mod:`.checkpoint`) and labelled data (:mod:`.labelled`)."""
