@@ -49,11 +49,14 @@ def test_options_off_reproduce_the_plain_engine_bit_for_bit(ts):
             for a in (state.x, state.v, state.slipping.astype(np.uint8)):
                 digest.update(np.ascontiguousarray(a).tobytes())
             assert digest.hexdigest() == entry["sha256"], entry["case"]
-        # On another CPU the compiler may contract differently: the numbers must
-        # still agree to rounding.
+        # On another CPU the compiler may contract a fast-math sum differently: one
+        # ulp in one block of a step, which the chaotic dynamics grow over 400 steps
+        # (to ~5e-6 of x_sum in the f32 RK4 case on an AMD EPYC against the Intel
+        # record).  f64 keeps to rounding; f32 to what 400 steps make of one ulp.
+        rel = 1e-6 if entry["case"]["dtype"] == "f64" else 1e-4
         np.testing.assert_allclose(energy, entry["energy"], rtol=1e-6)
         assert float(np.sum(state.x, dtype=np.float64)) == pytest.approx(
-            entry["x_sum"], rel=1e-6
+            entry["x_sum"], rel=rel
         )
 
 

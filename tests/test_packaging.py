@@ -30,7 +30,7 @@ def name_of(requirement: str) -> str:
 def test_one_version():
     assert "version" not in PROJECT and "version" in PROJECT["dynamic"]
     dynamic = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert dynamic["dynamic"]["version"] == {"attr": "taichi_slider.__version__"}
+    assert dynamic["dynamic"]["version"] == {"attr": "taichi_slider._version.__version__"}
     cff = (ROOT / "CITATION.cff").read_text()
     assert f"\nversion: {taichi_slider.__version__}\n" in cff
     assert (
@@ -91,8 +91,11 @@ def test_metadata_names_urls_classifiers_and_types():
     assert PROJECT["urls"] and any("Typing :: Typed" == c for c in PROJECT["classifiers"])
     assert (PACKAGE / "py.typed").is_file()
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert "taichi_slider.scenes" in data["packages"]
+    assert data["packages"]["find"]["include"] == ["taichi_slider*"]
     assert data["package-data"]["taichi_slider.scenes"] == ["*.toml"]
+    # Every folder of the package is a package the finder ships (no namespace gaps).
+    folders = {p.parent for p in PACKAGE.rglob("*.py")}
+    assert all((folder / "__init__.py").is_file() for folder in folders)
 
 
 @pytest.mark.slow  # builds the wheel (about 5 s) and renders from the installed copy

@@ -87,7 +87,8 @@ def test_helpers_use_no_pyplot_when_given_axes_and_never_set_a_backend(tmp_path)
         import matplotlib
         from matplotlib.figure import Figure
         import taichi_slider as ts
-        from taichi_slider import plot, sweep, paper
+        from taichi_slider import sweep
+        from taichi_slider.render import plot, paper
         ts.init("cpu")
         history = plot.SlippingHistory()
         run = ts.simulate(ts.Scene(size=8, t_end=2, realizations=2), on_record=history)
