@@ -8,6 +8,8 @@ function returns numpy.
 import numpy as np
 from scipy import ndimage
 
+from ..model.lattice import Boundary, boundary_of
+
 
 def _union_find_merge(labels: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """Relabel so that the label pairs (a, b) in ``pairs`` become one label."""
@@ -30,24 +32,27 @@ def _union_find_merge(labels: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     return compact[labels]
 
 
-def label_lattice(slipping: np.ndarray, bc: str = "periodic") -> tuple[np.ndarray, int]:
+def label_lattice(
+    slipping: np.ndarray, bc: str | Boundary = "periodic"
+) -> tuple[np.ndarray, int]:
     """Label the clusters of one realization.
 
     Parameters
     ----------
     slipping : ndarray of bool, shape (N,) or (L, L)
-    bc : {"periodic", "fixed", "free"}
-        Only ``periodic`` joins clusters across the edges.
+    bc : {"periodic", "fixed", "free"} or Boundary
+        Only a lattice that wraps (``periodic``) joins clusters across the edges.
 
     Returns
     -------
     labels : ndarray of int, same shape; 0 for stuck blocks, 1..k for clusters
     k : int
     """
+    wraps = boundary_of(bc).wraps
     slipping = np.asarray(slipping, dtype=bool)
     structure = ndimage.generate_binary_structure(slipping.ndim, 1)  # 4-connected
     labels, k = ndimage.label(slipping, structure=structure)
-    if bc == "periodic" and k > 1:
+    if wraps and k > 1:
         pairs: list = []
         for axis in range(slipping.ndim):
             first = np.take(labels, 0, axis=axis)
@@ -60,12 +65,16 @@ def label_lattice(slipping: np.ndarray, bc: str = "periodic") -> tuple[np.ndarra
     return labels, k
 
 
-def label_clusters(slipping: np.ndarray, bc: str = "periodic") -> list[np.ndarray]:
+def label_clusters(
+    slipping: np.ndarray, bc: str | Boundary = "periodic"
+) -> list[np.ndarray]:
     """:func:`label_lattice` for every realization of ``(R, ...)``: a list of labels."""
     return [label_lattice(s, bc)[0] for s in np.asarray(slipping, dtype=bool)]
 
 
-def cluster_sizes(slipping: np.ndarray, bc: str = "periodic") -> list[np.ndarray]:
+def cluster_sizes(
+    slipping: np.ndarray, bc: str | Boundary = "periodic"
+) -> list[np.ndarray]:
     """Sizes (blocks) of every cluster, per realization: a list of int arrays."""
     out = []
     for labels in label_clusters(slipping, bc):

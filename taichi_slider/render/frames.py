@@ -10,6 +10,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from ..model.lattice import boundary_of
 from ..model.scene import stability_limit
 from .paint import Painter, default_slipping_white
 
@@ -210,7 +211,7 @@ def describe(
         lattice = f"2D {scene.size}{by}{scene.size} {scene.bc}"
     else:
         lattice = f"1D {scene.size} blocks"
-        lattice += " periodic" if scene.bc == "periodic" else f", {scene.bc} edges"
+        lattice += " periodic" if boundary_of(scene.bc).wraps else f", {scene.bc} edges"
     params = [f"{mu} = {scene.mu:g}"]
     if scene.has_plate:
         params.append(f"k_plate = {scene.k_plate:g}")
