@@ -8,10 +8,10 @@ from oracle import step_with_oracle
 
 from taichi_slider import Scene, State
 from taichi_slider.model.initial import mode_frequency, mode_shape
-from taichi_slider.model.lattice import force, total_energy
+from taichi_slider.model.lattice import BOUNDARY, force, total_energy
 from taichi_slider.solvers.reference import ReferenceEngine
 
-BOUNDARIES = ["periodic", "fixed", "free"]
+BOUNDARIES = list(BOUNDARY)
 INTEGRATORS = ["verlet", "rk4"]
 STRATEGIES = ["ensemble", "bands", "lattice"]
 
@@ -52,6 +52,7 @@ PATHS = {
 def test_engine_matches_numpy_oracle_step_for_step(ts, dim, bc, integrator, path):
     scene = small_scene(dim, bc, integrator)
     engine = ts.Engine(scene, **PATHS[path])
+    assert engine.boundary is BOUNDARY[bc]  # what the kernels compile in
     assert engine.pipelined == (path == "sweep")
     assert engine.lanes == PATHS[path].get("lanes", 1)
     ref = ReferenceEngine(scene)
@@ -101,7 +102,7 @@ def test_bands_match_numpy_oracle_step_for_step(ts, dim, bc, integrator):
     assert changed > 0, "the run exercised no stick or slip event"
     energy, _ = engine.measure()
     np.testing.assert_allclose(energy, ref.energy(), rtol=1e-12)
-    if bc == "periodic":
+    if engine.boundary.wraps:
         sweep = ts.Engine(scene, stepping="ensemble", lanes=4)
         sweep.advance(200)
         np.testing.assert_array_equal(engine.get_state().x, sweep.get_state().x)

@@ -36,6 +36,7 @@ import numpy as np
 import taichi as ti
 
 from ...model.initial import State, state_from_arrays
+from ...model.lattice import boundary_of
 from ...model.scene import Scene
 from ..protocol import Clocked, SimulationError, require_finite, start_state
 from . import passes
@@ -156,6 +157,8 @@ class Engine(Clocked):
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
         self.scene = scene
+        # Compile-time structure, read by ti.static in the kernels (passes.py).
+        self.boundary = boundary_of(scene.bc)
         self._schedule(stepping, lanes, pipeline, bands)
         self._allocate()
         self.set_state(start_state(scene, state))
@@ -219,7 +222,7 @@ class Engine(Clocked):
             self.n_bands = bands or min(ti.cfg.cpu_max_num_threads, most)
         # The cuts between bands (first line of each band but the first); on a
         # periodic lattice line 0 is a cut too (the seam across the wrap).
-        first = 0 if scene.bc == "periodic" else 1
+        first = 0 if self.boundary.wraps else 1
         self.n_cuts = self.n_bands - first
 
     def _allocate(self) -> None:
@@ -231,7 +234,6 @@ class Engine(Clocked):
         # Compile-time structure, read by ti.static in the kernels.
         self.dim = scene.dim
         self.size = scene.size
-        self.bc = scene.bc
         self.realizations = scene.realizations
         self.lattice_shape = scene.lattice_shape
         self.interior_axes: tuple[int, ...] = ()  # every block may be at an edge
@@ -538,7 +540,7 @@ class Engine(Clocked):
         if ti.static(self.passes[p] == "shifts"):
             n = ti.static(self.n_lines)
             need = self.line_sticks[g, j]
-            if ti.static(self.bc == "periodic"):
+            if ti.static(self.boundary.wraps):
                 need = need | self.line_sticks[g, (j + n - 1) % n]
                 need = need | self.line_sticks[g, (j + 1) % n]
             else:
@@ -621,11 +623,11 @@ class Engine(Clocked):
         for t in range(n + k - 1):
             for p in ti.static(range(k)):
                 j = t - p
-                lo = ti.static(p if self.bc == "periodic" else 0)
-                hi = ti.static(n - max(p - 1, 0) if self.bc == "periodic" else n)
+                lo = ti.static(p if self.boundary.wraps else 0)
+                hi = ti.static(n - max(p - 1, 0) if self.boundary.wraps else n)
                 if lo <= j and j < hi:
                     self._run_line(p, g, j, sp)
-        if ti.static(self.bc == "periodic"):
+        if ti.static(self.boundary.wraps):
             for p in ti.static(range(1, k)):
                 for q in range(2 * p - 1):
                     self._run_line(p, g, (n - (p - 1) + q) % n, sp)
@@ -668,7 +670,7 @@ class Engine(Clocked):
             lo, hi = self._band_edges(b)
             cut_lo = 1
             cut_hi = 1
-            if ti.static(self.bc != "periodic"):
+            if ti.static(not self.boundary.wraps):
                 cut_lo = ti.select(b == 0, 0, 1)
                 cut_hi = ti.select(b == self.n_bands - 1, 0, 1)
             for s in range(lo, hi + k - 1):
@@ -683,7 +685,7 @@ class Engine(Clocked):
         pass after pass (pass p - 1 has then done their neighbours)."""
         k = ti.static(len(self.passes))
         n = ti.static(self.n_lines)
-        first = ti.static(0 if self.bc == "periodic" else 1)
+        first = ti.static(0 if self.boundary.wraps else 1)
         for t in range(self.groups * self.n_cuts * SPREAD):
             if t % SPREAD != 0:
                 continue

@@ -2,6 +2,7 @@
 
 Every function takes the engine (``eng``, a ``ti.template()``) whose fields it reads
 and writes, and a block index ``I = (r, i)`` or ``(r, i, j)``.  Dimension, boundary
+(``eng.boundary``: whether the lattice wraps, whether a wall is beyond its edges)
 and integrator are compile-time (``ti.static``); the step's parameters (``dt`` and
 its fractions, the time) are run-time values handed down in one struct, ``sp``
 (:func:`step_params`).  The static friction threshold is 1 (eq. 8, nondimensional).
@@ -36,19 +37,20 @@ PASSES = {name: m.passes for name, m in METHODS.items() if m.solver == "taichi"}
 @ti.func
 def neighbour(eng: ti.template(), I, d: ti.template(), step: ti.template()):
     """Index of the neighbour of block ``I`` one ``step`` (+-1) along lattice axis
-    ``d`` (1 or 2); wrapped for a periodic lattice, possibly outside otherwise.
-    Along ``eng.interior_axes`` (an :class:`~taichi_slider.solvers.taichi.engine.Interior`
-    view of
-    the engine) the block is known not to be at an edge: no wrap."""
+    ``d`` (1 or 2); wrapped where the boundary wraps (``eng.boundary``, a
+    :class:`~taichi_slider.model.lattice.Boundary`), possibly outside otherwise.
+    Along ``eng.interior_axes`` (an
+    :class:`~taichi_slider.solvers.taichi.engine.Interior` view of the engine) the
+    block is known not to be at an edge: no wrap."""
     J = I
     J[d] = I[d] + step
     if ti.static(
-        eng.bc == "periodic"
+        eng.boundary.wraps
         and d not in eng.interior_axes
         and (eng.size & (eng.size - 1)) == 0
     ):
         J[d] = J[d] & (eng.size - 1)  # a power of two: one AND (2D +5-8%)
-    elif ti.static(eng.bc == "periodic" and d not in eng.interior_axes):
+    elif ti.static(eng.boundary.wraps and d not in eng.interior_axes):
         if ti.static(step < 0):
             if J[d] < 0:
                 J[d] = eng.size - 1
@@ -66,20 +68,21 @@ def inside(eng: ti.template(), J, d: ti.template()):
 @ti.func
 def spring_sum(eng: ti.template(), a: ti.template(), I):
     """``sum over neighbours j of (a_j - a_i)``: the force (eqs. 7, 25) when ``a`` is
-    the displacement field.  Beyond a fixed edge ``a_j = 0``; beyond a free edge there
-    is no spring.  Summed axis by axis, lower neighbour first (as ``lattice.force``).
-    Along ``eng.interior_axes`` both neighbours are known to be inside: no test."""
+    the displacement field.  Beyond a wall (``eng.boundary.wall``) ``a_j = 0``;
+    beyond a free edge there is no spring.  Summed axis by axis, lower neighbour
+    first (as ``lattice.force``).  Along ``eng.interior_axes`` both neighbours are
+    known to be inside: no test."""
     ai = a[I]
     total = ai * 0
     for d in ti.static(range(1, eng.dim + 1)):
         for step in ti.static((-1, 1)):
             J = neighbour(eng, I, d, step)
-            if ti.static(eng.bc == "periodic" or d in eng.interior_axes):
+            if ti.static(eng.boundary.wraps or d in eng.interior_axes):
                 total = total + (a[J] - ai)
             else:
                 if inside(eng, J, d):
                     total = total + (a[J] - ai)
-                elif ti.static(eng.bc == "fixed"):
+                elif ti.static(eng.boundary.wall):
                     total = total + (-ai)
     return total
 
@@ -129,21 +132,22 @@ def direction_of(v, f):
 @ti.func
 def block_energy(eng: ti.template(), I):
     """Energy of block ``I`` in f64: ``V^2/2`` plus a quarter of ``dX^2`` per spring
-    (half of each spring's energy); a fixed-edge spring belongs wholly to its block."""
+    (half of each spring's energy); a wall spring belongs wholly to its block
+    (``Boundary.edge_share``: ``dX^2 / 2`` with ``dX = -X``)."""
     xi = ti.cast(eng.x[I], ti.f64)
     vi = ti.cast(eng.v[I], ti.f64)
     energy = 0.5 * vi * vi
     for d in ti.static(range(1, eng.dim + 1)):
         for step in ti.static((-1, 1)):
             J = neighbour(eng, I, d, step)
-            if ti.static(eng.bc == "periodic"):
+            if ti.static(eng.boundary.wraps):
                 dx = ti.cast(eng.x[J], ti.f64) - xi
                 energy = energy + 0.25 * dx * dx
             else:
                 if inside(eng, J, d):
                     dx = ti.cast(eng.x[J], ti.f64) - xi
                     energy = energy + 0.25 * dx * dx
-                elif ti.static(eng.bc == "fixed"):
+                elif ti.static(eng.boundary.wall):
                     energy = energy + 0.5 * xi * xi
     if ti.static(eng.has_plate):
         d = xi - eng.options[None][X_PLATE]
