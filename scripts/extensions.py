@@ -1,6 +1,7 @@
 """Beyond the paper: driver plate and dynamic friction (docs/EXTENSIONS.md).
 
-Three sweeps on the 1D chain (4096 blocks, periodic, mu = 2, verlet dt = 0.05):
+Three sweeps on the 1D chain of taichi_slider/scenes/extensions.toml (4096 blocks,
+periodic, mu = 2, verlet dt = 0.05):
 
 * stationary plate, ``k_plate`` in 0 .. 1: stuck fraction Cs(T), its late value
   Cs_f (last quarter) and the mean cluster size of the final state;
@@ -40,27 +41,12 @@ def run_scene(scene, progress, tracker=None, track_from=0.0):
 
 
 def main(argv=None):
-    args = figcommon.parser(__doc__).parse_args(argv)
+    args = figcommon.parser(__doc__, scene="extensions").parse_args(argv)
+    setup = figcommon.setup(args.scene, args.quick)
     ts.init(args.arch)
-    if args.quick:
-        size, t_end, reps = 256, 200.0, 2
-        ks, vs, fs = (0.0, 0.1), (0.0, 0.01), (0.0, 0.1)
-    else:
-        size, t_end, reps = 4096, 3000.0, 4
-        ks = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
-        vs = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1)
-        fs = (0.0, 0.01, 0.03, 0.1, 0.3)
-    base = ts.Scene(
-        dim=1,
-        size=size,
-        bc="periodic",
-        mu=2.0,
-        dt=0.05,
-        t_end=t_end,
-        realizations=reps,
-        seed=0,
-        record_interval=5.0,
-    )
+    base = setup.scene
+    size, t_end, reps = base.size, base.t_end, base.realizations
+    ks, vs, fs = (setup.figure[k] for k in ("k_plate", "v_plate", "f_dynamic"))
     fig, axes = paper.figure(2, 3, figsize=(15, 8))
     data, rows = {}, []
 
@@ -86,7 +72,7 @@ def main(argv=None):
     summary = []
     for k in ks:
         run = run_scene(base.replace(k_plate=k), args.progress)
-        mean_size = mean_cluster_size(cluster_sizes(run.state.slipping, "periodic"))
+        mean_size = mean_cluster_size(cluster_sizes(run.state.slipping, base.bc))
         r = row("k_plate", k, run, mean_cluster_size=round(mean_size, 2))
         summary.append((k, r["cs_f"], r["cs_f_std"], mean_size))
         axes[0, 0].plot(run.t, run.stuck_fraction.mean(axis=0), label=f"k = {k:g}")
@@ -110,10 +96,10 @@ def main(argv=None):
 
     # (c, d) moving plate
     # Lifetimes are followed over the second half of the run, past the transient.
-    moving = base.replace(k_plate=0.1, record_interval=0.5, realizations=max(1, reps // 2))
+    moving = base.replace(**setup.figure["moving"], realizations=max(1, reps // 2))
     life = []
     for v in vs:
-        tracker = ClusterLifetimes("periodic")
+        tracker = ClusterLifetimes(base.bc)
         run = run_scene(moving.replace(v_plate=v), args.progress, tracker, t_end / 2)
         lifetimes, ages = tracker.lifetimes(), tracker.ages()
         mean_life = float(lifetimes.mean()) if lifetimes.size else float("nan")
@@ -143,7 +129,7 @@ def main(argv=None):
         yscale="log",
         xlabel="v_plate (0 drawn at 1e-4)",
         ylabel="mean cluster lifetime (T)",
-        title="moving plate, k = 0.1: cluster lifetimes, 2nd half",
+        title=f"moving plate, k = {moving.k_plate:g}: cluster lifetimes, 2nd half",
     )
     axes[1, 0].set(
         xlabel="T",
@@ -172,7 +158,10 @@ def main(argv=None):
         title="dynamic friction: energy decay",
     )
     axes[1, 2].legend(fontsize=7)
-    fig.suptitle(f"1D {size} periodic, μ = 2, verlet dt = 0.05, {reps} realizations")
+    fig.suptitle(
+        f"{base.dim}D {size} {base.bc}, μ = {base.mu:g}, {base.integrator} "
+        f"dt = {base.dt:g}, {reps} realizations"
+    )
     fig.tight_layout()
     paper.save(
         fig,

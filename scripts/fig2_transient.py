@@ -1,11 +1,21 @@
-"""Fig. 2: stuck fraction Cs(T) of a 1D chain for six mu, averaged over realizations.
+"""Figs. 2 and 11: stuck fraction Cs(T) for several mu, averaged over realizations.
 
-Full mode: 4096 blocks, periodic, 25 realizations, mu = 0.5, 1, 2, 4, 8, 16, each
-run until its stuck fraction is steady (window 2000, tolerance 0.01; cap T = 10^5).
-The paper's claim: the transient grows with mu; late Cs depends weakly on mu.
+Fig. 2 (``--scene fig2``, the default): a 1D chain of 4096 blocks, periodic, 25
+realizations, mu = 0.5, 1, 2, 4, 8, 16, each run until its stuck fraction is steady
+(window 2000, tolerance 0.01; cap T = 10^5).  The paper's claim: the transient grows
+with mu; late Cs depends weakly on mu.
 
-    python scripts/fig2_transient.py [--quick] [--out-dir media]
+Fig. 11 (``--scene fig11``): a 64 x 64 array, periodic, 8 realizations, mu = 0.4,
+0.8, 1, 1.5, 2, 3, 4, each run until steady (window 2000, tolerance 0.01; cap
+T = 5 x 10^4).  The paper's claim: Cs settles near 0.76 over a wide range of mu.
+
+The scenes are taichi_slider/scenes/fig2.toml and fig11.toml; another scene file of
+their form draws its own figure, written under its [figure] output name.
+
+    python scripts/fig2_transient.py [--scene fig11] [--quick] [--out-dir media]
 """
+
+import sys
 
 import figcommon
 
@@ -14,56 +24,39 @@ from taichi_slider.render import paper
 from taichi_slider.render.ticks import log_axis
 
 
-def main():
-    args = figcommon.parser(__doc__).parse_args()
+def title(scene: ts.Scene, figure: str) -> str:
+    """The plot's title: the lattice, the ensemble and the paper's figure."""
+    n, reps = scene.size, scene.realizations
+    lattice = f"1D, {n} blocks" if scene.dim == 1 else f"2D, {n}×{n}"
+    return f"{lattice}, {reps} realizations ({figure})"
+
+
+def main(argv=None):
+    args = figcommon.parser(__doc__, scene="fig2").parse_args(argv)
+    setup = figcommon.setup(args.scene, args.quick)
+    name = setup.figure.get("output", setup.source.stem)
     ts.init(args.arch)
-    if args.quick:
-        size, reps, mus, t_end, until = (
-            256,
-            4,
-            [1.0, 2.0, 4.0],
-            200,
-            ts.UntilSteady(window=300, tolerance=0.03, t_cap=2000),
-        )
-    else:
-        size, reps, mus, t_end, until = (
-            4096,
-            25,
-            [0.5, 1, 2, 4, 8, 16],
-            2000,
-            ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1e5),
-        )
     fig, ax = paper.figure(figsize=(6.4, 4.2))
-    scenes = [
-        ts.Scene(
-            dim=1,
-            size=size,
-            bc="periodic",
-            mu=mu,
-            dt=0.05,
-            t_end=t_end,
-            realizations=reps,
-            seed=1,
-            record_interval=5,
-        )
-        for mu in mus
-    ]
-    data, rows = paper.transient_curves(ax, scenes, until, args.progress)
-    scene = scenes[-1]
+    scenes = [setup.scene.replace(mu=mu) for mu in setup.figure["mu"]]
+    data, rows = paper.transient_curves(ax, scenes, setup.until, args.progress)
+    paper_cs = setup.figure.get("paper_stuck_fraction")
+    if paper_cs is not None:
+        ax.axhline(paper_cs, color="k", ls="--", lw=1, label=f"paper: about {paper_cs:g}")
     log_axis(ax, "x")
     ax.set_xlabel(r"time $T$ (units of $\sqrt{m/k}$)")
     ax.set_ylabel("stuck fraction $C_s$")
-    ax.set_title(f"1D, {size} blocks, {reps} realizations (Fig. 2)")
-    ax.legend()
+    ax.set_title(title(setup.scene, setup.figure.get("title", name)))
+    # One more entry with the paper's line: a smaller legend.
+    ax.legend(**({} if paper_cs is None else {"fontsize": 8}))
     paper.save(
         fig,
         args.out_dir,
-        "fig2_transient",
+        name,
         data,
         rows,
-        {"scene": scene.to_dict(), "until_steady": until.__dict__},
+        {"scene": scenes[-1].to_dict(), "until_steady": setup.until.__dict__},
     )
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

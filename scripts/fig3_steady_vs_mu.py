@@ -5,8 +5,8 @@ stuck fraction is steady (docs/STEADY.md: drift below 0.01 per decade of T at tw
 standard errors, over a span of at least 2000 and of at least the time taken) or to
 its cap, T = max(2 x 10^4, 4400 (mu/2)^1.4): about 2.5 times the transient.  Each row
 also has what the run still did at its end (the slope of Cs per decade over the last
-half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58 to 0.48 over
-2 < mu < 32.
+half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58 to 0.48
+over 2 < mu < 32.  The scene: taichi_slider/scenes/fig3.toml.
 
     python scripts/fig3_steady_vs_mu.py [--quick] [--mu 2 3 ...] [--out-dir media]
     python scripts/fig3_steady_vs_mu.py --integrator exact --mu 2 --out-dir out/fig3-exact
@@ -14,6 +14,7 @@ half of the record, and Cs there).  The paper's claim: Cs_f falls only from 0.58
 """
 
 import dataclasses
+import math
 from pathlib import Path
 
 import figcommon
@@ -23,6 +24,18 @@ import taichi_slider as ts
 from taichi_slider import observe
 from taichi_slider.render import paper
 from taichi_slider.render.ticks import log_axis
+
+#: Each point's time cap where the scene file's criterion has none: about 2.5 times
+#: the transient.
+CAP_RULE = "max(2e4, 4400 (mu/2)^1.4)"
+
+
+def time_cap(until: ts.UntilSteady, mu: float) -> float:
+    """The run's time cap: the criterion's ``t_cap``, or :data:`CAP_RULE` at ``mu``
+    where it has none (infinite)."""
+    if math.isfinite(until.t_cap):
+        return until.t_cap
+    return max(2e4, 4400 * (mu / 2) ** 1.4)
 
 
 def plot(rows: list[dict], size: int, reps: int):
@@ -62,8 +75,9 @@ def plot(rows: list[dict], size: int, reps: int):
     return fig
 
 
-def replot(path: str) -> None:
-    """Redraw the figure from a saved ``fig3_steady_vs_mu.csv`` (next to it)."""
+def replot(path: str, scene: str) -> None:
+    """Redraw the figure from a saved ``fig3_steady_vs_mu.csv`` (next to it), a run of
+    the figure's scene file ``scene`` in full mode."""
     import csv
 
     with open(path) as fh:
@@ -75,7 +89,8 @@ def replot(path: str) -> None:
             }
             for r in csv.DictReader(fh)
         ]
-    fig = plot(rows, 4096, 25)
+    full = figcommon.setup(scene).scene
+    fig = plot(rows, full.size, full.realizations)
     out = Path(path).with_suffix(".png")
     fig.savefig(out, dpi=110, bbox_inches="tight")
     print(f"wrote {out}")
@@ -131,7 +146,7 @@ def hybrid_row(mu, scene, t_from, t_end, until, progress) -> dict:
 
 
 def main():
-    parser = figcommon.parser(__doc__)
+    parser = figcommon.parser(__doc__, scene="fig3")
     parser.add_argument("--mu", type=float, nargs="+", help="the mu values")
     parser.add_argument("--replot", help="redraw from this saved CSV, and run nothing")
     parser.add_argument(
@@ -150,39 +165,19 @@ def main():
     )
     args = parser.parse_args()
     if args.replot:
-        replot(args.replot)
+        replot(args.replot, args.scene)
         return
     if args.exact_from is not None and args.integrator != "exact":
         parser.error("--exact-from: needs --integrator exact")
     ts.init(args.arch)
-    if args.quick:
-        size, reps, mus, until = (
-            256,
-            4,
-            args.mu or [2.0, 4.0, 8.0],
-            ts.UntilSteady(window=300, tolerance=0.03, t_cap=3000),
-        )
-    else:
-        size, reps, mus, until = (
-            4096,
-            25,
-            args.mu or [2, 3, 4, 6, 8, 12, 16, 24, 32],
-            ts.UntilSteady(window=2000, tolerance=0.01),
-        )
+    setup = figcommon.setup(args.scene, args.quick)
+    until = setup.until
+    size, reps = setup.scene.size, setup.scene.realizations
+    mus = args.mu or setup.figure["mu"]
     rows = []
     for mu in mus:
-        scene = ts.Scene(
-            dim=1,
-            size=size,
-            bc="periodic",
-            mu=mu,
-            dt=0.05,
-            t_end=1000,
-            realizations=reps,
-            seed=2,
-            record_interval=5,
-        )
-        cap = until.t_cap if args.quick else max(2e4, 4400 * (mu / 2) ** 1.4)
+        scene = setup.scene.replace(mu=mu)
+        cap = time_cap(until, mu)
         if args.exact_from is not None:
             rows.append(hybrid_row(mu, scene, args.exact_from, cap, until, args.progress))
             print(rows[-1], flush=True)
@@ -230,7 +225,7 @@ def main():
             "exact_from": args.exact_from,
             "until_steady": {
                 **until.__dict__,
-                "t_cap": until.t_cap if args.quick else "max(2e4, 4400 (mu/2)^1.4)",
+                "t_cap": until.t_cap if math.isfinite(until.t_cap) else CAP_RULE,
             },
         },
     )

@@ -3,7 +3,8 @@
 Full mode: 256 blocks, periodic, one realization per mu, run until steady (window
 2000, tolerance 0.02; cap T = 10^5), then E_i (MODEL.md's block energy) and V_i at
 that moment.  The paper's claim: standing waves, adjacent blocks 180 degrees out of
-phase, peak energy growing with cluster size.
+phase, peak energy growing with cluster size.  The scene:
+taichi_slider/scenes/fig4.toml.
 
     python scripts/fig4_profiles.py [--quick] [--out-dir media]
 """
@@ -18,32 +19,18 @@ from taichi_slider.render import paper
 
 
 def main():
-    args = figcommon.parser(__doc__).parse_args()
+    args = figcommon.parser(__doc__, scene="fig4").parse_args()
+    setup = figcommon.setup(args.scene, args.quick)
     ts.init(args.arch)
-    mus = [1.0, 4.0] if args.quick else [1.0, 8.0]
-    until = (
-        ts.UntilSteady(window=300, tolerance=0.05, t_cap=3000)
-        if args.quick
-        else ts.UntilSteady(window=2000, tolerance=0.02, t_cap=1e5)
-    )
+    mus, until = setup.figure["mu"], setup.until
     fig, axes = paper.figure(2, len(mus), figsize=(10, 5.2), sharex=True)
     data, rows = {}, []
     for col, mu in enumerate(mus):
-        scene = ts.Scene(
-            dim=1,
-            size=256,
-            bc="periodic",
-            mu=mu,
-            dt=0.05,
-            t_end=1000,
-            realizations=1,
-            seed=4,
-            record_interval=5,
-        )
+        scene = setup.scene.replace(mu=mu)
         run = paper.steady_run(scene, until, args.cache, progress=args.progress)
         x, v, slipping = run.state.x, run.state.v, run.state.slipping
-        energy = block_energy(x, v, "periodic", 1)[0]
-        labels, k = label_lattice(slipping[0], "periodic")
+        energy = block_energy(x, v, scene.bc, scene.dim)[0]
+        labels, k = label_lattice(slipping[0], scene.bc)
         # Adjacent slipping blocks of a cluster move in antiphase (V_i V_i+1 < 0).
         pairs = (labels[:-1] > 0) & (labels[:-1] == labels[1:]) & (v[0, :-1] != 0)
         antiphase = (
@@ -51,8 +38,8 @@ def main():
             if pairs.any()
             else float("nan")
         )
-        axes[0, col].bar(np.arange(256), energy, width=1.0)
-        axes[1, col].bar(np.arange(256), v[0], width=1.0, color="C1")
+        axes[0, col].bar(np.arange(scene.size), energy, width=1.0)
+        axes[1, col].bar(np.arange(scene.size), v[0], width=1.0, color="C1")
         axes[0, col].set_title(
             f"μ = {mu:g}, T = {run.t[-1]:g}"
             + ("" if run.info["steady"]["reached"] else " (not steady)")

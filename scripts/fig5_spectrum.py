@@ -5,7 +5,8 @@ in runs/cache, shared with Figs. 6 and 7 when the criterion matches); the steady
 clusters whose sizes are nearest 22 and 32 are followed for 32768 samples 0.1 apart (resolution 0.0019),
 and the velocity spectrum of their second block is compared with the lines
 omega_l = 2 sin(l pi / (2(n+1))).  The paper's claim: peaks at the omega_l, the
-highest (l = n) dominant by an order of magnitude or more.
+highest (l = n) dominant by an order of magnitude or more.  The scene:
+taichi_slider/scenes/fig5.toml.
 
     python scripts/fig5_spectrum.py [--quick] [--out-dir media]
 """
@@ -19,29 +20,16 @@ from taichi_slider.render import paper
 
 
 def main():
-    args = figcommon.parser(__doc__).parse_args()
+    args = figcommon.parser(__doc__, scene="fig5").parse_args()
+    setup = figcommon.setup(args.scene, args.quick)
     ts.init(args.arch)
-    if args.quick:
-        size, reps, mu, wanted, samples = 512, 4, 4.0, (10, 14), 1024
-        until = ts.UntilSteady(window=300, tolerance=0.03, t_cap=3000)
-    else:
-        size, reps, mu, wanted, samples = 4096, 25, 8.0, (22, 32), 32768
-        until = ts.UntilSteady(window=2000, tolerance=0.01, t_cap=1.5e5)
-    scene = ts.Scene(
-        dim=1,
-        size=size,
-        bc="periodic",
-        mu=mu,
-        dt=0.05,
-        t_end=1000,
-        realizations=reps,
-        seed=6,
-        record_interval=5,
-    )
+    scene, until = setup.scene, setup.until
+    size, reps, mu = scene.size, scene.realizations, scene.mu
+    wanted, samples = setup.figure["cluster_sizes"], setup.figure["samples"]
     run = paper.steady_run(scene, until, args.cache, progress=args.progress)
     clusters = []  # (size, realization, second block)
     for r in range(reps):
-        labels, _ = label_lattice(run.state.slipping[r], "periodic")
+        labels, _ = label_lattice(run.state.slipping[r], scene.bc)
         for lab in range(1, labels.max() + 1):
             idx = np.flatnonzero(labels == lab)
             if idx[0] == 0 and idx[-1] == size - 1:
@@ -49,7 +37,7 @@ def main():
             clusters.append((idx.size, r, int(idx[1]) if idx.size > 1 else int(idx[0])))
     chosen = [min(clusters, key=lambda c: abs(c[0] - n)) for n in wanted]
     engine = ts.make_engine(scene, state=run.state)
-    every = 2  # steps between samples: 0.1 time units
+    every = setup.figure["sample_steps"]  # steps between samples
     series = np.empty((samples, len(chosen)))
     for s in range(samples):
         engine.advance(every)

@@ -5,6 +5,7 @@ steady (window 2000, tolerance 0.01, cap T = 10^5; runs are cached in runs/cache
 shared with Fig. 9).  Both readings of f(n) are written: the number of clusters of
 size n and the number of blocks they hold (n times that), per realization.  The
 paper's claim: a well-defined size holds most slipping blocks and grows with mu.
+The scene: taichi_slider/scenes/fig8.toml.
 
     python scripts/fig8_cluster_sizes.py [--quick] [--out-dir media]
 """
@@ -18,9 +19,10 @@ from taichi_slider.render import paper
 
 
 def main():
-    args = figcommon.parser(__doc__).parse_args()
+    args = figcommon.parser(__doc__, scene="fig8").parse_args()
+    setup = figcommon.setup(args.scene, args.quick)
     ts.init(args.arch)
-    config = paper.CLUSTER_SIZES_QUICK if args.quick else paper.CLUSTER_SIZES_FULL
+    config = figcommon.chain_config(setup, with_mu=True)
     fig, (top, bottom) = paper.figure(2, 1, figsize=(6.4, 6.4), sharex=True)
     data, rows = {}, []
     for mu, sizes, run in paper.steady_sizes(

@@ -2,7 +2,8 @@
 
 Full mode: the steady runs of Fig. 8 (4096 blocks, 25 realizations; cached in
 runs/cache) for mu = 0.5, 1, 2, 4, and 8, 16 as well.  The mean is over clusters
-(number-weighted); the block-weighted mean is written beside it.  The paper's claim:
+(number-weighted); the block-weighted mean is written beside it.  The scene:
+taichi_slider/scenes/fig8.toml (``fig9_mu``).  The paper's claim:
 n-bar ~ mu^0.53, theory (eq. 23) mu^0.5.
 
     python scripts/fig9_mean_cluster_size.py [--quick] [--out-dir media]
@@ -17,10 +18,11 @@ from taichi_slider.render.ticks import log_axis
 
 
 def main():
-    args = figcommon.parser(__doc__).parse_args()
+    args = figcommon.parser(__doc__, scene="fig8").parse_args()
+    setup = figcommon.setup(args.scene, args.quick)
     ts.init(args.arch)
-    config = paper.CLUSTER_SIZES_QUICK if args.quick else paper.CLUSTER_SIZES_FULL
-    mus = config["mus"] if args.quick else config["mus"] + [8, 16]
+    config = figcommon.chain_config(setup, with_mu=True)
+    mus = setup.figure["fig9_mu"]
     rows = []
     for mu, sizes, run in paper.steady_sizes(
         config, mus, cache_dir=args.cache, progress=args.progress

@@ -18,22 +18,13 @@ import os
 import time
 from pathlib import Path
 
+import figcommon
 import numpy as np
 
 import taichi_slider as ts
 
-BASE = dict(
-    dim=1,
-    size=4096,
-    bc="periodic",
-    mu=2.0,
-    dt=0.05,
-    integrator="verlet",
-    t_end=5000.0,
-    realizations=25,
-    seed=2,
-    record_interval=5,
-)
+#: The Fig. 3 scene (taichi_slider/scenes/fig3.toml) at mu = 2, to T = 5000.
+BASE = figcommon.setup("fig3").scene.replace(mu=2.0, t_end=5000.0).to_dict()
 HORIZON = (4000.0, 5000.0)
 PAPER_MU2 = 0.58
 

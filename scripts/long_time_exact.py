@@ -15,6 +15,7 @@ import os
 import time
 from pathlib import Path
 
+import figcommon
 import numpy as np
 
 import taichi_slider as ts
@@ -36,17 +37,9 @@ def main():
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ts.init("cpu")
-    base = ts.Scene(
-        dim=1,
-        size=4096,
-        bc="periodic",
-        mu=args.mu,
-        dt=0.05,
-        integrator="verlet",
-        t_end=args.t_start,
-        realizations=args.reps,
-        seed=2,
-        record_interval=5,
+    # The Fig. 3 scene (taichi_slider/scenes/fig3.toml) at --mu, to --t-start.
+    base = figcommon.setup("fig3").scene.replace(
+        mu=args.mu, t_end=args.t_start, realizations=args.reps
     )
     start = ts.simulate(base).state
     records = {}

@@ -10,26 +10,32 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("scipy")
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = [
-    "fig2_transient",
-    "fig3_steady_vs_mu",
-    "fig4_profiles",
-    "fig5_spectrum",
-    "fig6_central_energy",
-    "fig7_cluster_energy",
-    "fig8_cluster_sizes",
-    "fig9_mean_cluster_size",
-    "fig11_transient_2d",
-    "extensions",
+#: (script, its figure's scene file, the files' stem): every figure of the paper and
+#: the extensions, each from its scene file in taichi_slider/scenes.
+FIGURES = [
+    ("fig2_transient", "fig2", "fig2_transient"),
+    ("fig2_transient", "fig11", "fig11_transient_2d"),
+    ("fig3_steady_vs_mu", "fig3", "fig3_steady_vs_mu"),
+    ("fig4_profiles", "fig4", "fig4_profiles"),
+    ("fig5_spectrum", "fig5", "fig5_spectrum"),
+    ("fig6_central_energy", "fig6", "fig6_central_energy"),
+    ("fig6_central_energy", "fig7", "fig7_cluster_energy"),
+    ("fig8_cluster_sizes", "fig8", "fig8_cluster_sizes"),
+    ("fig9_mean_cluster_size", "fig8", "fig9_mean_cluster_size"),
+    ("extensions", "extensions", "extensions"),
 ]
 
 
-@pytest.mark.parametrize("name", SCRIPTS)
-def test_figure_script_quick(name, tmp_path):
+@pytest.mark.parametrize(
+    "script, scene, name", FIGURES, ids=[f"{s}-{n}" for s, _, n in FIGURES]
+)
+def test_figure_script_quick(script, scene, name, tmp_path):
     proc = subprocess.run(
         [
             sys.executable,
-            str(ROOT / "scripts" / f"{name}.py"),
+            str(ROOT / "scripts" / f"{script}.py"),
+            "--scene",
+            scene,
             "--quick",
             "--no-progress",
             "--out-dir",

@@ -6,6 +6,13 @@ a scene (top-level fields) with an optional ``[render]`` table: the paper's Figs
 10 and 12 (``fig1a``, ``fig1b``, ``fig10``, ``fig12``), the patch animation
 (``patches``, ``patches_mp4``), a 2D ensemble (``array64``) and the extensions'
 pictures (``ext_*``, docs/EXTENSIONS.md).
+
+The figure scripts' scenes (``scripts/``) are here too, so that their scenes run by
+name without the scripts: the paper's Figs. 2-8 and 11 (``fig2`` .. ``fig8``,
+``fig11``; Fig. 9 is drawn from ``fig8``'s runs) and the extensions' sweeps
+(``extensions``).  Each is a ``[scene]`` table (what ``taichi-slider run fig2`` runs)
+with a ``[figure]`` table (the ``mu`` values and the steady criterion the figure
+runs it at) and ``[quick]`` changes for the scripts' ``--quick`` mode.
 """
 
 from __future__ import annotations
