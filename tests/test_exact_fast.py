@@ -252,7 +252,7 @@ def test_the_compiled_loop_runs_1d_and_grants_the_same_certificates():
     plain = FastExactEngine(scene, state=state, compiled=False).lattices[0]
     assert isinstance(loop, LoopLattice)
     (c,) = plain.clusters.values()
-    calm, amp = loop.st[7], loop.st[8]
+    calm, amp = loop.st.calm, loop.st.amp
     assert np.array_equal(calm[c.idx], c.calm) and c.calm.sum() > 3
     np.testing.assert_allclose(amp[c.idx], c.amp, rtol=1e-12)
 

@@ -87,6 +87,31 @@ from typing import Any
 import numpy as np
 
 from .plain import NONE, ROOT_TOL, SLIP_MARGIN
+from .state import (
+    C_IDLE,
+    C_SEARCH,
+    C_SLIP,
+    C_STICK,
+    C_WORK,
+    EV_SEARCH,
+    EV_SLIP,
+    EV_STICK,
+    INT_FREE_TOP,
+    INT_HEAP_SIZE,
+    INT_LOG_COUNT,
+    INT_LOG_ON,
+    INT_PERIODIC,
+    INT_SEQ,
+    P_BOUNDARY,
+    P_IDLE,
+    P_STICK_ROW,
+    P_WINDOW,
+    PARAM_DELTA,
+    PARAM_FIRST_WINDOW,
+    PARAM_MARGIN,
+    PARAM_MAX_WINDOW,
+    PARAM_SKIP,
+)
 
 try:
     _numba: Any = import_module("numba")
@@ -1087,17 +1112,6 @@ KINDS = 5
 #: Mode matrices of clusters up to this many blocks are cached (per size and kind).
 Q_CACHE_MAX = 384
 
-#: Heap entry kinds.
-EV_SEARCH, EV_STICK, EV_SLIP = 0, 1, 2
-
-#: Where a cluster's pending event came from: the end of a search window, a stick of
-#: one of its blocks, a slip of a boundary block; or nothing pending (all certified).
-P_WINDOW, P_STICK_ROW, P_BOUNDARY, P_IDLE = range(4)
-
-#: Counter slots: stick, slip, searches, idle, work ((samples taken + row samples)
-#: x modes: the searches' cost in multiply-adds, up to a constant).
-C_STICK, C_SLIP, C_SEARCH, C_IDLE, C_WORK = range(5)
-
 
 @_jit
 def _chain_modes(n, kind):
@@ -1188,70 +1202,21 @@ def _modes(qtab, wtab, n, kind):
     return _chain_modes(n, kind)
 
 
-class _Arrays:
-    """Names of the state arrays, in the order the compiled functions take them."""
-
-    names = (
-        "nbr",
-        "degree",
-        "slipping",
-        "x_stuck",
-        "owner",
-        "local",
-        "x_eq",
-        "calm",
-        "amp",
-        "om",
-        "q0",
-        "b0",
-        "s_start",
-        "s_n",
-        "s_kind",
-        "s_t0",
-        "s_ver",
-        "s_win",
-        "s_alive",
-        "free",
-        "h_t",
-        "h_seq",
-        "h_slot",
-        "h_ver",
-        "h_kind",
-        "h_block",
-        "ints",
-        "counts",
-        "log_t",
-        "log_kind",
-        "log_block",
-        "params",
-        "s_pt",
-        "s_psrc",
-        "s_pkind",
-        "s_pblock",
-        "s_fresh",
-    )
-
-
-# ints: [heap size, seq, free top, log count, periodic(1/0), log on(1/0)]
-# params: [delta, max window, certify margin, skip scale (search's ``skip``), first
-# window]
-
-
 @_jit_bare
 def _heap_push(st, t, slot, ver, kind, block):
     h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
-        st[20],
-        st[21],
-        st[22],
-        st[23],
-        st[24],
-        st[25],
+        st.h_t,
+        st.h_seq,
+        st.h_slot,
+        st.h_ver,
+        st.h_kind,
+        st.h_block,
     )
-    ints = st[26]
-    i = ints[0]
+    ints = st.ints
+    i = ints[INT_HEAP_SIZE]
     if i >= h_t.size:
         # Compact: drop superseded entries (the slot's version moved on), re-heapify.
-        s_ver, s_alive = st[16], st[18]
+        s_ver, s_alive = st.s_ver, st.s_alive
         j = 0
         for k in range(i):
             sl = h_slot[k]
@@ -1260,14 +1225,14 @@ def _heap_push(st, t, slot, ver, kind, block):
                 h_ver[j], h_kind[j], h_block[j] = h_ver[k], h_kind[k], h_block[k]
                 j += 1
         i = j
-        ints[0] = i
+        ints[INT_HEAP_SIZE] = i
         for k in range(i // 2 - 1, -1, -1):
             _sift_down(st, k)
         if i >= h_t.size:
             raise RuntimeError("event heap full")
-    seq = ints[1]
-    ints[1] += 1
-    ints[0] = i + 1
+    seq = ints[INT_SEQ]
+    ints[INT_SEQ] += 1
+    ints[INT_HEAP_SIZE] = i + 1
     # sift up
     while i > 0:
         parent = (i - 1) // 2
@@ -1288,19 +1253,19 @@ def _heap_push(st, t, slot, ver, kind, block):
 
 @_jit_bare
 def _less(st, a, b):
-    h_t, h_seq = st[20], st[21]
+    h_t, h_seq = st.h_t, st.h_seq
     return h_t[a] < h_t[b] or (h_t[a] == h_t[b] and h_seq[a] < h_seq[b])
 
 
 @_jit_bare
 def _swap(st, a, b):
     h_t, h_seq, h_slot, h_ver, h_kind, h_block = (
-        st[20],
-        st[21],
-        st[22],
-        st[23],
-        st[24],
-        st[25],
+        st.h_t,
+        st.h_seq,
+        st.h_slot,
+        st.h_ver,
+        st.h_kind,
+        st.h_block,
     )
     h_t[a], h_t[b] = h_t[b], h_t[a]
     h_seq[a], h_seq[b] = h_seq[b], h_seq[a]
@@ -1312,7 +1277,7 @@ def _swap(st, a, b):
 
 @_jit_bare
 def _sift_down(st, i):
-    size = st[26][0]
+    size = st.ints[INT_HEAP_SIZE]
     while True:
         left = 2 * i + 1
         if left >= size:
@@ -1330,9 +1295,9 @@ def _sift_down(st, i):
 
 @_jit_bare
 def _heap_pop(st):
-    ints = st[26]
-    size = ints[0] - 1
-    ints[0] = size
+    ints = st.ints
+    size = ints[INT_HEAP_SIZE] - 1
+    ints[INT_HEAP_SIZE] = size
     if size > 0:
         _swap(st, 0, size)
         _sift_down(st, 0)
@@ -1341,17 +1306,17 @@ def _heap_pop(st):
 
 @_jit_bare
 def _chain_block(st, slot, k):
-    n_blocks = st[0].shape[0]
-    return (st[12][slot] + k) % n_blocks
+    n_blocks = st.nbr.shape[0]
+    return (st.s_start[slot] + k) % n_blocks
 
 
 @_jit
 def _cluster_at(st, qtab, wtab, slot, t):
     """``(x, v)`` of the cluster's blocks (chain order) at ``t``."""
-    om, q0, b0, x_eq = st[9], st[10], st[11], st[6]
-    n = st[13][slot]
-    q, _ = _modes(qtab, wtab, n, st[14][slot])
-    tau = t - st[15][slot]
+    om, q0, b0, x_eq = st.om, st.q0, st.b0, st.x_eq
+    n = st.s_n[slot]
+    q, _ = _modes(qtab, wtab, n, st.s_kind[slot])
+    tau = t - st.s_t0[slot]
     d = np.empty(n)
     dv = np.empty(n)
     for m in range(n):
@@ -1382,9 +1347,9 @@ def _cluster_at(st, qtab, wtab, slot, t):
 def _ends(st, start, n):
     """Outer neighbours of a run (``NONE``/wall markers as in the table), or -3 for a
     whole ring."""
-    nbr = st[0]
+    nbr = st.nbr
     n_blocks = nbr.shape[0]
-    if n == n_blocks and st[26][4] == 1:
+    if n == n_blocks and st.ints[INT_PERIODIC] == 1:
         return -3, -3
     end = (start + n - 1) % n_blocks
     return nbr[start, 0], nbr[end, 1]
@@ -1392,10 +1357,10 @@ def _ends(st, start, n):
 
 @_jit
 def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
-    nbr, slipping, x_stuck = st[0], st[2], st[3]
-    owner, local, x_eq_b, calm, amp = st[4], st[5], st[6], st[7], st[8]
-    om, q0b, b0b = st[9], st[10], st[11]
-    ints, free = st[26], st[19]
+    nbr, slipping, x_stuck = st.nbr, st.slipping, st.x_stuck
+    owner, local, x_eq_b, calm, amp = st.owner, st.local, st.x_eq, st.calm, st.amp
+    om, q0b, b0b = st.om, st.q0, st.b0
+    ints, free = st.ints, st.free
     lo, hi = _ends(st, start, n)
     if lo == -3:
         kind = RING
@@ -1431,17 +1396,17 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
             q0[m] += q[k, m] * dx
             p0[m] += q[k, m] * vk
     # slot
-    top = ints[2] - 1
-    ints[2] = top
+    top = ints[INT_FREE_TOP] - 1
+    ints[INT_FREE_TOP] = top
     slot = free[top]
-    st[12][slot] = start
-    st[13][slot] = n
-    st[14][slot] = kind
-    st[15][slot] = t0
-    st[16][slot] += 1
-    st[17][slot] = st[31][4]
-    st[18][slot] = True
-    st[36][slot] = True  # fresh: its first search is a full one
+    st.s_start[slot] = start
+    st.s_n[slot] = n
+    st.s_kind[slot] = kind
+    st.s_t0[slot] = t0
+    st.s_ver[slot] += 1
+    st.s_win[slot] = st.params[PARAM_FIRST_WINDOW]
+    st.s_alive[slot] = True
+    st.s_fresh[slot] = True  # fresh: its first search is a full one
     zero_mode = False
     for m in range(n):
         i = (start + m) % nbr.shape[0]
@@ -1452,7 +1417,7 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
             zero_mode = True
         else:
             b0b[i] = p0[m] / omega[m]
-    margin = st[31][2]
+    margin = st.params[PARAM_MARGIN]
     radius = np.empty(n)  # R_l, the modal amplitudes
     for m in range(n):
         im = (start + m) % nbr.shape[0]
@@ -1498,21 +1463,21 @@ def _make_cluster(st, qtab, wtab, start, n, x, v, t0):
 
 @_jit_bare
 def _drop(st, slot):
-    n_blocks = st[0].shape[0]
-    for k in range(st[13][slot]):
-        i = (st[12][slot] + k) % n_blocks
-        st[4][i] = -1
-        st[5][i] = -1
-    st[18][slot] = False
-    ints = st[26]
-    st[19][ints[2]] = slot
-    ints[2] += 1
+    n_blocks = st.nbr.shape[0]
+    for k in range(st.s_n[slot]):
+        i = (st.s_start[slot] + k) % n_blocks
+        st.owner[i] = -1
+        st.local[i] = -1
+    st.s_alive[slot] = False
+    ints = st.ints
+    st.free[ints[INT_FREE_TOP]] = slot
+    ints[INT_FREE_TOP] += 1
 
 
 @_jit_bare
 def _boundary(st, slot):
     """The cluster's stuck outer neighbours (up to 2; ``-1`` for none)."""
-    lo, hi = _ends(st, st[12][slot], st[13][slot])
+    lo, hi = _ends(st, st.s_start[slot], st.s_n[slot])
     b0 = lo if lo >= 0 else -1
     b1 = hi if hi >= 0 and hi != lo else -1
     return b0, b1
@@ -1521,7 +1486,14 @@ def _boundary(st, slot):
 @_jit_bare
 def _force_bound_open(st, b):
     """No certificate for boundary block ``b`` (it may slip)."""
-    nbr, degree, slipping, x_stuck, x_eq, amp = st[0], st[1], st[2], st[3], st[6], st[8]
+    nbr, degree, slipping, x_stuck, x_eq, amp = (
+        st.nbr,
+        st.degree,
+        st.slipping,
+        st.x_stuck,
+        st.x_eq,
+        st.amp,
+    )
     const = -degree[b] * x_stuck[b]
     total = 0.0
     for e in range(2):
@@ -1533,7 +1505,7 @@ def _force_bound_open(st, b):
             total += amp[j]
         else:
             const += x_stuck[j]
-    return not (abs(const) + total < 1.0 - st[31][2])
+    return not (abs(const) + total < 1.0 - st.params[PARAM_MARGIN])
 
 
 @_jit_bare
@@ -1542,7 +1514,7 @@ def _sampled_here(st, b, slot):
     block ``b``: of the clusters next to ``b``, the one in the lowest slot does (each
     boundary is sampled once; any change of those clusters searches all of them
     again, so the duty always has a taker)."""
-    nbr, slipping, owner = st[0], st[2], st[4]
+    nbr, slipping, owner = st.nbr, st.slipping, st.owner
     lowest = slot
     for e in range(2):
         j = nbr[b, e]
@@ -1560,19 +1532,19 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     up to its pending event (``s_pt``, eq. 8 depends on the cluster alone), so only
     the boundary rows are sampled, up to that horizon (module doc).  ``expiry``: the
     cluster's window ran out with nothing changed (no dense start, :func:`search`)."""
-    nbr, degree, slipping, x_stuck = st[0], st[1], st[2], st[3]
-    owner, local, x_eq, calm = st[4], st[5], st[6], st[7]
-    om, q0b, b0b = st[9], st[10], st[11]
-    counts = st[27]
-    s_pt, s_psrc = st[32], st[33]
+    nbr, degree, slipping, x_stuck = st.nbr, st.degree, st.slipping, st.x_stuck
+    owner, local, x_eq, calm = st.owner, st.local, st.x_eq, st.calm
+    om, q0b, b0b = st.om, st.q0, st.b0
+    counts = st.counts
+    s_pt, s_psrc = st.s_pt, st.s_psrc
     n_blocks = nbr.shape[0]
     counts[C_SEARCH] += 1
-    st[16][slot] += 1
-    st[36][slot] = False  # no longer fresh
-    ver = st[16][slot]
-    n = st[13][slot]
-    start = st[12][slot]
-    delta = st[31][0]
+    st.s_ver[slot] += 1
+    st.s_fresh[slot] = False  # no longer fresh
+    ver = st.s_ver[slot]
+    n = st.s_n[slot]
+    start = st.s_start[slot]
+    delta = st.params[PARAM_DELTA]
     n_rows = 0
     if not partial:
         for k in range(n):
@@ -1588,7 +1560,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
         # What the boundary rows are sampled up to: the pending event (the blocks
         # are clean before it), or a window when the blocks are all calm (idle).
         if src == P_IDLE:
-            m_int = max(2, int(math.ceil(st[17][slot] / delta)))
+            m_int = max(2, int(math.ceil(st.s_win[slot] / delta)))
         else:
             m_int = int(math.ceil((horizon - t_from) / delta))
         if n_b == 0 or m_int <= 0:
@@ -1599,7 +1571,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
         s_pt[slot] = np.inf
         return False
     else:
-        m_int = max(2, int(math.ceil(st[17][slot] / delta)))
+        m_int = max(2, int(math.ceil(st.s_win[slot] / delta)))
     # The group of clusters: own, then those across the open boundaries (small
     # arrays in one allocation, as the per-mode ones below: most searches of the
     # transient are short, and an allocation costs about what a sample does).
@@ -1631,7 +1603,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     offset = small[7 : 8 + n_group]
     offset[0] = 0
     for u in range(n_group):
-        offset[u + 1] = offset[u] + st[13][group[u]]
+        offset[u + 1] = offset[u] + st.s_n[group[u]]
     modes = offset[n_group]
     per_mode = np.empty((4, modes))
     w = per_mode[0]
@@ -1640,17 +1612,17 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     t0 = per_mode[3]
     for u in range(n_group):
         g = group[u]
-        for m in range(st[13][g]):
-            i = (st[12][g] + m) % n_blocks
+        for m in range(st.s_n[g]):
+            i = (st.s_start[g] + m) % n_blocks
             w[offset[u] + m] = om[i]
             q0[offset[u] + m] = q0b[i]
             b0v[offset[u] + m] = b0b[i]
-            t0[offset[u] + m] = st[15][g]
+            t0[offset[u] + m] = st.s_t0[g]
     rows = n_rows + n_b
     p = np.zeros((rows, modes))
     c = np.zeros(rows)
     blocks = np.empty(rows, dtype=np.int64)
-    q, _w = _modes(qtab, wtab, n, st[14][slot])
+    q, _w = _modes(qtab, wtab, n, st.s_kind[slot])
     r = 0
     for k in range(n if not partial else 0):
         i = (start + k) % n_blocks
@@ -1672,9 +1644,9 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
                 u = 0
                 while group[u] != g:
                     u += 1
-                qg, _wg = _modes(qtab, wtab, st[13][g], st[14][g])
+                qg, _wg = _modes(qtab, wtab, st.s_n[g], st.s_kind[g])
                 lj = local[j]
-                for m in range(st[13][g]):
+                for m in range(st.s_n[g]):
                     p[r, offset[u] + m] += qg[lj, m]
                 const += x_eq[j]
             else:
@@ -1697,12 +1669,12 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
         ROOT_TOL,
         SLIP_MARGIN,
         kinds,
-        st[31][3],
+        st.params[PARAM_SKIP],
         0 if expiry else DENSE_FIRST,
         out,
     )
     counts[C_WORK] += int(out[3] + out[4]) * modes
-    max_window = st[31][1]
+    max_window = st.params[PARAM_MAX_WINDOW]
     if partial:
         t_event = out[0]
         if found and (
@@ -1718,13 +1690,13 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
         return False
     if found:
         t_event = out[0]
-        st[17][slot] = min(max(4.0 * (t_event - t_from), 1.0), max_window)
+        st.s_win[slot] = min(max(4.0 * (t_event - t_from), 1.0), max_window)
         row = int(out[2])
         kind = EV_STICK if out[1] == 1.0 else EV_SLIP
         where = P_STICK_ROW if row < n_rows else P_BOUNDARY
         _pend(st, slot, ver, t_event, kind, blocks[row], where)
     else:
-        st[17][slot] = min(2 * st[17][slot], max_window)
+        st.s_win[slot] = min(2 * st.s_win[slot], max_window)
         _pend(st, slot, ver, t_from + m_int * delta, EV_SEARCH, -1, P_WINDOW)
     return False
 
@@ -1732,10 +1704,10 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
 @_jit_bare
 def _pend(st, slot, ver, t, kind, block, where):
     """Push the cluster's next event and remember it (``where`` it came from)."""
-    st[32][slot] = t
-    st[33][slot] = where
-    st[34][slot] = kind
-    st[35][slot] = block
+    st.s_pt[slot] = t
+    st.s_psrc[slot] = where
+    st.s_pkind[slot] = kind
+    st.s_pblock[slot] = block
     _heap_push(st, t, slot, ver, kind, block)
 
 
@@ -1746,13 +1718,13 @@ def _repush(st, slot, ver):
     again), and an idle cluster stays idle (False); one that came from a boundary
     row may no longer hold, or may have moved by rounding past its old time, so
     the cluster needs a full search (True)."""
-    src = st[33][slot]
+    src = st.s_psrc[slot]
     if src == P_IDLE:
         return False
     if src == P_BOUNDARY:
         return True
-    t = st[32][slot]
-    _heap_push(st, t, slot, ver, st[34][slot], st[35][slot])
+    t = st.s_pt[slot]
+    _heap_push(st, t, slot, ver, st.s_pkind[slot], st.s_pblock[slot])
     return False
 
 
@@ -1760,7 +1732,7 @@ def _repush(st, slot, ver):
 def _research_around(st, qtab, wtab, touched, n_touched, extra, t, kinds, out):
     """Search again every cluster holding a slipping neighbour of a touched block
     (and ``extra``, a new cluster, if >= 0), each once."""
-    nbr, slipping, owner = st[0], st[2], st[4]
+    nbr, slipping, owner = st.nbr, st.slipping, st.owner
     todo = np.full(2 * n_touched + 1, -1)
     n_todo = 0
     for a in range(n_touched):
@@ -1788,23 +1760,23 @@ def _research_around(st, qtab, wtab, touched, n_touched, extra, t, kinds, out):
             n_todo += 1
     for u in range(n_todo):
         g = todo[u]
-        if _search(st, qtab, wtab, g, t, kinds, out, not st[36][g]):
+        if _search(st, qtab, wtab, g, t, kinds, out, not st.s_fresh[g]):
             _search(st, qtab, wtab, g, t, kinds, out, False)
 
 
 @_jit
 def _stick(st, qtab, wtab, slot, block, t, kinds, out):
-    n_blocks = st[0].shape[0]
+    n_blocks = st.nbr.shape[0]
     x, v = _cluster_at(st, qtab, wtab, slot, t)
-    n = st[13][slot]
-    start = st[12][slot]
-    ring = st[14][slot] == RING
+    n = st.s_n[slot]
+    start = st.s_start[slot]
+    ring = st.s_kind[slot] == RING
     b0, b1 = _boundary(st, slot)
-    pos = st[5][block]
+    pos = st.local[block]
     _drop(st, slot)
-    st[2][block] = False
-    st[3][block] = x[pos]
-    st[6][block] = 0.0
+    st.slipping[block] = False
+    st.x_stuck[block] = x[pos]
+    st.x_eq[block] = 0.0
     if ring:
         m = n - 1
         if m > 0:
@@ -1835,16 +1807,16 @@ def _stick(st, qtab, wtab, slot, block, t, kinds, out):
 
 @_jit
 def _slip(st, qtab, wtab, block, t, kinds, out):
-    nbr, slipping, owner = st[0], st[2], st[4]
+    nbr, slipping, owner = st.nbr, st.slipping, st.owner
     left = nbr[block, 0]
     right = nbr[block, 1]
     g_left = owner[left] if left >= 0 and slipping[left] else -1
     g_right = owner[right] if right >= 0 and slipping[right] else -1
-    x_b = st[3][block]
+    x_b = st.x_stuck[block]
     if g_left >= 0 and g_left == g_right:  # closes the ring
         xl, vl = _cluster_at(st, qtab, wtab, g_left, t)
-        start = st[12][g_left]
-        nl = st[13][g_left]
+        start = st.s_start[g_left]
+        nl = st.s_n[g_left]
         _drop(st, g_left)
         n = nl + 1
         xs = np.empty(n)
@@ -1857,8 +1829,8 @@ def _slip(st, qtab, wtab, block, t, kinds, out):
         nr = 0
         if g_left >= 0:
             xl, vl = _cluster_at(st, qtab, wtab, g_left, t)
-            nl = st[13][g_left]
-            start = st[12][g_left]
+            nl = st.s_n[g_left]
+            start = st.s_start[g_left]
             _drop(st, g_left)
         else:
             xl = np.empty(0)
@@ -1866,7 +1838,7 @@ def _slip(st, qtab, wtab, block, t, kinds, out):
             start = block
         if g_right >= 0:
             xr, vr = _cluster_at(st, qtab, wtab, g_right, t)
-            nr = st[13][g_right]
+            nr = st.s_n[g_right]
             _drop(st, g_right)
         else:
             xr = np.empty(0)
@@ -1879,7 +1851,7 @@ def _slip(st, qtab, wtab, block, t, kinds, out):
         xs[nl] = x_b
         xs[nl + 1 :] = xr
         vs[nl + 1 :] = vr
-    st[3][block] = 0.0
+    st.x_stuck[block] = 0.0
     slot = _make_cluster(st, qtab, wtab, start, n, xs, vs, t)
     b0, b1 = _boundary(st, slot)
     touched = np.array([b0, b1])
@@ -1890,10 +1862,10 @@ def _slip(st, qtab, wtab, block, t, kinds, out):
 def start(st, qtab, wtab, x, v, t0, kinds):
     """Build the clusters of a state (``x``, ``v`` flat, slipping flags already in
     ``st``) and search each."""
-    nbr, slipping = st[0], st[2]
+    nbr, slipping = st.nbr, st.slipping
     n_blocks = nbr.shape[0]
     out = np.zeros(5)
-    periodic = st[26][4] == 1
+    periodic = st.ints[INT_PERIODIC] == 1
     flags = slipping.copy()
     slipping[:] = False
     made = np.full(n_blocks, -1)
@@ -1932,23 +1904,23 @@ def start(st, qtab, wtab, x, v, t0, kinds):
 def advance_to(st, qtab, wtab, t_target, kinds):
     """Process every event up to ``t_target``."""
     out = np.zeros(5)
-    ints, counts = st[26], st[27]
-    h_t = st[20]
-    s_ver, s_alive = st[16], st[18]
-    while ints[0] > 0 and h_t[0] <= t_target:
+    ints, counts = st.ints, st.counts
+    h_t = st.h_t
+    s_ver, s_alive = st.s_ver, st.s_alive
+    while ints[INT_HEAP_SIZE] > 0 and h_t[0] <= t_target:
         i = _heap_pop(st)
-        t, slot, ver = st[20][i], st[22][i], st[23][i]
-        kind, block = st[24][i], st[25][i]
+        t, slot, ver = st.h_t[i], st.h_slot[i], st.h_ver[i]
+        kind, block = st.h_kind[i], st.h_block[i]
         if not s_alive[slot] or s_ver[slot] != ver:
             continue
         if kind == EV_SEARCH:
             _search(st, qtab, wtab, slot, t, kinds, out, False, True)
             continue
-        if ints[5] == 1 and ints[3] < st[28].size:
-            st[28][ints[3]] = t
-            st[29][ints[3]] = kind
-            st[30][ints[3]] = block
-            ints[3] += 1
+        if ints[INT_LOG_ON] == 1 and ints[INT_LOG_COUNT] < st.log_t.size:
+            st.log_t[ints[INT_LOG_COUNT]] = t
+            st.log_kind[ints[INT_LOG_COUNT]] = kind
+            st.log_block[ints[INT_LOG_COUNT]] = block
+            ints[INT_LOG_COUNT] += 1
         if kind == EV_STICK:
             counts[C_STICK] += 1
             _stick(st, qtab, wtab, slot, block, t, kinds, out)
@@ -1960,15 +1932,15 @@ def advance_to(st, qtab, wtab, t_target, kinds):
 @_jit
 def state_at(st, qtab, wtab, t):
     """``(x, v)`` of every block at ``t``."""
-    n_blocks = st[0].shape[0]
-    x = st[3].copy()
+    n_blocks = st.nbr.shape[0]
+    x = st.x_stuck.copy()
     v = np.zeros(n_blocks)
-    for slot in range(st[18].size):
-        if not st[18][slot]:
+    for slot in range(st.s_alive.size):
+        if not st.s_alive[slot]:
             continue
         xs, vs = _cluster_at(st, qtab, wtab, slot, t)
-        for k in range(st[13][slot]):
-            i = (st[12][slot] + k) % n_blocks
+        for k in range(st.s_n[slot]):
+            i = (st.s_start[slot] + k) % n_blocks
             x[i] = xs[k]
             v[i] = vs[k]
     return x, v

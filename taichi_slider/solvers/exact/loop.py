@@ -28,7 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels as _kernels
-from .kernels import (
+from .kernels import KINDS, Q_CACHE_MAX, advance_to, new_tables, start, state_at
+from .plain import FIRST_WINDOW
+from .state import (
     C_IDLE,
     C_SEARCH,
     C_SLIP,
@@ -36,15 +38,9 @@ from .kernels import (
     C_WORK,
     EV_SLIP,
     EV_STICK,
-    KINDS,
-    P_IDLE,
-    Q_CACHE_MAX,
-    advance_to,
-    new_tables,
-    start,
-    state_at,
+    INT_LOG_COUNT,
+    new_state,
 )
-from .plain import FIRST_WINDOW
 
 AVAILABLE = _kernels.AVAILABLE
 
@@ -104,47 +100,15 @@ class LoopLattice:
         force = np.where(valid, x[np.where(valid, nbr, 0)], 0.0).sum(axis=1) - degree * x
         slip |= ~slip & (np.abs(force) > 1.0)  # eq. 9 at the start
         v = np.where(slip, np.asarray(v, dtype=np.float64).reshape(-1), 0.0)
-        cap = n + 1
-        heap = 8 * n + 1024
-        logs = log_capacity if log_events else 0
-        self.st = (
-            np.ascontiguousarray(nbr, dtype=np.int64),
+        self.st = new_state(
+            nbr,
             degree,
             slip,
-            np.where(slip, 0.0, x),
-            np.full(n, -1, dtype=np.int64),
-            np.full(n, -1, dtype=np.int64),
-            np.zeros(n),
-            np.zeros(n, dtype=bool),
-            np.zeros(n),
-            np.zeros(n),
-            np.zeros(n),
-            np.zeros(n),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap),
-            np.zeros(cap, dtype=bool),
-            np.arange(cap, dtype=np.int64)[::-1].copy(),
-            np.zeros(heap),
-            np.zeros(heap, dtype=np.int64),
-            np.zeros(heap, dtype=np.int64),
-            np.zeros(heap, dtype=np.int64),
-            np.zeros(heap, dtype=np.int64),
-            np.zeros(heap, dtype=np.int64),
-            np.array([0, 0, cap, 0, int(periodic), int(log_events)], dtype=np.int64),
-            np.zeros(5, dtype=np.int64),
-            np.zeros(logs),
-            np.zeros(logs, dtype=np.int64),
-            np.zeros(logs, dtype=np.int64),
-            np.array([delta, max_window, margin, skip, first_window]),
-            np.full(cap, np.inf),
-            np.full(cap, P_IDLE, dtype=np.int64),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap, dtype=np.int64),
-            np.zeros(cap, dtype=bool),
+            x,
+            periodic,
+            log_events,
+            log_capacity,
+            (delta, max_window, margin, skip, first_window),
         )
         tab = KINDS * (Q_CACHE_MAX + 1)
         self.qtab, self.wtab = new_tables(tab)
@@ -154,11 +118,11 @@ class LoopLattice:
     @property
     def slipping(self) -> np.ndarray:
         """Slipping flags, shape (N,) (a view: do not modify)."""
-        return self.st[2]
+        return self.st.slipping
 
     @property
     def counts(self) -> dict[str, int]:
-        c = self.st[27]
+        c = self.st.counts
         return {
             "stick": int(c[C_STICK]),
             "slip": int(c[C_SLIP]),
@@ -171,13 +135,15 @@ class LoopLattice:
     def log(self):
         if not self._log_events:
             return None
-        k = int(self.st[26][3])
-        if k >= self.st[28].size:
+        k = int(self.st.ints[INT_LOG_COUNT])
+        if k >= self.st.log_t.size:
             raise RuntimeError("event log full")
         names = {EV_STICK: "stick", EV_SLIP: "slip"}
         return [
             (float(t), names[int(kind)], int(b))
-            for t, kind, b in zip(self.st[28][:k], self.st[29][:k], self.st[30][:k])
+            for t, kind, b in zip(
+                self.st.log_t[:k], self.st.log_kind[:k], self.st.log_block[:k]
+            )
         ]
 
     def advance_to(self, t_target: float) -> None:
@@ -189,7 +155,7 @@ class LoopLattice:
         """``(x, v, slipping)`` as flat arrays at ``t`` (default: now)."""
         t = self.t if t is None else float(t)
         x, v = state_at(self.st, self.qtab, self.wtab, t)
-        return x, v, self.st[2].copy()
+        return x, v, self.st.slipping.copy()
 
 
 def warm_up() -> None:
