@@ -55,25 +55,29 @@ REFCOUNTS = ("NRT_incref", "NRT_decref")
 
 
 def short_name(symbol: str) -> str:
-    """``taichi_slider.solvers.exact.kernels._search_dense`` -> ``_search_dense`` (numba's
-    mangled names: ``..13exact_kernels13_search_denseB4v..``), others unchanged."""
-    m = re.search(r"(\d+)exact_kernels(\d+)", symbol)
+    """``taichi_slider.solvers.exact.search._search_dense`` -> ``_search_dense``
+    (numba's mangled names: ``..5exact6search13_search_denseB4v..``), others
+    unchanged."""
+    m = re.search(r"5exact(\d+)", symbol)
     if m:
-        start = m.end()
-        return symbol[start : start + int(m.group(2))]
+        rest = symbol[m.end() + int(m.group(1)) :]  # past the module's name
+        length = re.match(r"\d+", rest)
+        if length:
+            start = length.end()
+            return rest[start : start + int(length.group())]
     m = re.search(r"(\d+)listobject(\d+)", symbol)
     if m:
         return "typed list " + symbol[m.end() : m.end() + int(m.group(2))]
     return symbol
 
 
-def compiled_functions(module) -> list[tuple[int, str]]:
-    """``(address, symbol)`` of every function numba compiled for ``module``'s
-    dispatchers (and what they link in), sorted."""
+def compiled_functions(modules) -> list[tuple[int, str]]:
+    """``(address, symbol)`` of every function numba compiled for the dispatchers
+    of ``modules`` (and what they link in), sorted."""
     from numba.core.registry import CPUDispatcher
 
     found = set()
-    for name in dir(module):
+    for module, name in ((m, name) for m in modules for name in dir(m)):
         dispatcher = getattr(module, name)
         if not isinstance(dispatcher, CPUDispatcher):
             continue
@@ -261,14 +265,14 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory(prefix="exact_profile_") as tmp:
         os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")  # names kept
-        from taichi_slider.solvers.exact import kernels as exact_kernels
+        from taichi_slider.solvers.exact import heap, loop, modes, refine, search
         from taichi_slider.solvers.registry import make_engine
 
         scene, state = scene_and_state(args)
         print("compiling the exact solver (a fresh numba cache) ...", flush=True)
         make_engine(scene.replace(size=16)).compile()
         engine = make_engine(scene, state=state)
-        functions = compiled_functions(exact_kernels)
+        functions = compiled_functions((heap, loop, modes, refine, search))
         map_path = Path(f"/tmp/perf-{os.getpid()}.map")
         write_perf_map(functions, map_path)
         symbols = SymbolTable(functions)

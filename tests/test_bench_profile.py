@@ -15,7 +15,7 @@ import exact_profile
 
 def test_short_names_of_numba_symbols():
     mangled = (
-        "_ZN13taichi_slider13exact_kernels13_search_denseB4v121B88c8tJTIeFIjxB2IKS"
+        "_ZN13taichi_slider7solvers5exact6search13_search_denseB4v121B88c8tJTIeFIjxB2IKS"
         "gI4CrvQClYb5wBbdC9XqRcCUUpyfrK6joJ6cn1dSlJhcol6rCQzUIphmpNQEFtEEAA_3d_3dE"
     )
     assert exact_profile.short_name(mangled) == "_search_dense"
@@ -25,11 +25,14 @@ def test_short_names_of_numba_symbols():
 
 
 def test_perf_map_and_symbol_table(tmp_path):
-    functions = [(0x1000, "_ZN13taichi_slider13exact_kernels6_stickB4v1E"), (0x1400, "b")]
+    functions = [
+        (0x1000, "_ZN13taichi_slider7solvers5exact4loop6_stickB4v1E"),
+        (0x1400, "b"),
+    ]
     path = tmp_path / "perf.map"
     exact_profile.write_perf_map(functions, path)
     lines = path.read_text().splitlines()
-    assert lines[0] == "1000 400 _ZN13taichi_slider13exact_kernels6_stickB4v1E"
+    assert lines[0] == "1000 400 _ZN13taichi_slider7solvers5exact4loop6_stickB4v1E"
     assert lines[1].startswith("1400 10000 b")
     symbols = exact_profile.SymbolTable(functions)
     assert symbols(0x1000) == "_stick"
@@ -55,7 +58,7 @@ def test_compiled_functions_are_listed_from_a_fresh_compile():
 
     module = Module()
     module.twice = twice
-    found = exact_profile.compiled_functions(module)
+    found = exact_profile.compiled_functions([module])
     assert any("twice" in name for _, name in found)
     assert all(address > 0 for address, _ in found)
 

@@ -1,5 +1,5 @@
-"""The fast exact solver (taichi_slider/exact_fast.py) against the reference
-(taichi_slider/exact.py): closed-form modes, event-for-event agreement, safe
+"""The fast exact solver (taichi_slider/solvers/exact/engine.py) against the reference
+(taichi_slider/solvers/exact/plain.py): closed-form modes, event-for-event agreement, safe
 bracketing (tests that a missed event fails), sound certificates, and the reference's
 own tests re-run on it."""
 
@@ -11,8 +11,9 @@ import test_exact as base
 from scipy.optimize import brentq
 
 import taichi_slider.solvers.exact.engine as exact_fast
-import taichi_slider.solvers.exact.kernels as exact_kernels
+import taichi_slider.solvers.exact.events as exact_events
 import taichi_slider.solvers.exact.plain as exact
+import taichi_slider.solvers.exact.search as exact_search
 from taichi_slider import Scene, State
 from taichi_slider.model.initial import initial_state
 from taichi_slider.solvers.exact.engine import FastExactEngine, chain_modes
@@ -77,20 +78,20 @@ def test_chain_modes_are_the_eigenmodes_of_the_chain(n, ends):
     np.testing.assert_allclose(np.sort(omega**2), np.linalg.eigvalsh(k), atol=1e-13)
 
 
-@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+@pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 @pytest.mark.parametrize("n", [3, 4, 7, 10])
 def test_compiled_modes_match_the_closed_forms_and_the_ring(n):
-    from taichi_slider.solvers.exact import kernels as exact_loop
+    from taichi_slider.solvers.exact import modes as exact_modes
 
     for kind, ends in enumerate(
         [(True, True), (True, False), (False, True), (False, False)]
     ):
-        q, omega = exact_loop._chain_modes(n, kind)
+        q, omega = exact_modes.compiled_chain_modes(n, kind)
         q_ref, omega_ref = chain_modes(n, *ends)
         np.testing.assert_allclose(q, q_ref, atol=1e-14)
         np.testing.assert_allclose(omega, omega_ref, atol=1e-14)
     k = 2.0 * np.eye(n) - np.roll(np.eye(n), 1, axis=1) - np.roll(np.eye(n), -1, axis=1)
-    q, omega = exact_loop._chain_modes(n, exact_loop.RING)
+    q, omega = exact_modes.compiled_chain_modes(n, exact_modes.RING)
     np.testing.assert_allclose(k @ q, q * omega**2, atol=1e-13)
     np.testing.assert_allclose(q.T @ q, np.eye(n), atol=1e-13)
 
@@ -129,7 +130,7 @@ VARIANTS = [
     pytest.param(
         True,
         id="compiled",
-        marks=pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba"),
+        marks=pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba"),
     ),
 ]
 
@@ -198,7 +199,7 @@ def test_default_exact_solver_is_the_fast_one_and_the_reference_is_kept():
     assert type(make_engine(scene, solver="exact-reference")) is ExactEngine
 
 
-@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+@pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 def test_realizations_in_threads_or_in_turn_give_the_same_states(monkeypatch):
     # FastExactEngine.advance hands the realizations to threads when the last
     # advance was long (THREADS_FROM), else runs them in turn: the same arithmetic.
@@ -219,7 +220,7 @@ def test_realizations_in_threads_or_in_turn_give_the_same_states(monkeypatch):
     np.testing.assert_array_equal(states["threads"].slipping, states["in turn"].slipping)
 
 
-@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+@pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
     scene = exact_scene(dim=1, size=48, bc="periodic", realizations=3, seed=5)
     engine = FastExactEngine(scene)
@@ -238,9 +239,9 @@ def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
     assert len(calls) == 1
 
 
-@pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+@pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 def test_the_compiled_loop_runs_1d_and_grants_the_same_certificates():
-    from taichi_slider.solvers.exact.loop import LoopLattice
+    from taichi_slider.solvers.exact.lattice import LoopLattice
 
     scene = exact_scene(dim=1, size=24, bc="fixed", initial="mode", mode_size=12)
     mode = initial_state(scene)
@@ -335,20 +336,24 @@ def test_the_bracketing_tests_catch_a_solver_without_the_touch_candidates(
 ):
     # A solver that brackets only sampled sign changes misses both events: the
     # test above would fail on it.
-    if (
-        touch == "SLIP_TOUCH"
-    ):  # numpy searches: the shared slip scan, touches as sign changes
+    # numpy searches: the shared scans, touches reported as sign changes
+    scan = "slip_candidates" if touch == "SLIP_TOUCH" else "stick_candidates"
+    shared = getattr(exact_fast, scan)
 
-        def no_touch_slips(*args):
-            return [
-                (k, exact.SLIP if kind == exact.SLIP_TOUCH else kind, j)
-                for k, kind, j in exact.slip_candidates(*args)
-            ]
+    def no_touch(*args):
+        return [
+            (
+                k,
+                getattr(exact_events, plain)
+                if kind == getattr(exact_events, touch)
+                else kind,
+                j,
+            )
+            for k, kind, j in shared(*args)
+        ]
 
-        monkeypatch.setattr(exact_fast, "slip_candidates", no_touch_slips)
-    else:
-        monkeypatch.setattr(exact_fast, touch, getattr(exact, plain))
-    no_touch = (1 << exact.STICK) | (1 << exact.SLIP)
+    monkeypatch.setattr(exact_fast, scan, no_touch)
+    no_touch = (1 << exact_events.STICK) | (1 << exact_events.SLIP)
     monkeypatch.setattr(exact_fast, "CANDIDATE_KINDS", no_touch)  # compiled ones
     _, _, (kind, block, t_true) = case()
     event = first_event(compiled, case)
@@ -409,7 +414,7 @@ def test_certificates_are_sound_on_dense_trajectories(dim, size, bc, n, scale):
 
 
 # ---------------------------------------------------------------- safe stepping
-COMPILED = pytest.mark.skipif(not exact_kernels.AVAILABLE, reason="needs numba")
+COMPILED = pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 
 
 def mode_states(dim, size, bc, n, scale, seeds):
@@ -462,11 +467,11 @@ def search_problems():
 def first_events(problems, delta, skip, intervals=800, first=None):
     """Each problem's first event ``(time, kind, row)`` or None, and the samples the
     searches took (``first`` intervals dense first: the kernel's default)."""
-    first = exact_kernels.DENSE_FIRST if first is None else first
+    first = exact_search.DENSE_FIRST if first is None else first
     events, samples = [], 0
     for t_from, n_stick, n_own, p, const, w, q0, b0, t0 in problems:
         out = np.zeros(5)
-        found = exact_kernels.search(
+        found = exact_search.search(
             t_from, intervals, delta, n_stick, n_own, p, const, w, q0, b0, t0,
             exact.ROOT_TOL, exact.SLIP_MARGIN, exact_fast.CANDIDATE_KINDS, skip, first,
             out,
@@ -507,7 +512,7 @@ def test_the_tests_catch_a_skip_past_an_event(monkeypatch):
     late = [  # events after the first, dense, intervals of a search
         i
         for i, (problem, event) in enumerate(zip(problems, dense))
-        if event is not None and event[0] - problem[0] > exact_kernels.DENSE_FIRST * delta
+        if event is not None and event[0] - problem[0] > exact_search.DENSE_FIRST * delta
     ]
     assert len(late) > 20
     assert sum(not same_event(dense[i], broken[i]) for i in late) > len(late) // 2

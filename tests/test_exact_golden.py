@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from taichi_slider import Scene
-from taichi_slider.solvers.exact import kernels as exact_kernels
+from taichi_slider.solvers.exact import search as exact_search
 from taichi_slider.solvers.exact.engine import FastExactEngine
 
 GOLDEN = Path(__file__).parent / "data" / "golden_exact_events.json"
@@ -46,7 +46,7 @@ def record() -> None:
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_events_and_counts_are_the_recorded_ones(name):
     bc, compiled, t_end = CASES[name]
-    if compiled and not exact_kernels.AVAILABLE:
+    if compiled and not exact_search.AVAILABLE:
         pytest.skip("needs numba")
     golden = json.loads(GOLDEN.read_text())[name]
     log, counts = run(bc, compiled, t_end)

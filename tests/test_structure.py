@@ -23,12 +23,6 @@ COMPILED = ("ti.kernel", "ti.func", "jit")
 STILL_TOO_LONG = {
     "taichi_slider.cli.main": ["(module)"],
     "taichi_slider.sweep": ["(module)"],
-    "taichi_slider.solvers.exact.kernels": [
-        "(module)",
-        "_search_dense",
-        "_search_safe",
-        "_search",
-    ],
     "taichi_slider.run.simulate": ["simulate"],
 }
 

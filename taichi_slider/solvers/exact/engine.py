@@ -1,65 +1,15 @@
-"""The event-driven exact solver, made cheaper per event (integrator "exact", fast).
+"""The event-driven exact solver, made cheaper per event (integrator "exact", fast):
+the Solver-contract classes.
 
 The physics, the event rules and the root finding are those of
 :mod:`taichi_slider.solvers.exact.plain` (the reference, kept as the oracle of the
-agreement tests):
-a cluster of slipping blocks between stuck neighbours (or walls) is a linear system
-``d2X/dT2 = -K X + b`` (eq. 7 / eq. 25 with the stuck blocks frozen), evolved exactly
-through its normal modes (eqs. 11-12); a stick is a velocity zero with ``|F| < 1``
-(eq. 8), a slip a stuck block's ``|F|`` reaching 1 (eq. 9).  Four things make it
-cheaper, none of them changes an event:
-
-* **Closed-form 1D modes.**  A 1D cluster is a chain of ``n`` blocks whose ends are
-  *held* (a stuck neighbour or a wall: diagonal 2) or *free* (a free edge: diagonal
-  1).  Its modes are sine / cosine modes (eqs. 11-12 with the shift of the ends), no
-  eigen-solver: with ``k = 1..n``
-
-  - held-held: ``Q_kl ~ sin(pi k l / (n+1))``, ``omega_l = 2 sin(pi l / (2 (n+1)))``;
-  - held-free: ``Q_kl ~ sin(k theta_l)``, ``theta_l = (2l - 1) pi / (2n + 1)``,
-    ``omega_l = 2 sin(theta_l / 2)`` (free-held: the chain reversed);
-  - free-free: ``Q_kl ~ cos((k - 1/2) theta_l)``, ``theta_l = pi l / n``,
-    ``l = 0..n-1`` (``l = 0``: the free translation, ``omega = 0``).
-
-  A whole periodic ring, and lattices of one or two blocks, keep ``eigh``.  In 2D
-  the numerical eigen-decomposition of a cluster's ``K`` is cached by its pattern
-  (degrees and slipping bonds) and reused whenever the same shape comes back.
-
-* **Certificates: events that cannot happen are not searched for.**  With the
-  cluster's modal amplitudes ``R_l`` (``X - X_eq = sum_l Q_l R_l cos(omega_l tau +
-  phi_l)``), two bounds hold for as long as the cluster lives:
-
-  - a stuck boundary block ``b`` cannot slip while ``|F_eq,b| + sum over its slipping
-    neighbours j of sum_l |Q_jl| R_l < 1`` (``F_eq,b`` the force on it with its
-    neighbours at their clusters' equilibria);
-  - a slipping block ``j`` cannot stick (``|a_j| < 1`` where ``v_j = 0``) when, with
-    ``c_l = |Q_jl| R_l`` and ``d`` its largest ``c_l omega_l^2``: at ``v_j = 0``,
-    ``c_d omega_d |sin theta_d| <= rho_v = sum_{l != d} c_l omega_l``, hence
-    ``|a_j| >= c_d omega_d^2 sqrt(1 - (rho_v / (c_d omega_d))^2) - sum_{l != d} c_l
-    omega_l^2``, and that lower bound exceeds 1.
-
-  Both are decided with a margin (:data:`CERTIFY_MARGIN`) far above rounding.  Only
-  the blocks and boundaries without a certificate are sampled; a cluster with
-  certificates for all of them gets no pending search at all until an event touches
-  it (a touched cluster is re-searched, as in the reference: every cluster next to a
-  changed one).  Clusters with a free translation mode (free edges) get none.
-
-* **Only what is needed is sampled**: the trajectory of the uncertified rows, the
-  force of the uncertified boundaries (their neighbours' rows only), on the
-  reference's grid (``delta = 0.25 / omega_max``) and with the reference's candidate
-  filters and refinements
-  (:meth:`taichi_slider.solvers.exact.plain._ExactLattice._refine`), so
-  the bracketing has the reference's guarantees: a velocity sign change, a velocity
-  touching zero inside an interval (the acceleration's sign change), ``|F|`` crossing
-  1 and ``|F|`` touching 1 inside an interval are all candidates.
-
-* **Safe stepping** (the compiled search,
-:func:`taichi_slider.solvers.exact.kernels.search`):
-  after each sample of a row, a rigorous bound on the row's trigonometric sum (a
-  Taylor bound, and an envelope bound in the frame turning with the cluster's
-  leading frequency) gives a time over which its event cannot happen; the grid
-  intervals inside it are not sampled.  The intervals that are sampled are
-  bracketed and refined as above, so the events are the same; in the steady state a
-  search samples about a quarter of its grid (a row, less than a tenth).
+agreement tests).  Four things make it cheaper, none of them changes an event:
+closed-form 1D modes (:mod:`~taichi_slider.solvers.exact.modes`) and cached 2D ones;
+certificates (events that cannot happen are not searched for); sampling only what
+is needed; and the compiled searches with safe stepping
+(:mod:`~taichi_slider.solvers.exact.search`), in 1D the whole compiled event loop
+(:mod:`~taichi_slider.solvers.exact.loop`).  Derivations: docs/MODEL.md, "The exact
+solver: derivations".
 
 Event logs (``(T, kind, block)`` in processing order) are kept on request
 (``FastExactEngine(..., log_events=True)``; ``engine.event_log(r)``) for the
@@ -68,7 +18,6 @@ agreement tests against the reference.  Computation is float64, in numpy (and nu
 
 from __future__ import annotations
 
-import heapq
 import math
 import os
 import time
@@ -79,21 +28,22 @@ import numpy as np
 
 from ...model.initial import State
 from ...model.scene import Scene
-from . import kernels as _kernels
-from .loop import LoopLattice
-from .plain import (
+from . import lattice as loop_lattice
+from . import search as compiled_search
+from .events import (
     MAX_WINDOW,
-    NONE,
     ROOT_TOL,
     SLIP_MARGIN,
-    STICK,
-    STICK_TOUCH,
-    ExactEngine,
-    _Cluster,
-    _ExactLattice,
     earliest_event,
+    next_window,
+    search_spacing,
     slip_candidates,
+    stick_candidates,
 )
+from .jit import AVAILABLE
+from .lattice import LoopLattice
+from .modes import NONE, chain_modes, eigen_modes, equilibrium, stiffness
+from .plain import ExactEngine, _Cluster, _ExactLattice
 
 #: A certificate (no slip of a boundary, no stick of a block, for the cluster's
 #: life) needs its bound to clear the threshold 1 by this much (relative); the
@@ -123,7 +73,7 @@ MODE_CACHE_BYTES = 256 << 20
 
 #: An advance runs its realizations in threads (compiled 1D loop, several
 #: realizations) when the last one took at least this long per realization: below,
-#: handing them to threads costs more than it saves (docs/BENCHMARKS.md, round 3).
+#: handing them to threads costs more than it saves (docs/BENCHMARKS.md).
 THREADS_FROM = 1e-4
 
 
@@ -138,52 +88,13 @@ class _FastCluster(_Cluster):
     __slots__ = ("amp", "args", "b0", "calm")
 
 
-def chain_modes(n: int, left_held: bool, right_held: bool):
-    """Closed-form normal modes of a 1D chain of ``n`` slipping blocks (eqs. 11-12).
-
-    Parameters
-    ----------
-    n : int
-        Blocks in the chain, ``n >= 1``.
-    left_held, right_held : bool
-        Whether the end is held (a stuck neighbour or a wall: a spring of length)
-        or free (a free edge: no spring).
-
-    Returns
-    -------
-    q : ndarray, shape (n, n)
-        Orthonormal modes as columns, rows in chain order.
-    omega : ndarray, shape (n,)
-        Angular frequencies (nondimensional), 0 for the free-free translation.
-    """
-    k = np.arange(1, n + 1, dtype=np.float64)[:, None]
-    if left_held and right_held:
-        lmode = np.arange(1, n + 1, dtype=np.float64)
-        theta = math.pi * lmode / (n + 1)
-        q = np.sin(k * theta) * math.sqrt(2.0 / (n + 1))
-        return q, 2.0 * np.sin(0.5 * theta)
-    if left_held or right_held:
-        theta = (2.0 * np.arange(1, n + 1) - 1.0) * math.pi / (2 * n + 1)
-        q = np.sin(k * theta)
-        q /= np.linalg.norm(q, axis=0)
-        if not left_held:  # free-held: the held-free chain read backwards
-            q = q[::-1]
-        return q, 2.0 * np.sin(0.5 * theta)
-    theta = math.pi * np.arange(n, dtype=np.float64) / n
-    q = np.cos((k - 0.5) * theta)
-    q /= np.linalg.norm(q, axis=0)
-    omega = 2.0 * np.sin(0.5 * theta)
-    omega[0] = 0.0
-    return q, omega
-
-
 class _FastLattice(_ExactLattice):
     """The event-driven solver for one realization, with the cheaper searches."""
 
     def __init__(self, x, v, slipping, nbr, dim, t0=0.0, log_events=False, compiled=None):
         self.dim = dim
-        self.compiled = _kernels.AVAILABLE if compiled is None else bool(compiled)
-        if self.compiled and not _kernels.AVAILABLE:
+        self.compiled = AVAILABLE if compiled is None else bool(compiled)
+        if self.compiled and not AVAILABLE:
             raise ImportError(
                 "compiled=True needs numba (pip install taichi-slider[exact])"
             )
@@ -226,22 +137,13 @@ class _FastLattice(_ExactLattice):
     def _modes_general(self, idx):
         """``(q, omega, b)`` from ``eigh`` of the cluster's ``K`` (eq. 7 / eq. 25),
         cached by its pattern (2D, rings)."""
-        n = idx.size
-        nb = self.nbr[idx]
-        valid = (nb >= 0) & (nb != idx[:, None])
-        safe = np.where(valid, nb, 0)
-        moving = valid & self.slipping[safe]
-        held = valid & ~self.slipping[safe]
-        k = np.diag(self.degree[idx].astype(np.float64))
-        rows = np.repeat(np.arange(n), nb.shape[1]).reshape(nb.shape)
-        np.add.at(k, (rows[moving], self.local[safe[moving]]), -1.0)
-        b = np.where(held, self.x_stuck[safe], 0.0).sum(axis=1)
+        k, b = stiffness(
+            self.nbr, self.degree, self.slipping, self.local, self.x_stuck, idx
+        )
         key = k.tobytes()
         hit = self.mode_cache.get(key)
         if hit is None:
-            w2, q = np.linalg.eigh(k)
-            zero = w2 < 1e-12 * max(1.0, float(w2.max()))
-            omega = np.where(zero, 0.0, np.sqrt(np.maximum(w2, 0.0)))
+            q, omega, _ = eigen_modes(k)
             hit = (q, omega)
             size = len(key) + q.nbytes + omega.nbytes
             if size <= MODE_CACHE_BYTES:  # larger ones are not kept at all
@@ -262,13 +164,8 @@ class _FastLattice(_ExactLattice):
         modes = self._modes_1d(idx) if self.dim == 1 else None
         q, omega, b = modes if modes is not None else self._modes_general(idx)
         zero = omega == 0
-        w2 = omega * omega
-        qb = q.T @ b
-        x_eq = q @ np.where(zero, 0.0, qb / np.where(zero, 1.0, w2))
-        nb = self.nbr[idx]
-        valid = (nb >= 0) & (nb != idx[:, None])
-        safe = np.where(valid, nb, 0)
-        boundary = np.unique(safe[valid & ~self.slipping[safe]])
+        x_eq = equilibrium(q, omega * omega, zero, b)
+        boundary = self._boundary_of(idx)
         q0, p0 = q.T @ (x - x_eq), q.T @ v
         cluster = _FastCluster(idx, t0, q, omega, q0, p0, x_eq, boundary)
         # b0 = p0 / omega (p0 for a zero mode): d = q0 cos + b0 sin (eqs. 11-12).
@@ -285,7 +182,8 @@ class _FastLattice(_ExactLattice):
 
     @staticmethod
     def _certify(c):
-        """The cluster's no-stick certificates and amplitude bounds (module doc)."""
+        """The cluster's no-stick certificates and amplitude bounds (docs/MODEL.md,
+        "Certificates")."""
         n = c.idx.size
         if (c.omega == 0).any():
             c.amp = np.full(n, np.inf)
@@ -358,32 +256,13 @@ class _FastLattice(_ExactLattice):
         candidates = []
         if rows.size:
             qr = c.q[rows]
-            v = qr @ qv
-            a = qr @ qa
-            v0, v1, a0, a1 = v[:, :-1], v[:, 1:], a[:, :-1], a[:, 1:]
-            cross = (v0 * v1 < 0) | ((v1 == 0) & (v0 != 0))
-            if cross.any():
-                snap = qr @ (-(c.omega * c.omega)[:, None] * qa)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    frac = np.where(cross, v0 / np.where(cross, v0 - v1, 1.0), 0.0)
-                a_est = np.abs(a0 + frac * (a1 - a0))
-                bend = np.maximum(np.abs(snap[:, :-1]), np.abs(snap[:, 1:]))
-                near = cross & (
-                    a_est < 1.0 + 1e-3 + np.abs(a1 - a0) + 0.25 * delta * delta * bend
-                )
-                for r, k in zip(*np.nonzero(near)):
-                    candidates.append((int(k), STICK, int(rows[r])))
-            touch = (
-                (a0 * a1 < 0)
-                & ~cross
-                & (v0 != 0)
-                & (
-                    np.minimum(np.abs(v0), np.abs(v1))
-                    < 2 * delta * np.maximum(np.abs(a0), np.abs(a1))
-                )
+            candidates = stick_candidates(
+                qr @ qv,
+                qr @ qa,
+                lambda: qr @ (-(c.omega * c.omega)[:, None] * qa),
+                delta,
+                rows,
             )
-            for r, k in zip(*np.nonzero(touch)):
-                candidates.append((int(k), STICK_TOUCH, int(rows[r])))
         if bopen.size:
             f, df = self._open_forces(c, cid, bopen, times, qd, qv)
             candidates += slip_candidates(f, df, delta, bopen)
@@ -395,12 +274,12 @@ class _FastLattice(_ExactLattice):
             self._push(t_from + s[-1], cid, "search", -1)
         else:
             t_event, kind, block = best
-            c.window = min(max(4.0 * (t_event - t_from), 1.0), MAX_WINDOW)
+            c.window = next_window(t_event, t_from, MAX_WINDOW)
             self._push(t_event, cid, kind, block)
 
     def _kernel_args(self, c, cid):
         """The rows-over-modes form of what the cluster's search samples
-        (:func:`taichi_slider.solvers.exact.kernels.search`): ``(blocks, n_stick, p, const,
+        (:func:`taichi_slider.solvers.exact.search.search`): ``(blocks, n_stick, p, const,
         w, q0, b0, t0)``, ``blocks`` the block (stick rows) or boundary block (force
         rows) of every row; ``(None,)`` when everything is certified."""
         rows = np.flatnonzero(~c.calm)
@@ -448,10 +327,10 @@ class _FastLattice(_ExactLattice):
     def _search_compiled(self, c, cid, t_from, m, expiry=False):
         """:meth:`_search`'s sampling and refinement in the compiled kernel, on the
         cluster's :meth:`_kernel_args` (``expiry``: no dense start,
-        :func:`taichi_slider.solvers.exact.kernels.search`)."""
+        :func:`taichi_slider.solvers.exact.search.search`)."""
         blocks, n_stick, p, const, w, q0, b0, t0 = c.args
         out = self._out
-        if _kernels.search(
+        if compiled_search.search(
             t_from,
             m,
             self.delta,
@@ -467,12 +346,12 @@ class _FastLattice(_ExactLattice):
             SLIP_MARGIN,
             CANDIDATE_KINDS,
             SKIP_SCALE,
-            0 if expiry else _kernels.DENSE_FIRST,
+            0 if expiry else compiled_search.DENSE_FIRST,
             out,
         ):
             t_event, block = float(out[0]), int(blocks[int(out[2])])
             kind = "stick" if out[1] == 1.0 else "slip"
-            c.window = min(max(4.0 * (t_event - t_from), 1.0), COMPILED_MAX_WINDOW)
+            c.window = next_window(t_event, t_from, COMPILED_MAX_WINDOW)
             self._push(t_event, cid, kind, block)
         else:
             c.window = min(2 * c.window, COMPILED_MAX_WINDOW)
@@ -511,26 +390,10 @@ class _FastLattice(_ExactLattice):
         return f, df
 
     # ------------------------------------------------------------------ events
-    def advance_to(self, t_target: float) -> None:
-        """Process every event up to ``t_target``
-        (:meth:`taichi_slider.solvers.exact.plain._ExactLattice.advance_to`, telling a
-        search at
-        the end of a window from one after an event)."""
-        heap = self.heap
-        while heap and heap[0][0] <= t_target:
-            t, _, cid, version, kind, block = heapq.heappop(heap)
-            cluster = self.clusters.get(cid)
-            if cluster is None or cluster.version != version:
-                continue  # superseded
-            if kind == "search":
-                self._search(cid, t, expiry=True)
-            elif kind == "stick":
-                self.counts["stick"] += 1
-                self._stick(cid, block, t)
-            else:
-                self.counts["slip"] += 1
-                self._slip(block, t)
-        self.t = t_target
+    def _search_due(self, cid, t):
+        """A search at the end of the cluster's window: the compiled search reuses
+        its arrays (nothing touched the cluster or its neighbours since)."""
+        self._search(cid, t, expiry=True)
 
     def _stick(self, cid, block, t):
         if self.log is not None:
@@ -559,7 +422,7 @@ class FastExactEngine(ExactEngine):
         Keep every realization's events, ``(T, kind, block)`` in processing order
         (:meth:`event_log`).
     compiled : bool, optional
-        Search with the compiled kernel (:mod:`taichi_slider.solvers.exact.kernels`, needs
+        Search with the compiled kernel (:mod:`taichi_slider.solvers.exact.search`, needs
         numba) or in numpy; default: compiled where numba is installed.
     """
 
@@ -578,11 +441,8 @@ class FastExactEngine(ExactEngine):
         super().__init__(scene, state=state)
 
     def _load(self, state: State) -> None:
-        if state.x.shape != self.scene.shape:
-            raise ValueError(
-                f"state of shape {state.x.shape} for a scene of shape {self.scene.shape}"
-            )
-        compiled = _kernels.AVAILABLE if self._compiled is None else self._compiled
+        self._check_shape(state)
+        compiled = AVAILABLE if self._compiled is None else self._compiled
         loop = compiled and self.scene.dim == 1 and self.scene.n_blocks >= 3
         self.lattices = []
         for r in range(self.scene.realizations):
@@ -608,7 +468,7 @@ class FastExactEngine(ExactEngine):
         per core, when the last advance took at least :data:`THREADS_FROM` seconds
         per realization: a short advance (the steady state's events are rare, and a
         run records every time unit by default) costs less in turn than handed to
-        threads (docs/BENCHMARKS.md, round 3)."""
+        threads (docs/BENCHMARKS.md)."""
         t = self.clock.step_time(n_steps)
         workers = min(len(self.lattices), os.cpu_count() or 1)
         threaded = (
@@ -634,8 +494,6 @@ class FastExactEngine(ExactEngine):
         return self._pool
 
     def _loop_lattice(self, state: State, r: int):
-        from ...model.scene import OMEGA_MAX
-
         return LoopLattice(
             state.x[r],
             state.v[r],
@@ -643,7 +501,7 @@ class FastExactEngine(ExactEngine):
             self._nbr,
             self.scene.bc == "periodic",
             self.time,
-            0.25 / OMEGA_MAX[1],
+            search_spacing(1),
             COMPILED_MAX_WINDOW,
             CERTIFY_MARGIN,
             skip=SKIP_SCALE,
@@ -654,16 +512,14 @@ class FastExactEngine(ExactEngine):
     @property
     def compiled(self) -> bool:
         """Whether the searches (and, in 1D, the whole event loop) are compiled."""
-        return _kernels.AVAILABLE if self._compiled is None else bool(self._compiled)
+        return AVAILABLE if self._compiled is None else bool(self._compiled)
 
     def compile(self) -> None:
         """Compile the kernels (or load them from numba's cache), so that timing
         excludes it; nothing without numba."""
         if self.compiled:
-            from . import loop as exact_loop
-
-            _kernels.warm_up()
-            exact_loop.warm_up()
+            compiled_search.warm_up()
+            loop_lattice.warm_up()
 
     def event_log(self, realization: int = 0) -> list[tuple[float, str, int]]:
         """Events of one realization since the last load, ``(T, kind, block)`` with

@@ -42,28 +42,32 @@ import numpy as np
 
 from ...model.initial import State
 from ...model.lattice import force, total_energy
-from ...model.lattice import neighbour_table as lattice_neighbour_table
-from ...model.scene import OMEGA_MAX, Scene
+from ...model.scene import Scene
 from ..protocol import Clocked, require_finite, start_state
-
-WALL = -1  # neighbour beyond a fixed edge: the virtual block at X = 0
-NONE = -2  # no neighbour beyond a free edge: no spring
-
-#: Brent's method tolerance on the event time (absolute, nondimensional time).
-ROOT_TOL = 1e-13
-
-#: Kinds of candidate events: a velocity sign change, a velocity that touches zero
-#: and turns back inside one sample interval, a stuck neighbour's |F| crossing 1,
-#: and |F| touching 1 inside one interval.
-STICK, STICK_TOUCH, SLIP, SLIP_TOUCH = range(4)
-
-#: A block slips once its |F| exceeds 1 by this much (rounding of F is ~1e-15).
-SLIP_MARGIN = 1e-12
-
-#: Search windows start at this length and double (up to MAX_WINDOW) while a cluster
-#: has no event in them.
-FIRST_WINDOW = 8.0
-MAX_WINDOW = 256.0
+from .events import (
+    FIRST_WINDOW,
+    MAX_WINDOW,
+    ROOT_TOL,
+    SLIP_MARGIN,
+    SLIP_MIN_RATE,
+    SLIP_STEPS,
+    SLIP_TOUCH,
+    STICK,
+    STICK_TOUCH,
+    earliest_event,
+    next_window,
+    search_spacing,
+    slip_candidates,
+    stick_candidates,
+)
+from .modes import (
+    eigen_modes,
+    equilibrium,
+    neighbour_table,
+    over_threshold,
+    spring_degree,
+    stiffness,
+)
 
 
 def _brentq():
@@ -72,57 +76,6 @@ def _brentq():
     except ImportError as error:  # pragma: no cover - scipy is a dependency
         raise ImportError("the exact integrator needs scipy (pip install scipy)") from error
     return brentq
-
-
-def neighbour_table(dim: int, size: int, bc: str) -> np.ndarray:
-    """Neighbours of every block, :data:`WALL` beyond a fixed edge and :data:`NONE`
-    beyond a free one (:func:`taichi_slider.model.lattice.neighbour_table`)."""
-    return lattice_neighbour_table(dim, size, bc, wall=WALL, none=NONE)
-
-
-def slip_candidates(f, df, delta: float, ids) -> list[tuple[int, int, int]]:
-    """Candidate slips of stuck neighbours from their sampled forces (eq. 9).
-
-    ``f`` and ``df``, shape ``(B, nS)``: each neighbour's force and its rate at the
-    samples.  A ``SLIP`` where ``|F| - 1`` changes sign upwards between two samples;
-    a ``SLIP_TOUCH`` where it stays below 0 but the rate turns while within about one
-    interval's change of 1.  Returns ``(sample interval, kind, ids[row])`` tuples."""
-    g = np.abs(f) - 1.0
-    g0, g1 = g[:, :-1], g[:, 1:]
-    up = (g0 < 0) & (g1 >= 0)
-    found = [(int(k), SLIP, int(ids[r])) for r, k in zip(*np.nonzero(up))]
-    d0, d1 = df[:, :-1], df[:, 1:]
-    bump = (
-        (d0 * d1 < 0)
-        & (g0 < 0)
-        & (g1 < 0)
-        & (np.maximum(g0, g1) > -2 * delta * np.maximum(np.abs(d0), np.abs(d1)))
-    )
-    found += [(int(k), SLIP_TOUCH, int(ids[r])) for r, k in zip(*np.nonzero(bump))]
-    return found
-
-
-def earliest_event(candidates, times, refine):
-    """The earliest event among sampled candidates, or None.
-
-    Candidates ``(sample interval k, kind, index)`` are refined interval by interval
-    in time order, ``refine(kind, index, times[k], times[k + 1])`` returning
-    ``(t, kind, block)`` or None; the first interval that yields an event ends the
-    search, and the earliest event found in it is returned."""
-    candidates = sorted(candidates)
-    best = None
-    i = 0
-    while i < len(candidates):
-        k = candidates[i][0]
-        while i < len(candidates) and candidates[i][0] == k:
-            _, kind, j = candidates[i]
-            i += 1
-            found = refine(kind, j, times[k], times[k + 1])
-            if found is not None and (best is None or found[0] < best[0]):
-                best = found
-        if best is not None:
-            break
-    return best
 
 
 class _Cluster:
@@ -225,7 +178,7 @@ class _ExactLattice:
         self.brentq = _brentq()
         self.nbr = nbr
         self.n = nbr.shape[0]
-        self.delta = 0.25 / OMEGA_MAX[dim]
+        self.delta = search_spacing(dim)
         self.slipping = slipping.reshape(-1).astype(bool).copy()
         self.x_stuck = np.where(self.slipping, 0.0, x.reshape(-1)).astype(np.float64)
         self.owner = np.full(self.n, -1, dtype=np.int64)
@@ -236,25 +189,16 @@ class _ExactLattice:
         self.seq = 0
         self.t = 0.0
         self.counts = {"stick": 0, "slip": 0, "searches": 0, "refinements": 0}
-        # Springs of every block that have length: walls, and neighbours other than itself.
-        own = np.arange(self.n)[:, None]
-        self.degree = ((nbr == WALL) | ((nbr >= 0) & (nbr != own))).sum(axis=1)
+        self.degree = spring_degree(nbr)
         x = x.reshape(-1).astype(np.float64)
         v = np.where(self.slipping, v.reshape(-1), 0.0).astype(np.float64)
         self.t = float(t0)
         self._start(x, v)
 
     # ------------------------------------------------------------------ structure
-    def _force_now(self, x):
-        nb = self.nbr
-        valid = (nb >= 0) & (nb != np.arange(self.n)[:, None])
-        gathered = np.where(valid, x[np.where(valid, nb, 0)], 0.0)
-        return gathered.sum(axis=1) - self.degree * x
-
     def _start(self, x, v):
         # A stuck block already over the threshold slips at once (eq. 9).
-        over = ~self.slipping & (np.abs(self._force_now(x)) > 1.0)
-        self.slipping |= over
+        self.slipping |= over_threshold(self.nbr, self.degree, x, self.slipping)
         self.x_stuck = np.where(self.slipping, 0.0, x)
         for component in self._components(np.flatnonzero(self.slipping)):
             self._make_cluster(component, x[component], v[component], self.t)
@@ -283,29 +227,26 @@ class _ExactLattice:
         return out
 
     def _make_cluster(self, idx, x, v, t0):
-        n = idx.size
-        self.local[idx] = np.arange(n)
-        nb = self.nbr[idx]
-        valid = (nb >= 0) & (nb != idx[:, None])
-        safe = np.where(valid, nb, 0)
-        moving = valid & self.slipping[safe]
-        held = valid & ~self.slipping[safe]
-        k = np.diag(self.degree[idx].astype(np.float64))
-        rows = np.repeat(np.arange(n), nb.shape[1]).reshape(nb.shape)
-        np.add.at(k, (rows[moving], self.local[safe[moving]]), -1.0)
-        b = np.where(held, self.x_stuck[safe], 0.0).sum(axis=1)
-        w2, q = np.linalg.eigh(k)
-        zero = w2 < 1e-12 * max(1.0, float(w2.max()))
-        omega = np.where(zero, 0.0, np.sqrt(np.maximum(w2, 0.0)))
-        qb = q.T @ b
-        x_eq = q @ np.where(zero, 0.0, qb / np.where(zero, 1.0, w2))
-        boundary = np.unique(safe[held])
+        self.local[idx] = np.arange(idx.size)
+        k, b = stiffness(
+            self.nbr, self.degree, self.slipping, self.local, self.x_stuck, idx
+        )
+        q, omega, w2 = eigen_modes(k)
+        x_eq = equilibrium(q, w2, omega == 0, b)
+        boundary = self._boundary_of(idx)
         cluster = _Cluster(idx, t0, q, omega, q.T @ (x - x_eq), q.T @ v, x_eq, boundary)
         cid = self.next_id
         self.next_id += 1
         self.clusters[cid] = cluster
         self.owner[idx] = cid
         return cid
+
+    def _boundary_of(self, idx):
+        """The stuck neighbours of the blocks ``idx`` (sorted, walls left out)."""
+        nb = self.nbr[idx]
+        valid = (nb >= 0) & (nb != idx[:, None])
+        safe = np.where(valid, nb, 0)
+        return np.unique(safe[valid & ~self.slipping[safe]])
 
     def _drop(self, cid):
         cluster = self.clusters.pop(cid)
@@ -336,34 +277,8 @@ class _ExactLattice:
         s = delta * np.arange(m + 1)
         times = t_from + s
         x, v, a, snap = c.at(times, snap=True)
-        candidates = []  # (sample interval, kind, local block or boundary index)
-        # Stick: V changes sign in the interval and |a| may be below 1 there.  At the
-        # true root (anywhere in the interval), a differs from its linear interpolant
-        # at the estimated root by at most |a1 - a0| + delta^2/8 max|a''|; the margin
-        # takes that with twice the curvature term, so no stick is filtered out.
-        v0, v1, a0, a1 = v[:, :-1], v[:, 1:], a[:, :-1], a[:, 1:]
-        cross = (v0 * v1 < 0) | ((v1 == 0) & (v0 != 0))
-        if cross.any():
-            with np.errstate(invalid="ignore", divide="ignore"):
-                frac = np.where(cross, v0 / np.where(cross, v0 - v1, 1.0), 0.0)
-            a_est = np.abs(a0 + frac * (a1 - a0))
-            bend = np.maximum(np.abs(snap[:, :-1]), np.abs(snap[:, 1:]))
-            near = cross & (
-                a_est < 1.0 + 1e-3 + np.abs(a1 - a0) + 0.25 * delta * delta * bend
-            )
-            for li, k in zip(*np.nonzero(near)):
-                candidates.append((int(k), STICK, int(li)))
-        touch = (
-            (a0 * a1 < 0)
-            & ~cross
-            & (v0 != 0)
-            & (
-                np.minimum(np.abs(v0), np.abs(v1))
-                < 2 * delta * np.maximum(np.abs(a0), np.abs(a1))
-            )
-        )
-        for li, k in zip(*np.nonzero(touch)):
-            candidates.append((int(k), STICK_TOUCH, int(li)))
+        # (sample interval, kind, local block or boundary index)
+        candidates = stick_candidates(v, a, lambda: snap, delta, np.arange(c.idx.size))
         # Slip: a stuck neighbour's |F| reaches 1.
         if c.boundary.size:
             f, df = self._boundary_forces(c, cid, x, v, times)
@@ -377,8 +292,7 @@ class _ExactLattice:
             self._push(t_next, cid, "search", -1)
         else:
             t_event, kind, block = best
-            # Next time, look about as far ahead as this event was.
-            c.window = min(max(4.0 * (t_event - t_from), 1.0), MAX_WINDOW)
+            c.window = next_window(t_event, t_from, MAX_WINDOW)
             self._push(t_event, cid, kind, block)
 
     def _boundary_forces(self, c, cid, x, v, times):
@@ -470,11 +384,13 @@ class _ExactLattice:
         # Slip just past the root, where |F| > 1 beyond rounding: the block then
         # leaves with |a| > 1, and no rounding-level velocity reversal right after
         # can pass for a stick (which needs |F| < 1).
-        for _ in range(8):
+        for _ in range(SLIP_STEPS):
             value, rate = f.value(t_root), f.derivatives(t_root)[0]
             if abs(value) >= 1.0 + SLIP_MARGIN:
                 break
-            t_root += ROOT_TOL + (1.0 + SLIP_MARGIN - abs(value)) / max(abs(rate), 1e-3)
+            t_root += ROOT_TOL + (1.0 + SLIP_MARGIN - abs(value)) / max(
+                abs(rate), SLIP_MIN_RATE
+            )
         return t_root, "slip", block
 
     def _stick(self, cid, block, t):
@@ -525,7 +441,7 @@ class _ExactLattice:
             if cluster is None or cluster.version != version:
                 continue  # superseded
             if kind == "search":
-                self._search(cid, t)
+                self._search_due(cid, t)
             elif kind == "stick":
                 self.counts["stick"] += 1
                 self._stick(cid, block, t)
@@ -533,6 +449,10 @@ class _ExactLattice:
                 self.counts["slip"] += 1
                 self._slip(block, t)
         self.t = t_target
+
+    def _search_due(self, cid, t):
+        """A search at the end of the cluster's window, with nothing found in it."""
+        self._search(cid, t)
 
     def state(self, t: float | None = None):
         """``(x, v, slipping)`` as flat arrays at time ``t`` (default: now)."""
@@ -573,11 +493,15 @@ class ExactEngine(Clocked):
         self._nbr = neighbour_table(scene.dim, scene.size, scene.bc)
         self.set_state(start_state(scene, state))
 
-    def _load(self, state: State) -> None:
+    def _check_shape(self, state: State) -> None:
+        """A ValueError unless ``state`` has the scene's shape."""
         if state.x.shape != self.scene.shape:
             raise ValueError(
                 f"state of shape {state.x.shape} for a scene of shape {self.scene.shape}"
             )
+
+    def _load(self, state: State) -> None:
+        self._check_shape(state)
         self.lattices = [
             _ExactLattice(
                 state.x[r],

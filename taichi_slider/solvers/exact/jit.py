@@ -1,0 +1,110 @@
+"""How the exact wing compiles (numba; optional: ``pip install taichi-slider[exact]``).
+
+Why numba and not Taichi: a search is a small, variable-size job (one cluster's
+modes, a few rows) launched ~1e4-1e5 times per realization, with a root finder
+inside; an ``@njit`` function takes the numpy arrays as they are, with a call
+overhead of about a microsecond, while a Taichi kernel needs fields or ndarrays of
+fixed type per launch and costs tens of microseconds per launch from Python.
+
+Compiled functions are cached on disk (numba's ``cache=True``).  numba checks a
+cached function against its own source file only, so a loop cached apart from the
+search it calls (or the constants it reads) would run stale code: here every
+compiled function of the wing is checked against all of :data:`COMPILED_MODULES`.
+"""
+
+from __future__ import annotations
+
+import os
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+try:
+    _numba: Any = import_module("numba")
+    List: Any = import_module("numba.typed").List
+except ImportError:  # pragma: no cover - numba is optional
+    _numba = None
+    List = None
+
+AVAILABLE = _numba is not None
+
+#: The wing's modules whose code or constants compiled functions use: a change in
+#: any of them invalidates every cached function of the wing.
+COMPILED_MODULES = ("events", "heap", "jit", "loop", "modes", "refine", "search", "state")
+_HERE = Path(__file__).resolve().parent
+
+
+def _source_stamp() -> tuple:
+    stamp = []
+    for name in COMPILED_MODULES:
+        st = os.stat(_HERE / f"{name}.py")
+        stamp.append((name, st.st_mtime, st.st_size))
+    return tuple(stamp)
+
+
+def _wing_cache_class():
+    """numba's function cache, with the source stamp of the whole wing."""
+    caching = import_module("numba.core.caching")
+
+    class WingStamp:
+        def get_source_stamp(self):
+            return _source_stamp()
+
+    bases = (
+        caching.UserProvidedCacheLocator,
+        caching.InTreeCacheLocator,
+        caching.UserWideCacheLocator,
+    )
+    locators = [type(f"Wing{b.__name__}", (WingStamp, b), {}) for b in bases]
+    impl = type(
+        "WingCacheImpl", (caching.CompileResultCacheImpl,), {"_locator_classes": locators}
+    )
+    return type("WingFunctionCache", (caching.FunctionCache,), {"_impl_class": impl})
+
+
+_WING_CACHE = _wing_cache_class() if AVAILABLE else None
+
+
+def _compiled(func, **options):
+    if _numba is None:
+        return func
+    dispatcher = _numba.njit(cache=True, nogil=True, **options)(func)
+    dispatcher._cache = _WING_CACHE(dispatcher.py_func)
+    return dispatcher
+
+
+def jit(func):
+    """Compile ``func`` (nogil: realizations run in threads at once,
+    ``FastExactEngine.advance``); ``func`` itself without numba."""
+    return _compiled(func)
+
+
+def jit_inline(func):
+    """:func:`jit`, inlined into its callers by numba (a helper of a long kernel:
+    no call at run time, a longer cold compile)."""
+    return _compiled(func, inline="always")
+
+
+def jit_bare(func):
+    """:func:`jit` without reference counting, for small helpers that take the
+    loop's state and allocate nothing: with it, every call increfs and decrefs each
+    of the state's arrays (atomic operations; a third of the transient's time,
+    ``bench/exact_profile.py``).  ``_nrt`` is numba's own (underscored) option; a
+    numba without it gets plain :func:`jit`, slower and the same."""
+    if _numba is None:
+        return func
+    if not hasattr(import_module("numba.core.cpu").CPUTargetOptions, "_nrt"):
+        return jit(func)  # pragma: no cover - numba 0.68 has it
+    return _compiled(func, _nrt=False)
+
+
+def jit_fast(func):
+    """:func:`jit` with reassociation and contraction allowed (SIMD sums on the
+    samples; rounding of a sample moves by ~1e-16, the refinements are not
+    affected)."""
+    return _compiled(func, fastmath={"reassoc", "contract"})
+
+
+def jit_fast_inline(func):
+    """:func:`jit_fast`, inlined into its callers (helpers of the searches)."""
+    return _compiled(func, fastmath={"reassoc", "contract"}, inline="always")

@@ -1,0 +1,162 @@
+"""The Python side of the compiled 1D event loop (:mod:`taichi_slider.solvers.exact.loop`):
+:class:`LoopLattice`, one realization with the lattice interface of the numpy tiers.
+
+Only 1D lattices of 3 or more blocks come here; 2D and tiny lattices keep
+:class:`taichi_slider.solvers.exact.engine._FastLattice`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .events import FIRST_WINDOW, search_spacing
+from .jit import AVAILABLE
+from .loop import advance_to, start, state_at
+from .modes import (
+    KINDS,
+    Q_CACHE_MAX,
+    neighbour_table,
+    new_tables,
+    over_threshold,
+    spring_degree,
+)
+from .state import (
+    C_IDLE,
+    C_SEARCH,
+    C_SLIP,
+    C_STICK,
+    C_WORK,
+    EV_SLIP,
+    EV_STICK,
+    INT_LOG_COUNT,
+    new_state,
+)
+
+
+class LoopLattice:
+    """One realization on the compiled loop, with the lattice interface that
+    :class:`taichi_slider.solvers.exact.plain.ExactEngine` uses (``advance_to``, ``state``,
+    ``slipping``, ``counts``, ``log``).
+
+    Parameters
+    ----------
+    x, v, slipping : ndarray, shape (N,)
+        State (slipping blocks' velocities; stuck blocks at rest).
+    nbr : ndarray, shape (N, 2)
+        :func:`taichi_slider.solvers.exact.modes.neighbour_table` of a 1D lattice, N >= 3.
+    periodic : bool
+    t0 : float
+        The clock.
+    delta, max_window, margin : float
+        Search grid spacing, largest search window, certificate margin.
+    skip : float
+        Scale of the searches' safe lengths
+        (:func:`taichi_slider.solvers.exact.search.search`:
+        1 as proven, 0 dense).
+    first_window : float
+        Search window of a new cluster (doubling up to ``max_window`` while nothing
+        happens).
+    log_events : bool
+        Keep ``(T, kind, block)`` of every event (:attr:`log`).
+    """
+
+    def __init__(
+        self,
+        x,
+        v,
+        slipping,
+        nbr,
+        periodic,
+        t0,
+        delta,
+        max_window,
+        margin,
+        skip=1.0,
+        first_window=FIRST_WINDOW,
+        log_events=False,
+        kinds=15,
+        log_capacity=1 << 20,
+    ):
+        self.t = float(t0)
+        self._kinds = int(kinds)
+        degree = spring_degree(nbr)
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        slip = np.asarray(slipping, dtype=bool).reshape(-1).copy()
+        slip |= over_threshold(nbr, degree, x, slip)  # eq. 9 at the start
+        v = np.where(slip, np.asarray(v, dtype=np.float64).reshape(-1), 0.0)
+        self.st = new_state(
+            nbr,
+            degree,
+            slip,
+            x,
+            periodic,
+            log_events,
+            log_capacity,
+            (delta, max_window, margin, skip, first_window),
+        )
+        tab = KINDS * (Q_CACHE_MAX + 1)
+        self.qtab, self.wtab = new_tables(tab)
+        self._log_events = log_events
+        start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
+
+    @property
+    def slipping(self) -> np.ndarray:
+        """Slipping flags, shape (N,) (a view: do not modify)."""
+        return self.st.slipping
+
+    @property
+    def counts(self) -> dict[str, int]:
+        c = self.st.counts
+        return {
+            "stick": int(c[C_STICK]),
+            "slip": int(c[C_SLIP]),
+            "searches": int(c[C_SEARCH]),
+            "idle": int(c[C_IDLE]),
+            "work": int(c[C_WORK]),
+        }
+
+    @property
+    def log(self):
+        if not self._log_events:
+            return None
+        k = int(self.st.ints[INT_LOG_COUNT])
+        if k >= self.st.log_t.size:
+            raise RuntimeError("event log full")
+        names = {EV_STICK: "stick", EV_SLIP: "slip"}
+        return [
+            (float(t), names[int(kind)], int(b))
+            for t, kind, b in zip(
+                self.st.log_t[:k], self.st.log_kind[:k], self.st.log_block[:k]
+            )
+        ]
+
+    def advance_to(self, t_target: float) -> None:
+        """Process every event up to ``t_target``; the state is then exact at it."""
+        advance_to(self.st, self.qtab, self.wtab, float(t_target), self._kinds)
+        self.t = float(t_target)
+
+    def state(self, t: float | None = None):
+        """``(x, v, slipping)`` as flat arrays at ``t`` (default: now)."""
+        t = self.t if t is None else float(t)
+        x, v = state_at(self.st, self.qtab, self.wtab, t)
+        return x, v, self.st.slipping.copy()
+
+
+def warm_up() -> None:
+    """Compile the loop (or load it from numba's cache) on a 3-block lattice."""
+    if not AVAILABLE:
+        return
+    nbr = neighbour_table(1, 3, "fixed")
+    lattice = LoopLattice(
+        np.array([0.9, 0.0, 0.0]),
+        np.array([0.0, 0.0, 0.0]),
+        np.array([True, False, False]),
+        nbr,
+        False,
+        0.0,
+        search_spacing(1),
+        16.0,
+        1e-9,
+    )
+    lattice.advance_to(4.0)
+    lattice.state()
