@@ -1,10 +1,10 @@
 """The exact (event-driven) solver's cost against the default MD, per realization.
 
-Issue 15's two ratios, measured in one run on 1D 4096 periodic, mu = 2 (by default):
+Two cost ratios, measured in one run on 1D 4096 periodic, mu = 2 (by default):
 
 * **steady**: from an MD state at ``--steady-from`` (T = 3000), ``--steady-t``
-  (2000, issue 15's span) time units more: the exact solver against MD (verlet,
-  dt = 0.025), both on the same ``--md-realizations`` (8) states;
+  (2000, the span the ratio was first stated for) time units more: the exact solver
+  against MD (verlet, dt = 0.025), both on the same ``--md-realizations`` (8) states;
 * **transient**: from the random start to ``--transient-t`` (T = 1000), the exact
   solver against MD on the same ensemble (seeds of realizations 0..7).
 
