@@ -18,7 +18,9 @@ from .checkdt import check_dt
 from .model.initial import State, initial_state, mode_frequency, mode_shape
 from .model.methods import METHODS
 from .model.scene import INTEGRATOR_NOTES, Scene, stability_limit
-from .run.simulate import AccuracyWarning, Run, UntilSteady, simulate
+from .run.record import UntilSteady
+from .run.result import Run
+from .run.simulate import AccuracyWarning, simulate
 from .solvers.protocol import SimulationError, Solver
 from .solvers.reference import ReferenceEngine
 from .solvers.registry import SOLVERS, make_engine

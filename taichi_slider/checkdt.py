@@ -27,7 +27,9 @@ import numpy as np
 
 from .model.methods import ACCURACY_LEVELS
 from .model.scene import Scene
-from .run.simulate import AccuracyWarning, Run, simulate
+from .run import metrics
+from .run.result import Run
+from .run.simulate import AccuracyWarning, simulate
 
 QUANTITIES = ("cs_f", "transient_length", "mean_cluster_size", "energy_change")
 LABELS = {
@@ -116,24 +118,16 @@ def settings_of(scene: Scene, reference: str) -> dict[str, Scene]:
 
 
 def per_realization(run: Run) -> dict[str, np.ndarray]:
-    """Each quantity per realization, shape (R,)."""
-    from .observe import cluster_sizes, mean_cluster_size
-    from .observe.steady import transient_length
-
-    cs_f = run.cs_f
-    sizes = [
-        mean_cluster_size(cluster_sizes(run.state.slipping[r : r + 1], run.scene.bc))
-        for r in range(run.scene.realizations)
-    ]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        balance = np.max(np.abs(run.energy_balance / run.energy[:, :1]), axis=1)
+    """Each quantity per realization, shape (R,), as :mod:`taichi_slider.run.metrics`
+    defines it: ``Cs_f``, the transient length, the mean cluster size of each
+    realization (:func:`~taichi_slider.run.metrics.mean_cluster_size_per_realization`:
+    the pairs need one value per realization) and the largest energy balance over
+    the record (:func:`~taichi_slider.run.metrics.energy_change_max_per_realization`)."""
     return {
-        "cs_f": cs_f,
-        "transient_length": np.array(
-            [transient_length(run.t, s, c) for s, c in zip(run.stuck_fraction, cs_f)]
-        ),
-        "mean_cluster_size": np.array(sizes, dtype=float),
-        "energy_change": balance,
+        "cs_f": metrics.cs_f(run),
+        "transient_length": metrics.transient_lengths(run),
+        "mean_cluster_size": metrics.mean_cluster_size_per_realization(run),
+        "energy_change": metrics.energy_change_max_per_realization(run),
     }
 
 

@@ -64,7 +64,10 @@ from .io.outputs import (
 )
 from .model.checks import is_number
 from .model.scene import Scene, did_you_mean, read_toml
-from .run.simulate import Run, UntilSteady, simulate
+from .run import metrics
+from .run.record import UntilSteady
+from .run.result import Run
+from .run.simulate import simulate
 
 _LOG = logging.getLogger(__name__)
 
@@ -377,33 +380,22 @@ def _finished_point_problem(done: Path, scene: Scene) -> str | None:
 
 
 def point_row(point: Point, run: Run) -> dict:
-    """The table row of a finished point."""
-    from .observe import cluster_sizes, mean_cluster_size
-    from .observe.steady import transient_length
-
+    """The table row of a finished point: the swept fields, ``key`` and the
+    :data:`COLUMNS` (:mod:`taichi_slider.run.metrics`' definitions)."""
+    per = metrics.cs_f(run)
     steady = run.info.get("steady")
-    per = run.cs_f
-    cs_mean, cs_std = float(per.mean()), float(per.std())
-    if steady and steady.get("reached"):
-        transient = steady["t_steady"]
-    else:
-        lengths = [
-            transient_length(run.t, s, level) for s, level in zip(run.stuck_fraction, per)
-        ]
-        transient = float(np.nanmean(lengths)) if np.isfinite(lengths).any() else math.nan
-    sizes = cluster_sizes(run.state.slipping, point.scene.bc)
     row = {
         name: point.values.get(name, getattr(point.scene, name)) for name in point.values
     }
     row.update(
         key=point.key,
         realizations=point.scene.realizations,
-        cs_f_mean=cs_mean,
-        cs_f_std=cs_std,
-        mean_cluster_size=mean_cluster_size(sizes),
-        transient_length=transient,
+        cs_f_mean=float(per.mean()),
+        cs_f_std=float(per.std()),
+        mean_cluster_size=metrics.mean_cluster_size_pooled(run),
+        transient_length=metrics.transient_length(run),
         steady_reached=bool(steady and steady.get("reached")),
-        energy_change=run.energy_relative_change,
+        energy_change=metrics.energy_change_end(run),
         wall_seconds=run.wall_seconds,
     )
     return row

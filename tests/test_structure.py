@@ -22,14 +22,12 @@ COMPILED = ("ti.kernel", "ti.func", "jit")
 #: that the list only shrinks), and nothing else may be.
 STILL_TOO_LONG = {
     "taichi_slider.cli.main": ["(module)"],
-    "taichi_slider.sweep": ["(module)"],
     "taichi_slider.solvers.exact.kernels": [
         "(module)",
         "_search_dense",
         "_search_safe",
         "_search",
     ],
-    "taichi_slider.run.simulate": ["simulate"],
 }
 
 

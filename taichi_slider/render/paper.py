@@ -30,7 +30,10 @@ import numpy as np
 from ..model.clock import steps_in
 from ..model.scene import Scene
 from ..observe import cluster_centres, cluster_energies, cluster_sizes, label_lattice
-from ..run.simulate import Run, UntilSteady, simulate
+from ..run import metrics
+from ..run.record import UntilSteady
+from ..run.result import Run
+from ..run.simulate import simulate
 from ..solvers.registry import make_engine
 
 if TYPE_CHECKING:
@@ -234,8 +237,8 @@ def transient_curves(
                 t_final=run.t[-1],
                 steady=steady["reached"],
                 t_steady=steady["t_steady"],
-                cs_f=float(run.cs_f.mean()),
-                cs_f_std=float(run.cs_f.std()),
+                cs_f=float(metrics.cs_f(run).mean()),
+                cs_f_std=float(metrics.cs_f(run).std()),
                 wall_seconds=round(run.wall_seconds, 1),
             )
         )

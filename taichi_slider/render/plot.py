@@ -30,7 +30,7 @@ from ..model.lattice import block_energy
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from ..run.simulate import Run
+    from ..run.result import Run
 
 __all__ = ["SlippingHistory", "cs_curve", "energy", "frame", "spacetime"]
 

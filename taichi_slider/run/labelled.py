@@ -22,7 +22,7 @@ import numpy as np
 if TYPE_CHECKING:
     import xarray as xr
 
-    from .simulate import Run
+    from .result import Run
 
 __all__ = ["COLUMN_ATTRS", "SCENE_ATTRS", "run_dataset", "sweep_dataset", "xarray"]
 
