@@ -41,7 +41,6 @@ import logging
 import math
 import os
 import re
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -68,6 +67,7 @@ from .run import metrics
 from .run.record import UntilSteady
 from .run.result import Run
 from .run.simulate import simulate
+from .run.workers import run_on_dask, run_on_pool
 
 _LOG = logging.getLogger(__name__)
 
@@ -402,43 +402,6 @@ def point_row(point: Point, run: Run) -> dict:
 
 
 # ---------------------------------------------------------------------- the sweep
-def _init_worker(arch: str, parent: int) -> None:
-    """A pool worker: ends with its parent (any signal, even SIGKILL), leaves Ctrl-C
-    to the parent, prints warnings in one line, and starts Taichi."""
-    from .io.outputs import one_line_warnings
-    from .solvers.taichi.runtime import ensure_initialized
-
-    _die_with_parent(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    one_line_warnings()
-    ensure_initialized(arch)
-
-
-def _die_with_parent(parent: int) -> None:
-    """End this process when ``parent`` does: the kernel's parent-death signal where
-    Linux has it, and a watchdog thread everywhere (it sees the parent change)."""
-    import threading
-
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):  # not Linux: the watchdog alone
-        pass
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="taichi-slider-watchdog").start()
-
-
 def run_sweep(
     sweep: Sweep,
     out: str | os.PathLike,
@@ -568,9 +531,10 @@ def _run_into(
 
     try:
         if client is not None:
-            _run_dask(tasks, client, finished)
+            keys = [f"taichi-slider-{t.key}" for t in tasks]
+            run_on_dask(run_point, tasks, keys, client, finished)
         elif workers > 1:
-            _run_pool(tasks, workers, arch, finished)
+            run_on_pool(run_point, tasks, workers, arch, finished)
         else:
             for task in tasks:
                 finished(run_point(task))
@@ -592,44 +556,6 @@ def _points_bar(total: int, enabled: bool, label: str):
     from .io.progress import bar
 
     return bar(total, desc=label, unit="point", enabled=enabled)
-
-
-def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) -> None:
-    from dask.distributed import as_completed
-
-    futures = client.map(
-        run_point, tasks, pure=False, key=[f"taichi-slider-{t.key}" for t in tasks]
-    )
-    try:
-        for future in as_completed(futures):
-            finished(future.result())
-    except BaseException:
-        client.cancel(futures)
-        raise
-
-
-def _run_pool(
-    tasks: list[Task], workers: int, arch: str, finished: Callable[[dict], None]
-) -> None:
-    """The points on a local spawn pool whose workers end with this process."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        workers, mp_context=context, initializer=_init_worker, initargs=(arch, os.getpid())
-    )
-    try:
-        for future in as_completed([pool.submit(run_point, t) for t in tasks]):
-            finished(future.result())
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        for child in multiprocessing.active_children():
-            child.terminate()
-        for child in multiprocessing.active_children():
-            child.join(timeout=10)
-        raise
-    pool.shutdown(wait=True)
 
 
 def _remove_temporaries(target: Path) -> None:
