@@ -7,13 +7,16 @@ runs paired ensembles (the same seeds, so the same initial states) at the scene'
 solver), over the scene's horizon.  For each quantity it reports the paired
 differences (mean over realizations and its standard error) and a verdict:
 
-``Cs_f``, transient length, mean cluster size
+``Cs_f``, transient length, mean cluster size per realization
     converged when both differences (``dt/2 - dt`` and ``reference - dt``) are
     within 2 standard errors of zero (or exactly zero);
-energy change ``max |E(t)/E(0) - 1|`` (the energy balance with plate or friction)
-    converged when it stays below the bound of the scene's accuracy level
+largest energy balance ``max_t |E(t) - E(0) - W(t) + D(t)| / E(0)``
+    (``max_t |E(t)/E(0) - 1|`` without plate or friction): converged when its mean
+    over realizations stays below the bound of the scene's accuracy level
     (:data:`taichi_slider.model.methods.ACCURACY_LEVELS`): the energy's own convergence
     is known (dt^2, dt^4), what matters is whether it is small enough.
+
+Each quantity is named as :mod:`taichi_slider.run.metrics` names it.
 """
 
 from __future__ import annotations
@@ -31,12 +34,21 @@ from .run import metrics
 from .run.result import Run
 from .run.simulate import AccuracyWarning, simulate
 
-QUANTITIES = ("cs_f", "transient_length", "mean_cluster_size", "energy_change")
+#: The quantities judged, named as :mod:`taichi_slider.run.metrics` names them: the
+#: pairs need one value per realization, so the mean cluster size is each
+#: realization's own, and the energy is the largest balance over the record (the
+#: accuracy bound is about excursions, which an end point can hide).
+QUANTITIES = (
+    "cs_f",
+    "transient_length",
+    "mean_cluster_size_per_realization",
+    "energy_change_max",
+)
 LABELS = {
     "cs_f": "Cs_f",
     "transient_length": "transient length",
-    "mean_cluster_size": "mean cluster size",
-    "energy_change": "energy change",
+    "mean_cluster_size_per_realization": "mean cluster size (per realization)",
+    "energy_change_max": "energy change (largest balance)",
 }
 #: Paired differences within this many standard errors of zero are converged.
 SIGNIFICANCE = 2.0
@@ -126,8 +138,8 @@ def per_realization(run: Run) -> dict[str, np.ndarray]:
     return {
         "cs_f": metrics.cs_f(run),
         "transient_length": metrics.transient_lengths(run),
-        "mean_cluster_size": metrics.mean_cluster_size_per_realization(run),
-        "energy_change": metrics.energy_change_max_per_realization(run),
+        "mean_cluster_size_per_realization": metrics.mean_cluster_size_per_realization(run),
+        "energy_change_max": metrics.energy_change_max_per_realization(run),
     }
 
 
@@ -150,7 +162,7 @@ def judge(quantity: str, values: dict[str, np.ndarray], bound: float) -> Verdict
         for n, v in values.items()
     }
     diffs = {n: paired(base, v) for n, v in values.items() if n != "dt"}
-    if quantity == "energy_change":
+    if quantity == "energy_change_max":
         worst = means["dt"]
         ok = math.isfinite(worst) and worst < bound
         text = (

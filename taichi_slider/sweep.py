@@ -23,7 +23,9 @@ running point checkpoints into ``DIR/checkpoints/<key>.npz`` and resumes from it
 for bit.  When all points are done the sweep writes ``DIR/results.csv`` and
 ``DIR/results.nc`` (an xarray dataset over the grid's axes), the plots
 ``DIR/cs_f.png`` and ``DIR/cluster_size.png`` (with a fitted power law) and
-``DIR/sweep.json`` (the sweep, the fits, how it ran).
+``DIR/sweep.json`` (the sweep, the fits, how it ran, and ``metrics_version``: which
+definitions of :mod:`taichi_slider.run.metrics` the table's columns are; a folder
+resumes with the version it was begun with, :data:`COLUMNS_BY_VERSION`).
 
 Execution: sequential, a local process pool (``workers``), or a Dask distributed
 scheduler (``scheduler``); each worker process initialises Taichi once.
@@ -76,17 +78,41 @@ STEADY_KEYS = {f.name for f in dataclasses.fields(UntilSteady)}
 RESULTS_CSV = "results.csv"
 RESULTS_NC = "results.nc"
 SWEEP_JSON = "sweep.json"
-#: Columns of the table besides the swept fields.
-COLUMNS = (
-    "realizations",
-    "cs_f_mean",
-    "cs_f_std",
-    "mean_cluster_size",
-    "transient_length",
-    "steady_reached",
-    "energy_change",
-    "wall_seconds",
-)
+#: The version of the definitions behind the table's columns (the metrics of
+#: :mod:`taichi_slider.run.metrics`), recorded in ``sweep.json`` as
+#: ``metrics_version``: a folder resumes with the version it was begun with, and one
+#: without the record (begun before it) with version 1.
+METRICS_VERSION = 2
+#: Columns of the table besides the swept fields, by metrics version.  Version 1's
+#: ``energy_change`` is the end-point change; version 2 names it
+#: ``energy_change_end`` and adds the largest energy balance, ``energy_change_max``.
+#: ``mean_cluster_size`` is the pooled mean (over all clusters of all realizations:
+#: Fig. 9's n-bar) in both.
+COLUMNS_BY_VERSION = {
+    1: (
+        "realizations",
+        "cs_f_mean",
+        "cs_f_std",
+        "mean_cluster_size",
+        "transient_length",
+        "steady_reached",
+        "energy_change",
+        "wall_seconds",
+    ),
+    2: (
+        "realizations",
+        "cs_f_mean",
+        "cs_f_std",
+        "mean_cluster_size",
+        "transient_length",
+        "steady_reached",
+        "energy_change_end",
+        "energy_change_max",
+        "wall_seconds",
+    ),
+}
+#: Columns of the table of a sweep begun now.
+COLUMNS = COLUMNS_BY_VERSION[METRICS_VERSION]
 
 
 class SweepError(ValueError):
@@ -379,25 +405,29 @@ def _finished_point_problem(done: Path, scene: Scene) -> str | None:
     return None
 
 
-def point_row(point: Point, run: Run) -> dict:
-    """The table row of a finished point: the swept fields, ``key`` and the
-    :data:`COLUMNS` (:mod:`taichi_slider.run.metrics`' definitions)."""
+def point_row(point: Point, run: Run, metrics_version: int = METRICS_VERSION) -> dict:
+    """The table row of a finished point: the swept fields, ``key`` and the columns
+    of ``metrics_version`` (:data:`COLUMNS_BY_VERSION`), each with its definition in
+    :mod:`taichi_slider.run.metrics`."""
     per = metrics.cs_f(run)
     steady = run.info.get("steady")
+    values = {
+        "realizations": point.scene.realizations,
+        "cs_f_mean": float(per.mean()),
+        "cs_f_std": float(per.std()),
+        "mean_cluster_size": metrics.mean_cluster_size_pooled(run),
+        "transient_length": metrics.transient_length(run),
+        "steady_reached": bool(steady and steady.get("reached")),
+        "energy_change": metrics.energy_change_end(run),
+        "energy_change_end": metrics.energy_change_end(run),
+        "energy_change_max": metrics.energy_change_max(run),
+        "wall_seconds": run.wall_seconds,
+    }
     row = {
         name: point.values.get(name, getattr(point.scene, name)) for name in point.values
     }
-    row.update(
-        key=point.key,
-        realizations=point.scene.realizations,
-        cs_f_mean=float(per.mean()),
-        cs_f_std=float(per.std()),
-        mean_cluster_size=metrics.mean_cluster_size_pooled(run),
-        transient_length=metrics.transient_length(run),
-        steady_reached=bool(steady and steady.get("reached")),
-        energy_change=metrics.energy_change_end(run),
-        wall_seconds=run.wall_seconds,
-    )
+    row["key"] = point.key
+    row.update((name, values[name]) for name in COLUMNS_BY_VERSION[metrics_version])
     return row
 
 
@@ -508,7 +538,7 @@ def _run_into(
     """Run the points into ``target``, write the results, and put ``target`` at
     ``final`` if it is a staging folder."""
     (target / "points").mkdir(parents=True, exist_ok=True)
-    _write_definition(sweep, target)
+    version = _write_definition(sweep, target)
     tasks = [
         Task(
             str(target),
@@ -544,8 +574,11 @@ def _run_into(
     finally:
         if bar is not None:
             bar.close()
-    rows = [point_row(p, Run.load(target / "points" / p.key)) for p in sweep.points]
-    write_results(sweep, target, rows, seconds=time.perf_counter() - started, how=how)
+    rows = [
+        point_row(p, Run.load(target / "points" / p.key), version) for p in sweep.points
+    ]
+    seconds = time.perf_counter() - started
+    write_results(sweep, target, rows, seconds=seconds, how=how, metrics_version=version)
     if target != final:
         replace_atomically(target, final)
     return rows
@@ -589,8 +622,9 @@ def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> 
     return out
 
 
-def _definition(sweep: Sweep) -> dict:
+def _definition(sweep: Sweep, metrics_version: int) -> dict:
     return {
+        "metrics_version": metrics_version,
         "source": sweep.source,
         "base": sweep.base,
         "axes": sweep.axes,
@@ -620,8 +654,10 @@ def _conflict(sweep: Sweep, out: Path) -> str | None:
     return None
 
 
-def _write_definition(sweep: Sweep, target: Path) -> None:
-    """``sweep.json`` from the start: what the folder holds (results come at the end)."""
+def _write_definition(sweep: Sweep, target: Path) -> int:
+    """``sweep.json`` from the start: what the folder holds (results come at the
+    end); returns the folder's metrics version (the one it records, 1 if it records
+    none, :data:`METRICS_VERSION` for a new folder)."""
     path = target / SWEEP_JSON
     meta: dict = {}
     if path.exists():
@@ -629,18 +665,31 @@ def _write_definition(sweep: Sweep, target: Path) -> None:
             meta = json.loads(path.read_text())
         except ValueError:
             meta = {}
-    meta.update(_definition(sweep))
+    version = meta.get("metrics_version", 1) if meta else METRICS_VERSION
+    if version not in COLUMNS_BY_VERSION:
+        raise OutputError(
+            f"{path}: metrics_version = {version!r} is not one this version knows "
+            f"({', '.join(map(str, COLUMNS_BY_VERSION))})"
+        )
+    meta.update(_definition(sweep, version))
     meta.setdefault("invocations", [])
     write_text_atomically(path, json.dumps(meta, indent=2, default=str) + "\n")
+    return version
 
 
 # ---------------------------------------------------------------------- outputs
 def write_results(
-    sweep: Sweep, out: Path, rows: list[dict], seconds: float, how: dict
+    sweep: Sweep,
+    out: Path,
+    rows: list[dict],
+    seconds: float,
+    how: dict,
+    metrics_version: int = METRICS_VERSION,
 ) -> None:
-    """``results.csv``, ``results.nc``, the plots and ``sweep.json``."""
+    """``results.csv``, ``results.nc``, the plots and ``sweep.json``; the columns
+    are those of ``metrics_version`` (:data:`COLUMNS_BY_VERSION`)."""
     names = sweep.names
-    columns = names + ["key"] + list(COLUMNS)
+    columns = names + ["key"] + list(COLUMNS_BY_VERSION[metrics_version])
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
@@ -659,7 +708,7 @@ def write_results(
         {"seconds": seconds, **how, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     )
     meta = {
-        **_definition(sweep),
+        **_definition(sweep, metrics_version),
         "fits": fits,
         "dataset": RESULTS_NC if dataset_written else None,
         "invocations": invocations,
@@ -813,6 +862,9 @@ def _plot_sizes(fig, lines: list[dict], x_name: str):
 
 
 __all__ = [
+    "COLUMNS",
+    "COLUMNS_BY_VERSION",
+    "METRICS_VERSION",
     "Point",
     "Sweep",
     "SweepError",

@@ -101,8 +101,8 @@ def test_paired_differences_and_verdicts():
     verdict = judge("cs_f", shifted, 1e-3)
     assert not verdict.converged and "dt-dependent by 0.1" in verdict.text
     energy = {"dt": np.array([2e-4, 3e-4]), "dt/2": np.array([5e-5, 7e-5])}
-    assert judge("energy_change", energy, 1e-3).converged
-    assert not judge("energy_change", energy, 1e-4).converged
+    assert judge("energy_change_max", energy, 1e-3).converged
+    assert not judge("energy_change_max", energy, 1e-4).converged
 
 
 def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path, capsys):
@@ -113,7 +113,7 @@ def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path,
     result = check_dt(rough, reference="none")
     assert not result.converged
     by = {v.quantity: v for v in result.verdicts}
-    assert not by["energy_change"].converged and not by["cs_f"].converged
+    assert not by["energy_change_max"].converged and not by["cs_f"].converged
     # The command: table on stdout, JSON file, exit status from the verdict.
     scene = tmp_path / "s.toml"
     scene.write_text("size = 32\nt_end = 20\nrealizations = 4\nrecord_interval = 1\n")
@@ -138,6 +138,16 @@ def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path,
     assert "| Cs_f |" in printed and "dt-dependent" in printed
     data = json.loads(out.read_text())
     assert data["converged"] is False and len(data["verdicts"]) == 4
+    # Named as run.metrics names them (before, "mean_cluster_size" and
+    # "energy_change", the same numbers): each realization's own mean cluster size,
+    # and the largest energy balance over the record, not the end-point change.
+    assert [v["quantity"] for v in data["verdicts"]] == [
+        "cs_f",
+        "transient_length",
+        "mean_cluster_size_per_realization",
+        "energy_change_max",
+    ]
+    assert "| energy change (largest balance) |" in printed
     fine_args = [
         "check-dt",
         str(scene),

@@ -95,8 +95,9 @@ def test_sweep_dataset_keeps_dtypes_grid_order_and_units():
     assert grid.steady_reached.dtype == bool and grid.realizations.dtype.kind == "i"
     assert bool(grid.steady_reached.sel(mu=8, bc="fixed")) is True
     assert grid.key.sel(mu=2, bc="fixed").item() == "p003"
-    for name, attrs in COLUMN_ATTRS.items():
-        assert grid[name].attrs == attrs, name
+    assert set(grid.data_vars) == set(ROWS[0]) - {"mu", "bc"}
+    for name in grid.data_vars:
+        assert grid[name].attrs == COLUMN_ATTRS[name], name
     assert grid.mu.attrs["units"] == "f_s^2/k" and "units" not in grid.bc.attrs
     listed = sweep_dataset(ROWS, ["mu", "bc"])
     assert listed.sizes == {"point": 4} and str(listed.point[0].item()) == "p000"
@@ -125,6 +126,7 @@ def test_results_nc_of_a_sweep_has_dtypes_units_and_descriptions(ts, tmp_path):
 
 
 def test_every_table_column_has_its_attributes():
-    from taichi_slider.sweep import COLUMNS
+    from taichi_slider.sweep import COLUMNS_BY_VERSION
 
-    assert set(COLUMN_ATTRS) == {"key", *COLUMNS}
+    every = {name for columns in COLUMNS_BY_VERSION.values() for name in columns}
+    assert set(COLUMN_ATTRS) == {"key", *every}

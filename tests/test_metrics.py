@@ -110,9 +110,10 @@ def test_check_dt_pairs_the_per_realization_metrics():
     run = made_run([[1.0, 1.5, 1.0], [2.0, 2.0, 2.2]])
     values = per_realization(run)
     np.testing.assert_array_equal(
-        values["energy_change"], metrics.energy_change_max_per_realization(run)
+        values["energy_change_max"], metrics.energy_change_max_per_realization(run)
     )
     np.testing.assert_array_equal(
-        values["mean_cluster_size"], metrics.mean_cluster_size_per_realization(run)
+        values["mean_cluster_size_per_realization"],
+        metrics.mean_cluster_size_per_realization(run),
     )
     np.testing.assert_array_equal(values["cs_f"], metrics.cs_f(run))

@@ -1,5 +1,7 @@
 """Sweeps: table, dataset and plots; resuming after a kill; Dask; bad sweep files."""
 
+import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -189,3 +191,92 @@ def test_point_lists_and_power_law_fit(tmp_path):
     fit = power_law([1, 2, 4, 8], [3, 3 * 2**0.5, 6, 6 * 2**0.5])
     assert fit["exponent"] == pytest.approx(0.5) and fit["prefactor"] == pytest.approx(3)
     assert power_law([1], [2]) is None
+
+
+def header(out):
+    return (Path(out) / "results.csv").read_text().splitlines()[0].split(",")
+
+
+def test_a_sweep_records_its_metrics_and_names_both_energy_changes(ts, tmp_path):
+    """The table's ``energy_change`` was the end-point change |E(T_end)/E(0) - 1|
+    (check-dt's was the largest balance over the record): a sweep begun now names
+    it ``energy_change_end``, adds the largest balance, ``energy_change_max``, and
+    records ``metrics_version`` 2 in sweep.json."""
+    from taichi_slider.run import metrics
+    from taichi_slider.sweep import COLUMNS_BY_VERSION, METRICS_VERSION
+
+    sweep = Sweep.from_toml(write(tmp_path, SMALL))
+    out = tmp_path / "out"
+    rows = run_sweep(sweep, out)
+    assert json.loads((out / "sweep.json").read_text())["metrics_version"] == 2
+    assert METRICS_VERSION == 2
+    assert header(out) == ["mu", "key", *COLUMNS_BY_VERSION[2]]
+    assert "energy_change" not in header(out)
+    for point, row in zip(sweep.points, rows):
+        run = Run.load(out / "points" / point.key)
+        assert row["energy_change_end"] == metrics.energy_change_end(run)
+        assert row["energy_change_max"] == metrics.energy_change_max(run)
+        # Without plate or friction the largest balance bounds the end point.
+        assert 0 < row["energy_change_end"] <= row["energy_change_max"]
+        assert row["mean_cluster_size"] == metrics.mean_cluster_size_pooled(run)
+
+
+def test_an_old_sweep_folder_resumes_with_the_old_definitions_and_columns(ts, tmp_path):
+    """A folder begun before sweep.json recorded a metrics version (its sweep.json
+    written by hand here in the old form) resumes with version 1: the same
+    results.csv columns as before, ``energy_change`` the end-point change."""
+    import xarray as xr
+
+    from taichi_slider.sweep import COLUMNS_BY_VERSION
+
+    sweep = Sweep.from_toml(write(tmp_path, SMALL))
+    new = tmp_path / "new"
+    new_rows = run_sweep(sweep, new)
+    old = tmp_path / "old"
+    (old / "points").mkdir(parents=True)
+    # Point 0 finished under the old version; point 1 still to run.
+    shutil.copytree(
+        new / "points" / sweep.points[0].key, old / "points" / sweep.points[0].key
+    )
+    meta = json.loads((new / "sweep.json").read_text())
+    old_form = {k: meta[k] for k in OLD_SWEEP_JSON_KEYS}
+    (old / "sweep.json").write_text(json.dumps(old_form, indent=2) + "\n")
+    rows = run_sweep(sweep, old)
+    assert header(old) == ["mu", "key", *COLUMNS_BY_VERSION[1]]
+    assert "energy_change_end" not in header(old)
+    for row, new_row in zip(rows, new_rows):
+        assert row["energy_change"] == new_row["energy_change_end"]
+        assert row["cs_f_mean"] == new_row["cs_f_mean"]
+    assert json.loads((old / "sweep.json").read_text())["metrics_version"] == 1
+    with xr.open_dataset(old / "results.nc") as data:
+        assert "energy_change" in data and "energy_change_max" not in data
+    # Run again: every point skipped, the table as it was.
+    before = table(old)
+    run_sweep(sweep, old)
+    assert table(old) == before and header(old)[-2] == "energy_change"
+
+
+#: The keys of sweep.json before it recorded the metrics version.
+OLD_SWEEP_JSON_KEYS = (
+    "source",
+    "base",
+    "axes",
+    "points",
+    "point_scenes",
+    "until_steady",
+    "checkpoint_interval",
+    "invocations",
+)
+
+
+def test_a_folder_of_an_unknown_metrics_version_is_refused_in_one_line(tmp_path):
+    from taichi_slider.io.outputs import OutputError
+
+    sweep = Sweep.from_toml(write(tmp_path, SMALL))
+    out = tmp_path / "out"
+    out.mkdir()
+    points = [p.values for p in sweep.points]
+    (out / "sweep.json").write_text(json.dumps({"points": points, "metrics_version": 99}))
+    with pytest.raises(OutputError, match=r"metrics_version = 99 is not one"):
+        run_sweep(sweep, out)
+    assert not (out / "results.csv").exists()

@@ -69,7 +69,10 @@ COLUMN_ATTRS: dict[str, dict[str, str]] = {
     ),
     "cs_f_std": _attrs("1", "std of Cs_f", "standard deviation over realizations"),
     "mean_cluster_size": _attrs(
-        "blocks", "mean cluster size", "mean size of the final clusters of slipping blocks"
+        "blocks",
+        "mean cluster size",
+        "mean size of the final clusters of slipping blocks, over all clusters of all "
+        "realizations (pooled)",
     ),
     "transient_length": _attrs(
         TIME, "transient length", "time until the stuck fraction is steady"
@@ -78,7 +81,20 @@ COLUMN_ATTRS: dict[str, dict[str, str]] = {
         "", "steady reached", "whether the steady-state criterion held ([sweep.steady])"
     ),
     "energy_change": _attrs(
-        "1", "energy change", "max over realizations of |E(T_end)/E(0) - 1|"
+        "1",
+        "energy change",
+        "end-point change: max over realizations of |E(T_end)/E(0) - 1| (sweeps "
+        "begun before energy_change_end and energy_change_max)",
+    ),
+    "energy_change_end": _attrs(
+        "1",
+        "end-point energy change",
+        "max over realizations of |E(T_end)/E(0) - 1|",
+    ),
+    "energy_change_max": _attrs(
+        "1",
+        "largest energy balance",
+        "max over realizations and recorded times of |E - E(0) - W + D| / E(0)",
     ),
     "wall_seconds": _attrs("s", "wall time", "wall-clock time of the point's run"),
 }
@@ -199,6 +215,7 @@ def sweep_dataset(
     names: Sequence[str],
     axes: dict[str, list] | None = None,
     attrs: dict[str, Any] | None = None,
+    columns: Sequence[str] | None = None,
 ) -> xr.Dataset:
     """A sweep's table as a dataset: over the grid's axes, or over its points.
 
@@ -214,6 +231,10 @@ def sweep_dataset(
         (a list of points) the dataset has one dimension, ``point``.
     attrs : dict, optional
         The dataset's attributes.
+    columns : sequence of str, optional
+        The table's columns besides the swept fields and ``key`` (each one of
+        :data:`COLUMN_ATTRS`); default: those of :data:`COLUMN_ATTRS` that every row
+        has (a sweep's columns depend on its metrics version).
 
     Returns
     -------
@@ -225,7 +246,8 @@ def sweep_dataset(
         coordinate ``point`` (the keys), with the swept fields as coordinates.
     """
     xr = xarray()
-    columns = [c for c in COLUMN_ATTRS if c != "key"]
+    if columns is None:
+        columns = [c for c in COLUMN_ATTRS if c != "key" and all(c in row for row in rows)]
     table = xr.Dataset(
         {
             name: ("point", _column(rows, name), COLUMN_ATTRS[name])
