@@ -163,12 +163,13 @@ def judge(quantity: str, values: dict[str, np.ndarray], bound: float) -> Verdict
     }
     diffs = {n: paired(base, v) for n, v in values.items() if n != "dt"}
     if quantity == "energy_change_max":
-        worst = means["dt"]
-        ok = math.isfinite(worst) and worst < bound
+        # The mean over realizations of each one's largest balance.
+        typical = means["dt"]
+        ok = math.isfinite(typical) and typical < bound
         text = (
             f"below the level's bound {bound:.0e}"
             if ok
-            else f"{worst:.2g} exceeds the level's bound {bound:.0e}"
+            else f"{typical:.2g} exceeds the level's bound {bound:.0e}"
         )
         return Verdict(quantity, means, diffs, ok, text)
     if all(not math.isfinite(m) for m, _ in diffs.values()):

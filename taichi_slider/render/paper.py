@@ -220,7 +220,8 @@ def transient_curves(
         fraction per realization, shape ``(R, nT)``.
     rows : list of dict
         Per scene: ``mu``, ``t_final``, ``steady``, ``t_steady``, ``cs_f``,
-        ``cs_f_std`` (steady stuck fraction, mean and std over realizations) and
+        ``cs_f_std`` (steady stuck fraction,
+        :func:`taichi_slider.run.metrics.cs_f`, mean and std over realizations) and
         ``wall_seconds``; each row is also printed.
     """
     data: dict[str, np.ndarray] = {}
@@ -231,14 +232,15 @@ def transient_curves(
         ax.plot(run.t, run.stuck_fraction.mean(axis=0), label=f"μ = {mu:g}")
         data[f"t_mu{mu:g}"], data[f"cs_mu{mu:g}"] = run.t, run.stuck_fraction
         steady = run.info["steady"]
+        cs_f = metrics.cs_f(run)
         rows.append(
             dict(
                 mu=mu,
                 t_final=run.t[-1],
                 steady=steady["reached"],
                 t_steady=steady["t_steady"],
-                cs_f=float(metrics.cs_f(run).mean()),
-                cs_f_std=float(metrics.cs_f(run).std()),
+                cs_f=float(cs_f.mean()),
+                cs_f_std=float(cs_f.std()),
                 wall_seconds=round(run.wall_seconds, 1),
             )
         )
