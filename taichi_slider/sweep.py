@@ -23,7 +23,9 @@ running point checkpoints into ``DIR/checkpoints/<key>.npz`` and resumes from it
 for bit.  When all points are done the sweep writes ``DIR/results.csv`` and
 ``DIR/results.nc`` (an xarray dataset over the grid's axes), the plots
 ``DIR/cs_f.png`` and ``DIR/cluster_size.png`` (with a fitted power law) and
-``DIR/sweep.json`` (the sweep, the fits, how it ran).
+``DIR/sweep.json`` (the sweep, the fits, how it ran, and ``metrics_version``: which
+definitions of :mod:`taichi_slider.run.metrics` the table's columns are; a folder
+resumes with the version it was begun with, :data:`COLUMNS_BY_VERSION`).
 
 Execution: sequential, a local process pool (``workers``), or a Dask distributed
 scheduler (``scheduler``); each worker process initialises Taichi once.
@@ -41,7 +43,6 @@ import logging
 import math
 import os
 import re
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -64,7 +65,11 @@ from .io.outputs import (
 )
 from .model.checks import is_number
 from .model.scene import Scene, did_you_mean, read_toml
-from .run.simulate import Run, UntilSteady, simulate
+from .run import metrics
+from .run.record import UntilSteady
+from .run.result import Run
+from .run.simulate import simulate
+from .run.workers import run_on_dask, run_on_pool
 
 _LOG = logging.getLogger(__name__)
 
@@ -73,17 +78,41 @@ STEADY_KEYS = {f.name for f in dataclasses.fields(UntilSteady)}
 RESULTS_CSV = "results.csv"
 RESULTS_NC = "results.nc"
 SWEEP_JSON = "sweep.json"
-#: Columns of the table besides the swept fields.
-COLUMNS = (
-    "realizations",
-    "cs_f_mean",
-    "cs_f_std",
-    "mean_cluster_size",
-    "transient_length",
-    "steady_reached",
-    "energy_change",
-    "wall_seconds",
-)
+#: The version of the definitions behind the table's columns (the metrics of
+#: :mod:`taichi_slider.run.metrics`), recorded in ``sweep.json`` as
+#: ``metrics_version``: a folder resumes with the version it was begun with, and one
+#: without the record (begun before it) with version 1.
+METRICS_VERSION = 2
+#: Columns of the table besides the swept fields, by metrics version.  Version 1's
+#: ``energy_change`` is the end-point change; version 2 names it
+#: ``energy_change_end`` and adds the largest energy balance, ``energy_change_max``.
+#: ``mean_cluster_size`` is the pooled mean (over all clusters of all realizations:
+#: Fig. 9's n-bar) in both.
+COLUMNS_BY_VERSION = {
+    1: (
+        "realizations",
+        "cs_f_mean",
+        "cs_f_std",
+        "mean_cluster_size",
+        "transient_length",
+        "steady_reached",
+        "energy_change",
+        "wall_seconds",
+    ),
+    2: (
+        "realizations",
+        "cs_f_mean",
+        "cs_f_std",
+        "mean_cluster_size",
+        "transient_length",
+        "steady_reached",
+        "energy_change_end",
+        "energy_change_max",
+        "wall_seconds",
+    ),
+}
+#: Columns of the table of a sweep begun now.
+COLUMNS = COLUMNS_BY_VERSION[METRICS_VERSION]
 
 
 class SweepError(ValueError):
@@ -376,77 +405,33 @@ def _finished_point_problem(done: Path, scene: Scene) -> str | None:
     return None
 
 
-def point_row(point: Point, run: Run) -> dict:
-    """The table row of a finished point."""
-    from .observe import cluster_sizes, mean_cluster_size
-    from .observe.steady import transient_length
-
+def point_row(point: Point, run: Run, metrics_version: int = METRICS_VERSION) -> dict:
+    """The table row of a finished point: the swept fields, ``key`` and the columns
+    of ``metrics_version`` (:data:`COLUMNS_BY_VERSION`), each with its definition in
+    :mod:`taichi_slider.run.metrics`."""
+    per = metrics.cs_f(run)
     steady = run.info.get("steady")
-    per = run.cs_f
-    cs_mean, cs_std = float(per.mean()), float(per.std())
-    if steady and steady.get("reached"):
-        transient = steady["t_steady"]
-    else:
-        lengths = [
-            transient_length(run.t, s, level) for s, level in zip(run.stuck_fraction, per)
-        ]
-        transient = float(np.nanmean(lengths)) if np.isfinite(lengths).any() else math.nan
-    sizes = cluster_sizes(run.state.slipping, point.scene.bc)
+    values = {
+        "realizations": point.scene.realizations,
+        "cs_f_mean": float(per.mean()),
+        "cs_f_std": float(per.std()),
+        "mean_cluster_size": metrics.mean_cluster_size_pooled(run),
+        "transient_length": metrics.transient_length(run),
+        "steady_reached": bool(steady and steady.get("reached")),
+        "energy_change": metrics.energy_change_end(run),
+        "energy_change_end": metrics.energy_change_end(run),
+        "energy_change_max": metrics.energy_change_max(run),
+        "wall_seconds": run.wall_seconds,
+    }
     row = {
         name: point.values.get(name, getattr(point.scene, name)) for name in point.values
     }
-    row.update(
-        key=point.key,
-        realizations=point.scene.realizations,
-        cs_f_mean=cs_mean,
-        cs_f_std=cs_std,
-        mean_cluster_size=mean_cluster_size(sizes),
-        transient_length=transient,
-        steady_reached=bool(steady and steady.get("reached")),
-        energy_change=run.energy_relative_change,
-        wall_seconds=run.wall_seconds,
-    )
+    row["key"] = point.key
+    row.update((name, values[name]) for name in COLUMNS_BY_VERSION[metrics_version])
     return row
 
 
 # ---------------------------------------------------------------------- the sweep
-def _init_worker(arch: str, parent: int) -> None:
-    """A pool worker: ends with its parent (any signal, even SIGKILL), leaves Ctrl-C
-    to the parent, prints warnings in one line, and starts Taichi."""
-    from .io.outputs import one_line_warnings
-    from .solvers.taichi.runtime import ensure_initialized
-
-    _die_with_parent(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    one_line_warnings()
-    ensure_initialized(arch)
-
-
-def _die_with_parent(parent: int) -> None:
-    """End this process when ``parent`` does: the kernel's parent-death signal where
-    Linux has it, and a watchdog thread everywhere (it sees the parent change)."""
-    import threading
-
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):  # not Linux: the watchdog alone
-        pass
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="taichi-slider-watchdog").start()
-
-
 def run_sweep(
     sweep: Sweep,
     out: str | os.PathLike,
@@ -553,7 +538,7 @@ def _run_into(
     """Run the points into ``target``, write the results, and put ``target`` at
     ``final`` if it is a staging folder."""
     (target / "points").mkdir(parents=True, exist_ok=True)
-    _write_definition(sweep, target)
+    version = _write_definition(sweep, target)
     tasks = [
         Task(
             str(target),
@@ -576,9 +561,10 @@ def _run_into(
 
     try:
         if client is not None:
-            _run_dask(tasks, client, finished)
+            keys = [f"taichi-slider-{t.key}" for t in tasks]
+            run_on_dask(run_point, tasks, keys, client, finished)
         elif workers > 1:
-            _run_pool(tasks, workers, arch, finished)
+            run_on_pool(run_point, tasks, workers, arch, finished)
         else:
             for task in tasks:
                 finished(run_point(task))
@@ -588,8 +574,11 @@ def _run_into(
     finally:
         if bar is not None:
             bar.close()
-    rows = [point_row(p, Run.load(target / "points" / p.key)) for p in sweep.points]
-    write_results(sweep, target, rows, seconds=time.perf_counter() - started, how=how)
+    rows = [
+        point_row(p, Run.load(target / "points" / p.key), version) for p in sweep.points
+    ]
+    seconds = time.perf_counter() - started
+    write_results(sweep, target, rows, seconds=seconds, how=how, metrics_version=version)
     if target != final:
         replace_atomically(target, final)
     return rows
@@ -600,44 +589,6 @@ def _points_bar(total: int, enabled: bool, label: str):
     from .io.progress import bar
 
     return bar(total, desc=label, unit="point", enabled=enabled)
-
-
-def _run_dask(tasks: list[Task], client: Any, finished: Callable[[dict], None]) -> None:
-    from dask.distributed import as_completed
-
-    futures = client.map(
-        run_point, tasks, pure=False, key=[f"taichi-slider-{t.key}" for t in tasks]
-    )
-    try:
-        for future in as_completed(futures):
-            finished(future.result())
-    except BaseException:
-        client.cancel(futures)
-        raise
-
-
-def _run_pool(
-    tasks: list[Task], workers: int, arch: str, finished: Callable[[dict], None]
-) -> None:
-    """The points on a local spawn pool whose workers end with this process."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        workers, mp_context=context, initializer=_init_worker, initargs=(arch, os.getpid())
-    )
-    try:
-        for future in as_completed([pool.submit(run_point, t) for t in tasks]):
-            finished(future.result())
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        for child in multiprocessing.active_children():
-            child.terminate()
-        for child in multiprocessing.active_children():
-            child.join(timeout=10)
-        raise
-    pool.shutdown(wait=True)
 
 
 def _remove_temporaries(target: Path) -> None:
@@ -671,8 +622,9 @@ def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> 
     return out
 
 
-def _definition(sweep: Sweep) -> dict:
+def _definition(sweep: Sweep, metrics_version: int) -> dict:
     return {
+        "metrics_version": metrics_version,
         "source": sweep.source,
         "base": sweep.base,
         "axes": sweep.axes,
@@ -702,8 +654,10 @@ def _conflict(sweep: Sweep, out: Path) -> str | None:
     return None
 
 
-def _write_definition(sweep: Sweep, target: Path) -> None:
-    """``sweep.json`` from the start: what the folder holds (results come at the end)."""
+def _write_definition(sweep: Sweep, target: Path) -> int:
+    """``sweep.json`` from the start: what the folder holds (results come at the
+    end); returns the folder's metrics version (the one it records, 1 if it records
+    none, :data:`METRICS_VERSION` for a new folder)."""
     path = target / SWEEP_JSON
     meta: dict = {}
     if path.exists():
@@ -711,18 +665,31 @@ def _write_definition(sweep: Sweep, target: Path) -> None:
             meta = json.loads(path.read_text())
         except ValueError:
             meta = {}
-    meta.update(_definition(sweep))
+    version = meta.get("metrics_version", 1) if meta else METRICS_VERSION
+    if version not in COLUMNS_BY_VERSION:
+        raise OutputError(
+            f"{path}: metrics_version = {version!r} is not one this version knows "
+            f"({', '.join(map(str, COLUMNS_BY_VERSION))})"
+        )
+    meta.update(_definition(sweep, version))
     meta.setdefault("invocations", [])
     write_text_atomically(path, json.dumps(meta, indent=2, default=str) + "\n")
+    return version
 
 
 # ---------------------------------------------------------------------- outputs
 def write_results(
-    sweep: Sweep, out: Path, rows: list[dict], seconds: float, how: dict
+    sweep: Sweep,
+    out: Path,
+    rows: list[dict],
+    seconds: float,
+    how: dict,
+    metrics_version: int = METRICS_VERSION,
 ) -> None:
-    """``results.csv``, ``results.nc``, the plots and ``sweep.json``."""
+    """``results.csv``, ``results.nc``, the plots and ``sweep.json``; the columns
+    are those of ``metrics_version`` (:data:`COLUMNS_BY_VERSION`)."""
     names = sweep.names
-    columns = names + ["key"] + list(COLUMNS)
+    columns = names + ["key"] + list(COLUMNS_BY_VERSION[metrics_version])
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
@@ -741,7 +708,7 @@ def write_results(
         {"seconds": seconds, **how, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     )
     meta = {
-        **_definition(sweep),
+        **_definition(sweep, metrics_version),
         "fits": fits,
         "dataset": RESULTS_NC if dataset_written else None,
         "invocations": invocations,
@@ -895,6 +862,9 @@ def _plot_sizes(fig, lines: list[dict], x_name: str):
 
 
 __all__ = [
+    "COLUMNS",
+    "COLUMNS_BY_VERSION",
+    "METRICS_VERSION",
     "Point",
     "Sweep",
     "SweepError",

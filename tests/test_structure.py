@@ -22,8 +22,6 @@ COMPILED = ("ti.kernel", "ti.func", "jit")
 #: that the list only shrinks), and nothing else may be.
 STILL_TOO_LONG = {
     "taichi_slider.cli.main": ["(module)"],
-    "taichi_slider.sweep": ["(module)"],
-    "taichi_slider.run.simulate": ["simulate"],
 }
 
 
