@@ -558,7 +558,7 @@ def _run_into(
         Task(
             str(target),
             p.key,
-            p.scene.to_dict(),
+            p.scene.to_dict(explicit_only=True),  # the worker resolves the level again
             dataclasses.asdict(sweep.until) if sweep.until else None,
             sweep.checkpoint_interval,
             arch,

@@ -418,7 +418,7 @@ def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
     data: dict = {}
     path = path if path is not None else getattr(args, "scene", None)
     if path:
-        data = Scene.from_toml(scene_file(path)).to_dict()
+        data = Scene.from_toml(scene_file(path)).to_dict(explicit_only=True)
     given = {}
     for name in SCENE_FLAGS:
         value = getattr(args, name, None)

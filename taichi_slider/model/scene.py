@@ -84,6 +84,9 @@ class _FromLevel:
 
 FROM_LEVEL = _FromLevel()
 
+#: The fields an accuracy level fills in where no source gives them.
+LEVEL_FIELDS = ("integrator", "dtype", "dt")
+
 
 def level_settings(level: str, dim: int, k_plate: float = 0.0) -> dict[str, Any]:
     """``integrator``, ``dtype`` and ``dt`` of an accuracy level for a lattice of
@@ -262,6 +265,11 @@ class Scene:
     random_distribution: str = "gaussian"
 
     def __post_init__(self) -> None:
+        # Which of the level's fields no source gave: kept beside the fields (not one
+        # of them, so records and equality hold values only) for ``replace``,
+        # ``to_dict(explicit_only=True)`` and ``accuracy_report``.
+        filled = frozenset(n for n in LEVEL_FIELDS if getattr(self, n) is FROM_LEVEL)
+        object.__setattr__(self, "_level_filled", filled)
         self._apply_accuracy()
         # Normalise numbers first (ints are accepted where floats are meant).
         for name in (
@@ -297,22 +305,29 @@ class Scene:
             _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
         plate = self.k_plate if is_number(self.k_plate) and self.k_plate > 0 else 0.0
         for name, value in level_settings(self.accuracy, self.dim, plate).items():
-            if getattr(self, name) is FROM_LEVEL:
+            if name in self.level_filled:
                 object.__setattr__(self, name, value)
+
+    @property
+    def level_filled(self) -> frozenset[str]:
+        """The fields of :data:`LEVEL_FIELDS` that the accuracy level filled in
+        because no source gave them (the others were given explicitly)."""
+        return cast(frozenset, self.__dict__["_level_filled"])
 
     @property
     def accuracy_report(self) -> dict[str, Any]:
         """The level, its settings for this scene, and for ``integrator``, ``dtype``
         and ``dt`` whether the level's value or an explicit one is in force (for
-        ``summary.json``)."""
+        ``summary.json``): "explicit" where a source gave the field, even if its
+        value equals the level's."""
         level = ACCURACY_LEVELS[self.accuracy]
         settings = level_settings(self.accuracy, self.dim, self.k_plate)
         return {
             "level": self.accuracy,
             "level_settings": settings,
             "in_force": {
-                name: ("level" if getattr(self, name) == value else "explicit")
-                for name, value in settings.items()
+                name: ("level" if name in self.level_filled else "explicit")
+                for name in settings
             },
             "energy_bound": level.energy_bound,
             "cost_relative_to_figure": level.cost,
@@ -538,9 +553,19 @@ class Scene:
         return not self.has_friction and self.v_plate == 0
 
     # ------------------------------------------------------------------ conversion
-    def to_dict(self) -> dict[str, Any]:
-        """Every field, as plain Python values (JSON and TOML safe, None kept)."""
-        return dataclasses.asdict(self)
+    def to_dict(self, explicit_only: bool = False) -> dict[str, Any]:
+        """Every field, as plain Python values (JSON and TOML safe, None kept).
+
+        With ``explicit_only``, the scene as given: the fields that the accuracy
+        level filled in (:attr:`level_filled`) are left out, so that
+        :meth:`from_dict` of it, merged with other sources first, resolves the
+        level again (a record of every field reads as all explicit).
+        """
+        data = dataclasses.asdict(self)
+        if explicit_only:
+            for name in self.level_filled:
+                del data[name]
+        return data
 
     def same_as(self, recorded: Mapping[str, Any]) -> bool:
         """Whether ``recorded`` (a :meth:`to_dict` of an earlier version, in a
@@ -582,8 +607,16 @@ class Scene:
             raise ValueError(f"{path}: {exc}") from None
 
     def replace(self, **changes: Any) -> Scene:
-        """A copy with ``changes`` applied and validated."""
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes`` applied and validated.
+
+        The changes are merged with the scene as given (:meth:`to_dict` with
+        ``explicit_only``) and the accuracy level is resolved again: a field the
+        level filled follows a new ``dim``, ``k_plate`` or ``accuracy``; a field
+        given explicitly keeps its value.  Unknown names raise ``ValueError``.
+        """
+        return from_fields(
+            type(self), {**self.to_dict(explicit_only=True), **changes}, "scene"
+        )
 
 
 __all__ = [
@@ -592,6 +625,7 @@ __all__ = [
     "INITIAL_CONDITIONS",
     "INTEGRATORS",
     "INTEGRATOR_NOTES",
+    "LEVEL_FIELDS",
     "RANDOM_DISTRIBUTIONS",
     "STICK_RULES",
     "THRESHOLDS",
