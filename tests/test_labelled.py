@@ -128,3 +128,16 @@ def test_every_table_column_has_its_attributes():
     from taichi_slider.sweep import COLUMNS
 
     assert set(COLUMN_ATTRS) == {"key", *COLUMNS}
+
+
+def test_the_scene_fields_attributes_come_from_the_field_table():
+    from taichi_slider.model.fields import FIELDS
+    from taichi_slider.run.labelled import SCENE_ATTRS
+
+    assert list(SCENE_ATTRS) == list(FIELDS)
+    assert SCENE_ATTRS["mu"] == {
+        "units": "f_s^2/k",
+        "long_name": "μ",
+        "description": FIELDS["mu"].help,
+    }
+    assert "units" not in SCENE_ATTRS["bc"] and SCENE_ATTRS["dt"]["units"] == "sqrt(m/k)"

@@ -21,7 +21,6 @@ COMPILED = ("ti.kernel", "ti.func", "jit")
 #: What the redesign has not yet cut to size: each entry must still be too long (so
 #: that the list only shrinks), and nothing else may be.
 STILL_TOO_LONG = {
-    "taichi_slider.cli.main": ["(module)"],
     "taichi_slider.sweep": ["(module)"],
     "taichi_slider.solvers.exact.kernels": [
         "(module)",

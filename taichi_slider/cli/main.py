@@ -15,44 +15,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..model.methods import ACCURACY_LEVELS
-from ..model.scene import (
-    BOUNDARIES,
-    DTYPES,
-    INTEGRATOR_NOTES,
-    INTEGRATORS,
-    RANDOM_DISTRIBUTIONS,
-    STICK_RULES,
-    THRESHOLDS,
-    Scene,
-)
+from ..model.fields import EVERY_SCENE_COMMAND, FIELDS
+from ..model.scene import INTEGRATOR_NOTES, Scene
 from ..render.paint import MODES
 from ..render.spec import KINDS
 from ..solvers.taichi.runtime import ARCHS
 
 _LOG = logging.getLogger("taichi_slider.cli.main")
 
-# CLI flag -> Scene field, for the flags that set scene fields.
-SCENE_FLAGS = {
-    "dim": int,
-    "size": int,
-    "bc": str,
-    "mu": float,
-    "dt": float,
-    "t_end": float,
-    "realizations": int,
-    "seed": int,
-    "integrator": str,
-    "dtype": str,
-    "record_interval": float,
-    "k_plate": float,
-    "v_plate": float,
-    "f_dynamic": float,
-    "accuracy": str,
-    "stick_rule": str,
-    "threshold": str,
-    "random_distribution": str,
-}
+# Scene field -> the type of its flag, for the fields that have one (the field table).
+SCENE_FLAGS = {f.name: f.kind for f in FIELDS.values() if f.flag}
 
 
 class HelpFormatter(
@@ -151,8 +123,7 @@ def _add_check_dt_parser(sub) -> None:
     check.add_argument(
         "scene", nargs="?", help="scene or sweep TOML file, or a shipped scene's name"
     )
-    _add_scene_flags(check)
-    _add_record_interval(check)
+    _add_scene_flags(check, recording=True)
     check.add_argument(
         "--reference",
         choices=("rk4", "exact", "none"),
@@ -184,8 +155,7 @@ def _add_run_parser(sub) -> None:
         help="output directory (must not exist or be empty, "
         "unless --overwrite); default runs/<scene>-<date>",
     )
-    _add_scene_flags(run)
-    _add_record_interval(run)
+    _add_scene_flags(run, recording=True)
     run.add_argument(
         "--stepping",
         choices=("auto", "ensemble", "bands", "lattice"),
@@ -328,15 +298,6 @@ def _add_view_parser(sub) -> None:
     )
 
 
-def _add_record_interval(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--record-interval",
-        dest="record_interval",
-        type=float,
-        help="time between recorded samples",
-    )
-
-
 def _floats(text: str) -> list[float]:
     try:
         return [float(v) for v in text.split(",") if v.strip()]
@@ -346,56 +307,23 @@ def _floats(text: str) -> list[float]:
         ) from None
 
 
-def _add_scene_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dim", type=int, choices=(1, 2))
-    parser.add_argument("--size", type=int, help="N blocks (1D) or L for L x L (2D)")
-    parser.add_argument("--bc", choices=BOUNDARIES)
-    parser.add_argument("--mu", type=float, help="energy per block (eq. 10)")
-    parser.add_argument("--dt", type=float, help="time step")
-    parser.add_argument("--t-end", dest="t_end", type=float, help="final time")
-    parser.add_argument("--realizations", type=int, help="ensemble size R")
-    parser.add_argument("--seed", type=int)
-    parser.add_argument("--integrator", choices=INTEGRATORS)
-    parser.add_argument(
-        "--accuracy",
-        choices=tuple(ACCURACY_LEVELS),
-        help="accuracy level: sets integrator, dtype and dt unless given (default "
-        "figure; see the list below)",
-    )
-    parser.add_argument("--dtype", choices=DTYPES)
-    parser.add_argument(
-        "--k-plate",
-        dest="k_plate",
-        type=float,
-        help="driver-plate spring stiffness (0: no plate)",
-    )
-    parser.add_argument("--v-plate", dest="v_plate", type=float, help="plate velocity")
-    parser.add_argument(
-        "--f-dynamic",
-        dest="f_dynamic",
-        type=float,
-        help="dynamic friction, 0 <= f < 1 (0: none)",
-    )
-    rules = parser.add_argument_group(
-        "the paper's rules read otherwise (to measure against; docs/LONG_TIME.md)"
-    )
-    rules.add_argument(
-        "--stick-rule",
-        dest="stick_rule",
-        choices=STICK_RULES,
-        help="turning-point (default) or naive: V = 0 at the step's end, the paper's MD",
-    )
-    rules.add_argument(
-        "--threshold",
-        choices=THRESHOLDS,
-        help="absolute (default): |F| vs 1; signed: F < 1 sticks, F > 1 slips, as printed",
-    )
-    rules.add_argument(
-        "--random-distribution",
-        dest="random_distribution",
-        choices=RANDOM_DISTRIBUTIONS,
-        help="the random start's displacements before scaling to mu (default gaussian)",
-    )
+def _add_scene_flags(parser: argparse.ArgumentParser, recording: bool = False) -> None:
+    """The flags of the scene fields, from the field table (``recording``: with
+    those of the commands that record a series, ``--record-interval``), and
+    ``--arch``."""
+    groups: dict[str, argparse._ActionsContainer] = {}
+    for f in FIELDS.values():
+        if not f.flag or (f.flag != EVERY_SCENE_COMMAND and not recording):
+            continue
+        where = parser if not f.group else groups.get(f.group)
+        if where is None:
+            where = groups[f.group] = parser.add_argument_group(f.group)
+        options: dict[str, Any] = {"dest": f.name, "help": f.help}
+        if f.kind is not str:
+            options["type"] = f.kind
+        if f.choices:
+            options["choices"] = f.choices
+        where.add_argument(_flag(f.name), **options)
     parser.add_argument("--arch", choices=ARCHS, default="cpu", help="backend")
 
 

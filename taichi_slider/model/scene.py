@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import textwrap
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -23,24 +24,24 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-from .checks import Checks, is_int, is_number
+from .checks import Checks, is_number
 from .clock import steps_in
-from .methods import ACCURACY_LEVELS, DEFAULT_ACCURACY, METHODS
-
-BOUNDARIES = ("periodic", "fixed", "free")
-INTEGRATORS = tuple(METHODS)
-DTYPES = ("f32", "f64")
-INITIAL_CONDITIONS = ("random", "mode", "file")
-#: Rules of the paper read otherwise, offered to measure against (docs/LONG_TIME.md):
-#: the stick rule, the threshold's sign, and the distribution of the random start.
-#: The first of each is docs/MODEL.md's and the default; the others are compiled
-#: out of the step unless chosen.
-STICK_RULES = ("turning-point", "naive")
-THRESHOLDS = ("absolute", "signed")
-RANDOM_DISTRIBUTIONS = ("gaussian", "uniform")
-#: Fields added after scenes were first recorded (checkpoints, sweep.json): absent in
-#: an older record, they are their defaults (:meth:`Scene.same_as`).
-ADDED = ("stick_rule", "threshold", "random_distribution")
+from .fields import (
+    ADDED,
+    BOUNDARIES,
+    DTYPES,
+    FIELDS,
+    FROM_LEVEL,
+    INITIAL_CONDITIONS,
+    INTEGRATORS,
+    LEVEL_FIELDS,
+    RANDOM_DISTRIBUTIONS,
+    STICK_RULES,
+    THRESHOLDS,
+    default,
+    numpydoc_parameters,
+)
+from .methods import ACCURACY_LEVELS, METHODS
 
 #: Highest angular frequency of the linear lattice, per dimension (docs/MODEL.md,
 #: "Time integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
@@ -73,19 +74,6 @@ def stability_limit(integrator: str, dim: int, k_plate: float = 0.0) -> float:
         Verlet: 1.0 in 1D, 0.7071 in 2D; RK4: 1.4142 in 1D, 1.0 in 2D.
     """
     return STABILITY_DT_OMEGA[integrator] / math.sqrt(OMEGA_MAX[dim] ** 2 + k_plate)
-
-
-class _FromLevel:
-    """Marks a field left to the accuracy level (``Scene.accuracy``)."""
-
-    def __repr__(self) -> str:
-        return "<from the accuracy level>"
-
-
-FROM_LEVEL = _FromLevel()
-
-#: The fields an accuracy level fills in where no source gives them.
-LEVEL_FIELDS = ("integrator", "dtype", "dt")
 
 
 def level_settings(level: str, dim: int, k_plate: float = 0.0) -> dict[str, Any]:
@@ -156,113 +144,37 @@ _fail = _CHECKS.fail
 class Scene:
     """A validated, immutable simulation set-up.
 
-    Parameters
-    ----------
-    dim : int
-        1 for a chain of ``size`` blocks, 2 for a ``size x size`` square array.
-    size : int
-        N (1D) or L (2D), at least 1.
-    bc : {"periodic", "fixed", "free"}
-        Boundary: the lattice wraps; a virtual neighbour at ``X = 0`` beyond each edge
-        (the paper's Fig. 1); or no spring beyond the edge.
-    mu : float
-        Energy per block at ``T = 0`` (eq. 10; eq. 22), all of it in the springs.
-        Must be > 0.
-    dt : float
-        Time step (nondimensional time, eq. 5), ``0 < dt < stability_limit``.
-        Default: the accuracy level's (figure, 1D: 0.025).
-    t_end : float
-        Final time; the run takes ``round(t_end / dt)`` steps. ``t_end >= dt``.
-    realizations : int
-        Ensemble size R: independent initial states advanced together.
-    seed : int
-        Seed of the initial states (realization ``r`` uses ``[seed, r]``), >= 0.
-    integrator : {"verlet", "rk4", "exact"}
-        Time-stepping scheme; both locate the turning point inside the step.
-        ``exact``: the semianalytical event-driven solver
-        (:mod:`taichi_slider.solvers.exact.plain`),
-        float64 only, no plate or friction; ``dt`` is then only the unit of
-        recording.  Default: the accuracy level's (figure: verlet).
-    dtype : {"f32", "f64"}
-        Precision of the state. Energies are accumulated in f64 regardless.
-        Default: the accuracy level's (f64).
-    initial : {"random", "mode", "file"}
-        ``random``: docs/MODEL.md's default (Gaussian X scaled to spring energy
-        ``N * mu``, V = 0, blocks with ``|F| > 1`` slipping). ``mode``: the exact
-        normal mode of a cluster of ``mode_size`` blocks (1D) or of a
-        ``mode_size x mode_size`` patch (2D) among stuck blocks at ``X = 0``
-        (``mu`` is then unused). ``file``: arrays ``x`` (and optionally ``v``,
-        ``slipping``) from the ``.npz``/``.npy`` file ``initial_file``.
-    mode_size : int or None
-        Cluster size n (1D) or patch side m (2D) for ``initial = "mode"``.
-    mode_index : int or None
-        Mode number l (1D) or p = q (2D), ``1 <= l <= n``; default the highest, n.
-    mode_amplitude : float or None
-        Amplitude; default docs/MODEL.md's ``C_n = 1/(2 sin(pi/(n+1)))``.
-    initial_file : str or None
-        Path of the initial state for ``initial = "file"``.
-    record_interval : float
-        Time between recorded samples of stuck fraction and energy; rounded to a
-        whole number of steps (at least one).
-    k_plate : float
-        Driver plate (off at 0, the default): every block is tied to the plate by a
-        spring of stiffness ``k_plate`` (nondimensional, in units of the lattice
-        springs); the plate is at ``X_p = v_plate * T``.  Adds the force
-        ``-k_plate (X_i - X_p)``.  ``>= 0``.
-    v_plate : float
-        Plate velocity; nonzero only with ``k_plate > 0``.
-    f_dynamic : float
-        Dynamic friction (off at 0, the default): a slipping block feels a force of
-        magnitude ``f_dynamic`` against its velocity; ``0 <= f_dynamic < 1`` (below
-        the static threshold).  See docs/EXTENSIONS.md.
-    accuracy : {"quick", "figure", "publication", "exact"}
-        Named accuracy level (:data:`taichi_slider.model.methods.ACCURACY_LEVELS`): sets
-        ``integrator``, ``dtype`` and ``dt`` where they are not given (explicit values
-        win; :attr:`accuracy_report` says which did).  ``dt`` follows ``dt *
-        omega_max`` of the level, so 2D lattices and plates get smaller steps.
-        Default ``figure``.
-    stick_rule : {"turning-point", "naive"}
-        ``turning-point`` (docs/MODEL.md): a block whose velocity passed through zero
-        sticks if the force at the turning point is below 1, at the turning point's
-        displacement.  ``naive``: the paper's MD rule as printed, ``V = 0`` where the
-        block is at the end of the step, if ``|F| < 1`` there (loses energy of order
-        dt^2 per event); offered to measure against.
-    threshold : {"absolute", "signed"}
-        ``absolute`` (docs/MODEL.md): ``|F| < 1`` sticks, ``|F| > 1`` slips.
-        ``signed``: the paper's eqs. 8-9 as printed, ``F < 1`` sticks and ``F > 1``
-        slips (a block pushed to negative ``F`` never slips); offered to measure
-        against.
-    random_distribution : {"gaussian", "uniform"}
-        Distribution of the i.i.d. displacements of ``initial = "random"`` before
-        they are scaled to ``mu``: standard normal (docs/MODEL.md) or uniform on
-        ``[-1, 1]``.
+    Built from keywords (``Scene(size=256, mu=2.5)``), a mapping
+    (:meth:`from_dict`) or a TOML file (:meth:`from_toml`); every field is checked
+    against the field table (:data:`taichi_slider.model.fields.FIELDS`, which also
+    writes the ``Parameters`` below), then against the rules between fields.  The
+    accuracy level fills ``integrator``, ``dtype`` and ``dt`` where no source gave
+    them (:attr:`level_filled`).
     """
 
-    dim: int = 1
-    size: int = 4096
-    bc: str = "periodic"
-    mu: float = 2.0
-    # bench/accuracy.py's "figure" setting (docs/BENCHMARKS.md, Accuracy): velocity
-    # Verlet, f64, dt = 0.025.
-    dt: float = cast(float, FROM_LEVEL)
-    t_end: float = 1000.0
-    realizations: int = 1
-    seed: int = 0
-    integrator: str = cast(str, FROM_LEVEL)
-    dtype: str = cast(str, FROM_LEVEL)
-    initial: str = "random"
-    mode_size: int | None = None
-    mode_index: int | None = None
-    mode_amplitude: float | None = None
-    initial_file: str | None = None
-    record_interval: float = 1.0
-    k_plate: float = 0.0
-    v_plate: float = 0.0
-    f_dynamic: float = 0.0
-    accuracy: str = DEFAULT_ACCURACY
-    stick_rule: str = "turning-point"
-    threshold: str = "absolute"
-    random_distribution: str = "gaussian"
+    dim: int = default("dim")
+    size: int = default("size")
+    bc: str = default("bc")
+    mu: float = default("mu")
+    dt: float = default("dt")
+    t_end: float = default("t_end")
+    realizations: int = default("realizations")
+    seed: int = default("seed")
+    integrator: str = default("integrator")
+    dtype: str = default("dtype")
+    initial: str = default("initial")
+    mode_size: int | None = default("mode_size")
+    mode_index: int | None = default("mode_index")
+    mode_amplitude: float | None = default("mode_amplitude")
+    initial_file: str | None = default("initial_file")
+    record_interval: float = default("record_interval")
+    k_plate: float = default("k_plate")
+    v_plate: float = default("v_plate")
+    f_dynamic: float = default("f_dynamic")
+    accuracy: str = default("accuracy")
+    stick_rule: str = default("stick_rule")
+    threshold: str = default("threshold")
+    random_distribution: str = default("random_distribution")
 
     def __post_init__(self) -> None:
         # Which of the level's fields no source gave: kept beside the fields (not one
@@ -271,38 +183,17 @@ class Scene:
         filled = frozenset(n for n in LEVEL_FIELDS if getattr(self, n) is FROM_LEVEL)
         object.__setattr__(self, "_level_filled", filled)
         self._apply_accuracy()
-        # Normalise numbers first (ints are accepted where floats are meant).
-        for name in (
-            "mu",
-            "dt",
-            "t_end",
-            "record_interval",
-            "mode_amplitude",
-            "k_plate",
-            "v_plate",
-            "f_dynamic",
-        ):
-            value = getattr(self, name)
-            if value is None and name == "mode_amplitude":
-                continue
-            if not is_number(value):
-                _fail(name, value, "must be a finite number")
-            object.__setattr__(self, name, float(value))
-        for name in ("dim", "size", "realizations", "seed", "mode_size", "mode_index"):
-            value = getattr(self, name)
-            if value is None and name in ("mode_size", "mode_index"):
-                continue
-            if not is_int(value):
-                _fail(name, value, "must be an integer")
+        # Every field on its own (type, choices, simple range; floats normalised,
+        # ints being accepted where floats are meant), then the rules between them.
+        for name, field in FIELDS.items():
+            object.__setattr__(self, name, field.check(_CHECKS, getattr(self, name)))
         self._validate()
 
     def _apply_accuracy(self) -> None:
         """Fill ``integrator``, ``dtype`` and ``dt`` left unset from the accuracy
         level (explicit values win; :attr:`accuracy_report` says which did)."""
-        if self.accuracy not in ACCURACY_LEVELS:
-            _fail("accuracy", self.accuracy, f"allowed: {', '.join(ACCURACY_LEVELS)}")
-        if not (is_int(self.dim) and self.dim in (1, 2)):
-            _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
+        for name in ("accuracy", "dim"):  # what the level is read with
+            FIELDS[name].check(_CHECKS, getattr(self, name))
         plate = self.k_plate if is_number(self.k_plate) and self.k_plate > 0 else 0.0
         for name, value in level_settings(self.accuracy, self.dim, plate).items():
             if name in self.level_filled:
@@ -336,59 +227,26 @@ class Scene:
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:
-        """Every field against its allowed values; one ValueError naming the field."""
-        self._validate_choices()
+        """The rules between fields (each field alone was checked against the
+        field table); one ValueError naming the field."""
         self._validate_physics()
         self._validate_time()
         self._validate_counts()
         self._validate_initial()
 
-    def _validate_choices(self) -> None:
-        """The fields with a fixed set of values."""
-        if self.dim not in (1, 2):
-            _fail("dim", self.dim, "allowed: 1 (chain) or 2 (square array)")
-        if self.size < 1:
-            _fail("size", self.size, "must be >= 1")
-        if self.bc not in BOUNDARIES:
-            _fail("bc", self.bc, f"allowed: {', '.join(BOUNDARIES)}")
-        if self.integrator not in INTEGRATORS:
-            _fail("integrator", self.integrator, f"allowed: {', '.join(INTEGRATORS)}")
-        if self.dtype not in DTYPES:
-            _fail("dtype", self.dtype, f"allowed: {', '.join(DTYPES)}")
-        if self.initial not in INITIAL_CONDITIONS:
-            _fail("initial", self.initial, f"allowed: {', '.join(INITIAL_CONDITIONS)}")
-        for name, allowed in (
-            ("stick_rule", STICK_RULES),
-            ("threshold", THRESHOLDS),
-            ("random_distribution", RANDOM_DISTRIBUTIONS),
-        ):
-            if getattr(self, name) not in allowed:
-                _fail(name, getattr(self, name), f"allowed: {', '.join(allowed)}")
+    def _validate_physics(self) -> None:
+        """Precision, the plate, and what the exact solver covers."""
         if self.integrator == "exact" and self.dtype != "f64":
             _fail(
                 "dtype",
                 self.dtype,
                 "the exact integrator computes in float64: use dtype = 'f64'",
             )
-
-    def _validate_physics(self) -> None:
-        """mu, the plate, friction, and what the exact solver covers."""
-        if self.mu <= 0:
-            _fail("mu", self.mu, "must be > 0 (energy per block)")
-        if self.k_plate < 0:
-            _fail("k_plate", self.k_plate, "must be >= 0 (a spring stiffness; 0: no plate)")
         if self.v_plate != 0 and self.k_plate == 0:
             _fail(
                 "v_plate",
                 self.v_plate,
                 "a moving plate needs its springs: set k_plate > 0, or v_plate = 0",
-            )
-        if not 0 <= self.f_dynamic < 1:
-            _fail(
-                "f_dynamic",
-                self.f_dynamic,
-                "must satisfy 0 <= f_dynamic < 1 (below "
-                "the static threshold; 0: no dynamic friction)",
             )
         for name in ("stick_rule", "threshold"):
             default = getattr(type(self), name)
@@ -446,13 +304,7 @@ class Scene:
             )
 
     def _validate_counts(self) -> None:
-        """Ensemble size, seed, recording, and a lattice that can hold energy."""
-        if self.realizations < 1:
-            _fail("realizations", self.realizations, "must be >= 1")
-        if self.seed < 0:
-            _fail("seed", self.seed, "must be >= 0")
-        if self.record_interval <= 0:
-            _fail("record_interval", self.record_interval, "must be > 0")
+        """A lattice that can hold energy."""
         if self.initial == "random" and self.n_springs == 0 and not self.has_plate:
             _fail(
                 "size",
@@ -618,6 +470,8 @@ class Scene:
             type(self), {**self.to_dict(explicit_only=True), **changes}, "scene"
         )
 
+
+Scene.__doc__ = f"{Scene.__doc__}\n{textwrap.indent(numpydoc_parameters(), '    ')}"
 
 __all__ = [
     "BOUNDARIES",

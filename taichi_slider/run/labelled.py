@@ -8,7 +8,8 @@ survive netCDF).  Units are the model's scaled ones (docs/MODEL.md, eq. 5): time
 
 xarray is optional (the ``analysis`` extra): it is imported only when a dataset is
 built, and its absence is one line of ``ImportError``.  The attribute tables below
-import nothing.
+need no xarray; those of the scene fields come from the field table
+(:data:`taichi_slider.model.fields.FIELDS`).
 """
 
 from __future__ import annotations
@@ -19,17 +20,21 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..model.fields import DISPLACEMENT, ENERGY, FIELDS, TIME, VELOCITY, labelled_attrs
+
 if TYPE_CHECKING:
     import xarray as xr
 
     from .simulate import Run
 
-__all__ = ["COLUMN_ATTRS", "SCENE_ATTRS", "run_dataset", "sweep_dataset", "xarray"]
-
-TIME = "sqrt(m/k)"
-DISPLACEMENT = "f_s/k"
-VELOCITY = "f_s/sqrt(k m)"
-ENERGY = "f_s^2/k"
+__all__ = [
+    "COLUMN_ATTRS",
+    "SCENE_ATTRS",
+    "run_dataset",
+    "scene_attrs",
+    "sweep_dataset",
+    "xarray",
+]
 
 
 def _attrs(units: str, long_name: str, description: str) -> dict[str, str]:
@@ -38,24 +43,14 @@ def _attrs(units: str, long_name: str, description: str) -> dict[str, str]:
     return {**attrs, "long_name": long_name, "description": description}
 
 
+def scene_attrs() -> dict[str, dict[str, str]]:
+    """Attributes of the scene fields, as sweep axes and coordinates: from the field
+    table (:data:`taichi_slider.model.fields.FIELDS`), as it is now."""
+    return {name: labelled_attrs(f) for name, f in FIELDS.items()}
+
+
 #: Attributes of the scene fields, as sweep axes and coordinates.
-SCENE_ATTRS: dict[str, dict[str, str]] = {
-    "dim": _attrs("1", "dimension", "1: chain of N blocks, 2: L x L square array"),
-    "size": _attrs("1", "size", "N blocks (1D) or the side L of the array (2D)"),
-    "bc": _attrs("", "boundary", "periodic, fixed (virtual neighbour at X = 0) or free"),
-    "mu": _attrs(ENERGY, "μ", "energy per block at T = 0 (eq. 10)"),
-    "dt": _attrs(TIME, "dt", "time step"),
-    "t_end": _attrs(TIME, "T_end", "final time"),
-    "realizations": _attrs("1", "R", "ensemble size: realizations run together"),
-    "seed": _attrs("1", "seed", "realization r draws from default_rng([seed, r])"),
-    "integrator": _attrs("", "integrator", "verlet, rk4 or exact"),
-    "dtype": _attrs("", "dtype", "precision of the state (f32 or f64)"),
-    "record_interval": _attrs(TIME, "record interval", "time between samples"),
-    "k_plate": _attrs("k", "k_plate", "stiffness of the springs to the driver plate"),
-    "v_plate": _attrs(VELOCITY, "v_plate", "velocity of the driver plate"),
-    "f_dynamic": _attrs("f_s", "f_dynamic", "dynamic friction of a slipping block"),
-    "accuracy": _attrs("", "accuracy", "accuracy level: quick, figure, publication, exact"),
-}
+SCENE_ATTRS: dict[str, dict[str, str]] = scene_attrs()
 
 #: Attributes of the columns of a sweep's table (``results.nc``).
 COLUMN_ATTRS: dict[str, dict[str, str]] = {
