@@ -34,9 +34,12 @@ class Checks:
         """Raise ``ValueError("Owner.name = value: allowed")``."""
         raise ValueError(f"{self.owner}.{name} = {value!r}: {allowed}")
 
-    def choice(self, name: str, value: Any, allowed: Sequence[Any]) -> None:
+    def choice(
+        self, name: str, value: Any, allowed: Sequence[Any], shown: str | None = None
+    ) -> None:
+        """One of ``allowed``; the message lists them (or says ``shown``)."""
         if value not in allowed:
-            self.fail(name, value, f"allowed: {', '.join(map(str, allowed))}")
+            self.fail(name, value, f"allowed: {shown or ', '.join(map(str, allowed))}")
 
     def integer(self, name: str, value: Any, minimum: int | None = None) -> int:
         """An integer (>= ``minimum`` if given)."""

@@ -154,8 +154,9 @@ class Field:
         if value is None and self.optional:
             return None
         if self.choices:
-            if not (_has_kind(value, self.kind) and value in self.choices):
+            if not _has_kind(value, self.kind):  # True is not 1, nor 1.0
                 checks.fail(self.name, value, f"allowed: {self.allowed_text}")
+            checks.choice(self.name, value, self.choices, self.choices_text or None)
             return value
         if self.kind is float:
             if not is_number(value):
