@@ -205,3 +205,37 @@ def test_a_sweep_worker_rebuilds_the_point_scene_and_its_in_force(
     assert worker.to_dict() == point.scene.to_dict()
     assert worker.accuracy_report == point.scene.accuracy_report
     assert set(worker.accuracy_report["in_force"].values()) == {"level"}
+
+
+def test_a_recorded_scene_keeps_what_the_level_filled_in():
+    """A run folder's summary.json holds every field and the accuracy report:
+    :meth:`Scene.from_record` (what ``Run.load`` uses) gives back the scene with
+    the same ``in_force``, so a loaded run reports what the user gave."""
+    for scene in (
+        Scene(size=16, accuracy="publication"),
+        Scene(size=16, dt=0.025),  # explicit at the level's value
+        Scene(size=16, dim=2, k_plate=0.5, integrator="rk4"),
+    ):
+        summary = {"scene": scene.to_dict(), "accuracy": scene.accuracy_report}
+        loaded = Scene.from_record(summary["scene"], summary["accuracy"])
+        assert loaded == scene
+        assert loaded.accuracy_report == scene.accuracy_report
+        assert loaded.replace(dim=2).to_dict() == scene.replace(dim=2).to_dict()
+    # A record without a report, or with one that does not fit, reads as explicit.
+    record = Scene(size=16).to_dict()
+    assert Scene.from_record(record).level_filled == frozenset()
+    wrong = {"in_force": {"dt": "level"}}
+    assert Scene.from_record(dict(record, dt=0.02), wrong).dt == 0.02
+
+
+def test_a_saved_run_loads_with_its_in_force(ts, tmp_path):
+    from taichi_slider.run.simulate import Run, simulate
+
+    run = simulate(Scene(size=8, t_end=1.0, accuracy="quick", integrator="verlet"))
+    run.save(tmp_path / "run")
+    loaded = Run.load(tmp_path / "run")
+    assert loaded.scene.accuracy_report["in_force"] == {
+        "integrator": "explicit",
+        "dtype": "level",
+        "dt": "level",
+    }

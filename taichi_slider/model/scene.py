@@ -432,6 +432,30 @@ class Scene:
         return from_fields(cls, data, "scene")
 
     @classmethod
+    def from_record(
+        cls, data: Mapping[str, Any], accuracy: Mapping[str, Any] | None = None
+    ) -> Scene:
+        """The scene of a record (:meth:`to_dict` of every field, as
+        ``summary.json`` holds it), with what the level filled in remembered.
+
+        ``accuracy`` is the record's :attr:`accuracy_report`: a field its
+        ``in_force`` marks "level" is left to the level again when its recorded
+        value is the level's, so that the record's ``in_force`` is this scene's.
+        Without it (or where it does not fit), every field reads as explicit.
+        """
+        scene = cls.from_dict(data)
+        in_force = accuracy.get("in_force") if isinstance(accuracy, Mapping) else None
+        if not isinstance(in_force, Mapping):
+            return scene
+        settings = level_settings(scene.accuracy, scene.dim, scene.k_plate)
+        filled = {
+            n
+            for n in LEVEL_FIELDS
+            if in_force.get(n) == "level" and data.get(n) == settings[n]
+        }
+        return cls.from_dict({k: v for k, v in data.items() if k not in filled})
+
+    @classmethod
     def from_toml(cls, path: str | Path) -> Scene:
         """Load a scene from a TOML file (top-level keys, or a ``[scene]`` table).
 

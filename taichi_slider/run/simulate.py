@@ -265,7 +265,7 @@ class Run:
         directory = Path(directory)
         try:
             summary = json.loads((directory / SUMMARY).read_text())
-            scene = Scene.from_dict(summary["scene"])
+            scene = Scene.from_record(summary["scene"], summary.get("accuracy"))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise RunFileError(
                 f"{directory / SUMMARY}: cannot read: {type(exc).__name__}: {exc}"
