@@ -20,9 +20,7 @@ MAX_KERNEL_LINES = 150
 COMPILED = ("ti.kernel", "ti.func", "jit")
 #: What the redesign has not yet cut to size: each entry must still be too long (so
 #: that the list only shrinks), and nothing else may be.
-STILL_TOO_LONG = {
-    "taichi_slider.cli.main": ["(module)"],
-}
+STILL_TOO_LONG = {}
 
 
 def module_name(path: Path) -> str:
