@@ -41,6 +41,7 @@ from .fields import (
     default,
     numpydoc_parameters,
 )
+from .lattice import Boundary, boundary_of
 from .methods import ACCURACY_LEVELS, METHODS
 
 #: Highest angular frequency of the linear lattice, per dimension (docs/MODEL.md,
@@ -320,7 +321,7 @@ class Scene:
             n = self.mode_size
             if n is None or n < 1:
                 _fail("mode_size", n, "must be an integer >= 1 when initial = 'mode'")
-            room = n if self.bc == "fixed" else n + 2
+            room = self.boundary.cluster_room(n)
             if self.size < room:
                 _fail(
                     "mode_size",
@@ -358,6 +359,11 @@ class Scene:
         return (self.realizations,) + self.lattice_shape
 
     @property
+    def boundary(self) -> Boundary:
+        """The boundary of ``bc``, as one object (:class:`.lattice.Boundary`)."""
+        return boundary_of(self.bc)
+
+    @property
     def n_blocks(self) -> int:
         """Blocks per realization: N or L*L."""
         return self.size**self.dim
@@ -365,14 +371,7 @@ class Scene:
     @property
     def n_springs(self) -> int:
         """Springs of nonzero rest length per realization (wall springs included)."""
-        n = self.size
-        if self.bc == "periodic":
-            per_line = n if n >= 2 else 0
-        elif self.bc == "fixed":
-            per_line = n + 1
-        else:
-            per_line = n - 1
-        return per_line * n ** (self.dim - 1) * self.dim
+        return self.boundary.n_springs(self.size, self.dim)
 
     @property
     def n_steps(self) -> int:

@@ -499,7 +499,7 @@ class FastExactEngine(ExactEngine):
             state.v[r],
             state.slipping[r],
             self._nbr,
-            self.scene.bc == "periodic",
+            self.scene.boundary.wraps,
             self.time,
             search_spacing(1),
             COMPILED_MAX_WINDOW,
