@@ -495,7 +495,9 @@ class Scene:
         )
 
 
-Scene.__doc__ = f"{Scene.__doc__}\n{textwrap.indent(numpydoc_parameters(), '    ')}"
+# The Parameters come from the field table (no docstrings under python -OO).
+if Scene.__doc__:
+    Scene.__doc__ += "\n" + textwrap.indent(numpydoc_parameters(), "    ")
 
 __all__ = [
     "BOUNDARIES",
