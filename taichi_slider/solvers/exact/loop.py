@@ -278,13 +278,12 @@ def _sampled_here(st, b, slot):
     return lowest == slot
 
 
-@jit_inline
-def _cluster_group(st, slot, bl, nbl, small):
-    """The clusters whose modes a search of ``slot`` takes: its own, then those
-    across its open boundaries ``bl[:nbl]``; ``(group, n_group, offset)``, the
-    group's modes at ``offset[u] .. offset[u + 1] - 1`` (views of ``small``)."""
+@jit_bare
+def _cluster_group(st, slot, bl, nbl, group, offset):
+    """The clusters whose modes a search of ``slot`` takes, into ``group``: its
+    own, then those across its open boundaries ``bl[:nbl]``; their modes at
+    ``offset[u] .. offset[u + 1] - 1``.  Returns their number."""
     nbr, slipping, owner = st.nbr, st.slipping, st.owner
-    group = small[:5]
     group[0] = slot
     n_group = 1
     for r in range(nbl):
@@ -300,23 +299,16 @@ def _cluster_group(st, slot, bl, nbl, small):
                 if not seen:
                     group[n_group] = g
                     n_group += 1
-    offset = small[7 : 8 + n_group]
     offset[0] = 0
     for u in range(n_group):
         offset[u + 1] = offset[u] + st.s_n[group[u]]
-    return group, n_group, offset
+    return n_group
 
 
-@jit_inline
-def _group_modes(st, group, n_group, offset):
-    """The group's modes in one list: ``(w, q0, b0, t0)``, shape (modes,) each."""
+@jit_bare
+def _group_modes(st, group, n_group, offset, w, q0, b0, t0):
+    """The group's modes in one list: ``w, q0, b0, t0``, shape (modes,) each."""
     n_blocks = st.nbr.shape[0]
-    modes = offset[n_group]
-    per_mode = np.empty((4, modes))
-    w = per_mode[0]
-    q0 = per_mode[1]
-    b0 = per_mode[2]
-    t0 = per_mode[3]
     for u in range(n_group):
         g = group[u]
         for m in range(st.s_n[g]):
@@ -325,59 +317,9 @@ def _group_modes(st, group, n_group, offset):
             q0[offset[u] + m] = st.q0[i]
             b0[offset[u] + m] = st.b0[i]
             t0[offset[u] + m] = st.s_t0[g]
-    return w, q0, b0, t0
 
 
-@jit_inline
-def _search_rows(st, qtab, wtab, slot, n_rows, bl, nbl, group, offset, modes):
-    """The search's rows over the group's modes: the uncertified blocks of the
-    cluster (``n_rows`` of them, none in a partial search), then the forces on the
-    open boundaries ``bl[:nbl]``; ``(p, c, blocks)``."""
-    nbr, degree, slipping, x_stuck = st.nbr, st.degree, st.slipping, st.x_stuck
-    owner, local, x_eq, calm = st.owner, st.local, st.x_eq, st.calm
-    n_blocks = nbr.shape[0]
-    n = st.s_n[slot]
-    start = st.s_start[slot]
-    rows = n_rows + nbl
-    p = np.zeros((rows, modes))
-    c = np.zeros(rows)
-    blocks = np.empty(rows, dtype=np.int64)
-    q, _w = cached_modes(qtab, wtab, n, st.s_kind[slot])
-    r = 0
-    for k in range(n if n_rows > 0 else 0):
-        i = (start + k) % n_blocks
-        if not calm[i]:
-            for m in range(n):
-                p[r, m] = q[k, m]
-            c[r] = x_eq[i]
-            blocks[r] = i
-            r += 1
-    for a in range(nbl):
-        b = bl[a]
-        const = -degree[b] * x_stuck[b]
-        for e in range(2):
-            j = nbr[b, e]
-            if j < 0 or j == b:
-                continue
-            if slipping[j]:
-                g = owner[j]
-                u = 0
-                while group[u] != g:
-                    u += 1
-                qg, _wg = cached_modes(qtab, wtab, st.s_n[g], st.s_kind[g])
-                lj = local[j]
-                for m in range(st.s_n[g]):
-                    p[r, offset[u] + m] += qg[lj, m]
-                const += x_eq[j]
-            else:
-                const += x_stuck[j]
-        c[r] = const
-        blocks[r] = b
-        r += 1
-    return p, c, blocks
-
-
-@jit_inline
+@jit_bare
 def _schedule(
     st, slot, ver, found, out, t_from, m_int, n_rows, blocks, partial, src, horizon
 ):
@@ -421,10 +363,14 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     up to its pending event (``s_pt``, eq. 8 depends on the cluster alone), so only
     the boundary rows are sampled, up to that horizon.  ``expiry``: the cluster's
     window ran out with nothing changed (no dense start, :func:`search`).  Returns
-    whether a partial search must be made a full one."""
+    whether a partial search must be made a full one.  (Its helpers take the state
+    uninlined and without reference counting: inlined, each would count every
+    array of the state in and out.)"""
+    nbr, degree, slipping, x_stuck = st.nbr, st.degree, st.slipping, st.x_stuck
+    owner, local, x_eq, calm = st.owner, st.local, st.x_eq, st.calm
     counts = st.counts
     s_pt, s_psrc = st.s_pt, st.s_psrc
-    n_blocks = st.nbr.shape[0]
+    n_blocks = nbr.shape[0]
     counts[C_SEARCH] += 1
     st.s_ver[slot] += 1
     st.s_fresh[slot] = False  # no longer fresh
@@ -435,7 +381,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     n_rows = 0
     if not partial:
         for k in range(n):
-            if not st.calm[(start + k) % n_blocks]:
+            if not calm[(start + k) % n_blocks]:
                 n_rows += 1
     b0, b1 = _boundary(st, slot)
     open0 = b0 >= 0 and _sampled_here(st, b0, slot) and _force_bound_open(st, b0)
@@ -463,6 +409,7 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     # arrays in one allocation, as the per-mode ones: most searches of the
     # transient are short, and an allocation costs about what a sample does).
     small = np.full(13, -1)
+    group = small[:5]
     bl = small[5:7]
     nbl = 0
     if open0:
@@ -471,10 +418,49 @@ def _search(st, qtab, wtab, slot, t_from, kinds, out, partial, expiry=False):
     if open1:
         bl[nbl] = b1
         nbl += 1
-    group, n_group, offset = _cluster_group(st, slot, bl, nbl, small)
+    n_group = _cluster_group(st, slot, bl, nbl, group, small[7:13])
+    offset = small[7 : 8 + n_group]
     modes = offset[n_group]
-    w, q0, b0v, t0 = _group_modes(st, group, n_group, offset)
-    p, c, blocks = _search_rows(st, qtab, wtab, slot, n_rows, bl, nbl, group, offset, modes)
+    per_mode = np.empty((4, modes))
+    w, q0, b0v, t0 = per_mode[0], per_mode[1], per_mode[2], per_mode[3]
+    _group_modes(st, group, n_group, offset, w, q0, b0v, t0)
+    # The rows over the group's modes: the uncertified blocks of the cluster, then
+    # the forces on the open boundaries.
+    rows = n_rows + n_b
+    p = np.zeros((rows, modes))
+    c = np.zeros(rows)
+    blocks = np.empty(rows, dtype=np.int64)
+    q, _w = cached_modes(qtab, wtab, n, st.s_kind[slot])
+    r = 0
+    for k in range(n if not partial else 0):
+        i = (start + k) % n_blocks
+        if not calm[i]:
+            for m in range(n):
+                p[r, m] = q[k, m]
+            c[r] = x_eq[i]
+            blocks[r] = i
+            r += 1
+    for a in range(nbl):
+        b = bl[a]
+        const = -degree[b] * x_stuck[b]
+        for e in range(2):
+            j = nbr[b, e]
+            if j < 0 or j == b:
+                continue
+            if slipping[j]:
+                g = owner[j]
+                u = 0
+                while group[u] != g:
+                    u += 1
+                qg, _wg = cached_modes(qtab, wtab, st.s_n[g], st.s_kind[g])
+                for m in range(st.s_n[g]):
+                    p[r, offset[u] + m] += qg[local[j], m]
+                const += x_eq[j]
+            else:
+                const += x_stuck[j]
+        c[r] = const
+        blocks[r] = b
+        r += 1
     found = search(
         t_from, m_int, delta, n_rows, n, p, c, w, q0, b0v, t0, ROOT_TOL, SLIP_MARGIN,
         kinds, st.params[PARAM_SKIP], 0 if expiry else DENSE_FIRST, out,
