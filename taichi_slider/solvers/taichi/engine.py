@@ -255,7 +255,7 @@ class Engine(Clocked):
         self.force = field(self.dtype)
         self.shift = field(self.dtype)
         # Flags in one byte: stuck, slipping, sticking. Measured 8-13% faster than
-        # flags in the state's float type (docs/BENCHMARKS.md, issue 16).
+        # flags in the state's float type (docs/BENCHMARKS.md, "Fast kernels").
         self.flag_dtype = ti.i8
         self.flag = field(self.flag_dtype)
         if scene.integrator == "rk4":
@@ -639,7 +639,7 @@ class Engine(Clocked):
 
         Made inside each thread's task (the kernels' loops), not before the loop:
         there they would live in the runtime's memory and be reloaded for every
-        block (docs/BENCHMARKS.md, issue 16)."""
+        block (docs/BENCHMARKS.md, "Fast kernels")."""
         return self.step_params(
             dt=ti.cast(dt_arg, self.dtype),
             half_dt=ti.cast(dt_arg * 0.5, self.dtype),
