@@ -1,4 +1,4 @@
-"""Huge lattices against the memory-bandwidth limit, same run (issue 16).
+"""Huge lattices against the memory-bandwidth limit, same run.
 
 One lattice of 1D 2^20 or 2D 1024 x 1024 blocks, 4 realizations, periodic, mu = 2,
 dt = 0.05, from the random start, velocity Verlet and RK4, f64 and f32.  Each
@@ -18,7 +18,7 @@ per step: x, v, force and flag, each read and written, 64 bytes in f64, 32 in f3
 that limit.
 
 A lattice whose state fits in the last-level cache is not bound by the memory: on a
-machine with a large L3 (480 MiB on the development machine of 2026-12-14) the 2^20
+machine with a large L3 (480 MiB on the Intel development machine) the 2^20
 lattices are such, and they run faster than that limit.  So each scene is also given
 against a copy of its own size (the engine's per-block fields, x, v, force, flag and
 shift, copied from one half of that many bytes to the other), measured after its

@@ -29,6 +29,7 @@ def main(argv=None):
     parser.add_argument("--baseline", type=Path, required=True, help="baseline checkout")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=2.0)
+    parser.add_argument("--only", default="", help="the scenes whose name holds this")
     args = parser.parse_args(argv)
     print(f"# {machine()}; {args.rounds} interleaved rounds of {args.seconds:g} s\n")
     print(
@@ -37,6 +38,8 @@ def main(argv=None):
     )
     print("| --- | --- | --- | --- | --- |")
     for name, kw in SCENES.items():
+        if args.only not in name:
+            continue
         rounds = interleaved(
             {
                 "baseline": partial(rate, args.baseline, kw, args.seconds),

@@ -277,7 +277,7 @@ def rise_time(d) -> float:
 
 
 def _old_criterion(t, cs, churn):
-    """The criterion before issue 14 (every 2000-window from t_s on changes by less
+    """The earlier steady criterion (every 2000-window from t_s on changes by less
     than 0.01, and the flags have settled): (t_s, Cs_f) or None."""
     drifts = observe.window_drifts(t, cs.mean(axis=0), 2000)
     drifts[churn > 0] = np.inf

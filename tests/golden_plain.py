@@ -6,19 +6,13 @@ the engine's results with these fingerprints bit for bit.
 
     python tests/golden_plain.py
 
-Re-recorded (2026-12-14, Intel Xeon; the first record was made on an AMD EPYC) after
-three changes of the line sweep's code (issue 16: shifts written only where a block
-sticks, the step's numbers kept in registers, 1D inner lines without the edge
-handling).  They change no formula, but with fast-math LLVM may round a
-reassociated sum differently in differently shaped code: in the f32 RK4 case one
-block's x differed by 1 ulp at step 3 (the old and the new engine each differ from
-the numpy oracle by 1 ulp in 26 and 27 blocks there), which the chaotic dynamics grow
-to 2.5e-5 of ``x_sum`` by step 400; the f64 RK4 case moved by 3e-15.  The other two
-cases kept their sha256 (x, v and the flags) bit for bit; their energies moved by
-1-2 ulp (the sum of the energy compiled for this CPU).  The first record is in the
-git history (commit 21e282f and before); the guard compares the plain engine with
-the options compiled in against the plain engine as it now is, and checks the
-sha256 only on the CPU model that recorded it (elsewhere to 1e-6).
+The record is of the plain engine on one CPU model (``cpu`` in the file): the
+guard compares the sha256 of x, v and the flags there, and elsewhere the numbers to
+rounding.  Changes of the line sweep that change no formula can still move the f32
+RK4 case: with fast-math, LLVM may round a reassociated sum differently in
+differently shaped code (1 ulp in one block of a step, which the chaotic dynamics
+grow to ~2.5e-5 of ``x_sum`` by step 400); such a change re-records the file and
+says why in its commit.
 """
 
 import hashlib

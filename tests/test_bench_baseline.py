@@ -1,4 +1,4 @@
-"""bench/numba_baseline.py's engine leaves the caller's state alone (issue 16)."""
+"""bench/numba_baseline.py's engine leaves the caller's state alone."""
 
 import sys
 from pathlib import Path

@@ -1,5 +1,5 @@
-"""bench/numba_tuned.py: the tuned numba kernel equals the numpy oracle bit for bit
-(issue 16), leaves the caller's state alone, and refuses the rules it lacks."""
+"""bench/numba_tuned.py: the tuned numba kernel equals the numpy oracle bit for bit,
+leaves the caller's state alone, and refuses the rules it lacks."""
 
 import sys
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""Accuracy levels and check-dt (issue 18)."""
+"""Accuracy levels and check-dt."""
 
 import json
 

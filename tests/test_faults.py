@@ -1,6 +1,6 @@
 """Faults and hostile inputs: a user's data is never lost (docs/RELIABILITY.md).
 
-Each test is one case of issue 12: it failed on the code before the fix.  Where the
+Each test is one case of docs/RELIABILITY.md's catalogue: it failed on the code before the fix.  Where the
 tests run as root and may mount, disk-full and read-only file systems are real
 (small tmpfs mounts); elsewhere the error is injected.
 """
@@ -268,7 +268,7 @@ def test_unreadable_scene_file_names_it(ts, in_tmp, monkeypatch, capsys):
 @pytest.mark.parametrize(
     "flags,words",
     [
-        # The flags' values: the errors name the flags (issue 17).
+        # The flags' values: the errors name the flags.
         (["--dt", "1e-300"], ["--dt 1e-300", "steps"]),
         (["--mu", "1e80", "--dtype", "f32"], ["--mu 1e+80", "float32"]),
     ],

@@ -1,4 +1,4 @@
-"""Labelled data (issue 17): the short repr of a Run, Run.to_xarray, and the sweep's
+"""Labelled data: the short repr of a Run, Run.to_xarray, and the sweep's
 results.nc with its dtypes, units and descriptions."""
 
 import json

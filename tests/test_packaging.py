@@ -1,4 +1,4 @@
-"""Packaging (issue 17): one version, extras that compose, no unused dependency,
+"""Packaging: one version, extras that compose, no unused dependency,
 py.typed, and the scene files in the wheel, usable by name once installed."""
 
 import ast

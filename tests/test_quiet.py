@@ -1,4 +1,4 @@
-"""Quiet, conventional command line (issue 17, first part)."""
+"""A quiet, conventional command line: no banner, no noise on stderr."""
 
 import subprocess
 import sys

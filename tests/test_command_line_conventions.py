@@ -1,4 +1,4 @@
-"""A clean tree and a conventional command line (issue 17): default outputs land in
+"""A clean tree and a conventional command line: default outputs land in
 ignored folders, the provenance names the file written, shipped scenes by name, -q and
 -v, errors that name the flag typed, "did you mean" for fields, labelled bars."""
 
