@@ -1,8 +1,8 @@
 """Faults and hostile inputs: a user's data is never lost (docs/RELIABILITY.md).
 
-Each test is one case of docs/RELIABILITY.md's catalogue: it failed on the code before the fix.  Where the
-tests run as root and may mount, disk-full and read-only file systems are real
-(small tmpfs mounts); elsewhere the error is injected.
+Each test is one case of docs/RELIABILITY.md's catalogue: it failed on the code
+before the fix.  Where the tests run as root and may mount, disk-full and read-only
+file systems are real (small tmpfs mounts); elsewhere the error is injected.
 """
 
 import contextlib
