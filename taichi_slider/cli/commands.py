@@ -38,6 +38,18 @@ def default_check_dt_json(scene: str | None) -> Path:
     return Path("runs") / "check-dt" / f"{Path(scene).stem if scene else 'scene'}.json"
 
 
+def describe(scene: Scene) -> str:
+    """The scene in a few words, for ``--dry-run``: ``1D 4096 periodic, mu = 2,
+    verlet dt = 0.025, T = 1000, 1 realization``."""
+    size = str(scene.size) if scene.dim == 1 else f"{scene.size}x{scene.size}"
+    count = scene.realizations
+    return (
+        f"{scene.dim}D {size} {scene.bc}, mu = {scene.mu:g}, {scene.integrator} "
+        f"dt = {scene.dt:g}, T = {scene.t_end:g}, {count} "
+        f"realization{'' if count == 1 else 's'}"
+    )
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..io.outputs import OutputLock, check_output
     from ..solvers.protocol import SimulationError
@@ -59,6 +71,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         checkpoint = out.with_name(f"{out.name}.checkpoint.npz")
     check_output(out, overwrite=args.overwrite, kind="run")  # before any work
+    if args.dry_run:
+        print(f"would run: {describe(scene)} -> {out}")
+        return 0
     with OutputLock(out):
         arch = init(args.arch)
         if checkpoint is not None and checkpoint.exists():
@@ -170,7 +185,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
                 path = _inside(Path(args.out_dir), spec.output, name)
             else:
                 raise CliError(f"{name}: no [render] output name; give --out FILE")
-            resolve_kind(scene, spec, path)  # every job is checked before any runs
+            kind = resolve_kind(scene, spec, path)  # every job is checked first
         except ValueError as exc:
             raise CliError(as_flags(str(exc), "RenderSpec", flags)) from None
         if args.out:
@@ -179,6 +194,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
         _check_picture(path, args.overwrite, [p for _, _, p in jobs])
         _LOG.debug("%s -> %s: scene %s, render %s", name, path, scene.to_dict(), spec)
         jobs.append((scene, spec, path))
+        if args.dry_run:
+            print(f"would render: {describe(scene)}, {kind} -> {path}")
+    if args.dry_run:
+        return 0
     init(args.arch)
     command = " ".join(["taichi-slider"] + list(args.argv))
     for scene, spec, path in jobs:
@@ -257,6 +276,10 @@ def _cmd_sweep(args) -> int:
     sweep = Sweep.from_toml(args.sweep_file)  # every point validated first
     out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
+    if args.dry_run:
+        names = ", ".join(sweep.names)
+        print(f"would sweep: {len(sweep.points)} point(s) of {names} -> {out}")
+        return 0
     _LOG.info("sweep %s: %d point(s) into %s", args.sweep_file, len(sweep.points), out)
     with OutputLock(out):
         try:
@@ -312,6 +335,12 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
             if not path.is_dir()
             else f"{path} is a folder: give a file"
         )
+    if args.dry_run:
+        print(
+            f"would check dt: {describe(scene)} at dt, dt/2 and reference "
+            f"{args.reference} -> {path}"
+        )
+        return 0
     with OutputLock(path):
         init(args.arch)
         result = check_dt(

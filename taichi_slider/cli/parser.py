@@ -92,6 +92,18 @@ def _add_verbosity(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_dry_run(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--dry-run``: check everything the command would check, print what would
+    run, and stop before simulating or writing anything."""
+    parser.add_argument(
+        "--dry-run",
+        dest="dry_run",
+        action="store_true",
+        help=f"check the input and the output path, print one line saying what "
+        f"{what} would be, and exit 0 without simulating or writing anything",
+    )
+
+
 def _add_check_dt_parser(sub) -> None:
     check = sub.add_parser(
         "check-dt",
@@ -121,6 +133,7 @@ def _add_check_dt_parser(sub) -> None:
     check.add_argument(
         "--overwrite", action="store_true", help="replace an existing --json file"
     )
+    add_dry_run(check, "the check")
     check.add_argument("--no-progress", dest="progress", action="store_false")
 
 
@@ -152,6 +165,7 @@ def _add_run_parser(sub) -> None:
         action="store_true",
         help="replace an existing --out, if it is a run directory",
     )
+    add_dry_run(run, "the run")
     run.add_argument(
         "--checkpoint-every",
         dest="checkpoint_every",
@@ -195,6 +209,7 @@ def _add_render_parser(sub) -> None:
         action="store_true",
         help="replace existing pictures (only those taichi-slider wrote)",
     )
+    add_dry_run(rend, "each picture")
     add_scene_flags(rend)
     rend.add_argument("--kind", choices=KINDS)
     rend.add_argument("--color", choices=MODES, help="stuck/slipping, velocity or energy")
@@ -256,6 +271,7 @@ def _add_sweep_parser(sub) -> None:
         help="replace a sweep folder holding another sweep (the new one "
         "replaces it once complete)",
     )
+    add_dry_run(sweep, "the sweep (its number of points)")
     sweep.add_argument("--arch", choices=ARCHS, default="cpu", help="backend")
     sweep.add_argument("--no-progress", dest="progress", action="store_false")
 

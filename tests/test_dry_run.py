@@ -1,0 +1,111 @@
+"""``--dry-run``: every command that simulates checks its whole input and output path,
+prints one line saying what it would do, and exits 0 having simulated and written
+nothing; a bad input is refused in one line, exit 2, exactly as without it."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from taichi_slider.cli.main import main
+
+SCENE = "[scene]\ndim = 1\nsize = 16\nmu = 2\nt_end = 10\n"
+SWEEP = "[scene]\nsize = 16\nt_end = 10\n[sweep]\nmu = [1, 2, 4]\nseed = [0, 1]\n"
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(SCENE)
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    return tmp_path
+
+
+def files_in(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def only_line(text: str) -> str:
+    lines = text.splitlines()
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+def test_a_dry_run_says_what_would_run_and_writes_nothing(in_tmp, capsys):
+    before = files_in(in_tmp)
+    assert main(["run", "s.toml", "--dry-run"]) == 0
+    out, err = capsys.readouterr()
+    line = only_line(out)
+    assert re.fullmatch(
+        r"would run: 1D 16 periodic, mu = 2, verlet dt = [\d.]+, T = 10, "
+        r"1 realization -> runs/1d-N16-periodic-mu2-verlet-seed0-[\d-]+",
+        line,
+    ), line
+    assert err == ""
+    assert files_in(in_tmp) == before
+
+
+def test_a_dry_run_of_the_default_scene_names_its_out(in_tmp, capsys):
+    assert main(["run", "--dry-run", "--out", "here", "--realizations", "3"]) == 0
+    line = only_line(capsys.readouterr().out)
+    assert line.startswith("would run: 1D 4096 periodic, mu = ") and line.endswith(
+        "T = 1000, 3 realizations -> here"
+    )
+    assert not (in_tmp / "here").exists()
+
+
+def test_a_dry_run_of_a_render_names_the_picture_and_its_kind(in_tmp, capsys):
+    before = files_in(in_tmp)
+    assert main(["render", "s.toml", "--out", "st.png", "--dry-run"]) == 0
+    line = only_line(capsys.readouterr().out)
+    assert line.startswith("would render: 1D 16 periodic") and line.endswith(
+        ", spacetime -> st.png"
+    )
+    assert files_in(in_tmp) == before
+
+
+def test_a_dry_run_of_a_sweep_counts_its_points(in_tmp, capsys):
+    before = files_in(in_tmp)
+    assert main(["sweep", "sweep.toml", "--dry-run"]) == 0
+    line = only_line(capsys.readouterr().out)
+    assert line == "would sweep: 6 point(s) of mu, seed -> runs/sweeps/sweep"
+    assert files_in(in_tmp) == before
+
+
+def test_a_dry_run_of_check_dt_names_its_reference_and_json(in_tmp, capsys):
+    before = files_in(in_tmp)
+    assert main(["check-dt", "s.toml", "--reference", "exact", "--dry-run"]) == 0
+    line = only_line(capsys.readouterr().out)
+    assert line.startswith("would check dt: 1D 16 periodic") and line.endswith(
+        "reference exact -> runs/check-dt/s.json"
+    )
+    assert files_in(in_tmp) == before
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "bad.toml", "--dry-run"],
+        ["render", "bad.toml", "--out", "x.png", "--dry-run"],
+        ["check-dt", "bad.toml", "--dry-run"],
+        ["sweep", "bad.toml", "--dry-run"],
+    ],
+    ids=lambda argv: argv[0],
+)
+def test_a_dry_run_of_a_bad_file_exits_2_with_one_line(in_tmp, capsys, argv):
+    (in_tmp / "bad.toml").write_text('[scene]\nmu = "two"\n[sweep]\nseed = [1, 2]\n')
+    before = files_in(in_tmp)
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert re.fullmatch(r"taichi-slider: error: bad\.toml: [^\n]*mu = 'two'[^\n]*\n", err)
+    assert out == ""
+    assert files_in(in_tmp) == before
+
+
+def test_a_dry_run_still_checks_the_output_path(in_tmp, capsys):
+    (in_tmp / "taken").mkdir()
+    (in_tmp / "taken" / "notes.txt").write_text("mine")
+    assert main(["run", "s.toml", "--out", "taken", "--dry-run"]) == 2
+    assert "taken" in only_line(capsys.readouterr().err)
