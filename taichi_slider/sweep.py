@@ -64,7 +64,8 @@ from .io.outputs import (
     write_text_atomically,
 )
 from .model.checks import is_number
-from .model.scene import Scene, did_you_mean, read_toml
+from .model.files import read_toml, scene_fields
+from .model.scene import Scene, did_you_mean
 from .run import metrics
 from .run.record import UntilSteady
 from .run.result import Run
@@ -162,10 +163,17 @@ class Sweep:
         """Validate everything before anything runs; :class:`SweepError` otherwise."""
         unknown = sorted(set(data) - {"scene", "sweep"})
         if unknown:
+            shown = ", ".join(
+                did_you_mean(name.lower(), ("scene", "sweep"), f"[{name}]")
+                for name in unknown
+            )
             raise SweepError(
-                f"{source}: unknown table(s) {', '.join(unknown)}; "
+                f"{source}: unknown table(s) or key(s) {shown}; "
                 f"a sweep file has [scene] and [sweep]"
             )
+        for table in ("scene", "sweep"):
+            if table in data and not isinstance(data[table], dict):
+                raise SweepError(f"{source}: {table} = {data[table]!r}: must be a table")
         base = dict(data.get("scene", {}))
         spec = dict(data.get("sweep", {}))
         if not spec:
@@ -173,6 +181,10 @@ class Sweep:
         for name in base:
             if name not in SCENE_FIELDS:
                 raise SweepError(f"{source}: [scene] has unknown field {_unknown(name)}")
+        try:  # a table or an array where one value belongs
+            scene_fields(base, source, "[scene]")
+        except ValueError as error:
+            raise SweepError(str(error)) from None
         until = _until(spec.pop("steady", None), source)
         interval = _interval(spec.pop("checkpoint_interval", None), source)
         listed = spec.pop("points", None)

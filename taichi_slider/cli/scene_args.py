@@ -63,7 +63,9 @@ def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
     data: dict = {}
     path = path if path is not None else getattr(args, "scene", None)
     if path:
-        data = Scene.from_toml(scene_file(path)).to_dict(explicit_only=True)
+        source = scene_file(path)
+        data = Scene.from_toml(source).to_dict(explicit_only=True)
+        check_other_tables(source)
     given = {}
     for name in scene_flags():
         value = getattr(args, name, None)
@@ -89,3 +91,20 @@ def as_flags(message: str, owner: str, flags: dict[str, str]) -> str:
         return name + (" " if match.group(2) else "")
 
     return re.sub(rf"\b{owner}\.(\w+)( = )?", flag, message)
+
+
+def check_other_tables(path: Path) -> None:
+    """A scene file's ``[render]`` and ``[sweep]`` tables checked by their own
+    readers, so that a command that reads only the scene still refuses a bad key
+    there rather than leave it unread (``ValueError`` naming the file)."""
+    from ..model.files import read_toml
+
+    tables = read_toml(path)
+    if "render" in tables:
+        from ..render.spec import RenderSpec
+
+        RenderSpec.from_toml(path)
+    if "sweep" in tables:
+        from ..sweep import Sweep
+
+        Sweep.from_toml(path)

@@ -12,17 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import textwrap
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, cast
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 from .checks import Checks, is_number
 from .clock import steps_in
@@ -41,6 +35,10 @@ from .fields import (
     default,
     numpydoc_parameters,
 )
+
+# read_toml is importable from here too: the figure scripts import it from the scene.
+from .files import did_you_mean, read_scene_file
+from .files import read_toml as read_toml
 from .lattice import Boundary, boundary_of
 from .methods import ACCURACY_LEVELS, METHODS
 
@@ -98,23 +96,6 @@ MAX_RECORD_STEPS = 2**31 - 1
 MAX_MU_F32 = 1e30
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The tables of a TOML file; ``ValueError`` naming the file if it is malformed."""
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: is a folder, not a TOML file")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(
-            f"{path}: not UTF-8 text (byte {exc.start}): a TOML file is UTF-8"
-        ) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: malformed TOML: {exc}") from None
-
-
 def from_fields(cls, data: Mapping[str, Any], what: str):
     """``cls(**data)`` for a dataclass, naming any unknown keys in a ``ValueError``."""
     known = {f.name for f in fields(cls)}
@@ -125,16 +106,6 @@ def from_fields(cls, data: Mapping[str, Any], what: str):
             f"; known: {', '.join(sorted(known))}"
         )
     return cls(**dict(data))
-
-
-def did_you_mean(name: str, known: Iterable[str], shown: str | None = None) -> str:
-    """``name`` (or ``shown``), with the closest of ``known`` suggested (difflib)
-    where there is one: ``"mue (did you mean mu?)"``."""
-    import difflib
-
-    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
-    shown = name if shown is None else shown
-    return f"{shown} (did you mean {close[0]}?)" if close else shown
 
 
 _CHECKS = Checks("Scene")
@@ -458,24 +429,27 @@ class Scene:
     def from_toml(cls, path: str | Path) -> Scene:
         """Load a scene from a TOML file (top-level keys, or a ``[scene]`` table).
 
-        A relative ``initial_file`` is resolved against the TOML file's folder.
-        Raises ``ValueError`` for malformed TOML or bad values, ``FileNotFoundError``
-        when the file is missing.
+        Every table of the file is checked (:func:`.files.scene_tables`): an
+        unknown table or key, or a table or array where a field's value belongs,
+        is refused rather than left unread.  A relative ``initial_file`` is
+        resolved against the TOML file's folder.  Raises ``ValueError`` (one line
+        naming the file) for malformed TOML, unknown tables or keys and bad values,
+        ``FileNotFoundError`` when the file is missing.
         """
         path = Path(path)
-        data = read_toml(path)
-        if not data:
+        data, tables = read_scene_file(path)
+        if not tables:
             raise ValueError(
                 f"{path}: empty scene file (no fields); leave the file out "
                 f"to run the default scene"
             )
-        if "scene" in data and isinstance(data["scene"], dict):
-            data = data["scene"]
-        else:
-            # Other tables (``[render]``: what to picture) belong to other readers.
-            data = {k: v for k, v in data.items() if not isinstance(v, dict)}
-        if data.get("initial_file") and not Path(data["initial_file"]).is_absolute():
-            data = dict(data, initial_file=str(path.parent / data["initial_file"]))
+        initial_file = data.get("initial_file")
+        if (
+            isinstance(initial_file, str)
+            and initial_file
+            and not Path(initial_file).is_absolute()
+        ):
+            data = dict(data, initial_file=str(path.parent / initial_file))
         try:
             return cls.from_dict(data)
         except ValueError as exc:

@@ -11,7 +11,8 @@ from typing import Any
 
 from ..model.checks import Checks
 from ..model.clock import steps_in
-from ..model.scene import from_fields, read_toml
+from ..model.files import read_scene_file
+from ..model.scene import from_fields
 from .paint import MODES
 from .writer import check_suffix, write_animation, write_png
 
@@ -108,13 +109,18 @@ class RenderSpec:
 
     @classmethod
     def from_toml(cls, path) -> "RenderSpec":
-        """The ``[render]`` table of a scene file (defaults if there is none)."""
+        """The ``[render]`` table of a scene file (defaults if there is none).
+
+        The whole file is checked as a scene file
+        (:func:`taichi_slider.model.files.read_scene_file`): an unknown table or key
+        is a one-line ``ValueError`` naming the file, never left unread.
+        """
         path = Path(path)
-        data = read_toml(path)
+        _, data = read_scene_file(path)
         try:
             return cls.from_dict(data.get("render", {}))
-        except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: [render]: {exc}") from None
 
     def replace(self, **changes) -> "RenderSpec":
         return dataclasses.replace(self, **changes)
