@@ -7,6 +7,7 @@ can be compared step for step.
 from __future__ import annotations
 
 import math
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -136,42 +137,83 @@ def file_state(scene: Scene) -> State:
 
     Each array has the ensemble shape ``(R, ...)`` or one realization's shape, which
     is then used for every realization.  Missing ``v`` is zero; missing ``slipping``
-    is ``|F| > 1`` or ``V != 0``.
+    is ``|F| > 1`` or ``V != 0``.  The file must be a regular file (a FIFO or a
+    device is refused before it is opened, so that nothing blocks) and hold plain
+    arrays of numbers (no pickled objects: ``allow_pickle=False``); everything
+    :func:`state_from_arrays` checks is then checked.  ``ValueError`` in one line
+    naming the file otherwise.
     """
-    path = Path(scene.initial_file or "")
-    if not path.exists():
-        raise ValueError(f"Scene.initial_file = {str(path)!r}: no such file")
+    name = str(scene.initial_file or "")
+    path = Path(name)
+    where = f"Scene.initial_file = {name!r}"
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise ValueError(f"{where}: no such file") from None
+    except OSError as exc:
+        raise ValueError(f"{where}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(mode):
+        what = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+        raise ValueError(f"{where}: {what}; give a .npy or .npz file")
     try:
         if path.suffix == ".npy":
-            arrays = {"x": np.load(path)}
+            arrays = {"x": np.load(path, allow_pickle=False)}
         else:
-            with np.load(path) as data:
+            with np.load(path, allow_pickle=False) as data:
+                if not hasattr(data, "files"):
+                    raise ValueError("one array, not an .npz archive of x, v, slipping")
                 arrays = {k: data[k] for k in data.files}
     except Exception as exc:  # numpy raises several kinds for bad files
+        text = " ".join(str(exc).split())
+        raise ValueError(f"{where}: cannot read: {text}") from None
+    unknown = sorted(set(arrays) - {"x", "v", "slipping"})
+    if unknown:
         raise ValueError(
-            f"Scene.initial_file = {str(path)!r}: cannot read: {exc}"
-        ) from None
+            f"{where}: arrays {', '.join(map(repr, unknown))} are not x, v or slipping"
+        )
     return state_from_arrays(
-        scene, arrays.get("x"), arrays.get("v"), arrays.get("slipping"), source=str(path)
+        scene, arrays.get("x"), arrays.get("v"), arrays.get("slipping"), source=name
     )
+
+
+#: The kinds of numpy arrays a state's array may be given in: booleans, integers and
+#: real floats (not complex, strings, objects or structured records).
+NUMBER_KINDS = "biuf"
 
 
 def state_from_arrays(scene: Scene, x, v=None, slipping=None, source="array") -> State:
     """Validate user arrays and broadcast them to the ensemble shape.
 
-    Raises ``ValueError`` for a wrong shape, non-finite values, or a stuck block with
-    nonzero velocity.
+    Each must be a plain array of real numbers (booleans and integers included;
+    ``slipping`` booleans, or integers 0 and 1), of the ensemble's or one
+    realization's shape, and finite.  Raises ``ValueError`` naming ``source`` and
+    the array otherwise, or for a stuck block with nonzero velocity.
     """
 
     def shaped(name, value, dtype):
         if value is None:
             return None
-        value = np.asarray(value)
+        try:
+            value = np.asarray(value)
+        except (ValueError, TypeError, RecursionError) as exc:
+            text = " ".join(str(exc).split())
+            raise ValueError(
+                f"{source}: '{name}' is not an array of numbers ({text})"
+            ) from None
+        if value.dtype.kind not in NUMBER_KINDS:
+            raise ValueError(
+                f"{source}: '{name}' is an array of dtype {value.dtype}; a plain "
+                f"array of real numbers belongs"
+            )
         if value.shape not in (scene.shape, scene.lattice_shape):
             raise ValueError(
                 f"{source}: '{name}' has shape {value.shape}; expected "
                 f"{scene.shape} or {scene.lattice_shape}"
             )
+        if dtype is bool and value.dtype.kind != "b" and not np.all(np.isin(value, (0, 1))):
+            raise ValueError(f"{source}: '{name}' holds values other than 0 and 1")
+        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            raise ValueError(f"{source}: '{name}' holds NaN or Inf")
         value = np.broadcast_to(value.astype(dtype), scene.shape).copy()
         if dtype is np.float64 and not np.all(np.isfinite(value)):
             raise ValueError(f"{source}: '{name}' holds NaN or Inf")

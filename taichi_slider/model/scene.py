@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -154,6 +155,10 @@ class Scene:
         # ``to_dict(explicit_only=True)`` and ``accuracy_report``.
         filled = frozenset(n for n in LEVEL_FIELDS if getattr(self, n) is FROM_LEVEL)
         object.__setattr__(self, "_level_filled", filled)
+        if isinstance(self.initial_file, os.PathLike):
+            # A pathlib.Path is a path as well as a str is: kept as the str it names,
+            # so that records (checkpoints, summary.json, TOML) can hold it.
+            object.__setattr__(self, "initial_file", os.fspath(self.initial_file))
         self._apply_accuracy()
         # Every field on its own (type, choices, simple range; floats normalised,
         # ints being accepted where floats are meant), then the rules between them.

@@ -2,14 +2,20 @@
 
 A checkpoint is one ``.npz``: the engine's state (``engine_*``: what
 :meth:`Engine.checkpoint` returns, or the state and clock of a solver without it),
-the record so far (``record_*``) and a JSON ``meta`` entry (scene, bookkeeping).  A
-file that does not load, belongs to another scene, or whose clock, step count and
-record lengths disagree is never trusted: :meth:`Checkpointer.load` sets it aside
+the record so far (``record_*``) and a JSON ``meta`` entry (scene, the digest of its
+initial file, bookkeeping).  Before use a checkpoint passes :func:`check_checkpoint`
+in full: its entries have the very keys, shapes and dtypes of the engine's own
+:meth:`Solver.checkpoint`, every float is finite, every flag is one the engine
+writes, the stored forces are those of the stored displacements, the last recorded
+energy is that of the stored state, and the scene and its initial file are the
+run's.  A file that fails is never trusted: :meth:`Checkpointer.load` sets it aside
 (renamed ``<name>.damaged-<stamp>``, one warning line) and the run starts afresh.
+A finished run read back (a sweep's point) passes :func:`finished_run_problem`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -19,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..io.outputs import remove_path, remove_stale_temporaries, set_aside
+from ..model.lattice import applied_force, scene_energy
 from ..model.scene import Scene
 
 #: The lists a run records, in checkpoint order.
@@ -29,6 +36,17 @@ META_KEYS = {
     "stepping_seconds": float,
     "wall_seconds": float,
 }
+#: Entries an engine writes that an earlier version's checkpoint may lack.
+OPTIONAL_ENTRIES = frozenset({"t0"})
+#: How far the stored forces may be from those recomputed from the stored
+#: displacements, relative to the largest force (at least 1).  The engines update
+#: forces incrementally: they drift from the recomputed ones by rounding only (a few
+#: ulps per step), far inside these bounds; a damaged file (forces zeroed, a
+#: displacement edited) is off by the forces themselves, of order 1.
+FORCE_TOLERANCE = {np.dtype(np.float32): 1e-2, np.dtype(np.float64): 1e-6}
+#: How far the last recorded energy may be from that of the stored state, relative
+#: to the energy (at least 1): both are the same f64 sum, in another order.
+ENERGY_TOLERANCE = 1e-6
 
 
 class CheckpointError(ValueError):
@@ -58,6 +76,7 @@ class Checkpointer:
         self.path = Path(path)
         self.scene = scene
         self.warn = warn
+        self._digest: str | None = None
 
     # ------------------------------------------------------------------ writing
     def write(self, engine: Any, record: dict[str, Any]) -> None:
@@ -71,6 +90,7 @@ class Checkpointer:
             "next_check": int(record["next_check"]),
             "stepping_seconds": float(record["stepping_seconds"]),
             "wall_seconds": float(record["wall_seconds"]),
+            "initial_digest": self.initial_digest,
             "version": _version(),
         }
         arrays["meta"] = np.array(json.dumps(meta))
@@ -82,6 +102,15 @@ class Checkpointer:
         except BaseException:
             remove_path(tmp)
             raise
+
+    @property
+    def initial_digest(self) -> str:
+        """What the run started from beyond its scene: the SHA-256 of the scene's
+        ``initial_file`` (``initial = "file"``), else ``""``.  A checkpoint of the
+        same scene whose file has changed since is another run's."""
+        if self._digest is None:
+            self._digest = initial_digest(self.scene)
+        return self._digest
 
     # ------------------------------------------------------------------ reading
     def load(self, engine: Any, limit_steps: int | None) -> dict[str, Any] | None:
@@ -97,6 +126,21 @@ class Checkpointer:
         try:
             data, record, meta = self._read()
             self._check(data, record, meta, limit_steps)
+            check_checkpoint(
+                self.scene,
+                engine_arrays(engine),
+                data,
+                record,
+                values=getattr(engine, "checkpoint_values", None),
+            )
+            recorded = meta.get("initial_digest")
+            if not isinstance(recorded, str):
+                raise CheckpointError("metadata 'initial_digest' missing")
+            if recorded != self.initial_digest:
+                raise CheckpointError(
+                    f"it was made from another initial file than "
+                    f"{self.scene.initial_file!r} holds now"
+                )
             restore_engine(engine, data)
         except CheckpointError as exc:
             set_aside(self.path, f"unusable checkpoint ({exc})", self.warn)
@@ -109,6 +153,8 @@ class Checkpointer:
         return record
 
     def _read(self) -> tuple[dict, dict, dict]:
+        if not self.path.is_file():
+            raise CheckpointError("not a regular file")
         try:
             with np.load(self.path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
@@ -132,7 +178,8 @@ class Checkpointer:
         self, engine: dict, record: dict, meta: Any, limit_steps: int | None
     ) -> None:
         """Raise :class:`CheckpointError` unless the file is this scene's and its
-        clock, steps and record agree with each other."""
+        clock, steps and record agree with each other (the engine's entries in
+        full: :func:`check_checkpoint`)."""
         scene = self.scene
         if not isinstance(meta, dict):
             raise CheckpointError("no metadata")
@@ -166,10 +213,6 @@ class Checkpointer:
                 f"steps_done = {steps} is past the run's end ({limit_steps} steps)"
             )
         self._check_record(record, steps)
-        if engine["x"].shape != scene.shape or engine["v"].shape != scene.shape:
-            raise CheckpointError(
-                f"state of shape {engine['x'].shape}, expected {scene.shape}"
-            )
 
     def _check_record(self, record: dict, steps: int) -> None:
         scene = self.scene
@@ -210,6 +253,147 @@ class Checkpointer:
         self.path.unlink(missing_ok=True)
 
 
+def check_checkpoint(
+    scene: Scene,
+    template: dict[str, np.ndarray],
+    data: dict[str, np.ndarray],
+    record: dict[str, Any] | None = None,
+    values: dict[str, tuple] | None = None,
+) -> None:
+    """Raise :class:`CheckpointError` unless the engine entries ``data`` of a loaded
+    checkpoint can be restored as they are.
+
+    ``template`` is the engine's own :meth:`Solver.checkpoint` (of a fresh engine of
+    ``scene``): ``data`` must have its keys (less :data:`OPTIONAL_ENTRIES` an
+    earlier version lacked, and nothing more), each with its shape and dtype.  Every
+    float entry is finite; an entry named in ``values`` (the engine's
+    ``checkpoint_values``, such as the stick/slip flags) holds only the values given.
+    Then the state must agree with itself: stored ``force`` within
+    :data:`FORCE_TOLERANCE` of the applied force recomputed from ``x`` at the
+    clock's time, and the last recorded energy of ``record`` within
+    :data:`ENERGY_TOLERANCE` of the energy of ``x`` and ``v`` (eq. 10 and the plate's
+    springs).
+    """
+    missing = sorted(set(template) - set(data) - OPTIONAL_ENTRIES)
+    extra = sorted(set(data) - set(template))
+    if missing or extra:
+        raise CheckpointError(
+            "entries "
+            + "; ".join(
+                part
+                for part in (
+                    f"missing: {', '.join(missing)}" if missing else "",
+                    f"not the engine's: {', '.join(extra)}" if extra else "",
+                )
+                if part
+            )
+        )
+    for name, value in data.items():
+        expected = template[name]
+        if value.dtype != expected.dtype or value.shape != expected.shape:
+            raise CheckpointError(
+                f"entry {name!r} is {value.dtype} of shape {value.shape}, expected "
+                f"{expected.dtype} of shape {expected.shape}"
+            )
+        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            raise CheckpointError(f"entry {name!r} holds NaN or Inf")
+        allowed = (values or {}).get(name)
+        if allowed is not None and not np.all(np.isin(value, allowed)):
+            bad = sorted(set(np.unique(value).tolist()) - set(allowed))[:3]
+            raise CheckpointError(
+                f"entry {name!r} holds {', '.join(map(str, bad))}, where only "
+                f"{', '.join(map(str, allowed))} belong"
+            )
+    time = float(data["time"]) if "time" in data else 0.0
+    if "force" in data and "x" in data:
+        _check_forces(scene, data["x"], data["force"], time)
+    if record is not None and record.get("energy") and "x" in data and "v" in data:
+        last = np.asarray(record["energy"][-1], dtype=np.float64)
+        _check_energy(scene, data["x"], data["v"], time, last, "the last recorded energy")
+
+
+def _check_forces(scene: Scene, x: np.ndarray, stored: np.ndarray, time: float) -> None:
+    recomputed = applied_force(x, scene, time)
+    scale = max(1.0, float(np.max(np.abs(recomputed), initial=0.0)))
+    off = float(np.max(np.abs(stored.astype(np.float64) - recomputed), initial=0.0))
+    tolerance = FORCE_TOLERANCE.get(stored.dtype, 1e-6)
+    if not off <= tolerance * scale:
+        raise CheckpointError(
+            f"its stored forces are off by {off:.3g} from those of its "
+            f"displacements (at most {tolerance * scale:.3g})"
+        )
+
+
+def _check_energy(
+    scene: Scene, x: np.ndarray, v: np.ndarray, time: float, energy: np.ndarray, what: str
+) -> None:
+    recomputed = scene_energy(x, v, scene, time)
+    if energy.shape != recomputed.shape:
+        raise CheckpointError(
+            f"{what} has shape {energy.shape}, expected {recomputed.shape}"
+        )
+    off = np.abs(energy - recomputed)
+    allowed = ENERGY_TOLERANCE * np.maximum(1.0, np.abs(recomputed))
+    if not np.all(off <= allowed):
+        r = int(np.argmax(off - allowed))
+        raise CheckpointError(
+            f"{what} of realization {r}, {float(energy[r]):.10g}, is not the energy "
+            f"of the stored state, {float(recomputed[r]):.10g}"
+        )
+
+
+def finished_run_problem(run: Any) -> str | None:
+    """Why a finished :class:`~taichi_slider.run.result.Run` read back from disk (a
+    sweep's point) cannot be used, or None: its final state is not the scene's
+    shape, dtype and finite values, or the last recorded energy is not that state's
+    (the checks of :func:`check_checkpoint` that a finished run can have)."""
+    scene = run.scene
+    dtype = np.dtype(np.float32 if scene.dtype == "f32" else np.float64)
+    state = run.state
+    for name, value, kind in (
+        ("x", state.x, dtype),
+        ("v", state.v, dtype),
+        ("slipping", state.slipping, np.dtype(bool)),
+    ):
+        value = np.asarray(value)
+        if value.dtype != kind or value.shape != scene.shape:
+            return (
+                f"final {name!r} is {value.dtype} of shape {value.shape}, expected "
+                f"{kind} of shape {scene.shape}"
+            )
+        if kind.kind == "f" and not np.all(np.isfinite(value)):
+            return f"final {name!r} holds NaN or Inf"
+    for name in ("t", "energy", "stuck_fraction"):
+        if not np.all(np.isfinite(getattr(run, name))):
+            return f"series {name!r} holds NaN or Inf"
+    try:
+        _check_energy(
+            scene,
+            state.x,
+            state.v,
+            float(run.t[-1]),
+            np.asarray(run.energy[:, -1], dtype=np.float64),
+            "the last recorded energy",
+        )
+    except CheckpointError as exc:
+        return str(exc)
+    return None
+
+
+def initial_digest(scene: Scene) -> str:
+    """SHA-256 of ``scene.initial_file`` (``initial = "file"``), else ``""``."""
+    if scene.initial != "file" or not scene.initial_file:
+        return ""
+    digest = hashlib.sha256()
+    try:
+        with open(scene.initial_file, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return ""
+    return digest.hexdigest()
+
+
 def engine_arrays(engine: Any) -> dict[str, np.ndarray]:
     """What a checkpoint keeps of ``engine``: its :meth:`Solver.checkpoint`."""
     return engine.checkpoint()
@@ -229,4 +413,12 @@ def _version() -> str:
     return __version__
 
 
-__all__ = ["CheckpointError", "Checkpointer", "engine_arrays", "restore_engine"]
+__all__ = [
+    "CheckpointError",
+    "Checkpointer",
+    "check_checkpoint",
+    "engine_arrays",
+    "finished_run_problem",
+    "initial_digest",
+    "restore_engine",
+]

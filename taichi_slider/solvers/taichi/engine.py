@@ -144,6 +144,10 @@ class Engine(Clocked):
     ``taichi_slider.init`` is called with ``arch="cpu"`` if Taichi is not running yet.
     """
 
+    #: The values each integer entry of :meth:`checkpoint` may hold (the stick/slip
+    #: flags); a loaded checkpoint with another is damaged.
+    checkpoint_values = {"flag": (STUCK, SLIPPING, passes.STICKING)}
+
     def __init__(
         self,
         scene: Scene,

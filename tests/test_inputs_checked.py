@@ -1,0 +1,261 @@
+"""Every loaded file is checked in full, sizes are bounded before anything is
+allocated, and the environment's caches fall back (docs/RELIABILITY.md, round 2).
+
+Each test is one case of that catalogue and failed on the code before it: damaged
+checkpoints were resumed (NaN, a flag of 9, float32 where float64 belongs, zeroed
+forces), user files blocked or failed with tracebacks, sizes ended in memory errors,
+and a read-only home crashed Taichi at exit.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_slider.model.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------- checkpoints
+def small_checkpoint(tmp_path: Path, **fields) -> tuple[Scene, Path]:
+    """A real checkpoint of a tiny run stopped at T = 1 of 2."""
+    from taichi_slider.run.simulate import simulate
+
+    scene = Scene(size=16, t_end=2, dt=0.05, realizations=2, record_interval=0.5, **fields)
+    path = tmp_path / "ck.npz"
+
+    class Stop(Exception):
+        pass
+
+    def stop(engine):
+        if engine.time >= 1.2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        simulate(scene, checkpoint=path, checkpoint_every=0.5, on_record=stop)
+    assert path.exists()
+    return scene, path
+
+
+def rewrite(path: Path, change) -> None:
+    """Apply ``change(arrays, meta)`` to a checkpoint's entries and write it back."""
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    change(arrays, meta)
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+
+
+def nan_in_x(a, m):
+    a["engine_x"][0, 3] = np.nan
+
+
+def flag_of_nine(a, m):
+    a["engine_flag"][1, 5] = 9
+
+
+def x_as_float32(a, m):
+    a["engine_x"] = a["engine_x"].astype(np.float32)
+
+
+def forces_zeroed(a, m):
+    a["engine_force"][:] = 0
+
+
+def wrong_shape(a, m):
+    a["engine_v"] = a["engine_v"][:, :8]
+
+
+def x_scaled(a, m):
+    # Forces scaled with it: only the recorded energy tells.
+    a["engine_x"] = a["engine_x"] * 1.5
+    a["engine_force"] = a["engine_force"] * 1.5
+
+
+def entry_added(a, m):
+    a["engine_extra"] = np.zeros(3)
+
+
+def digest_missing(a, m):
+    m.pop("initial_digest")
+
+
+@pytest.mark.parametrize(
+    "change,reason",
+    [
+        (nan_in_x, "entry 'x' holds NaN"),
+        (flag_of_nine, "entry 'flag' holds 9, where only 0, 1, 2 belong"),
+        (x_as_float32, "entry 'x' is float32 .*expected float64"),
+        (forces_zeroed, "stored forces are off"),
+        (wrong_shape, r"entry 'v' is float64 of shape \(2, 8\)"),
+        (x_scaled, "last recorded energy .* is not the energy of the stored state"),
+        (entry_added, "not the engine's: extra"),
+        (digest_missing, "initial_digest"),
+    ],
+    ids=lambda c: getattr(c, "__name__", None),
+)
+def test_a_damaged_checkpoint_is_set_aside_and_the_run_restarts(
+    ts, tmp_path, change, reason
+):
+    from taichi_slider.run.simulate import simulate
+
+    scene, path = small_checkpoint(tmp_path)
+    rewrite(path, change)
+    with pytest.warns(UserWarning, match=f"unusable checkpoint.*{reason}") as caught:
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert len([w for w in caught if "unusable" in str(w.message)]) == 1
+    assert run.info["resumed_from_checkpoint"] is False
+    assert list(tmp_path.glob("ck.npz.damaged-*"))
+    assert np.array_equal(run.energy, simulate(scene).energy)
+
+
+def test_an_intact_checkpoint_still_resumes_bit_for_bit(ts, tmp_path):
+    from taichi_slider.run.simulate import simulate
+
+    for fields in ({}, {"dtype": "f32"}, {"k_plate": 0.5, "v_plate": 0.1}):
+        folder = tmp_path / str(len(list(tmp_path.iterdir())))
+        folder.mkdir()
+        scene, path = small_checkpoint(folder, **fields)
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+        assert run.info["resumed_from_checkpoint"] is True, fields
+        assert np.array_equal(run.energy, simulate(scene).energy)
+
+
+def test_a_checkpoint_of_another_initial_file_is_set_aside(ts, tmp_path):
+    from taichi_slider.run.simulate import simulate
+
+    start = tmp_path / "x.npy"
+    np.save(start, np.random.default_rng(1).standard_normal(16))
+    scene, path = small_checkpoint(tmp_path, initial="file", initial_file=str(start))
+    np.save(start, np.random.default_rng(2).standard_normal(16))
+    with pytest.warns(UserWarning, match="another initial file"):
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert run.info["resumed_from_checkpoint"] is False
+    assert np.array_equal(run.energy, simulate(scene).energy)
+
+
+def test_a_finished_run_with_a_damaged_state_is_named(ts, tmp_path):
+    from taichi_slider.run.checkpoint import finished_run_problem
+    from taichi_slider.run.result import Run
+    from taichi_slider.run.simulate import simulate
+
+    run = simulate(Scene(size=16, t_end=2, dt=0.05, realizations=2))
+    run.save(tmp_path / "r")
+    assert finished_run_problem(Run.load(tmp_path / "r")) is None
+    state = tmp_path / "r" / "state.npz"
+    with np.load(state) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["x"] = arrays["x"] * 2
+    np.savez(state, **arrays)
+    assert "is not the energy of the stored state" in finished_run_problem(
+        Run.load(tmp_path / "r")
+    )
+    arrays["x"][0, 0] = np.nan
+    np.savez(state, **arrays)
+    assert "final 'x' holds NaN" in finished_run_problem(Run.load(tmp_path / "r"))
+
+
+# ---------------------------------------------------------------- initial files
+def file_scene(path) -> Scene:
+    return Scene(size=16, t_end=2, dt=0.05, initial="file", initial_file=path)
+
+
+def deep_list(depth: int) -> list:
+    a: list = [0.0]
+    for _ in range(depth):
+        a = [a]
+    return a
+
+
+@pytest.mark.parametrize(
+    "write,reason",
+    [
+        (
+            lambda p: np.save(p, np.zeros(16, dtype=[("a", "f8"), ("b", "i4")])),
+            "dtype .*a plain array of real numbers belongs",
+        ),
+        (
+            lambda p: np.save(p, np.array([object()] * 16), allow_pickle=True),
+            "cannot read: .*allow_pickle",
+        ),
+        (lambda p: np.save(p, np.zeros(16, dtype=complex)), "dtype complex128"),
+        (lambda p: np.save(p, np.zeros((3, 16))), r"shape \(3, 16\)"),
+        (lambda p: np.save(p, np.full(16, np.nan)), "holds NaN"),
+        (lambda p: np.save(p, np.array(["a"] * 16)), "dtype <U1"),
+        (lambda p: p.write_bytes(b"\x93NUMPY garbage"), "cannot read"),
+    ],
+)
+def test_a_damaged_initial_file_is_refused_in_one_line(tmp_path, write, reason):
+    path = tmp_path / "x.npy"
+    write(path)
+    with pytest.raises(ValueError, match=reason) as caught:
+        from taichi_slider.model.initial import initial_state
+
+        initial_state(file_scene(str(path)))
+    assert "\n" not in str(caught.value)
+    assert path.exists()  # the user's file is never set aside
+
+
+def test_an_initial_npz_with_bad_flags_or_unknown_arrays_is_refused(tmp_path):
+    from taichi_slider.model.initial import initial_state
+
+    path = tmp_path / "s.npz"
+    np.savez(path, x=np.zeros(16), slipping=np.full(16, 9))
+    with pytest.raises(ValueError, match="'slipping' holds values other than 0 and 1"):
+        initial_state(file_scene(str(path)))
+    np.savez(path, x=np.zeros(16), slip=np.ones(16, bool))
+    with pytest.raises(ValueError, match="'slip' are not x, v or slipping"):
+        initial_state(file_scene(str(path)))
+
+
+def test_arrays_nested_thousands_deep_are_refused_naming_the_array():
+    from taichi_slider.model.initial import state_from_arrays
+
+    scene = Scene(size=16, t_end=2, dt=0.05)
+    with pytest.raises(ValueError, match="array: 'x' is not an array of numbers"):
+        state_from_arrays(scene, deep_list(5000))
+    with pytest.raises(ValueError, match="'v' is an array of dtype object"):
+        state_from_arrays(scene, np.zeros(16), [None] * 16)
+
+
+def test_a_fifo_as_initial_file_is_refused_without_opening_it(tmp_path):
+    fifo = tmp_path / "pipe.npy"
+    os.mkfifo(fifo)
+    code = (
+        "import sys; from taichi_slider.model.initial import initial_state; "
+        "from taichi_slider.model.scene import Scene\n"
+        "try:\n"
+        "    initial_state(Scene(size=16, t_end=2, dt=0.05, initial='file', "
+        "initial_file=sys.argv[1]))\n"
+        "except ValueError as e:\n"
+        "    print(e)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert "not a regular file" in done.stdout, done.stderr
+
+
+def test_a_pathlib_initial_file_runs_and_saves(ts, tmp_path):
+    from taichi_slider.run.simulate import simulate
+
+    start = tmp_path / "x.npy"
+    np.save(start, np.random.default_rng(1).standard_normal(16))
+    scene = file_scene(start)
+    assert scene.initial_file == str(start)
+    run = simulate(scene)
+    run.save(tmp_path / "r")
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["scene"][
+        "initial_file"
+    ] == str(start)
