@@ -16,9 +16,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from taichi_slider.cli.main import main
 from taichi_slider.model.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def in_tmp_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("TAICHI_SLIDER_MEMORY_LIMIT", raising=False)
+    return tmp_path
 
 
 # ---------------------------------------------------------------- checkpoints
@@ -259,3 +267,100 @@ def test_a_pathlib_initial_file_runs_and_saves(ts, tmp_path):
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["scene"][
         "initial_file"
     ] == str(start)
+
+
+# ---------------------------------------------------------------- limits
+def cli(capsys, *argv) -> tuple[int, str]:
+    code = main(list(argv))
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "--dim", "2", "--size", "100000"],
+        ["run", "--size", "16", "--realizations", "1000000000"],
+        ["run", "--size", "16", "--t-end", "1e9", "--record-interval", "0.025"],
+    ],
+    ids=["size", "realizations", "samples"],
+)
+def test_a_scene_beyond_the_memory_is_refused_before_anything_is_allocated(
+    capsys, in_tmp_folder, argv
+):
+    code, err = cli(capsys, *argv, "--dry-run")
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert "needs about" in err and "available (MemAvailable)" in err
+    assert "TAICHI_SLIDER_MEMORY_LIMIT=off" in err
+
+
+def test_a_sweep_whose_points_do_not_fit_at_once_is_refused(capsys, in_tmp_folder):
+    (in_tmp_folder / "s.toml").write_text(
+        "[scene]\ndim = 2\nsize = 20000\nt_end = 2\n\n[sweep]\nmu = [2, 3]\n"
+    )
+    code, err = cli(capsys, "sweep", "s.toml", "--workers", "2", "--dry-run")
+    assert code == 2 and "2 runs at once of 2D 20000x20000" in err, err
+
+
+def test_the_memory_bound_can_be_set_or_turned_off(capsys, in_tmp_folder, monkeypatch):
+    argv = ["run", "--size", "4096", "--realizations", "64", "--dry-run"]
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "1M")
+    code, err = cli(capsys, *argv)
+    assert code == 2 and "more than the 1 MiB TAICHI_SLIDER_MEMORY_LIMIT=1M" in err
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "off")
+    assert cli(capsys, *argv)[0] == 0
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "lots")
+    code, err = cli(capsys, *argv)
+    assert code == 2 and "TAICHI_SLIDER_MEMORY_LIMIT='lots': must be 'off' or a size" in err
+
+
+def test_the_python_api_refuses_before_allocating(monkeypatch):
+    from taichi_slider.model.limits import MemoryLimitError
+    from taichi_slider.solvers.registry import make_engine
+
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "64G")
+    with pytest.raises(MemoryLimitError, match="2D 100000x100000.*more than the 64 GiB"):
+        make_engine(Scene(dim=2, size=100_000))
+
+
+def test_the_estimate_follows_its_formula():
+    from taichi_slider.model.limits import parse_size, scene_bytes
+
+    scene = Scene(size=1024, realizations=8, t_end=10, record_interval=1)
+    fields = 8 * 1024 * (4 * 8 + 1)
+    host = 8 * 1024 * (41 + 2 * 8 + 1)
+    record = 2 * 11 * 6 * (8 * 8 + 112)
+    assert scene_bytes(scene) == fields + host + record
+    f32 = scene_bytes(scene.replace(dtype="f32"))
+    assert f32 < scene_bytes(scene)
+    assert parse_size("64G") == 64 * 2**30 and parse_size("2.5e9") == 2_500_000_000
+    assert parse_size("512MiB") == 512 * 2**20
+
+
+@pytest.mark.parametrize(
+    "flags,message",
+    [
+        (["--fps", "1e-6"], "--fps 1e-06: must be >= 0.1"),
+        (["--frames", "100000"], "--frames 100000: at most 10000"),
+        (["--scale", "100000"], "--scale 100000: a picture 6400000 pixels wide"),
+        (["--scale", "500"], "this picture .* needs about .* GiB"),
+    ],
+)
+def test_render_rates_lengths_and_sizes_are_bounded(capsys, in_tmp_folder, flags, message):
+    code, err = cli(capsys, "render", "patches", "--out", "a.gif", *flags, "--dry-run")
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1
+    assert __import__("re").search(message, err), err
+
+
+def test_a_long_run_is_blamed_on_t_end_and_a_tiny_step_on_dt():
+    with pytest.raises(ValueError, match=r"Scene\.t_end = 1e\+300: .*shorter t_end"):
+        Scene(t_end=1e300)
+    with pytest.raises(ValueError, match=r"Scene\.dt = 1e-300: .*larger dt"):
+        Scene(dt=1e-300)
+
+
+def test_a_seed_beyond_32_bits_is_refused_where_fields_are_checked():
+    Scene(seed=2**31 - 1)
+    with pytest.raises(ValueError, match=r"Scene\.seed = 2147483648: .*< 2147483648"):
+        Scene(seed=2**31)

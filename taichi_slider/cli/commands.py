@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..model.limits import MemoryLimitError, check_picture, check_scene
 from ..model.scene import Scene
 from .errors import CliError, Interrupted
 from .scene_args import as_flags, flag_of, scene_file, scene_from_args
@@ -57,6 +58,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scene = scene_from_args(args)
     _LOG.debug("scene: %s", scene.to_dict())
+    check_scene(scene)  # before any work, --dry-run included
     out = Path(args.out) if args.out else default_out(scene)
     checkpoint = None
     if args.checkpoint_every is not None:
@@ -186,6 +188,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
             else:
                 raise CliError(f"{name}: no [render] output name; give --out FILE")
             kind = resolve_kind(scene, spec, path)  # every job is checked first
+            check_picture(scene, spec.replace(output=path.name), kind)
+        except MemoryLimitError:
+            raise
         except ValueError as exc:
             raise CliError(as_flags(str(exc), "RenderSpec", flags)) from None
         if args.out:
@@ -274,6 +279,9 @@ def _cmd_sweep(args) -> int:
         raise CliError("--workers and --scheduler: give one")
     security = _security(args)
     sweep = Sweep.from_toml(args.sweep_file)  # every point validated first
+    at_once = 1 if args.scheduler else min(args.workers, len(sweep.points))
+    for point in sweep.points:
+        check_scene(point.scene, copies=at_once)
     out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
     if args.dry_run:
@@ -328,6 +336,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
     from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
+    check_scene(scene)
     path = Path(args.json) if args.json else default_check_dt_json(args.scene)
     if path.is_dir() or (path.exists() and not args.overwrite):
         raise CliError(

@@ -40,6 +40,9 @@ INITIAL_CONDITIONS = ("random", "mode", "file")
 STICK_RULES = ("turning-point", "naive")
 THRESHOLDS = ("absolute", "signed")
 RANDOM_DISTRIBUTIONS = ("gaussian", "uniform")
+#: Seeds are below 2^31: sweep tables and labelled data (``results.nc``) hold them
+#: as 32-bit integers.
+MAX_SEED = 2**31
 
 
 class _FromLevel:
@@ -133,13 +136,13 @@ class Field:
         if self.minimum is None and self.below is None:
             return ""
         low = (
-            f"{self.minimum:g} {'<' if self.above else '<='} "
+            f"{_bound(self.minimum)} {'<' if self.above else '<='} "
             if self.minimum is not None
             else ""
         )
         if self.below is None:
-            return f"{'>' if self.above else '>='} {self.minimum:g}"
-        return f"{low}{self.name} < {self.below:g}"
+            return f"{'>' if self.above else '>='} {_bound(self.minimum)}"
+        return f"{low}{self.name} < {_bound(self.below)}"
 
     @property
     def allowed_text(self) -> str:
@@ -177,6 +180,11 @@ class Field:
             verb = "satisfy" if self.below is not None else "be"
             why = f" ({self.why})" if self.why else ""
             checks.fail(self.name, value, f"must {verb} {self.range_text}{why}")
+
+
+def _bound(value: float | None) -> str:
+    """A bound as the messages write it: an int in full, a float in ``%g``."""
+    return str(value) if is_int(value) else f"{value:g}"
 
 
 def _has_kind(value: Any, kind: type) -> bool:
@@ -280,7 +288,10 @@ FIELDS: dict[str, Field] = dict(
             "seed",
             "1",
             minimum=0,
-            doc="Seed of the initial states (realization ``r`` uses ``[seed, r]``), >= 0.",
+            below=MAX_SEED,
+            why="a seed is recorded as a 32-bit integer",
+            doc="Seed of the initial states (realization ``r`` uses ``[seed, r]``), "
+            f"``0 <= seed < {MAX_SEED}``.",
         ),
         _field(
             "integrator",
@@ -552,6 +563,7 @@ __all__ = [
     "INITIAL_CONDITIONS",
     "INTEGRATORS",
     "LEVEL_FIELDS",
+    "MAX_SEED",
     "RANDOM_DISTRIBUTIONS",
     "STICK_RULES",
     "THRESHOLDS",

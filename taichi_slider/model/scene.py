@@ -258,11 +258,21 @@ class Scene:
         if self.t_end < self.dt:
             _fail("t_end", self.t_end, f"must be >= dt = {self.dt:g}")
         if self.t_end / self.dt > MAX_STEPS:
+            # The field to blame: dt where it is far below the level's step (a typing
+            # error such as 1e-300), else t_end (1e300 at a sound step).
+            level_dt = level_settings(self.accuracy, self.dim, self.k_plate)["dt"]
+            if self.dt < level_dt * 1e-3:
+                _fail(
+                    "dt",
+                    self.dt,
+                    f"t_end / dt = {self.t_end / self.dt:.3g} steps: more "
+                    f"than {MAX_STEPS:.0e}; use a larger dt (or a shorter t_end)",
+                )
             _fail(
-                "dt",
-                self.dt,
-                f"t_end / dt = {self.t_end / self.dt:.3g} steps: more "
-                f"than {MAX_STEPS:.0e}; use a larger dt (or a shorter t_end)",
+                "t_end",
+                self.t_end,
+                f"t_end / dt = {self.t_end / self.dt:.3g} steps of dt = {self.dt:g}: "
+                f"more than {MAX_STEPS:.0e}; use a shorter t_end",
             )
         if self.record_interval / self.dt > MAX_RECORD_STEPS:
             _fail(

@@ -89,7 +89,14 @@ def make_engine(
     Returns
     -------
     Solver
+
+    Raises
+    ------
+    MemoryLimitError
+        (a ``ValueError``) where the run would need more memory than the machine
+        has (:mod:`taichi_slider.model.limits`), before anything is allocated.
     """
+    from ..model.limits import check_scene
     from ..model.methods import METHODS
 
     name = solver or METHODS[scene.integrator].solver
@@ -101,6 +108,7 @@ def make_engine(
         raise ValueError(
             f"the exact solver needs integrator = 'exact', not {scene.integrator!r}"
         )
+    check_scene(scene)  # before anything of the scene's size is allocated
     return SOLVERS[name](scene, start_state(scene, state), stepping, arch)
 
 
