@@ -364,3 +364,84 @@ def test_a_seed_beyond_32_bits_is_refused_where_fields_are_checked():
     Scene(seed=2**31 - 1)
     with pytest.raises(ValueError, match=r"Scene\.seed = 2147483648: .*< 2147483648"):
         Scene(seed=2**31)
+
+
+# ---------------------------------------------------------------- the environment
+def run_with_home(tmp_path: Path, home: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HOME": str(home), "PYTHONPATH": str(ROOT)}
+    for name in ("TI_OFFLINE_CACHE_FILE_PATH", "TI_OFFLINE_CACHE", "XDG_CACHE_HOME"):
+        env.pop(name, None)
+    return subprocess.run(
+        [sys.executable, "-m", "taichi_slider", "run", "--size", "16", "--t-end", "2"]
+        + ["--out", str(tmp_path / "r"), "-q"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        env=env,
+    )
+
+
+def assert_ran_with_one_cache_warning(done: subprocess.CompletedProcess, tmp_path):
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "kernel cache" in lines[0], done.stderr
+    assert "compiling without it" in lines[0]
+    assert (tmp_path / "r" / "summary.json").is_file()
+
+
+def test_a_home_that_cannot_hold_the_cache_runs_with_one_warning(tmp_path):
+    """HOME below a regular file (mkdir fails with ENOTDIR, even as root): was a
+    SIGSEGV (139) at exit after the output was written."""
+    (tmp_path / "file").write_text("")
+    done = run_with_home(tmp_path, tmp_path / "file" / "home")
+    assert_ran_with_one_cache_warning(done, tmp_path)
+
+
+def test_a_missing_home_is_not_created(tmp_path):
+    home = tmp_path / "nonexistent"
+    done = run_with_home(tmp_path, home)
+    assert_ran_with_one_cache_warning(done, tmp_path)
+    assert not home.exists()
+
+
+@pytest.mark.slow
+def test_a_read_only_home_runs_with_one_warning(tmp_path):
+    home = tmp_path / "home"
+    home.mkdir()
+    if os.geteuid() == 0:
+        mounted = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(home)],
+            capture_output=True,
+        )
+        if mounted.returncode != 0:
+            pytest.skip("root without mount: chmod cannot stop root's writes")
+    else:
+        home.chmod(0o555)
+    try:
+        done = run_with_home(tmp_path, home)
+    finally:
+        if os.geteuid() == 0:
+            subprocess.run(["umount", str(home)], check=True)
+        else:
+            home.chmod(0o755)
+    assert_ran_with_one_cache_warning(done, tmp_path)
+
+
+def test_the_cache_check_names_the_reason(tmp_path):
+    from taichi_slider.solvers.taichi.runtime import cache_problem
+
+    (tmp_path / "file").write_text("")
+    assert "Not a directory" in cache_problem(tmp_path / "file" / "cache", False)
+    assert cache_problem(tmp_path / "cache", False) is None
+    assert (tmp_path / "cache").is_dir() and not list((tmp_path / "cache").iterdir())
+
+
+def test_the_test_extra_installs_what_the_tls_test_needs():
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    names = {
+        r.split(">")[0].split("[")[0] for r in project["optional-dependencies"]["test"]
+    }
+    assert "cryptography" in names

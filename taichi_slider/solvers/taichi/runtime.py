@@ -1,16 +1,102 @@
-"""Explicit Taichi initialisation: nothing happens at import time."""
+"""Explicit Taichi initialisation: nothing happens at import time.
+
+Taichi keeps compiled kernels in an offline cache folder (``ti.init``'s
+``offline_cache_file_path``; by default ``~/.cache/taichi/ticache``, or
+``TI_OFFLINE_CACHE_FILE_PATH``).  Where that folder cannot be created and written
+(a read-only home or cache, common in containers and clusters, or a home that does
+not exist), Taichi writes the run's output and then crashes at exit.  :func:`init`
+checks the folder first and, where it is unusable, starts Taichi without the cache
+and says so in one warning line (once per process): kernels are then compiled
+afresh in each process, and nothing is created under a missing home.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import io
+import os
+import tempfile
+import warnings
+from pathlib import Path
 from typing import Any
 
 import taichi as ti
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")
 
-_state: dict[str, Any] = {"arch": None, "options": None}
+_state: dict[str, Any] = {"arch": None, "options": None, "warned": False}
+#: Taichi's environment variable for the cache folder (any ``ti.init`` option ``x``
+#: may be given as ``TI_X``).
+CACHE_ENV = "TI_OFFLINE_CACHE_FILE_PATH"
+
+
+class CacheFolderWarning(RuntimeWarning):
+    """Taichi's kernel cache folder cannot be written: compiling without it."""
+
+
+def cache_folder(kwargs: dict[str, Any] | None = None) -> tuple[Path, bool]:
+    """The folder Taichi would keep its offline cache in, and whether it is the
+    default one under the home folder: the ``offline_cache_file_path`` option, else
+    ``TI_OFFLINE_CACHE_FILE_PATH``, else Taichi's default."""
+    given = (kwargs or {}).get("offline_cache_file_path") or os.environ.get(CACHE_ENV)
+    if given:
+        return Path(given), False
+    from taichi.lang import impl
+
+    return Path(impl.default_cfg().offline_cache_file_path), True
+
+
+def cache_problem(folder: Path, under_home: bool) -> str | None:
+    """Why Taichi could not keep its cache in ``folder``, or None: a default folder
+    whose home does not exist (nothing is created there), or a folder that cannot
+    be created or written (tried: a temporary file is made and removed)."""
+    if under_home:
+        home = Path(os.path.expanduser("~"))
+        if not home.is_dir():
+            return f"the home folder {home} does not exist"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder) as handle:
+            handle.write(b"0")
+    except OSError as exc:
+        where = exc.filename or folder
+        return f"{where}: {exc.strerror or exc}"
+    return None
+
+
+def spare_cache_folder() -> str:
+    """Where Taichi may create the cache folder it makes even with the cache off:
+    ``<temporary folder>/taichi-slider-ticache-<uid>``, one per user (Taichi makes
+    it again at exit, so it is left, empty)."""
+    return os.path.join(tempfile.gettempdir(), f"taichi-slider-ticache-{os.getuid()}")
+
+
+def _usable_cache(offline_cache: bool, kwargs: dict[str, Any]) -> bool:
+    """``offline_cache``, unless the cache folder is unusable (one warning, once).
+
+    Taichi creates its cache folder, and its version check a file beside it, even
+    without the cache, and crashes at exit where it cannot: for an unusable folder
+    Taichi is pointed at :func:`spare_cache_folder` (nothing is read from it, the
+    cache being off), and the version check is skipped (``TI_SKIP_VERSION_CHECK``),
+    so that nothing is written under the home.
+    """
+    folder, under_home = cache_folder(kwargs)
+    problem = cache_problem(folder, under_home)
+    if problem is None:
+        return offline_cache
+    os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+    kwargs["offline_cache_file_path"] = spare_cache_folder()
+    wanted = offline_cache and os.environ.get("TI_OFFLINE_CACHE", "") != "0"
+    if wanted and not _state["warned"]:
+        _state["warned"] = True
+        warnings.warn(
+            f"Taichi's kernel cache {folder} cannot be written ({problem}): "
+            f"compiling without it (set {CACHE_ENV} to a writable folder to keep "
+            f"compiled kernels)",
+            CacheFolderWarning,
+            stacklevel=3,
+        )
+    return False
 
 
 def init(
@@ -33,7 +119,8 @@ def init(
     debug : bool
         Taichi's debug mode (bounds checks; slow).
     offline_cache : bool
-        Keep compiled kernels on disk between processes.
+        Keep compiled kernels on disk between processes; turned off (one
+        :class:`CacheFolderWarning`) where the cache folder cannot be written.
     **kwargs
         Passed on to ``ti.init``.
 
@@ -50,6 +137,7 @@ def init(
     options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
     if _state["options"] == options:
         return _state["arch"]
+    offline_cache = _usable_cache(offline_cache, kwargs)
     with contextlib.redirect_stdout(io.StringIO()):  # "[Taichi] Starting on arch=..."
         ti.init(
             arch=getattr(ti, arch),
