@@ -79,11 +79,14 @@ class DtCheck:
         return all(v.converged for v in self.verdicts)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready (``null`` where a number is undefined)."""
-        from .io.outputs import json_safe
+        """JSON-ready (``null`` where a number is undefined), tagged
+        ``"written_by": "taichi-slider", "kind": "check-dt"`` (what ``--overwrite``
+        checks before replacing the file)."""
+        from .io.outputs import json_safe, tag
 
         return json_safe(
             {
+                **tag("check-dt"),
                 "scene": self.scene.to_dict(),
                 "settings": self.settings,
                 "converged": self.converged,

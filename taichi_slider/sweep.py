@@ -55,13 +55,15 @@ import numpy as np
 from .io.outputs import (
     OutputError,
     check_output,
+    foreign_entries,
     is_sweep_dir,
     remove_path,
     remove_stale_temporaries,
     replace_atomically,
     set_aside,
-    temporary_sibling,
+    write_marker,
     write_text_atomically,
+    writing,
 )
 from .model.checks import is_number
 from .model.files import read_toml, scene_fields
@@ -549,7 +551,10 @@ def _run_into(
 ) -> list[dict]:
     """Run the points into ``target``, write the results, and put ``target`` at
     ``final`` if it is a staging folder."""
-    (target / "points").mkdir(parents=True, exist_ok=True)
+    target.mkdir(parents=True, exist_ok=True)
+    write_marker(target, "sweep")  # first: whatever follows is in a folder of ours
+    _remove_temporaries(target)
+    (target / "points").mkdir(exist_ok=True)
     version = _write_definition(sweep, target)
     tasks = [
         Task(
@@ -618,12 +623,17 @@ def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> 
         return out
     if overwrite:
         stage = out.parent / f".{out.name}.overwrite"
-        if (
-            prepare
-            and stage.exists()
-            and (not is_sweep_dir(stage) or _conflict(sweep, stage))
-        ):
-            remove_path(stage)
+        if stage.is_symlink() or (stage.exists() and not _empty_folder(stage)):
+            strangers = foreign_entries(stage, "sweep") if is_sweep_dir(stage) else None
+            if strangers is None or strangers:
+                raise OutputError(
+                    f"{stage} (where --overwrite stages the new sweep) is not a "
+                    f"sweep of ours, or holds files it did not write"
+                    f"{' (' + ', '.join(strangers[:5]) + ')' if strangers else ''}: "
+                    f"move it away first"
+                )
+            if prepare and _conflict(sweep, stage):
+                remove_path(stage)
         return stage
     conflict = _conflict(sweep, out)
     if conflict:
@@ -632,6 +642,27 @@ def _target(sweep: Sweep, out: Path, overwrite: bool, prepare: bool = False) -> 
             f"or --overwrite to replace it"
         )
     return out
+
+
+def _empty_folder(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
+
+
+def written(out: str | os.PathLike) -> str:
+    """What the last run of the sweep in ``out`` wrote, for the line that says so:
+    ``results.csv (3 points), results.nc, cs_f.png, cluster_size.png`` (the table
+    and plots it did not write left out)."""
+    out = Path(out)
+    try:
+        meta = json.loads((out / SWEEP_JSON).read_text())
+    except (OSError, ValueError):
+        meta = {}
+    count = len(meta.get("points", []))
+    names = [f"{RESULTS_CSV} ({count} points)"]
+    if meta.get("dataset"):
+        names.append(str(meta["dataset"]))
+    names += [str(n) for n in meta.get("plots", [])]
+    return ", ".join(names)
 
 
 def _definition(sweep: Sweep, metrics_version: int) -> dict:
@@ -708,7 +739,8 @@ def write_results(
     writer.writerows(rows)
     write_text_atomically(out / RESULTS_CSV, buffer.getvalue())
     dataset_written = _write_dataset(sweep, out, rows)
-    fits = _plots(sweep, out, rows)
+    plotted: list[str] = []
+    fits = _plots(sweep, out, rows, plotted)
     # Every invocation (first run, resumptions, reruns that skip) is kept.
     invocations = []
     if (out / SWEEP_JSON).exists():
@@ -722,6 +754,7 @@ def write_results(
     meta = {
         **_definition(sweep, metrics_version),
         "fits": fits,
+        "plots": plotted,
         "dataset": RESULTS_NC if dataset_written else None,
         "invocations": invocations,
     }
@@ -750,13 +783,8 @@ def _write_dataset(sweep: Sweep, out: Path, rows: list[dict]) -> bool:
     except ImportError:
         print("(install xarray, or taichi-slider[sweep], for results.nc)", file=sys.stderr)
         return False
-    tmp = temporary_sibling(out / RESULTS_NC)
-    try:
+    with writing(out / RESULTS_NC, suffix=".nc") as tmp:
         dataset.to_netcdf(tmp, engine="scipy")
-        os.replace(tmp, out / RESULTS_NC)
-    except BaseException:
-        remove_path(tmp)
-        raise
     return True
 
 
@@ -775,10 +803,11 @@ def power_law(x, y) -> dict | None:
     }
 
 
-def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
+def _plots(sweep: Sweep, out: Path, rows: list[dict], plotted: list[str]) -> dict:
     """``Cs_f`` and mean cluster size against the first numeric swept field
     (``mu`` when swept), one line per combination of the others; returns the power
-    laws fitted to the cluster sizes.  Matplotlib's object API: no backend is set."""
+    laws fitted to the cluster sizes; the names of the plots written are appended
+    to ``plotted``.  Matplotlib's object API: no backend is set."""
     numeric = [
         n
         for n in sweep.names
@@ -801,10 +830,12 @@ def _plots(sweep: Sweep, out: Path, rows: list[dict]) -> dict:
     except ImportError:
         print("(install matplotlib for the sweep's plots)", file=sys.stderr)
         return fits
-    _plot_cs_f(Figure(figsize=(5.5, 4)), lines, x_name).savefig(out / "cs_f.png", dpi=120)
-    _plot_sizes(Figure(figsize=(5.5, 4)), lines, x_name).savefig(
-        out / "cluster_size.png", dpi=120
-    )
+    for name, plot in (("cs_f.png", _plot_cs_f), ("cluster_size.png", _plot_sizes)):
+        with writing(out / name, suffix=".png") as tmp:
+            plot(Figure(figsize=(5.5, 4)), lines, x_name).savefig(
+                tmp, dpi=120, format="png"
+            )
+        plotted.append(name)
     return fits
 
 
@@ -887,4 +918,5 @@ __all__ = [
     "run_point",
     "run_sweep",
     "write_results",
+    "written",
 ]

@@ -187,7 +187,8 @@ def test_overwrite_replaces_a_run_only_once_the_new_one_is_complete(
     assert not temporaries(in_tmp)
     assert main(RUN + ["--out", "run", "--overwrite", "--seed", "5"]) == 0
     assert is_run_dir(out) and Run.load(out).scene.seed == 5
-    assert sorted(p.name for p in in_tmp.iterdir()) == ["run"]
+    # The lock file stays (never unlinked), nothing else beside the run.
+    assert sorted(p.name for p in in_tmp.iterdir()) == [".run.lock", "run"]
 
 
 def test_killed_save_leaves_a_temporary_that_the_next_save_removes(ts, in_tmp):
@@ -240,7 +241,7 @@ def test_disk_full_gives_one_line_and_leaves_nothing(ts, tmp_path, capsys):
             == 2
         )
         one_error_line(capsys.readouterr().err, "No space left on device")
-        assert list(disk.iterdir()) == []
+        assert [p.name for p in disk.iterdir()] == [".run.lock"]  # kept: never unlinked
 
 
 def test_read_only_file_system_gives_one_line(ts, tmp_path, capsys):
@@ -454,7 +455,8 @@ def test_sweep_refuses_another_sweeps_folder_unless_overwrite(ts, in_tmp, capsys
     assert snapshot(in_tmp / "out") == before
     assert main(["sweep", str(other), "--out", "out", "--no-progress", "--overwrite"]) == 0
     assert Run.load(next((in_tmp / "out" / "points").iterdir())).scene.t_end == 30
-    assert sorted(p.name for p in in_tmp.iterdir()) == ["other.toml", "out", "sweep.toml"]
+    names = sorted(p.name for p in in_tmp.iterdir())
+    assert names == [".out.lock", "other.toml", "out", "sweep.toml"]
 
 
 # ---------------------------------------------------------------------- damaged files
@@ -616,7 +618,9 @@ def test_lock_is_exclusive_within_a_process_too(tmp_path):
     with OutputLock(tmp_path / "x"):
         with pytest.raises(OutputError, match=f"pid {os.getpid()}"):
             OutputLock(tmp_path / "x").acquire()
-    assert not list(tmp_path.iterdir())
+    # Released, the file stays (a lock file is never unlinked) and locks again.
+    assert [p.name for p in tmp_path.iterdir()] == [".x.lock"]
+    OutputLock(tmp_path / "x").acquire().release()
 
 
 # ---------------------------------------------------------------------- kills
@@ -693,7 +697,7 @@ def test_ctrl_c_and_sigterm_stop_a_pooled_sweep_in_one_line(ts, tmp_path, signum
     wait_for(lambda: not any(alive(p) for p in workers), 15, "the workers to end")
     assert not temporaries(out)
     assert list((out / "checkpoints").glob("*.npz"))  # kept, to resume from
-    assert not (tmp_path / ".out.lock").exists()
+    OutputLock(out).acquire().release()  # released (the file itself stays)
 
 
 @pytest.mark.slow

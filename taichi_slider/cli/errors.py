@@ -11,7 +11,7 @@ class CliError(Exception):
 
 
 class Interrupted(Exception):
-    """Ctrl-C or SIGTERM: reported in one line, exit 130 or 143."""
+    """Ctrl-C, SIGTERM or SIGHUP: reported in one line, exit 130, 143 or 129."""
 
     def __init__(self, signal_name: str, detail: str = ""):
         super().__init__(f"interrupted ({signal_name}){detail}")
@@ -19,19 +19,73 @@ class Interrupted(Exception):
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the program is, so that cleanup runs as for Ctrl-C."""
+    """SIGTERM (or SIGHUP), raised where the program is, so that cleanup runs as
+    for Ctrl-C."""
 
     signal_name = "SIGTERM"
 
+    def __init__(self, signal_name: str = "SIGTERM"):
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+
+
+#: The signals that stop the program as Ctrl-C does (one line, temporaries
+#: removed), with their exit statuses (128 + the signal's number).
+STOP_SIGNALS = {"SIGINT": 130, "SIGHUP": 129, "SIGTERM": 143}
+
 
 def on_sigterm(signum, frame):
-    """The SIGTERM handler: :class:`Terminated` where the program is."""
-    raise Terminated()
+    """The SIGTERM and SIGHUP handler: :class:`Terminated` where the program is."""
+    import signal
+
+    raise Terminated(signal.Signals(signum).name)
 
 
 def exit_code(signal_name: str) -> int:
-    """The exit status of an interruption: 143 for SIGTERM, 130 for SIGINT."""
-    return 143 if signal_name == "SIGTERM" else 130
+    """The exit status of an interruption: 143 for SIGTERM, 129 for SIGHUP, 130 for
+    SIGINT."""
+    return STOP_SIGNALS.get(signal_name, 130)
+
+
+class QuietStdout:
+    """Standard output that a closed pipe (``taichi-slider run … | head``) does not
+    turn into a failure: on the first ``BrokenPipeError`` the rest of the output
+    goes to ``os.devnull`` (as Python's documentation of SIGPIPE recommends), and
+    the command goes on to its own exit status."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self.closed_pipe = False
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_devnull()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_devnull()
+
+    def _to_devnull(self) -> None:
+        import os
+
+        self.closed_pipe = True
+        try:
+            fd = self._stream.fileno()
+        except (OSError, ValueError, AttributeError):
+            return
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, fd)
+        finally:
+            os.close(devnull)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
 
 
 def os_error(exc: OSError) -> str:

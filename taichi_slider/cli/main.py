@@ -1,9 +1,11 @@
 """The ``taichi-slider`` command line: thin over the Python API.
 
-Exit codes: 0 success; 2 bad input or an error of the file system (one line on
+Exit codes: 0 success (also when standard output was a pipe closed early: the
+outputs were written); 2 bad input or an error of the file system (one line on
 stderr naming the field or path; nothing half-written); 3 the simulation failed
-(non-finite state); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM (one line;
-finished work and the last checkpoint kept, temporaries removed).
+(non-finite state); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM, 129 by
+SIGHUP (one line; finished work and the last checkpoint kept, temporaries
+removed).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .commands import (
 from .errors import (
     CliError,
     Interrupted,
+    QuietStdout,
     exit_code,
     on_sigterm,
     os_error,
@@ -68,6 +71,29 @@ def _configure_logging(args: argparse.Namespace):
     return restore
 
 
+#: The options that name an output, and what each names.
+OUTPUT_FLAGS = {"out": "--out", "out_dir": "--out-dir", "json": "--json"}
+OUTPUT_FLAGS["frames_dir"] = "--frames-dir"
+
+
+def check_output_flags(args: argparse.Namespace) -> None:
+    """Every output path the command was given, checked before any work: an empty
+    one refused (it is not the default), and each through
+    :func:`~taichi_slider.io.outputs.check_path`; check-dt's JSON (given or the
+    default) as an output of ours (:func:`~taichi_slider.io.outputs.check_output`)."""
+    from pathlib import Path
+
+    from ..io.outputs import check_output, check_path
+
+    for name, flag in OUTPUT_FLAGS.items():
+        value = getattr(args, name, None)
+        if value is not None:
+            check_path(value, flag=flag)
+    if args.command == "check-dt":
+        path = Path(args.json) if args.json else default_check_dt_json(args.scene)
+        check_output(path, overwrite=args.overwrite, kind="check-dt")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command of ``argv`` (default: the process's arguments) and return
     its exit status (the module docstring lists them)."""
@@ -89,8 +115,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.progress = False
     one_line_warnings()
     restore_logging = _configure_logging(args)
-    previous = signal.signal(signal.SIGTERM, on_sigterm) if threading_is_main() else None
+    stops = (signal.SIGTERM, signal.SIGHUP)
+    previous = (
+        {s: signal.signal(s, on_sigterm) for s in stops} if threading_is_main() else {}
+    )
+    stdout = sys.stdout
+    sys.stdout = QuietStdout(stdout)
     try:
+        check_output_flags(args)
         return COMMANDS[args.command](args)
     except Interrupted as exc:
         print(f"taichi-slider: {exc}", file=sys.stderr)
@@ -107,9 +139,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"taichi-slider: error: {os_error(exc)}", file=sys.stderr)
         return 2
     finally:
+        sys.stdout.flush()
+        sys.stdout = stdout
         restore_logging()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -180,23 +180,27 @@ def render(
     Returns the path written.  Raises ``ValueError`` for a kind that does not fit the
     scene or the file type, and :class:`~taichi_slider.io.outputs.OutputError` for an
     existing ``path`` (unless ``overwrite``, and then only a picture of ours is
-    replaced), before anything runs.
+    replaced), before anything runs.  Holds the file's
+    :class:`~taichi_slider.io.outputs.OutputLock` while it renders and writes:
+    another writer of the same path is refused at once.
     """
-    from ..io.outputs import check_output
+    from ..io.outputs import OutputLock, check_output
     from ..run.simulate import progress_bar
     from ..solvers.taichi.runtime import ensure_initialized
 
     path = check_output(path, overwrite=overwrite, kind="picture")
     kind = resolve_kind(scene, spec, path)
-    ensure_initialized()
-    job = _Job(scene, spec, kind, _metadata(scene, spec, kind, command, path))
-    runs = len(spec.mu or ()) if kind == "steady" else 1
-    bar = progress_bar(scene.n_steps * runs, progress, Path(path).name)
-    try:
-        return getattr(job, kind)(path, bar)
-    finally:
-        if bar is not None:
-            bar.close()
+    with OutputLock(path):  # one writer of the file; checked again once held
+        check_output(path, overwrite=overwrite, kind="picture")
+        ensure_initialized()
+        job = _Job(scene, spec, kind, _metadata(scene, spec, kind, command, path))
+        runs = len(spec.mu or ()) if kind == "steady" else 1
+        bar = progress_bar(scene.n_steps * runs, progress, Path(path).name)
+        try:
+            return getattr(job, kind)(path, bar)
+        finally:
+            if bar is not None:
+                bar.close()
 
 
 def _metadata(scene, spec: RenderSpec, kind: str, command: str | None, path) -> dict:

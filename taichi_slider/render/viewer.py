@@ -126,16 +126,21 @@ class Viewer:
         self._paint()
 
     def save_frame(self) -> Path:
-        """The current picture as a PNG in ``frames_dir``."""
+        """The current picture as a PNG in ``frames_dir`` (replacing only a frame of
+        ours of the same name), under the file's lock."""
         path = (
             self.frames_dir / f"frame-{self.scene.dim}d-mu{self.scene.mu:g}-"
             f"T{self.engine.time:08.1f}.png"
         )
-        write_png(
-            path,
-            self.renderer.painter.to_numpy(),
-            {"scene": self.scene.to_dict(), "time": self.engine.time},
-        )
+        from ..io.outputs import OutputLock, check_output
+
+        check_output(path, overwrite=True, kind="picture")  # a frame of ours, or none
+        with OutputLock(path):
+            write_png(
+                path,
+                self.renderer.painter.to_numpy(),
+                {"scene": self.scene.to_dict(), "time": self.engine.time},
+            )
         self.saved.append(path)
         return path
 

@@ -1,12 +1,12 @@
 """Offscreen output: PNG frames, GIF and MP4 animations (no display, no Vulkan).
 
-Files are written under a temporary name and renamed when complete, so an
-interrupted render leaves nothing half-written.  PNGs carry their provenance in a
-``taichi-slider`` text chunk; animations get a ``.json`` sidecar.
+Files are written through :func:`taichi_slider.io.outputs.writing` (a temporary
+name, renamed when complete), so an interrupted render leaves nothing half-written.
+PNGs carry their provenance, tagged ``"written_by": "taichi-slider"``, in a
+``taichi-slider`` text chunk; animations get a tagged ``.json`` sidecar.
 """
 
 import json
-import os
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -26,25 +26,17 @@ def check_suffix(path) -> str:
     return suffix
 
 
-def _tmp(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-
-
 def write_png(path, image: np.ndarray, metadata: dict | None = None) -> Path:
     """Write an (H, W, 3) uint8 image as PNG, with ``metadata`` as a JSON text chunk."""
     from PIL import Image, PngImagePlugin
 
+    from ..io.outputs import tag, writing
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     info = PngImagePlugin.PngInfo()
-    if metadata:
-        info.add_text("taichi-slider", json.dumps(metadata))
-    tmp = _tmp(path)
-    try:
-        Image.fromarray(np.ascontiguousarray(image)).save(tmp, pnginfo=info)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    info.add_text("taichi-slider", json.dumps({**tag("picture"), **(metadata or {})}))
+    with writing(path, suffix=".png") as tmp:
+        Image.fromarray(np.ascontiguousarray(image)).save(tmp, format="PNG", pnginfo=info)
     return path
 
 
@@ -79,14 +71,14 @@ def write_animation(
     encoder); frames captioned with their time never are identical."""
     import imageio.v2 as imageio
 
+    from ..io.outputs import tag, write_text_atomically, writing
+
     path = Path(path)
     suffix = check_suffix(path)
     if suffix == ".png":
         raise ValueError(f"output {str(path)!r}: an animation needs .gif or .mp4")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp(path)
     count = 0
-    try:
+    with writing(path, suffix=suffix) as tmp:
         if suffix == ".gif":
             images: list = []
             for frame in frames:
@@ -114,14 +106,6 @@ def write_animation(
                         progress.update(1)
             finally:
                 writer.close()
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    if metadata is not None:
-        from ..io.outputs import write_text_atomically
-
-        write_text_atomically(
-            Path(str(path) + ".json"),
-            json.dumps(dict(metadata, frames=count, fps=fps), indent=2) + "\n",
-        )
+    record = {**tag("picture"), **(metadata or {}), "frames": count, "fps": fps}
+    write_text_atomically(Path(str(path) + ".json"), json.dumps(record, indent=2) + "\n")
     return path, count

@@ -24,13 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..io.outputs import (
-    check_output,
-    remove_path,
-    remove_stale_temporaries,
-    replace_atomically,
-    temporary_sibling,
-)
+from ..io.outputs import check_output, write_marker, writing
 from ..model.clock import steps_in
 from ..model.initial import State
 from ..model.scene import Scene
@@ -187,9 +181,10 @@ class Run:
 
     # ------------------------------------------------------------------ files
     def save(self, directory: str | os.PathLike, overwrite: bool = False) -> Path:
-        """Write the run into ``directory``; atomic: a temporary sibling directory is
-        filled, then renamed into place, so no half-written run is ever left, and an
-        old run being replaced goes only once the new one is complete.
+        """Write the run into ``directory``, with our mark (``.taichi-slider``);
+        atomic (:func:`~taichi_slider.io.outputs.writing`): a temporary sibling
+        directory is filled, then put in place, so no half-written run is ever left,
+        and an old run being replaced goes only once the new one is complete.
 
         Raises :class:`~taichi_slider.io.outputs.OutputError` if ``directory`` exists
         (and is not an empty folder), unless ``overwrite``; even then only a run
@@ -197,11 +192,8 @@ class Run:
         a parent of the working folder or a symbolic link).
         """
         directory = check_output(directory, overwrite=overwrite, kind="run")
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(directory.parent, directory.name)
-        tmp = temporary_sibling(directory)
-        tmp.mkdir()
-        try:
+        with writing(directory, folder=True) as tmp:
+            write_marker(tmp, "run")
             (tmp / SUMMARY).write_text(summary_json(self.summary()))
             flows = {
                 k: a
@@ -218,10 +210,6 @@ class Run:
             np.savez_compressed(
                 tmp / STATE, x=self.state.x, v=self.state.v, slipping=self.state.slipping
             )
-            replace_atomically(tmp, directory)
-        except BaseException:
-            remove_path(tmp)
-            raise
         return directory
 
     @classmethod
