@@ -123,9 +123,11 @@ def test_every_output_folder_and_file_carries_our_mark(ts, in_tmp, saved_run):
     assert mark["written_by"] == "taichi-slider" and mark["kind"] == "run"
     (in_tmp / "s.toml").write_text(SCENE.format(output="p.png"))
     assert main(["render", "s.toml", "--out", "p.png", "--no-progress"]) == 0
-    from taichi_slider.render import read_png_metadata
+    from PIL import Image
 
-    assert read_png_metadata(in_tmp / "p.png")["written_by"] == "taichi-slider"
+    with Image.open(in_tmp / "p.png") as image:
+        chunk = json.loads(image.info["taichi-slider"])
+    assert chunk["written_by"] == "taichi-slider" and chunk["kind"] == "picture"
 
 
 def test_is_sweep_dir_wants_our_mark_not_a_points_folder(tmp_path):

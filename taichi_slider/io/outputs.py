@@ -188,8 +188,8 @@ def is_run_dir(path: Path) -> bool:
 
 def is_sweep_dir(path: Path) -> bool:
     """Whether ``path`` is a sweep directory of ours: a real folder with our mark,
-    or (written before the mark) a ``sweep.json`` that records its points and their
-    scenes, and nothing in the folder but what a sweep writes."""
+    or (written before the mark) a ``sweep.json`` that records its points, and
+    nothing in the folder but what a sweep writes (each point a run of ours)."""
     path = Path(path)
     if not _is_folder(path):
         return False
@@ -200,7 +200,6 @@ def is_sweep_dir(path: Path) -> bool:
         _is_file(path / SWEEP_MARKER)
         and isinstance(meta, dict)
         and isinstance(meta.get("points"), list)
-        and isinstance(meta.get("point_scenes"), dict)
         and not foreign_entries(path, "sweep")
     )
 

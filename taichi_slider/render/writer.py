@@ -41,12 +41,16 @@ def write_png(path, image: np.ndarray, metadata: dict | None = None) -> Path:
 
 
 def read_png_metadata(path) -> dict:
-    """The ``taichi-slider`` metadata of a PNG written by :func:`write_png`."""
+    """The ``taichi-slider`` metadata of a PNG written by :func:`write_png`, as it
+    was given (without our ``written_by`` tag)."""
     from PIL import Image
+
+    from ..io.outputs import tag
 
     with Image.open(path) as im:
         text = im.info.get("taichi-slider")
-    return json.loads(text) if text else {}
+    data = json.loads(text) if text else {}
+    return {k: v for k, v in data.items() if tag("picture").get(k) != v}
 
 
 def _even(image: np.ndarray) -> np.ndarray:
