@@ -271,7 +271,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_sweep(args) -> int:
     from ..io.outputs import OutputLock
     from ..solvers.protocol import SimulationError
-    from ..sweep import Sweep, check_sweep_output, run_sweep
+    from ..sweep import Sweep, check_sweep_output, run_sweep, written
 
     if args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be >= 1")
@@ -320,11 +320,7 @@ def _cmd_sweep(args) -> int:
             row["mean_cluster_size"],
             row["wall_seconds"],
         )
-    _say(
-        args.quiet,
-        f"wrote {out}/results.csv ({len(rows)} points), results.nc, cs_f.png, "
-        f"cluster_size.png",
-    )
+    _say(args.quiet, f"wrote {out}/{written(out)}")
     return 0
 
 
