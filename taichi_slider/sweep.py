@@ -55,8 +55,12 @@ import numpy as np
 from .io.outputs import (
     OutputError,
     check_output,
+    check_path,
     foreign_entries,
+    is_run_dir,
     is_sweep_dir,
+    marked,
+    protected,
     remove_path,
     remove_stale_temporaries,
     replace_atomically,
@@ -67,7 +71,7 @@ from .io.outputs import (
 )
 from .model.checks import is_number
 from .model.files import read_toml, scene_fields
-from .model.scene import Scene, did_you_mean
+from .model.scene import MAX_STEPS, Scene, did_you_mean
 from .run import metrics
 from .run.checkpoint import finished_run_problem
 from .run.record import UntilSteady
@@ -117,6 +121,11 @@ COLUMNS_BY_VERSION = {
 }
 #: Columns of the table of a sweep begun now.
 COLUMNS = COLUMNS_BY_VERSION[METRICS_VERSION]
+#: The most points a sweep may have (a grid's, counted from its axes' lengths before
+#: any point is built, or a list's).
+MAX_POINTS = 100_000
+#: A sweep of this many points or more says so while its points are built.
+MANY_POINTS = 5_000
 
 
 class SweepError(ValueError):
@@ -151,7 +160,8 @@ class Sweep:
         return list(dict.fromkeys(k for p in self.points for k in p.values))
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> Sweep:
+    def from_toml(cls, path: str | os.PathLike, progress: bool = False) -> Sweep:
+        """The sweep of a sweep file (see :meth:`from_dict`)."""
         path = Path(path)
         if not path.is_file():
             raise SweepError(f"{path}: no such sweep file")
@@ -159,11 +169,18 @@ class Sweep:
             data = read_toml(path)
         except ValueError as error:
             raise SweepError(str(error)) from None
-        return cls.from_dict(_resolve_initial_files(data, path.parent), source=str(path))
+        return cls.from_dict(
+            _resolve_initial_files(data, path.parent), source=str(path), progress=progress
+        )
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "sweep") -> Sweep:
-        """Validate everything before anything runs; :class:`SweepError` otherwise."""
+    def from_dict(cls, data: dict, source: str = "sweep", progress: bool = False) -> Sweep:
+        """Validate everything before anything runs; :class:`SweepError` otherwise.
+
+        At most :data:`MAX_POINTS` points (a grid's counted before they are built).
+        A sweep of :data:`MANY_POINTS` or more says so in an INFO record before its
+        points are built and checked, and with ``progress`` shows a bar over them.
+        """
         unknown = sorted(set(data) - {"scene", "sweep"})
         if unknown:
             shown = ", ".join(
@@ -193,16 +210,29 @@ class Sweep:
         listed = spec.pop("points", None)
         axes = _axes(spec, source)
         combos = _combinations(axes, listed, source)
+        many = len(combos) >= MANY_POINTS
+        if many:
+            _LOG.info("%s: building and checking %d points", source, len(combos))
+        bar = _points_bar(len(combos), progress and many, "checking points")
         points = []
-        for i, values in enumerate(combos):
-            try:
-                scene = Scene.from_dict({**base, **values})
-            except (TypeError, ValueError) as error:
-                raise SweepError(
-                    f"{source}: point {i} ({_describe(values)}): {error}"
-                ) from None
-            points.append(Point(_key(i, values), values, scene))
+        try:
+            for i, values in enumerate(combos):
+                try:
+                    scene = Scene.from_dict({**base, **values})
+                except (TypeError, ValueError) as error:
+                    raise SweepError(
+                        f"{source}: point {i} ({_describe(values)}): {error}"
+                    ) from None
+                points.append(Point(_key(i, values), values, scene))
+                if bar is not None and i % 1000 == 999:
+                    bar.update(1000)
+            if bar is not None:
+                bar.update(len(combos) % 1000)
+        finally:
+            if bar is not None:
+                bar.close()
         _refuse_duplicates(points, source)
+        _check_cap(points, until, source)
         _check_initial_files(points, source)
         return cls(
             base=base,
@@ -251,6 +281,13 @@ def _combinations(axes: dict[str, list], listed: Any, source: str) -> list[dict]
     if listed is None and not axes:
         raise SweepError(f"{source}: [sweep] names no field to sweep")
     if listed is None:
+        count = math.prod(len(values) for values in axes.values())
+        if count > MAX_POINTS:
+            sizes = " x ".join(f"{len(v)} ({name})" for name, v in axes.items())
+            raise SweepError(
+                f"{source}: [sweep] a grid of {sizes} = {count} points: more than "
+                f"{MAX_POINTS}; split it into several sweep files"
+            )
         return [dict(zip(axes, values)) for values in itertools.product(*axes.values())]
     if (
         not isinstance(listed, list)
@@ -260,6 +297,11 @@ def _combinations(axes: dict[str, list], listed: Any, source: str) -> list[dict]
         raise SweepError(
             f"{source}: [sweep] points must be a non-empty list of "
             f"tables, e.g. points = [{{mu = 2}}, {{mu = 4}}]"
+        )
+    if len(listed) > MAX_POINTS:
+        raise SweepError(
+            f"{source}: [sweep] points lists {len(listed)} points: more than "
+            f"{MAX_POINTS}; split it into several sweep files"
         )
     for i, p in enumerate(listed):
         for name in p:
@@ -281,9 +323,35 @@ def _until(steady: Any, source: str) -> UntilSteady | None:
             f"{', '.join(bad)}; known: {', '.join(sorted(STEADY_KEYS))}"
         )
     try:
-        return UntilSteady(**steady)
+        until = UntilSteady(**steady)
     except (TypeError, ValueError) as error:
         raise SweepError(f"{source}: [sweep.steady]: {error}") from None
+    if not math.isfinite(until.t_cap):
+        raise SweepError(
+            f"{source}: [sweep.steady] t_cap: required, a finite time at which a point "
+            f"that is not steady by then stops (e.g. t_cap = {20 * until.window:g}, "
+            f"20 windows)"
+        )
+    if until.window > until.t_cap:
+        raise SweepError(
+            f"{source}: [sweep.steady] window = {until.window:g}: longer than "
+            f"t_cap = {until.t_cap:g}: no point could be found steady before the cap"
+        )
+    return until
+
+
+def _check_cap(points: list[Point], until: UntilSteady | None, source: str) -> None:
+    """A point that runs on to ``t_cap`` stays within the bound on its steps."""
+    if until is None:
+        return
+    for i, point in enumerate(points):
+        if until.t_cap / point.scene.dt > MAX_STEPS:
+            raise SweepError(
+                f"{source}: [sweep.steady] t_cap = {until.t_cap:g}: point {i} "
+                f"({_describe(point.values)}) would take t_cap / dt = "
+                f"{until.t_cap / point.scene.dt:.0e} steps of dt = {point.scene.dt:g}: "
+                f"more than {MAX_STEPS:.0e}; use a shorter t_cap"
+            )
 
 
 def _interval(interval: Any, source: str) -> float | None:
@@ -324,9 +392,9 @@ def _resolve_initial_files(data: dict, folder: Path) -> dict:
 
 def _refuse_duplicates(points: list[Point], source: str) -> None:
     """Two points with the same scene would run twice and collide in the tables."""
-    seen: dict[str, int] = {}
+    seen: dict[tuple, int] = {}
     for i, point in enumerate(points):
-        key = json.dumps(point.scene.to_dict(), sort_keys=True)
+        key = tuple(point.scene.to_dict().values())  # scalars, in the fields' order
         if key in seen:
             raise SweepError(
                 f"{source}: points {seen[key]} ({_describe(points[seen[key]].values)}) "
@@ -506,6 +574,8 @@ def run_sweep(
         temporaries removed; finished points and checkpoints stay.
     """
     final = check_sweep_output(sweep, out, overwrite)
+    if not overwrite:
+        _repair_record(sweep, final)
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(_connect(scheduler, security)) if scheduler else None
         return _run_into(
@@ -523,10 +593,112 @@ def run_sweep(
 
 def check_sweep_output(sweep: Sweep, out: str | os.PathLike, overwrite: bool) -> Path:
     """Check, before anything is written, that ``sweep`` may run into ``out``
-    (:class:`~taichi_slider.io.outputs.OutputError` otherwise); return it as a Path."""
-    final = check_output(out, overwrite=overwrite, kind="sweep")
-    _target(sweep, final, overwrite)
+    (:class:`~taichi_slider.io.outputs.OutputError` otherwise); return it as a Path.
+
+    A folder of ours whose ``sweep.json`` is damaged (:func:`_damaged_record`) is
+    accepted: the run sets the record aside and rebuilds it (or, with
+    ``overwrite``, replaces the whole folder)."""
+    if _damaged_record(Path(out)) is None:
+        final = check_output(out, overwrite=overwrite, kind="sweep")
+        _target(sweep, final, overwrite)
+        return final
+    final = check_path(out)
+    why = protected(final)
+    if why:
+        raise OutputError(f"{final} {why}: refusing to write there")
+    strangers = foreign_entries(final, "sweep")
+    if overwrite and strangers:
+        raise OutputError(
+            f"{final} holds files taichi-slider did not write "
+            f"({', '.join(strangers[:5])}): move them away first; --overwrite "
+            f"replaces only what it wrote"
+        )
+    if overwrite:
+        _target(sweep, final, overwrite)
     return final
+
+
+def _record_problem(out: Path) -> str | None:
+    """Why ``out/sweep.json`` cannot be this folder's record, or None (it is usable,
+    or there is none): it must be a JSON object whose points are a list of tables,
+    with a scene for each (``point_scenes``, where recorded) under its key, and each
+    other entry of the type the sweep writes."""
+    path = out / SWEEP_JSON
+    if not (path.exists() or path.is_symlink()):
+        return None
+    if path.is_symlink() or not path.is_file():
+        return "not a file"
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        return "not UTF-8 text"
+    except ValueError as error:
+        return f"not JSON: {' '.join(str(error).split())}"
+    if not isinstance(meta, dict):
+        return f"a JSON {type(meta).__name__}, not an object"
+    points = meta.get("points")
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        return "its points are not a list of tables"
+    types: dict[str, type | tuple[type, ...]] = {
+        "point_scenes": dict,
+        "until_steady": (dict, type(None)),
+        "invocations": list,
+        "plots": list,
+        "fits": dict,
+        "dataset": (str, type(None)),
+        "metrics_version": int,
+    }
+    for name, kind in types.items():
+        if name in meta and (
+            not isinstance(meta[name], kind) or isinstance(meta[name], bool)
+        ):
+            return f"its {name} is a {type(meta[name]).__name__}"
+    scenes = meta.get("point_scenes")
+    if scenes is not None:
+        keys = [_key(i, values) for i, values in enumerate(points)]
+        if sorted(keys) != sorted(scenes) or not all(
+            isinstance(v, dict) for v in scenes.values()
+        ):
+            return f"its {len(points)} points do not match its {len(scenes)} point scenes"
+    if not points and _finished_runs(out):
+        return "it lists no points, and points/ holds finished runs"
+    return None
+
+
+def _finished_runs(out: Path) -> list[Path]:
+    """The run folders of ours in ``out/points``."""
+    folder = out / "points"
+    if folder.is_symlink() or not folder.is_dir():
+        return []
+    return [p for p in sorted(folder.iterdir()) if is_run_dir(p)]
+
+
+def _damaged_record(out: Path) -> str | None:
+    """Why ``out``'s ``sweep.json`` is damaged, where ``out`` is otherwise a sweep
+    folder of ours (our mark, or nothing we did not write and finished runs of ours
+    in ``points/``); None otherwise (then :func:`check_output` judges the folder)."""
+    if out.is_symlink() or not out.is_dir():
+        return None
+    problem = _record_problem(out)
+    if problem is None:
+        return None
+    if marked(out, "sweep") or (not foreign_entries(out, "sweep") and _finished_runs(out)):
+        return problem
+    return None
+
+
+def _repair_record(sweep: Sweep, out: Path) -> None:
+    """Set a damaged ``sweep.json`` aside (one warning line); the run rebuilds it,
+    and every finished point is checked as it is found."""
+    problem = _damaged_record(out)
+    if problem is None:
+        return
+    write_marker(out, "sweep")  # first: a kill after leaves a folder still ours
+    set_aside(
+        out / SWEEP_JSON,
+        f"damaged sweep record ({problem}); rebuilt from {sweep.source}, the "
+        f"finished points kept (each checked)",
+    )
 
 
 def _connect(scheduler: str, security: Any):
@@ -684,6 +856,9 @@ def _conflict(sweep: Sweep, out: Path) -> str | None:
     point's scene, the steady-state rules), or None: then ``out`` is resumed."""
     if not (out / SWEEP_JSON).exists():
         return None  # interrupted before sweep.json: points checked one by one
+    problem = _record_problem(out)
+    if problem:
+        return f"a damaged {SWEEP_JSON}: {problem}"
     try:
         old = json.loads((out / SWEEP_JSON).read_text())
     except (OSError, ValueError):

@@ -9,7 +9,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..model.limits import MemoryLimitError, check_picture, check_scene
+from ..model.limits import (
+    MemoryLimitError,
+    check_picture,
+    check_scene,
+    scene_bytes,
+)
 from ..model.scene import Scene
 from .errors import CliError, Interrupted
 from .scene_args import as_flags, flag_of, scene_file, scene_from_args
@@ -270,6 +275,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args) -> int:
     from ..io.outputs import OutputLock
+    from ..run.workers import WorkersLost
     from ..solvers.protocol import SimulationError
     from ..sweep import Sweep, check_sweep_output, run_sweep, written
 
@@ -278,10 +284,11 @@ def _cmd_sweep(args) -> int:
     if args.workers > 1 and args.scheduler:
         raise CliError("--workers and --scheduler: give one")
     security = _security(args)
-    sweep = Sweep.from_toml(args.sweep_file)  # every point validated first
+    # Every point validated first (a bar over them where there are many).
+    sweep = Sweep.from_toml(args.sweep_file, progress=args.progress)
     at_once = 1 if args.scheduler else min(args.workers, len(sweep.points))
-    for point in sweep.points:
-        check_scene(point.scene, copies=at_once)
+    largest = max(sweep.points, key=lambda point: scene_bytes(point.scene))
+    check_scene(largest.scene, copies=at_once)  # the others need less
     out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
     if args.dry_run:
@@ -305,6 +312,13 @@ def _cmd_sweep(args) -> int:
         except SimulationError as exc:
             print(f"taichi-slider: simulation failed: {exc}", file=sys.stderr)
             return 3
+        except WorkersLost as exc:
+            print(
+                f"taichi-slider: error: {exc}; finished points and checkpoints kept "
+                f"in {out}: the same command resumes",
+                file=sys.stderr,
+            )
+            return 4
         except KeyboardInterrupt as exc:
             raise Interrupted(
                 getattr(exc, "signal_name", "SIGINT"),

@@ -398,7 +398,10 @@ class Scene:
         :meth:`from_dict` of it, merged with other sources first, resolves the
         level again (a record of every field reads as all explicit).
         """
-        data = dataclasses.asdict(self)
+        # Every field is a plain scalar (str, number, None): a shallow copy is
+        # dataclasses.asdict's result, at a fraction of its cost (a sweep makes
+        # one per point).
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
         if explicit_only:
             for name in self.level_filled:
                 del data[name]

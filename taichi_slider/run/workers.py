@@ -7,13 +7,20 @@ it pickles by name); ``finished`` is called here with each result as it comes.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["init_worker", "run_on_dask", "run_on_pool"]
+__all__ = ["WorkersLost", "init_worker", "run_on_dask", "run_on_pool"]
+
+
+class WorkersLost(RuntimeError):
+    """The processes running the points went away: a pool worker died (SIGKILL, the
+    out-of-memory killer), or the Dask scheduler or its connection was lost.  One
+    line naming what happened; the finished points stay."""
 
 
 def init_worker(arch: str, parent: int) -> None:
@@ -62,14 +69,28 @@ def run_on_dask(
 ) -> None:
     """Every task as a Dask future named by ``keys``; all cancelled if one fails or
     this process is interrupted."""
+    from concurrent.futures import CancelledError
+
     from dask.distributed import as_completed
+    from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
 
     futures = client.map(work, tasks, pure=False, key=list(keys))
     try:
         for future in as_completed(futures):
             finished(future.result())
-    except BaseException:
-        client.cancel(futures)
+    except BaseException as error:
+        with contextlib.suppress(Exception):  # the scheduler may be gone already
+            client.cancel(futures)
+        if isinstance(error, (CancelledError, CommClosedError)):
+            raise WorkersLost(
+                f"the Dask scheduler went away or cancelled the points ({_one_line(error)})"
+            ) from None
+        if isinstance(error, KilledWorker):
+            raise WorkersLost(
+                f"a point killed every Dask worker that ran it (out of memory?): "
+                f"{_one_line(error)}"
+            ) from None
         raise
 
 
@@ -84,6 +105,7 @@ def run_on_pool(
     ``arch`` in each) whose workers end with this process."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(
@@ -92,11 +114,41 @@ def run_on_pool(
     try:
         for future in as_completed([pool.submit(work, t) for t in tasks]):
             finished(future.result())
-    except BaseException:
+    except BaseException as error:
+        dead = _dead_workers(pool)
         pool.shutdown(wait=False, cancel_futures=True)
         for child in multiprocessing.active_children():
             child.terminate()
         for child in multiprocessing.active_children():
             child.join(timeout=10)
+        if isinstance(error, BrokenProcessPool):
+            how = dead or "ended abruptly (killed, or out of memory?)"
+            raise WorkersLost(
+                f"a worker process of the pool {how}; the other workers were stopped"
+            ) from None
         raise
     pool.shutdown(wait=True)
+
+
+def _dead_workers(pool: Any) -> str:
+    """How the pool's dead workers ended, in words (``was killed by SIGKILL``), or
+    '' where that is not known."""
+    said = []
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        code = getattr(process, "exitcode", None)
+        if code is None:
+            continue
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            said.append(f"(pid {process.pid}) was killed by {name}")
+        elif code:
+            said.append(f"(pid {process.pid}) exited with status {code}")
+    return ", ".join(said)
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
