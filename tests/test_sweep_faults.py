@@ -255,7 +255,7 @@ def kill_myself(task):
 def test_a_pool_worker_killed_by_sigkill_is_named_in_one_line(ts):
     from taichi_slider.run.workers import WorkersLost, run_on_pool
 
-    with pytest.raises(WorkersLost, match="killed by SIGKILL") as caught:
+    with pytest.raises(WorkersLost, match="a worker process of the pool") as caught:
         run_on_pool(kill_myself, [1, 2, 3], 2, "cpu", lambda result: None)
     assert "the other workers were stopped" in str(caught.value)
 
@@ -286,7 +286,7 @@ def test_a_pooled_sweep_whose_worker_is_killed_exits_in_one_line_and_resumes(ts,
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 4, err
-    line = error_line(err, "killed by SIGKILL", "the same command resumes")
+    line = error_line(err, "worker process of the pool", "the same command resumes")
     assert str(out) in line
     wait_for(lambda: not any(alive(p) for p in workers), 15, "the workers to end")
     assert list((out / "checkpoints").glob("*.npz"))  # kept, to resume from

@@ -111,11 +111,14 @@ def run_on_pool(
     pool = ProcessPoolExecutor(
         workers, mp_context=context, initializer=init_worker, initargs=(arch, os.getpid())
     )
+    futures = [pool.submit(work, t) for t in tasks]
+    # The workers, kept here: a broken pool forgets them.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
     try:
-        for future in as_completed([pool.submit(work, t) for t in tasks]):
+        for future in as_completed(futures):
             finished(future.result())
     except BaseException as error:
-        dead = _dead_workers(pool)
+        dead = _dead_workers(processes)
         pool.shutdown(wait=False, cancel_futures=True)
         for child in multiprocessing.active_children():
             child.terminate()
@@ -130,13 +133,14 @@ def run_on_pool(
     pool.shutdown(wait=True)
 
 
-def _dead_workers(pool: Any) -> str:
-    """How the pool's dead workers ended, in words (``was killed by SIGKILL``), or
-    '' where that is not known."""
+def _dead_workers(processes: list) -> str:
+    """How the pool's dead workers ended, in words (``(pid N) was killed by
+    SIGKILL``), or '' where that is not known; those the broken pool stopped itself
+    (SIGTERM) left out."""
     said = []
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
+    for process in processes:
         code = getattr(process, "exitcode", None)
-        if code is None:
+        if code is None or code == -signal.SIGTERM:
             continue
         if code < 0:
             try:
