@@ -50,3 +50,30 @@ def test_what_compiled_modules_import_is_in_the_cache_stamp_too():
 def test_the_stamp_names_every_compiled_module():
     stamp = exact_jit._source_stamp()
     assert [entry[0] for entry in stamp] == list(exact_jit.COMPILED_MODULES)
+
+
+def test_where_no_folder_can_hold_the_cache_the_wing_compiles_uncached_with_one_warning(
+    monkeypatch,
+):
+    import pytest
+
+    if not exact_jit.AVAILABLE:
+        pytest.skip("numba is not installed")
+
+    def no_locator(py_func):  # what numba raises with no writable folder
+        raise RuntimeError(f"cannot cache function {py_func.__name__!r}: no locator")
+
+    monkeypatch.setattr(exact_jit, "_WING_CACHE", no_locator)
+    monkeypatch.setattr(exact_jit, "_WARNED", [])
+
+    def add_one(x):
+        return x + 1
+
+    def twice(x):
+        return 2 * x
+
+    with pytest.warns(exact_jit.NoCacheWarning, match="NUMBA_CACHE_DIR") as caught:
+        compiled = [exact_jit.jit(add_one), exact_jit.jit_fast_bare(twice)]
+    assert len(caught) == 1  # once per process, not per function
+    assert compiled[0](1) == 2 and compiled[1](3.0) == 6.0
+    assert all(type(d._cache).__name__ == "NullCache" for d in compiled)

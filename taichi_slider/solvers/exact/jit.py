@@ -15,6 +15,7 @@ compiled function of the wing is checked against all of :data:`COMPILED_MODULES`
 from __future__ import annotations
 
 import os
+import warnings
 from importlib import import_module
 from pathlib import Path
 from typing import Any
@@ -65,11 +66,40 @@ def _wing_cache_class():
 _WING_CACHE = _wing_cache_class() if AVAILABLE else None
 
 
+class NoCacheWarning(UserWarning):
+    """numba found no folder to keep the exact solver's compiled code in."""
+
+
+_WARNED: list[str] = []
+
+
+def _wing_cache(py_func) -> Any:
+    """numba's cache for ``py_func`` (:data:`_WING_CACHE`), or None where no folder
+    can hold it (numba tries ``NUMBA_CACHE_DIR``, ``__pycache__`` beside the source
+    and the user's cache folder; a read-only site-packages and home leave none):
+    the code is then compiled afresh in every process, with one warning."""
+    try:
+        return _WING_CACHE(py_func)
+    except RuntimeError as exc:  # numba: "cannot cache function ...: no locator"
+        if not _WARNED:
+            _WARNED.append(str(exc))
+            warnings.warn(
+                "numba finds no writable folder for the exact solver's compiled "
+                "code, so it is compiled afresh in every process (a minute or "
+                "two); set NUMBA_CACHE_DIR to a writable folder to keep it",
+                NoCacheWarning,
+                stacklevel=3,
+            )
+        return None
+
+
 def _compiled(func, **options):
     if _numba is None:
         return func
-    dispatcher = _numba.njit(cache=True, nogil=True, **options)(func)
-    dispatcher._cache = _WING_CACHE(dispatcher.py_func)
+    dispatcher = _numba.njit(nogil=True, **options)(func)
+    cache = _wing_cache(dispatcher.py_func)
+    if cache is not None:
+        dispatcher._cache = cache
     return dispatcher
 
 
@@ -103,6 +133,17 @@ def jit_fast(func):
     samples; rounding of a sample moves by ~1e-16, the refinements are not
     affected)."""
     return _compiled(func, fastmath={"reassoc", "contract"})
+
+
+def jit_fast_bare(func):
+    """:func:`jit_fast` without reference counting (:func:`jit_bare`), for loops
+    over arrays allocated by their caller: the helpers inlined into it count no
+    arrays either."""
+    if _numba is None:
+        return func
+    if not hasattr(import_module("numba.core.cpu").CPUTargetOptions, "_nrt"):
+        return jit_fast(func)  # pragma: no cover - numba 0.68 has it
+    return _compiled(func, fastmath={"reassoc", "contract"}, _nrt=False)
 
 
 def jit_fast_inline(func):

@@ -97,6 +97,7 @@ class LoopLattice:
         tab = KINDS * (Q_CACHE_MAX + 1)
         self.qtab, self.wtab = new_tables(tab)
         self._log_events = log_events
+        self._advance = None  # advance_to's compiled entry, after the first call
         start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
 
     @property
@@ -132,7 +133,12 @@ class LoopLattice:
 
     def advance_to(self, t_target: float) -> None:
         """Process every event up to ``t_target``; the state is then exact at it."""
-        advance_to(self.st, self.qtab, self.wtab, float(t_target), self._kinds)
+        args = (self.st, self.qtab, self.wtab, float(t_target), self._kinds)
+        if self._advance is None:
+            advance_to(*args)  # compiled, or loaded from numba's cache
+            self._advance = compiled_entry(advance_to, args)
+        else:
+            self._advance(*args)
         self.t = float(t_target)
 
     def state(self, t: float | None = None):
@@ -140,6 +146,20 @@ class LoopLattice:
         t = self.t if t is None else float(t)
         x, v = state_at(self.st, self.qtab, self.wtab, t)
         return x, v, self.st.slipping.copy()
+
+
+def compiled_entry(dispatcher, args):
+    """The compiled function that ``dispatcher`` runs for ``args``, to be called
+    with arguments of the same types: a call through numba's dispatcher types every
+    argument first, and the state's named tuple of 37 arrays costs about 5 us to
+    type against under 2 us for the call itself (docs/BENCHMARKS.md), on every call
+    a run makes per recorded time unit.  The dispatcher itself where numba keeps
+    no such entry."""
+    try:
+        key = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[key].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - another numba
+        return dispatcher
 
 
 def warm_up() -> None:

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from .events import search_spacing
-from .jit import AVAILABLE, jit, jit_fast, jit_fast_inline
+from .jit import AVAILABLE, jit, jit_fast, jit_fast_bare, jit_fast_inline
 from .refine import first_event, velocity_crosses_zero
 
 #: The safe-stepping bounds rule an event out only with this much to spare:
@@ -595,7 +595,29 @@ def _search_safe(
         rows, modes, n_stick, n_own, n_mov, order, ends, amp, om, p, c, w, q0, b0, t0
     )
     # ---- per row: values at its last sample (0) and this one (1), next sample
-    vals = np.zeros((8, rows))
+    vals = np.zeros((8, rows))  # the rows' values: see _safe_steps
+    vals[6, :] = -np.inf
+    ints = np.zeros((4, rows), dtype=np.int64)
+    ints[0, :] = k0
+    tz = np.empty((4, _TIERS))
+    return _safe_steps(
+        t_from, k0, m, delta, n_stick, own_end, n_mov, om, ends, wm, t0m, cs, sn, rot_c,
+        rot_s, xc, xs, rb, tb, vals, ints, tz, tol, margin, kinds, skip, p, c, w, q0, b0,
+        t0, out,
+    )  # fmt: skip
+
+
+@jit_fast_bare
+def _safe_steps(
+    t_from, k0, m, delta, n_stick, own_end, n_mov, om, ends, wm, t0m, cs, sn, rot_c,
+    rot_s, xc, xs, rb, tb, vals, ints, tz, tol, margin, kinds, skip, p, c, w, q0, b0,
+    t0, out,
+):  # fmt: skip
+    """The loop of :func:`_search_safe`: the rows sampled where their bounds let an
+    event through, with the workspace it allocated (compiled without reference
+    counting, and its helpers inlined into it: none of them allocates, and each
+    row sample would otherwise count every array it reads in and out)."""
+    rows = p.shape[0]
     y0 = vals[0]
     y1 = vals[1]
     v0 = vals[2]
@@ -604,14 +626,10 @@ def _search_safe(
     a1 = vals[5]
     front = vals[6]  # no event of the row before this time
     bend = vals[7]  # the larger |d2A/dT2| at an interval's ends
-    front[:] = -np.inf
-    ints = np.zeros((4, rows), dtype=np.int64)
     nxt = ints[0]  # the row's next sample
-    nxt[:] = k0
     chk = ints[1]  # 1: the interval ending there is searched
     hits = ints[2]
     done = ints[3]
-    tz = np.empty((4, _TIERS))
     samples = 0
     row_samples = 0
     cur = k0  # the sample the phases are at
