@@ -63,7 +63,7 @@ def _wing_cache_class():
     return type("WingFunctionCache", (caching.FunctionCache,), {"_impl_class": impl})
 
 
-_WING_CACHE = _wing_cache_class() if AVAILABLE else None
+_WING_CACHE: Any = _wing_cache_class() if AVAILABLE else None
 
 
 class NoCacheWarning(UserWarning):
