@@ -187,7 +187,7 @@ def test_a_sweep_worker_rebuilds_the_point_scene_and_its_in_force(
     """A point travels to its worker as a dict (picklable, for Dask): the worker's
     scene (``Scene.from_dict(task.scene)``, as :func:`run_point` builds it) is the
     point's scene, with the same record of what was explicit."""
-    import taichi_slider.sweep as sweep_module
+    import taichi_slider.sweep.execute as sweep_module
     from taichi_slider.sweep import run_sweep
 
     tasks = []

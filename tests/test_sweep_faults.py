@@ -228,7 +228,7 @@ def test_a_lost_dask_scheduler_is_one_line_and_the_rerun_resumes(
     pytest.importorskip("distributed")
     import dask.distributed
 
-    from taichi_slider import sweep as sweep_module
+    from taichi_slider.sweep import execute as sweep_module
 
     error = scheduler_errors()[which]
 
