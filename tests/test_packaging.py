@@ -45,7 +45,7 @@ def test_one_version():
 
 def test_extras_compose_and_repeat_no_core_dependency():
     extras = PROJECT["optional-dependencies"]
-    assert extras["all"] == ["taichi-slider[cli,render,analysis,sweep,exact]"]
+    assert extras["all"] == ["taichi-slider[cli,render,analysis,sweep,exact,web]"]
     assert "taichi-slider[all]" in extras["test"]
     assert {"pytest", "nbclient", "nbformat", "ipykernel"} <= {
         name_of(r) for r in extras["test"]
@@ -53,7 +53,7 @@ def test_extras_compose_and_repeat_no_core_dependency():
     core = {name_of(r) for r in PROJECT["dependencies"]}
     in_all = {
         name_of(r)
-        for extra in ("cli", "render", "analysis", "sweep", "exact")
+        for extra in ("cli", "render", "analysis", "sweep", "exact", "web")
         for r in extras[extra]
     }
     for extra, requirements in extras.items():
@@ -93,6 +93,8 @@ def test_metadata_names_urls_classifiers_and_types():
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert data["packages"]["find"]["include"] == ["taichi_slider*"]
     assert data["package-data"]["taichi_slider.scenes"] == ["*.toml"]
+    # The live page (taichi_slider/live) ships its HTML and script.
+    assert data["package-data"]["taichi_slider.live"] == ["*.html", "*.js"]
     # Every folder of the package is a package the finder ships (no namespace gaps).
     folders = {p.parent for p in PACKAGE.rglob("*.py")}
     assert all((folder / "__init__.py").is_file() for folder in folders)
@@ -116,6 +118,8 @@ def test_the_wheel_ships_the_scenes_and_renders_one_by_name(tmp_path):
         capture_output=True,
     )
     assert (site / "taichi_slider" / "scenes" / "patches.toml").is_file()
+    assert (site / "taichi_slider" / "live" / "page.html").is_file()
+    assert (site / "taichi_slider" / "live" / "page.js").is_file()
     assert (site / "taichi_slider" / "py.typed").is_file()
     # The installed copy alone: no site processing (an editable install's finder
     # would take precedence), the interpreter's site-packages for the dependencies.

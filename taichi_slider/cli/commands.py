@@ -253,6 +253,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
+    if args.web:
+        return _serve_web(scene, args)
+    if args.port is not None or args.host is not None:
+        raise CliError("--port and --host go with --web")
     init(args.arch)
     try:
         viewer = Viewer(
@@ -365,6 +369,38 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
     verdict = "converged" if result.converged else "dt-dependent"
     _say(args.quiet, f"\n{verdict}: dt = {scene.dt:g} ({scene.integrator}); wrote {path}")
     return 0 if result.converged else 1
+
+
+def _serve_web(scene: Scene, args: argparse.Namespace) -> int:
+    """``view --web``: the live view served to browsers until Ctrl-C."""
+    from ..render.viewer import refuse_exact
+    from ..solvers.taichi.runtime import init
+
+    refuse_exact(scene)
+    port = 8765 if args.port is None else args.port
+    if not 0 <= port <= 65535:
+        raise CliError(f"--port {port}: allowed 0 .. 65535 (0 picks a free one)")
+    if args.scale is not None and not 1 <= args.scale <= 64:
+        raise CliError(f"--scale {args.scale}: allowed 1 .. 64")
+    try:
+        from ..live.server import serve
+    except ImportError as exc:
+        raise CliError(
+            f"--web needs tornado ({exc}): pip install 'taichi-slider[web]'"
+        ) from None
+    init(args.arch)
+    try:
+        return serve(
+            scene,
+            host=args.host or "127.0.0.1",
+            port=port,
+            scale=args.scale,
+            steps_per_frame=args.steps_per_frame,
+            frames_dir=args.frames_dir,
+        )
+    except KeyboardInterrupt as exc:
+        name = getattr(exc, "signal_name", "SIGINT")
+        raise Interrupted(name, ": the live server stopped") from None
 
 
 def _sweep_log(progress: bool):

@@ -279,11 +279,11 @@ def _add_sweep_parser(sub) -> None:
 def _add_view_parser(sub) -> None:
     view = sub.add_parser(
         "view",
-        help="watch a scene live in a GGUI window (Vulkan)",
+        help="watch a scene live in a GGUI window (Vulkan) or, with --web, a browser",
         description="Watch a scene live in a GGUI window: pause/step, reset with a "
         "new seed, mu and speed sliders, colour modes, save frame. Needs Vulkan; "
         "without it, one line points to `render`. The exact solver is not offered "
-        "(render it offscreen).",
+        "(render it offscreen). With --web the view is a page in a browser.",
         formatter_class=HelpFormatter,
         allow_abbrev=False,
     )
@@ -296,6 +296,31 @@ def _add_view_parser(sub) -> None:
         dest="frames_dir",
         default="out/frames",
         help="folder of the frames that 'save frame' writes (ignored by git)",
+    )
+    web = view.add_argument_group(
+        "in a browser",
+        "--web serves the live view to a page in any browser instead of a GGUI "
+        "window (SSH, JupyterHub, containers; needs the web extra). Several pages may "
+        "watch one simulation: the last command wins and every page follows it. The "
+        "simulation runs while a page is open.",
+    )
+    web.add_argument(
+        "--web",
+        action="store_true",
+        help="serve the view on a local web server; it prints the URL (with its "
+        "token) and the ssh -L line to reach it from another machine",
+    )
+    web.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="port of --web (default 8765; 0 picks a free one)",
+    )
+    web.add_argument(
+        "--host",
+        default=None,
+        help="address --web listens on (default 127.0.0.1: this machine only; "
+        "another one is warned about)",
     )
 
 

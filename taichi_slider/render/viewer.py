@@ -19,6 +19,18 @@ class VulkanMissing(RuntimeError):
     """GGUI could not open: no Vulkan driver."""
 
 
+def refuse_exact(scene) -> None:
+    """``ValueError`` in one line for the exact solver: a live view (this window, the
+    browser's :mod:`taichi_slider.live`) steps a time-stepping integrator."""
+    if scene.integrator == "exact":
+        raise ValueError(
+            "the live viewer steps a time-stepping integrator: use "
+            "--integrator verlet or rk4 to watch, or render the exact "
+            "solver offscreen (taichi-slider render SCENE --integrator "
+            "exact --out FILE)"
+        )
+
+
 class Viewer:
     """A GGUI window on a running scene.
 
@@ -50,13 +62,7 @@ class Viewer:
     ):
         from ..solvers.registry import make_engine
 
-        if scene.integrator == "exact":
-            raise ValueError(
-                "the live viewer steps a time-stepping integrator: use "
-                "--integrator verlet or rk4 to watch, or render the exact "
-                "solver offscreen (taichi-slider render SCENE --integrator "
-                "exact --out FILE)"
-            )
+        refuse_exact(scene)
         self.scene = scene
         self.scale = scale or (8 if scene.dim == 2 else 1)
         self.steps_per_frame = steps_per_frame
