@@ -58,8 +58,15 @@ def test_controls_pause_step_speed_mode_reset_and_mu(live):
     run = s.run
     s.apply({"type": "reset"})
     assert s.scene.seed == 4 and s.engine.steps_done == 0 and s.run == run + 1
+    engine = s.engine
     s.apply({"type": "mu", "value": 3.5})
     assert s.scene.mu == 3.5 and s.scene.seed == 4 and s.engine.steps_done == 0
+    # The engine is kept (nothing recompiled) and holds the new initial state.
+    from taichi_slider.model.initial import initial_state
+
+    assert s.engine is engine and s.engine.scene == s.scene
+    np.testing.assert_allclose(s.engine.get_state().x, initial_state(s.scene).x)
+    assert s.renderer.vmax == s.renderer.default_vmax("velocity", 3.5)
     assert s.mode == "velocity" and s.paused  # the controls outlive a reset
     s.apply({"type": "resume"})
     assert not s.paused

@@ -20,14 +20,11 @@ it sends the controls back as JSON (the commands of :mod:`.session`).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import errno
 import json
 import logging
 import socket
-import threading
 import warnings
-from collections.abc import Callable, Iterator
 from importlib import resources
 from typing import Any
 
@@ -73,6 +70,10 @@ def bind(host: str, port: int) -> list[socket.socket]:
 
 class LiveServer:
     """Serves one session to any number of pages.
+
+    :meth:`run` is a coroutine: it serves on the running event loop, which must be
+    the main thread's (Taichi allocates fields, as a reset does, on the main thread
+    only); a notebook's kernel loop is one.
 
     Parameters
     ----------
@@ -124,16 +125,6 @@ class LiveServer:
         """End :meth:`run` (from any thread)."""
         if self.loop is not None:
             self.loop.call_soon_threadsafe(self._stop.set)
-
-    def call(self, function: Callable[[], Any], timeout: float = 60.0) -> Any:
-        """``function()`` run on the server's thread, between two frames (the
-        session's Taichi calls all run there); from another thread."""
-
-        async def inside() -> Any:
-            return function()
-
-        assert self.loop is not None, "the server is not running"
-        return asyncio.run_coroutine_threadsafe(inside(), self.loop).result(timeout)
 
     async def _simulate(self) -> None:
         while True:
@@ -370,33 +361,3 @@ def serve(
         for sock in sockets:
             sock.close()
     return 0
-
-
-@contextlib.contextmanager
-def serve_in_thread(
-    session: LiveSession, host: str = "127.0.0.1", port: int = 0, max_fps: float = 60.0
-) -> Iterator[LiveServer]:
-    """``session`` served from a background thread while the block runs (tests, the
-    benchmark, a notebook); the server's :attr:`~LiveServer.access` has the URL."""
-    sockets = bind(host, port)
-    port = sockets[0].getsockname()[1]
-    server = LiveServer(session, Access(port), max_fps=max_fps)
-    server.port = port
-    started = threading.Event()
-
-    async def main() -> None:
-        task = asyncio.ensure_future(server.run(sockets))
-        await asyncio.sleep(0)
-        started.set()
-        await task
-
-    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
-    thread.start()
-    started.wait(30)
-    try:
-        yield server
-    finally:
-        server.stop()
-        thread.join(30)
-        for sock in sockets:
-            sock.close()

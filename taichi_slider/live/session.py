@@ -126,10 +126,30 @@ class LiveSession:
 
         self.scene = scene
         self.engine = make_engine(scene)
-        self.run += 1  # viewers start a new Cs(T) curve when it changes
         # 1D paints one column at a time into a ring of ``columns`` kept here.
         width = 1 if scene.dim == 1 else self.columns
         self.renderer = Renderer(self.engine, scale=1, mode=self.mode, columns=width)
+        self._fresh()
+
+    def _restart(self, scene: Scene) -> None:
+        """Start ``scene`` over.  Where only ``seed`` and ``mu`` change (the initial
+        state's, not the kernels' parameters), the engine and painter are kept and
+        loaded with the new initial state: no kernel is compiled again."""
+        from ..solvers.protocol import start_state
+
+        old = self.scene
+        if scene.replace(seed=old.seed, mu=old.mu) != old:
+            self._start(scene)
+            return
+        self.scene = self.engine.scene = self.renderer.scene = scene
+        self.engine.set_state(start_state(scene, None), 0.0)
+        self.renderer.vmax = float(self.renderer.default_vmax(self.mode, scene.mu))
+        self._fresh()
+
+    def _fresh(self) -> None:
+        """The records of a new run: ring, ``Cs(T)``, rates, the first picture."""
+        scene = self.scene
+        self.run += 1  # viewers start a new Cs(T) curve when it changes
         self.ring = np.zeros((scene.size, self.columns, 3), np.uint8)
         self.column, self.filled = 0, 0
         self.e0 = self.engine.measure()[0]
@@ -316,7 +336,7 @@ class LiveSession:
             scene = self.scene.replace(**changes)
         except ValueError as exc:
             raise CommandError(" ".join(str(exc).split())) from None
-        self._start(scene)
+        self._restart(scene)
         return self.frame()
 
     def set_mode(self, mode: str) -> None:

@@ -1,0 +1,329 @@
+"""The live view in a browser (taichi-slider view --web): the server's access rules
+through plain HTTP and websocket clients, then the page in headless Chromium
+(Debian's /usr/bin/chromium, driven by playwright; skipped, saying why, where either
+is missing).
+
+The server runs on an event loop of the main thread (Taichi allocates fields there
+only, as a reset does); each test drives that loop until its own coroutine ends, the
+browser included (playwright's async API)."""
+
+import asyncio
+import json
+import shutil
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from taichi_slider import Scene
+
+pytest.importorskip("tornado", reason="the web extra (tornado) is not installed")
+
+CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser")) if p), None)
+
+
+class Live:
+    """The served session, its loop, and the way in."""
+
+    def __init__(self, loop, server):
+        self.loop, self.server = loop, server
+        self.session, self.access, self.port = server.session, server.access, server.port
+        self.base = f"http://127.0.0.1:{self.port}"
+
+    def run(self, coroutine, timeout=90):
+        return self.loop.run_until_complete(asyncio.wait_for(coroutine, timeout))
+
+
+@pytest.fixture(scope="module")
+def live(ts, tmp_path_factory):
+    """One 2D 24x24 scene served for the whole module."""
+    from taichi_slider.live.access import Access
+    from taichi_slider.live.server import LiveServer, bind
+    from taichi_slider.live.session import LiveSession
+
+    scene = Scene(dim=2, size=24, mu=2.5, t_end=10, seed=5)
+    frames = tmp_path_factory.mktemp("frames")
+    session = LiveSession(scene, steps_per_frame=4, frames_dir=frames)
+    sockets = bind("127.0.0.1", 0)
+    server = LiveServer(session, Access(sockets[0].getsockname()[1]), max_fps=30)
+    loop = asyncio.new_event_loop()
+    task = loop.create_task(server.run(sockets))
+    env = Live(loop, server)
+    env.run(asyncio.sleep(0.05))
+    yield env
+    server.stop()
+    loop.run_until_complete(task)
+    loop.close()
+    for sock in sockets:
+        sock.close()
+
+
+async def get(live, path, headers=None):
+    from tornado.httpclient import AsyncHTTPClient
+
+    client = AsyncHTTPClient(force_instance=True)
+    try:
+        response = await client.fetch(
+            live.base + path, headers=headers, follow_redirects=False, raise_error=False
+        )
+    finally:
+        client.close()
+    return response.code, response.headers, response.body
+
+
+def cookie(live):
+    return {"Cookie": f"{live.access.cookie}={live.access.token}"}
+
+
+async def socket_session(live, headers, messages=(), wait=2.0):
+    """Open the websocket with ``headers``, send ``messages``, and collect what comes
+    back for ``wait`` seconds: (text messages decoded, number of binary frames)."""
+    from tornado.httpclient import HTTPRequest
+    from tornado.websocket import websocket_connect
+
+    request = HTTPRequest(f"ws://127.0.0.1:{live.port}/ws", headers=headers)
+    ws = await websocket_connect(request)
+    for message in messages:
+        await ws.write_message(message, binary=isinstance(message, bytes))
+    texts, frames = [], 0
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        try:
+            got = await asyncio.wait_for(ws.read_message(), end - time.monotonic())
+        except asyncio.TimeoutError:
+            break
+        if got is None:
+            break
+        if isinstance(got, bytes):
+            frames += 1
+        else:
+            texts.append(json.loads(got))
+    ws.close()
+    return texts, frames
+
+
+# ---------------------------------------------------------------------- no browser
+def test_without_token_or_cookie_every_request_is_refused(live):
+    for path in ("/", "/page.js", "/?token=wrong", "/ws"):
+        status, _, body = live.run(get(live, path))
+        assert status == 403, path
+        assert b"token" in body
+    wrong = {"Cookie": f"{live.access.cookie}=wrong"}
+    assert live.run(get(live, "/", wrong))[0] == 403
+
+
+def test_the_token_becomes_an_http_only_strict_cookie_and_leaves_the_url(live):
+    status, headers, _ = live.run(get(live, f"/?token={live.access.token}"))
+    assert status == 302 and headers["Location"] == "/"
+    set_cookie = headers["Set-Cookie"]
+    assert set_cookie.startswith(f"{live.access.cookie}={live.access.token};")
+    assert "HttpOnly" in set_cookie and "SameSite=Strict" in set_cookie
+    status, headers, body = live.run(get(live, "/", cookie(live)))
+    assert status == 200 and b"<canvas" in body
+    assert "script-src 'self'" in headers["Content-Security-Policy"]
+    assert live.run(get(live, "/page.js", cookie(live)))[0] == 200
+
+
+def test_a_websocket_from_another_origin_or_without_cookie_is_refused(live):
+    from tornado.httpclient import HTTPClientError
+
+    for headers in ({"Origin": "http://evil.example", **cookie(live)}, {}):
+        with pytest.raises(HTTPClientError, match="403"):
+            live.run(socket_session(live, headers))
+
+
+def test_malformed_messages_get_an_error_and_the_connection_lives_on(live):
+    bad = ["{not json", "[1, 2]", json.dumps({"type": "speed", "value": 0}), b"\x00"]
+    step = json.dumps({"type": "step"})
+    texts, frames = live.run(socket_session(live, cookie(live), [*bad, step]))
+    errors = [t["message"] for t in texts if t["type"] == "error"]
+    assert len(errors) == 4, errors
+    assert errors[0].startswith("not JSON") and "a JSON object" in errors[1]
+    assert "speed = 0" in errors[2] and "binary" in errors[3]
+    assert texts[0]["type"] == "hello" and frames >= 2  # the first frame, the step's
+    assert any(t["type"] == "status" for t in texts[-3:])  # still served after them
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(ts, capsys):
+    from taichi_slider.cli.main import main
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["view", "--size", "4", "--web", "--port", str(port)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"taichi-slider: error: --port {port}: the port is in use on 127.0.0.1; "
+        f"give another one (--port 0 picks a free one)"
+    )
+
+
+@pytest.mark.parametrize(
+    "flags, says",
+    [
+        (["--web", "--integrator", "exact"], "steps a time-stepping integrator"),
+        (["--port", "9000"], "--port and --host go with --web"),
+        (["--web", "--port", "70000"], "--port 70000: allowed 0 .. 65535"),
+    ],
+)
+def test_view_web_refusals_are_one_line(ts, capsys, flags, says):
+    from taichi_slider.cli.main import main
+
+    assert main(["view", "--size", "4", *flags]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1
+
+
+# ---------------------------------------------------------------------- browser
+@pytest.fixture(scope="module")
+def browser(live):
+    if CHROMIUM is None:
+        pytest.skip("no Chromium here (.ci/run installs Debian's chromium)")
+    async_api = pytest.importorskip(
+        "playwright.async_api", reason="playwright is not installed (the test extra)"
+    )
+    driver = live.run(async_api.async_playwright().start())
+    chromium = live.run(
+        driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+    )
+    yield chromium
+    live.run(chromium.close())
+    live.run(driver.stop())
+
+
+@pytest.fixture(scope="module")
+def opened(browser, live):
+    """One page, opened with the token, shared by the browser tests."""
+
+    async def open_page():
+        context = await browser.new_context()
+        page = await context.new_page()
+        await page.goto(f"{live.base}/?token={live.access.token}")
+        assert page.url == f"{live.base}/"  # the token left the URL
+        await until(page, "window.live && live.frames >= 1 && live.status")
+        return context, page
+
+    context, page = live.run(open_page())
+    yield context, page
+    live.run(context.close())
+
+
+async def until(page, expression, timeout=30.0):
+    """Wait for a JavaScript expression to hold (polled through ``evaluate``:
+    playwright's ``wait_for_function`` evaluates strings, which the page's
+    Content-Security-Policy forbids, as it should)."""
+    end = time.monotonic() + timeout
+    while not await page.evaluate(f"() => Boolean({expression})"):
+        assert time.monotonic() < end, f"timed out waiting for {expression}"
+        await asyncio.sleep(0.05)
+
+
+async def pixels(page):
+    """The page's canvas at block resolution, (H, W, 3) uint8."""
+    width, height, data = await page.evaluate(
+        """() => { const c = document.getElementById('picture');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        return [c.width, c.height, Array.from(d)]; }"""
+    )
+    return np.array(data, np.uint8).reshape(height, width, 4)[..., :3]
+
+
+async def steps(page):
+    return await page.evaluate("live.status.steps")
+
+
+def in_page(opened, live, scenario):
+    """Run ``scenario(page)`` on the shared page, the simulation running after it."""
+
+    async def run():
+        try:
+            await scenario(opened[1])
+        finally:
+            live.session.paused = False
+            live.server.broadcast(None)
+
+    live.run(run())
+
+
+def test_frames_arrive_and_the_canvas_changes(opened, live):
+    async def scenario(page):
+        first, picture = await steps(page), await pixels(page)
+        assert picture.shape == (24, 24, 3)
+        await until(page, f"live.status.steps > {first + 40} && live.frames > 10")
+        assert not np.array_equal(await pixels(page), picture)
+        width = await page.evaluate(
+            "getComputedStyle(document.getElementById('picture')).width"
+        )
+        assert width == f"{24 * 8}px"  # scaled in the page, 8 px per block
+        assert await page.evaluate("live.status.block_updates_per_s") > 0
+
+    in_page(opened, live, scenario)
+
+
+def test_pause_stops_and_the_canvas_is_the_offscreen_frame(opened, live):
+    from taichi_slider.render import Renderer
+
+    async def scenario(page):
+        await page.click("#pause")
+        await until(page, "live.status.paused")
+        held = await steps(page)
+        await asyncio.sleep(0.5)
+        assert await steps(page) == held == live.session.engine.steps_done
+        offscreen = Renderer(live.session.engine, scale=1).snapshot()
+        np.testing.assert_array_equal(await pixels(page), offscreen)  # block for block
+        await page.click("#step")
+        await until(page, f"live.status.steps === {held + 4}")
+        await page.click("#pause")  # the button now resumes
+        await until(page, f"!live.status.paused && live.status.steps > {held + 4}")
+
+    in_page(opened, live, scenario)
+
+
+def test_moving_mu_resets_the_scene_with_the_new_mu(opened, live):
+    async def scenario(page):
+        await page.fill("#mu", "3.5")  # a range input: set, then input and change
+        await until(page, "live.status.mu === 3.5")
+        assert live.session.scene.mu == 3.5 and live.session.scene.seed == 5
+        assert live.session.engine.steps_done == await steps(page) < 400
+
+    in_page(opened, live, scenario)
+
+
+def test_another_pages_websocket_is_refused_in_the_browser(opened, live):
+    other = "http://127.0.0.1:9/"  # the same site (the cookie goes along), not origin
+
+    async def scenario():
+        page = await opened[0].new_page()
+        viewers = len(live.server.clients)
+        await page.route(
+            other, lambda route: route.fulfill(body="<p>x</p>", content_type="text/html")
+        )
+        await page.goto(other)
+        result = await page.evaluate(
+            f"""() => new Promise((done) => {{
+              const ws = new WebSocket('ws://127.0.0.1:{live.port}/ws');
+              ws.onopen = () => done('open');
+              ws.onerror = () => done('refused');
+              setTimeout(() => done('timeout'), 5000); }})"""
+        )
+        assert result == "refused"
+        assert len(live.server.clients) == viewers  # none joined
+        await page.close()
+
+    live.run(scenario())
+
+
+def test_a_malformed_message_from_the_page_gets_an_error(opened, live):
+    async def scenario(page):
+        await page.evaluate("live.socket.send('{oops')")
+        await until(page, "live.errors.length === 1")
+        assert (await page.evaluate("live.errors[0]")).startswith("not JSON")
+        await until(page, "live.status.viewers === 1")
+        box = await page.evaluate("document.getElementById('message').className")
+        assert box == "error"
+        moving = await steps(page)
+        await until(page, f"live.status.steps > {moving}")  # the page still runs
+
+    in_page(opened, live, scenario)
