@@ -82,7 +82,8 @@ def main() -> None:
         got = asyncio.run(measure(cap, args))
         label = "default cap 60/s" if cap == 60.0 else "uncapped"
         print(
-            f"{label:>16}: {got['frames_per_s']:6.1f} frames/s delivered, "
+            f"{label:>16}: {got['frames_per_s']:6.1f} frames/s delivered (of "
+            f"{got['steps_per_s'] / args.steps_per_frame:.0f} made), "
             f"{got['bytes_per_frame']:.0f} bytes each; simulation "
             f"{got['block_updates_per_s']:.3g} block-updates/s "
             f"({got['steps_per_s']:.0f} steps/s, {args.steps_per_frame} steps/frame)"
