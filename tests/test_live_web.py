@@ -145,6 +145,60 @@ def test_malformed_messages_get_an_error_and_the_connection_lives_on(live):
     assert any(t["type"] == "status" for t in texts[-3:])  # still served after them
 
 
+def test_the_simulation_runs_only_while_a_page_is_open(live):
+    assert not live.server.clients
+    held = live.session.engine.steps_done
+    live.run(asyncio.sleep(0.5))
+    assert live.session.engine.steps_done == held  # nobody watching: it waits
+    texts, frames = live.run(socket_session(live, cookie(live), wait=1.0))
+    assert frames >= 3 and live.session.engine.steps_done > held
+    assert texts[0]["type"] == "hello" and texts[1]["steps"] == held  # the frame now
+
+
+def test_the_url_is_printed_once_with_the_ssh_line_and_a_wide_host_warned(capsys):
+    from taichi_slider.live.access import Access
+    from taichi_slider.live.server import OpenHostWarning, announce
+
+    access = Access(8765, token="tok")
+    announce(access, "127.0.0.1", 8765, "2D 8×8 periodic")
+    out = capsys.readouterr().out.splitlines()
+    assert (
+        out[0] == "taichi-slider: 2D 8×8 periodic live at http://127.0.0.1:8765/?token=tok"
+    )
+    assert "ssh -L 8765:localhost:8765 " in out[1] and len(out) == 2
+    with pytest.warns(OpenHostWarning, match="--host 0.0.0.0: the server listens beyond"):
+        announce(access, "0.0.0.0", 8765, "2D 8×8 periodic")
+    assert "http://localhost:8765/?token=tok" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # a process of its own: Taichi's start and compile (about 10 s)
+def test_ctrl_c_stops_the_server_in_one_line(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "taichi_slider", "view", "--size", "8", "--web"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen(
+        [*command, "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert "live at http://127.0.0.1:" in line and "?token=" in line
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    assert err == "taichi-slider: interrupted (SIGINT): the live server stopped\n"
+
+
 def test_a_port_in_use_is_one_line_and_exit_2(ts, capsys):
     from taichi_slider.cli.main import main
 
@@ -325,5 +379,17 @@ def test_a_malformed_message_from_the_page_gets_an_error(opened, live):
         assert box == "error"
         moving = await steps(page)
         await until(page, f"live.status.steps > {moving}")  # the page still runs
+
+
+def test_save_frame_from_the_page_writes_a_png(opened, live):
+    async def scenario(page):
+        await page.click("#save")
+        await until(page, "live.replies.some((r) => r.type === 'saved')")
+        text = await page.evaluate("document.getElementById('message').textContent")
+        path = text.removeprefix("saved ")
+        assert path.endswith(".png") and path in map(str, live.session.saved)
+        assert live.session.saved[-1].parent == live.session.frames_dir
+
+    in_page(opened, live, scenario)
 
     in_page(opened, live, scenario)

@@ -83,7 +83,9 @@ function drawRing() {
 
 function fmt(value, digits) {
   if (value === null || value === undefined) return "–";
-  if (Math.abs(value) >= 1e5 || (value !== 0 && Math.abs(value) < 1e-3)) {
+  if (Math.abs(value) >= 1e5) return value.toExponential(digits);
+  if (Math.abs(value) >= 1e3) return value.toFixed(0);
+  if (value !== 0 && Math.abs(value) < 1e-3) {
     return value.toExponential(digits);
   }
   return value.toFixed(digits);
@@ -97,7 +99,7 @@ function onStatus(s) {
   $("stuck").textContent = fmt(s.stuck_fraction, 4);
   $("energy").textContent = fmt(s.energy_change, 2);
   $("rate").textContent = fmt(s.steps_per_s, 0);
-  $("updates").textContent = fmt(s.block_updates_per_s, 3);
+  $("updates").textContent = fmt(s.block_updates_per_s, 2);
   $("fps").textContent = String(live.times.length);
   $("viewers").textContent = s.viewers;
   $("pause").textContent = s.paused ? "resume" : "pause";

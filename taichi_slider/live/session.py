@@ -46,6 +46,8 @@ HISTORY_POINTS = 2000
 #: A binary frame's header: kind (0 whole picture, 1 columns), first column, width,
 #: height, oldest column of the ring; little-endian uint32 each, then RGB bytes.
 HEADER = struct.Struct("<5I")
+#: The grey of 1D columns not painted yet.
+UNPAINTED = 150
 WHOLE, COLUMNS = 0, 1
 
 
@@ -150,7 +152,8 @@ class LiveSession:
         """The records of a new run: ring, ``Cs(T)``, rates, the first picture."""
         scene = self.scene
         self.run += 1  # viewers start a new Cs(T) curve when it changes
-        self.ring = np.zeros((scene.size, self.columns, 3), np.uint8)
+        # Columns not painted yet are grey: neither stuck nor slipping.
+        self.ring = np.full((scene.size, self.columns, 3), UNPAINTED, np.uint8)
         self.column, self.filled = 0, 0
         self.e0 = self.engine.measure()[0]
         self.history: list[tuple[float, float]] = []
