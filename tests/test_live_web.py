@@ -220,6 +220,8 @@ def test_a_port_in_use_is_one_line_and_exit_2(ts, capsys):
         (["--web", "--integrator", "exact"], "steps a time-stepping integrator"),
         (["--port", "9000"], "--port and --host go with --web"),
         (["--web", "--port", "70000"], "--port 70000: allowed 0 .. 65535"),
+        (["--web", "--steps-per-frame", "0"], "--steps-per-frame 0: allowed 1 .. 500"),
+        (["--web", "--scale", "0"], "--scale 0: allowed 1 .. 64"),
     ],
 )
 def test_view_web_refusals_are_one_line(ts, capsys, flags, says):

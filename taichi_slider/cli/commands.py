@@ -382,6 +382,8 @@ def _serve_web(scene: Scene, args: argparse.Namespace) -> int:
         raise CliError(f"--port {port}: allowed 0 .. 65535 (0 picks a free one)")
     if args.scale is not None and not 1 <= args.scale <= 64:
         raise CliError(f"--scale {args.scale}: allowed 1 .. 64")
+    if not 1 <= args.steps_per_frame <= 500:
+        raise CliError(f"--steps-per-frame {args.steps_per_frame}: allowed 1 .. 500")
     try:
         from ..live.server import serve
     except ImportError as exc:

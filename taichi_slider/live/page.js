@@ -97,7 +97,8 @@ function onStatus(s) {
   $("time").textContent = fmt(s.time, 2);
   $("steps").textContent = s.steps;
   $("stuck").textContent = fmt(s.stuck_fraction, 4);
-  $("energy").textContent = fmt(s.energy_change, 2);
+  const change = s.energy_change;
+  $("energy").textContent = change === null ? "–" : change.toExponential(2);
   $("rate").textContent = fmt(s.steps_per_s, 0);
   $("updates").textContent = fmt(s.block_updates_per_s, 2);
   $("fps").textContent = String(live.times.length);
