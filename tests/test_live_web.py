@@ -199,6 +199,39 @@ def test_ctrl_c_stops_the_server_in_one_line(tmp_path):
     assert err == "taichi-slider: interrupted (SIGINT): the live server stopped\n"
 
 
+def test_a_page_behind_skips_frames_then_gets_the_present_one(live):
+    from taichi_slider.live.server import LiveSocket
+    from taichi_slider.live.session import WHOLE, Frame
+
+    page = object.__new__(LiveSocket)  # no connection: its writes are recorded
+    page.server, page.pending, page.stale = live.server, None, False
+    sent, futures = [], []
+
+    def write(data, binary):
+        sent.append((binary, data))
+        futures.append(live.loop.create_future())
+        return futures[-1]
+
+    page._write = write
+    live.session.paused = True  # only this test's frames
+    live.server.clients.add(page)
+    try:
+        frame = live.session.frame()
+        page.send_frame(frame, "{}")
+        page.send_frame(frame, "{}")  # the first is still on its way: skipped
+        assert len(sent) == 2 and page.stale
+        live.server.broadcast(None)  # nor does a status overtake the missing frame
+        assert len(sent) == 2
+        futures[0].set_result(None)
+        live.run(asyncio.sleep(0.01))  # the write's callbacks run
+        binary, data = sent[2]
+        assert binary and Frame.from_bytes(data).kind == WHOLE and not page.stale
+        assert json.loads(sent[3][1])["type"] == "status"
+    finally:
+        live.server.clients.discard(page)
+        live.session.paused = False
+
+
 def test_a_port_in_use_is_one_line_and_exit_2(ts, capsys):
     from taichi_slider.cli.main import main
 
@@ -339,10 +372,12 @@ def test_pause_stops_and_the_canvas_is_the_offscreen_frame(opened, live):
 
 def test_moving_mu_resets_the_scene_with_the_new_mu(opened, live):
     async def scenario(page):
+        run = await page.evaluate("live.status.run")
         await page.fill("#mu", "3.5")  # a range input: set, then input and change
         await until(page, "live.status.mu === 3.5")
         assert live.session.scene.mu == 3.5 and live.session.scene.seed == 5
-        assert live.session.engine.steps_done == await steps(page) < 400
+        assert await page.evaluate("live.status.run") == run + 1
+        assert await page.evaluate("live.history[0][0]") == 0.0  # a new Cs(T) curve
 
     in_page(opened, live, scenario)
 
@@ -395,3 +430,40 @@ def test_save_frame_from_the_page_writes_a_png(opened, live):
     in_page(opened, live, scenario)
 
     in_page(opened, live, scenario)
+
+
+def test_1d_scrolls_with_the_newest_column_at_the_right(browser, live):
+    """A second server, 1D: once the ring of columns is full the page shows it
+    rotated, oldest column first, equal to the session's diagram block for block."""
+    from taichi_slider.live.access import Access
+    from taichi_slider.live.server import LiveServer, bind
+    from taichi_slider.live.session import LiveSession
+
+    session = LiveSession(Scene(size=20, bc="fixed", seed=2), steps_per_frame=3, columns=12)
+    sockets = bind("127.0.0.1", 0)
+    port = sockets[0].getsockname()[1]
+    server = LiveServer(session, Access(port), max_fps=30)
+
+    async def scenario():
+        task = asyncio.ensure_future(server.run(sockets))
+        context = await browser.new_context()
+        page = await context.new_page()
+        await page.goto(f"http://127.0.0.1:{port}/?token={server.access.token}")
+        await until(page, "window.live && live.frames > 20")
+        await page.click("#pause")
+        await until(page, "live.status.paused")
+        if session.start == 0:  # the ring not rotated by chance: one more column
+            await page.click("#step")
+            await until(page, f"live.status.steps === {session.engine.steps_done}")
+        assert session.filled == 12 and session.start > 0
+        shown = await pixels(page)
+        np.testing.assert_array_equal(shown, np.roll(session.image(), -session.start, 1))
+        await context.close()
+        server.stop()
+        await task
+
+    try:
+        live.run(scenario())
+    finally:
+        for sock in sockets:
+            sock.close()

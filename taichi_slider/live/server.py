@@ -11,7 +11,7 @@ it sends the controls back as JSON (the commands of :mod:`.session`).
   on the one simulation (the last command wins), and every page gets the new state
   of the controls (broadcast); a new page gets the present frame at once.
 * A page that falls behind skips frames (never the simulation: it never waits for
-  a page); in 1D it then gets the whole diagram again.
+  a page), and gets the present picture, whole, once it has caught up.
 * Access: :mod:`.access` (token, cookie, origin).  A malformed message gets an error
   reply on its own connection; too long a message (over 64 KiB) ends that
   connection alone.
@@ -175,10 +175,10 @@ class LiveServer:
         """``frame`` (if any), then the status, to every page; ``extra`` after."""
         status = self.status()
         for client in list(self.clients):
-            if frame is None:
-                client.send(status)
-            else:
+            if frame is not None:
                 client.send_frame(frame, status)
+            elif not client.stale:  # a page behind gets it with the frame it lacks
+                client.send(status)
             if extra is not None:
                 client.send(json.dumps(extra))
         if frame is not None:
@@ -289,7 +289,15 @@ class LiveSocket(tornado.websocket.WebSocketHandler):
         if self.stale:
             frame, self.stale = self.server.session.frame(), False
         self.pending = self._write(frame.to_bytes(), binary=True)
+        if self.pending is not None:
+            self.pending.add_done_callback(self._caught_up)
         self.send(status)
+
+    def _caught_up(self, future: Any) -> None:
+        """The last frame is out: a page that skipped some gets the present one (so
+        that a paused page shows what the status says)."""
+        if self.stale and self in self.server.clients:
+            self.send_frame(self.server.session.frame(), self.server.status())
 
     def _write(self, data: str | bytes, binary: bool) -> Any:
         try:
