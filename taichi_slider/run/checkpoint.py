@@ -24,7 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from ..io.outputs import remove_path, remove_stale_temporaries, set_aside
+from ..io.outputs import (
+    fault_point,
+    remove_path,
+    remove_stale_temporaries,
+    replace_atomically,
+    set_aside,
+)
 from ..model.lattice import applied_force, scene_energy
 from ..model.scene import Scene
 
@@ -97,8 +103,9 @@ class Checkpointer:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}.npz"
         try:
+            fault_point("write", tmp)
             np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            os.replace(tmp, self.path)
+            replace_atomically(tmp, self.path)
         except BaseException:
             remove_path(tmp)
             raise
