@@ -33,7 +33,7 @@ import numpy as np
 import pytest
 
 from taichi_slider.cli.main import main
-from taichi_slider.io.outputs import foreign_entries, is_run_dir
+from taichi_slider.io.outputs import foreign_entries, is_our_picture, is_run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 EVERY = os.environ.get("TAICHI_SLIDER_FAULT_EVERY") == "1"
@@ -159,8 +159,7 @@ def result(case: Case, path: Path):
 
         with Image.open(path) as image:
             frames = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(image)]
-        if case.sidecar:
-            assert (path.parent / f"{path.name}.json").is_file(), path
+        assert is_our_picture(path), path
         return {f"frame {i}": f for i, f in enumerate(frames)}
     with open(path / "results.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -191,6 +190,8 @@ def check_clean(case: Case, folder: Path) -> None:
     expected = {"notes.txt", case.output, f".{case.output}.lock", *case.files}
     if case.sidecar:
         expected |= {f"{case.output}.json", f".{case.output}.json.lock"}
+    if case.sidecar:
+        assert (folder / f"{case.output}.json").is_file()
     left = {p.name for p in folder.iterdir()} - expected
     assert not left, left
     assert not temporaries(folder), temporaries(folder)
@@ -272,7 +273,40 @@ def test_the_hook_is_inert_when_unset_and_counting_counts(ts, tmp_path):
     assert not (tmp_path / "e.png").exists() and not temporaries(tmp_path)
 
 
-# ---------------------------------------------------------------------- the sweep
+def test_a_folder_holding_only_a_dead_writers_temporary_counts_as_empty(tmp_path):
+    """A kill while a new sweep folder's mark was written leaves only its temporary:
+    the rerun may write there; a live writer's temporary still makes it not ours."""
+    from taichi_slider.io.outputs import OutputError, check_output
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / f"..taichi-slider.tmp-{dead}").write_text("{")
+    assert check_output(out, overwrite=False, kind="sweep") == out
+    (out / f"..taichi-slider.tmp-{os.getppid()}").write_text("{")
+    with pytest.raises(OutputError, match="not a sweep directory"):
+        check_output(out, overwrite=False, kind="sweep")
+
+
+def test_a_gif_of_ours_is_recognised_without_its_sidecar(tmp_path):
+    import imageio.v2 as imageio
+
+    from taichi_slider.io.outputs import is_our_picture, mark_gif
+
+    frames = [np.full((4, 4, 3), 40 * i, np.uint8) for i in range(3)]
+    for name in ("ours.gif", "mine.gif"):
+        imageio.mimsave(tmp_path / name, frames, format="GIF", duration=100, loop=0)
+    mark_gif(tmp_path / "ours.gif")
+    assert is_our_picture(tmp_path / "ours.gif")
+    assert not is_our_picture(tmp_path / "mine.gif")
+    assert len(imageio.mimread(tmp_path / "ours.gif")) == 3
+
+
+# ---------------------------------------------------------------------- every fault point
 @pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_killed_at_every_fault_point_the_rerun_equals_a_plain_command(
@@ -324,11 +358,18 @@ def test_a_full_disk_at_every_rename_is_one_line_and_the_rerun_succeeds(
         assert Path(points[k - 1][2]).name in lines[0], (where, lines)
         assert "Traceback" not in done.stderr, where
         assert not temporaries(folder), (where, temporaries(folder))
+        out = folder / case.output
+        overwrite = False
         if before is not None:
-            assert snapshot(folder / case.output) == before, where
-        elif case.kind != "sweep":
-            assert not (folder / case.output).exists(), where
-        assert rerun(case.args, folder, monkeypatch) == 0, where
+            assert snapshot(out) == before, where
+        elif case.kind != "sweep" and out.exists():
+            # Only after the last rename of the output itself (a GIF's sidecar
+            # failed): the output is whole and ours; the rerun replaces it.
+            assert points[k - 1][2] != case.output, where
+            assert same(result(case, out), reference), where
+            overwrite = True
+        code = rerun(case.args + ["--overwrite"] * overwrite, folder, monkeypatch)
+        assert code == 0, where
         assert same(result(case, folder / case.output), reference), where
         check_clean(case, folder)
     capsys.readouterr()

@@ -208,7 +208,8 @@ def is_sweep_dir(path: Path) -> bool:
 def is_our_picture(path: Path) -> bool:
     """Whether ``path`` is a picture that :mod:`taichi_slider.render` wrote: a PNG
     whose ``taichi-slider`` text chunk carries our tag (or, written before the tag,
-    a scene), or a GIF / MP4 whose ``.json`` sidecar does."""
+    a scene), a GIF ending with our tag (:data:`GIF_MARK`), or a GIF / MP4 whose
+    ``.json`` sidecar does."""
     path = Path(path)
     if not _is_file(path):
         return False
@@ -232,8 +233,35 @@ def is_our_picture(path: Path) -> bool:
         return False
     if path.suffix.lower() == ".mp4" and magic[4:8] != b"ftyp":
         return False
+    if path.suffix.lower() == ".gif" and _tail(path, len(GIF_MARK)) == GIF_MARK:
+        return True
     sidecar = Path(f"{path}.json")
     return _is_file(sidecar) and _picture_record(_json(sidecar))
+
+
+#: The end of every GIF of ours: a comment extension holding our tag, then the trailer.
+_GIF_TAG = json.dumps(tag("picture")).encode()
+GIF_MARK = b"\x21\xfe" + bytes([len(_GIF_TAG)]) + _GIF_TAG + b"\x00\x3b"
+
+
+def mark_gif(path: Path) -> None:
+    """Put our tag into the GIF at ``path`` (a comment before its trailer), so that
+    the file is recognised as ours without its sidecar (a kill between the two)."""
+    with open(path, "r+b") as handle:
+        handle.seek(-1, os.SEEK_END)
+        if handle.read(1) != b"\x3b":
+            raise ValueError(f"{path}: not a complete GIF (no trailer)")
+        handle.seek(-1, os.SEEK_END)
+        handle.write(GIF_MARK)
+
+
+def _tail(path: Path, n: int) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, os.fstat(f.fileno()).st_size - n))
+            return f.read(n)
+    except OSError:
+        return b""
 
 
 def _picture_record(data: Any) -> bool:
@@ -512,8 +540,8 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
         raise OutputError(
             f"{path} is {describe_mode(st.st_mode)}, not a file: refusing to write there"
         )
-    if folder and not any(path.iterdir()):
-        return path  # an empty folder: nothing to lose
+    if folder and all(_stale_temporary(e) for e in path.iterdir()):
+        return path  # empty but for what a killed writer left: nothing to lose
     if not is_ours(path, kind):
         raise OutputError(
             f"{path} exists and is not {_KINDS[kind]}: --overwrite replaces only "
@@ -530,6 +558,17 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
             f"move them away first; --overwrite replaces only what it wrote"
         )
     return path
+
+
+def _stale_temporary(entry: Path) -> bool:
+    """Whether ``entry`` is a temporary of ours whose writer is gone (a kill while
+    the first file was being put into a new folder leaves only that)."""
+    match = _TMP.match(entry.name)
+    return (
+        match is not None
+        and not _is_link(entry)
+        and _owner_gone(int(match["pid"]), entry.parent, _target_name(match))
+    )
 
 
 def check_replaceable(path: Path, *, folder: bool = False) -> None:

@@ -75,7 +75,7 @@ def write_animation(
     encoder); frames captioned with their time never are identical."""
     import imageio.v2 as imageio
 
-    from ..io.outputs import tag, write_text_atomically, writing
+    from ..io.outputs import mark_gif, tag, write_text_atomically, writing
 
     path = Path(path)
     suffix = check_suffix(path)
@@ -91,6 +91,7 @@ def write_animation(
                 if progress is not None:
                     progress.update(1)
             imageio.mimsave(tmp, images, format="GIF", duration=1000.0 / fps, loop=0)
+            mark_gif(tmp)  # ours even before its sidecar is in place
         else:
             writer = imageio.get_writer(
                 tmp,
