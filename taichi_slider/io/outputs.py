@@ -35,6 +35,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import stat
 import zipfile
 from collections.abc import Callable, Iterator
@@ -207,7 +208,8 @@ def is_sweep_dir(path: Path) -> bool:
 def is_our_picture(path: Path) -> bool:
     """Whether ``path`` is a picture that :mod:`taichi_slider.render` wrote: a PNG
     whose ``taichi-slider`` text chunk carries our tag (or, written before the tag,
-    a scene), or a GIF / MP4 whose ``.json`` sidecar does."""
+    a scene), a GIF ending with our tag (:data:`GIF_MARK`), or a GIF / MP4 whose
+    ``.json`` sidecar does."""
     path = Path(path)
     if not _is_file(path):
         return False
@@ -231,8 +233,35 @@ def is_our_picture(path: Path) -> bool:
         return False
     if path.suffix.lower() == ".mp4" and magic[4:8] != b"ftyp":
         return False
+    if path.suffix.lower() == ".gif" and _tail(path, len(GIF_MARK)) == GIF_MARK:
+        return True
     sidecar = Path(f"{path}.json")
     return _is_file(sidecar) and _picture_record(_json(sidecar))
+
+
+#: The end of every GIF of ours: a comment extension holding our tag, then the trailer.
+_GIF_TAG = json.dumps(tag("picture")).encode()
+GIF_MARK = b"\x21\xfe" + bytes([len(_GIF_TAG)]) + _GIF_TAG + b"\x00\x3b"
+
+
+def mark_gif(path: Path) -> None:
+    """Put our tag into the GIF at ``path`` (a comment before its trailer), so that
+    the file is recognised as ours without its sidecar (a kill between the two)."""
+    with open(path, "r+b") as handle:
+        handle.seek(-1, os.SEEK_END)
+        if handle.read(1) != b"\x3b":
+            raise ValueError(f"{path}: not a complete GIF (no trailer)")
+        handle.seek(-1, os.SEEK_END)
+        handle.write(GIF_MARK)
+
+
+def _tail(path: Path, n: int) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, os.fstat(f.fileno()).st_size - n))
+            return f.read(n)
+    except OSError:
+        return b""
 
 
 def _picture_record(data: Any) -> bool:
@@ -511,8 +540,8 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
         raise OutputError(
             f"{path} is {describe_mode(st.st_mode)}, not a file: refusing to write there"
         )
-    if folder and not any(path.iterdir()):
-        return path  # an empty folder: nothing to lose
+    if folder and all(_stale_temporary(e) for e in path.iterdir()):
+        return path  # empty but for what a killed writer left: nothing to lose
     if not is_ours(path, kind):
         raise OutputError(
             f"{path} exists and is not {_KINDS[kind]}: --overwrite replaces only "
@@ -531,6 +560,17 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
     return path
 
 
+def _stale_temporary(entry: Path) -> bool:
+    """Whether ``entry`` is a temporary of ours whose writer is gone (a kill while
+    the first file was being put into a new folder leaves only that)."""
+    match = _TMP.match(entry.name)
+    return (
+        match is not None
+        and not _is_link(entry)
+        and _owner_gone(int(match["pid"]), entry.parent, _target_name(match))
+    )
+
+
 def check_replaceable(path: Path, *, folder: bool = False) -> None:
     """Refuse to put an output where a symbolic link, a FIFO, a device (or, for a
     file, a folder) is: the last check before a rename."""
@@ -543,6 +583,62 @@ def check_replaceable(path: Path, *, folder: bool = False) -> None:
         f"{path} is {describe_mode(st.st_mode)}: refusing to replace it with "
         f"{'a folder' if folder else 'a file'}"
     )
+
+
+# ---------------------------------------------------------------------- fault injection
+def _fault_setting(text: str) -> tuple[str, int] | None:
+    """``TAICHI_SLIDER_FAULT`` parsed: None (unset), ``("count", 0)``, ``("kill",
+    N)`` or ``("enospc", N)``."""
+    if not text:
+        return None
+    mode, _, number = text.partition(":")
+    if mode == "count" and not number:
+        return mode, 0
+    if mode in ("kill", "enospc") and number.isdigit() and int(number) > 0:
+        return mode, int(number)
+    raise ValueError(
+        f"TAICHI_SLIDER_FAULT={text!r}: must be 'count', 'kill:N' or 'enospc:N' (N >= 1)"
+    )
+
+
+#: A testing aid (docs/RELIABILITY.md, the fault-injection harness), read once: unset,
+#: :func:`fault_point` does nothing.
+_FAULT = _fault_setting(os.environ.get("TAICHI_SLIDER_FAULT", ""))
+_FAULTS_SEEN = 0
+
+
+def fault_point(what: str, path: str | os.PathLike) -> None:
+    """A point where an output is written or renamed (``what`` happens to ``path``
+    next).  With ``TAICHI_SLIDER_FAULT`` unset, nothing.  Set, the points are
+    counted (and listed in ``TAICHI_SLIDER_FAULT_LOG``, a file, if given):
+    ``kill:N`` sends this process SIGKILL at the N-th, ``enospc:N`` raises
+    ``OSError(ENOSPC)`` naming ``path`` there (unless the point is after a rename,
+    ``renamed``); ``count`` only counts (the count on
+    stderr at exit when no log is given)."""
+    if _FAULT is not None:
+        _inject(_FAULT, what, path)
+
+
+def _inject(setting: tuple[str, int], what: str, path: str | os.PathLike) -> None:
+    global _FAULTS_SEEN
+    _FAULTS_SEEN += 1
+    log = os.environ.get("TAICHI_SLIDER_FAULT_LOG")
+    if log:
+        with open(log, "a") as handle:
+            handle.write(f"{_FAULTS_SEEN}\t{what}\t{os.fspath(path)}\n")
+    elif _FAULTS_SEEN == 1 and setting[0] == "count":
+        import atexit
+        import sys
+
+        atexit.register(
+            lambda: print(f"taichi-slider: fault points: {_FAULTS_SEEN}", file=sys.stderr)
+        )
+    mode, number = setting
+    if mode == "count" or _FAULTS_SEEN != number or (mode, what) == ("enospc", "renamed"):
+        return  # a disk cannot be full once the rename is done
+    if mode == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), os.fspath(path))
 
 
 # ---------------------------------------------------------------------- writing
@@ -571,6 +667,7 @@ def writing(
     try:
         if folder:
             tmp.mkdir()
+        fault_point("write", tmp)
         yield tmp
         check_replaceable(path, folder=folder)
         replace_atomically(tmp, path)
@@ -601,20 +698,25 @@ def replace_atomically(new: Path, path: Path) -> None:
     puts back).
     """
     new, path = Path(new), Path(path)
+    fault_point("rename", path)
     st = _lstat_quiet(path)
     if st is None or not stat.S_ISDIR(st.st_mode):
         os.replace(new, path)
+        fault_point("renamed", path)
         return
     if _exchange(new, path):
+        fault_point("renamed", path)
         remove_path(new)
         return
     old = temporary_sibling(path, "old")
     os.replace(path, old)
     try:
+        fault_point("rename", path)
         os.replace(new, path)
     except BaseException:
         os.replace(old, path)
         raise
+    fault_point("renamed", path)
     remove_path(old)
 
 
@@ -859,6 +961,7 @@ __all__ = [
     "check_path",
     "check_replaceable",
     "describe_mode",
+    "fault_point",
     "foreign_entries",
     "holds_lock",
     "is_check_dt_result",
