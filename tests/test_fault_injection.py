@@ -2,7 +2,7 @@
 
 Each command (``run``, ``render`` to a PNG and to a GIF, ``sweep`` of two points, and
 ``run --overwrite`` over an older run) is run once with ``TAICHI_SLIDER_FAULT=count``
-to list its fault points (taichi_slider/io/outputs.py, ``fault_point``), which also
+to list its fault points (taichi_slider/io/faults.py, ``fault_point``), which also
 gives the uninterrupted result.  Then, for each point k, in a fresh folder holding a
 user's ``notes.txt``: the command with ``kill:k`` must die by SIGKILL, and with
 ``enospc:k`` exit 2 in one line naming a path, the old output (if any) intact; the
@@ -250,14 +250,14 @@ def made(ts, tmp_path_factory):
 def test_the_hook_is_inert_when_unset_and_counting_counts(ts, tmp_path):
     """Unset, ``fault_point`` does nothing (the setting is read once, at import);
     ``count`` lists the points of a command in the log, or counts them on stderr."""
-    from taichi_slider.io import outputs
+    from taichi_slider.io import faults
 
-    assert "TAICHI_SLIDER_FAULT" not in os.environ and outputs._FAULT is None
-    outputs.fault_point("rename", tmp_path / "x")
-    assert outputs._FAULTS_SEEN == 0
+    assert "TAICHI_SLIDER_FAULT" not in os.environ and faults._FAULT is None
+    faults.fault_point("rename", tmp_path / "x")
+    assert faults._FAULTS_SEEN == 0
     with pytest.raises(ValueError, match="TAICHI_SLIDER_FAULT='kill'"):
-        outputs._fault_setting("kill")
-    assert outputs._fault_setting("enospc:3") == ("enospc", 3)
+        faults._fault_setting("kill")
+    assert faults._fault_setting("enospc:3") == ("enospc", 3)
 
     (tmp_path / "s.toml").write_text(SCENE_1D)
     done = command(["render", "s.toml", "--out", "p.png"], tmp_path, "count")

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from taichi_slider.cli.main import main
-from taichi_slider.io.outputs import OutputError, OutputLock, is_run_dir
+from taichi_slider.io.lock import OutputLock
+from taichi_slider.io.outputs import OutputError, is_run_dir
 from taichi_slider.model.scene import Scene
 from taichi_slider.run.simulate import Run
 from taichi_slider.sweep import Sweep, SweepError, run_sweep
@@ -578,7 +579,7 @@ def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(
 
 # ---------------------------------------------------------------------- locks
 HOLD_LOCK = (
-    "import sys, time; from taichi_slider.io.outputs import OutputLock; "
+    "import sys, time; from taichi_slider.io.lock import OutputLock; "
     "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
     "time.sleep(60)"
 )

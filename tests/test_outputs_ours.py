@@ -21,10 +21,10 @@ import pytest
 
 from taichi_slider.cli.main import main
 from taichi_slider.io import outputs
+from taichi_slider.io.lock import OutputLock
 from taichi_slider.io.outputs import (
     MARKER,
     OutputError,
-    OutputLock,
     OutputLocked,
     check_output,
     is_run_dir,
@@ -248,7 +248,7 @@ def test_release_keeps_the_lock_file_so_a_third_writer_is_refused(tmp_path):
 
 
 HOLD_LOCK = (
-    "import sys, time; from taichi_slider.io.outputs import OutputLock; "
+    "import sys, time; from taichi_slider.io.lock import OutputLock; "
     "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
     "time.sleep(60)"
 )

@@ -57,7 +57,8 @@ def describe(scene: Scene) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ..io.outputs import OutputLock, check_output
+    from ..io.lock import OutputLock
+    from ..io.outputs import check_output
     from ..solvers.protocol import SimulationError
     from ..solvers.taichi.runtime import init
 
@@ -278,7 +279,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from ..io.outputs import OutputLock
+    from ..io.lock import OutputLock
     from ..run.workers import WorkersLost
     from ..solvers.protocol import SimulationError
     from ..sweep import Sweep, check_sweep_output, run_sweep, written
@@ -346,7 +347,8 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
     import json
 
     from ..checkdt import check_dt
-    from ..io.outputs import OutputLock, write_text_atomically
+    from ..io.lock import OutputLock
+    from ..io.outputs import write_text_atomically
     from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)

@@ -35,12 +35,13 @@ import math
 import os
 import re
 import shutil
-import signal
 import stat
 import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+
+from .faults import fault_point
 
 #: The files of a saved run (:meth:`taichi_slider.Run.save`).
 RUN_FILES = ("summary.json", "series.npz", "state.npz")
@@ -585,62 +586,6 @@ def check_replaceable(path: Path, *, folder: bool = False) -> None:
     )
 
 
-# ---------------------------------------------------------------------- fault injection
-def _fault_setting(text: str) -> tuple[str, int] | None:
-    """``TAICHI_SLIDER_FAULT`` parsed: None (unset), ``("count", 0)``, ``("kill",
-    N)`` or ``("enospc", N)``."""
-    if not text:
-        return None
-    mode, _, number = text.partition(":")
-    if mode == "count" and not number:
-        return mode, 0
-    if mode in ("kill", "enospc") and number.isdigit() and int(number) > 0:
-        return mode, int(number)
-    raise ValueError(
-        f"TAICHI_SLIDER_FAULT={text!r}: must be 'count', 'kill:N' or 'enospc:N' (N >= 1)"
-    )
-
-
-#: A testing aid (docs/RELIABILITY.md, the fault-injection harness), read once: unset,
-#: :func:`fault_point` does nothing.
-_FAULT = _fault_setting(os.environ.get("TAICHI_SLIDER_FAULT", ""))
-_FAULTS_SEEN = 0
-
-
-def fault_point(what: str, path: str | os.PathLike) -> None:
-    """A point where an output is written or renamed (``what`` happens to ``path``
-    next).  With ``TAICHI_SLIDER_FAULT`` unset, nothing.  Set, the points are
-    counted (and listed in ``TAICHI_SLIDER_FAULT_LOG``, a file, if given):
-    ``kill:N`` sends this process SIGKILL at the N-th, ``enospc:N`` raises
-    ``OSError(ENOSPC)`` naming ``path`` there (unless the point is after a rename,
-    ``renamed``); ``count`` only counts (the count on
-    stderr at exit when no log is given)."""
-    if _FAULT is not None:
-        _inject(_FAULT, what, path)
-
-
-def _inject(setting: tuple[str, int], what: str, path: str | os.PathLike) -> None:
-    global _FAULTS_SEEN
-    _FAULTS_SEEN += 1
-    log = os.environ.get("TAICHI_SLIDER_FAULT_LOG")
-    if log:
-        with open(log, "a") as handle:
-            handle.write(f"{_FAULTS_SEEN}\t{what}\t{os.fspath(path)}\n")
-    elif _FAULTS_SEEN == 1 and setting[0] == "count":
-        import atexit
-        import sys
-
-        atexit.register(
-            lambda: print(f"taichi-slider: fault points: {_FAULTS_SEEN}", file=sys.stderr)
-        )
-    mode, number = setting
-    if mode == "count" or _FAULTS_SEEN != number or (mode, what) == ("enospc", "renamed"):
-        return  # a disk cannot be full once the rename is done
-    if mode == "kill":
-        os.kill(os.getpid(), signal.SIGKILL)
-    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), os.fspath(path))
-
-
 # ---------------------------------------------------------------------- writing
 def temporary_sibling(path: Path, tag: str = "tmp", suffix: str = "") -> Path:
     """``.<name>.<tag>-<pid><suffix>`` beside ``path``: what the next writer of
@@ -862,63 +807,6 @@ def holds_lock(path: str | os.PathLike) -> bool:
     )
 
 
-class OutputLock:
-    """The lock of an output: ``.<name>.lock`` beside it, one writer at a time.
-
-    The file holds the holder's pid and is locked with ``flock`` (released by the
-    kernel when the holder dies, so a stale file never blocks); a second process is
-    refused at once with :class:`OutputLocked`, naming the holder's pid.  The file
-    is never unlinked: a process that opened it before would otherwise hold a lock
-    on a file that no longer stands for the output while a third takes a new one.
-    """
-
-    def __init__(self, path: str | os.PathLike):
-        self.output = Path(path)
-        self.path = lock_file(self.output)
-        self._fd: int | None = None
-
-    def acquire(self) -> OutputLock:
-        import fcntl
-
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        check_replaceable(self.path)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                raise
-            raise OutputLocked(
-                f"{self.output} is being written by another taichi-slider process "
-                f"(pid {self._holder()}, lock {self.path}): wait for it, or stop it"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        self._fd = fd
-        _HELD.add(os.path.abspath(self.path))
-        return self
-
-    def _holder(self) -> str:
-        try:
-            return self.path.read_text().strip() or "unknown"
-        except OSError:
-            return "unknown"
-
-    def release(self) -> None:
-        if self._fd is None:
-            return
-        _HELD.discard(os.path.abspath(self.path))
-        os.close(self._fd)
-        self._fd = None
-
-    def __enter__(self) -> OutputLock:
-        return self.acquire()
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
-
-
 def one_line_warnings(prefix: str = "taichi-slider: warning: ") -> None:
     """Print this process's warnings as one line each (``prefix`` + message), the
     form the command line uses for everything it reports."""
@@ -955,7 +843,6 @@ __all__ = [
     "DamagedFileWarning",
     "OutputError",
     "OutputExists",
-    "OutputLock",
     "OutputLocked",
     "check_output",
     "check_path",

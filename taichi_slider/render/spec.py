@@ -181,10 +181,11 @@ def render(
     scene or the file type, and :class:`~taichi_slider.io.outputs.OutputError` for an
     existing ``path`` (unless ``overwrite``, and then only a picture of ours is
     replaced), before anything runs.  Holds the file's
-    :class:`~taichi_slider.io.outputs.OutputLock` while it renders and writes:
+    :class:`~taichi_slider.io.lock.OutputLock` while it renders and writes:
     another writer of the same path is refused at once.
     """
-    from ..io.outputs import OutputLock, check_output
+    from ..io.lock import OutputLock
+    from ..io.outputs import check_output
     from ..run.simulate import progress_bar
     from ..solvers.taichi.runtime import ensure_initialized
 

@@ -138,7 +138,8 @@ class Viewer:
             self.frames_dir / f"frame-{self.scene.dim}d-mu{self.scene.mu:g}-"
             f"T{self.engine.time:08.1f}.png"
         )
-        from ..io.outputs import OutputLock, check_output
+        from ..io.lock import OutputLock
+        from ..io.outputs import check_output
 
         check_output(path, overwrite=True, kind="picture")  # a frame of ours, or none
         with OutputLock(path):
