@@ -15,6 +15,7 @@ _os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 from ._version import __version__
 from .checkdt import check_dt
+from .live.notebook import view
 from .model.initial import State, initial_state, mode_frequency, mode_shape
 from .model.methods import METHODS
 from .model.scene import INTEGRATOR_NOTES, Scene, stability_limit
@@ -49,4 +50,5 @@ __all__ = [
     "mode_shape",
     "simulate",
     "stability_limit",
+    "view",
 ]

@@ -105,7 +105,7 @@ async def socket_session(live, headers, messages=(), wait=2.0):
 
 # ---------------------------------------------------------------------- no browser
 def test_without_token_or_cookie_every_request_is_refused(live):
-    for path in ("/", "/page.js", "/?token=wrong", "/ws"):
+    for path in ("/", "/page.js", "/view.js", "/?token=wrong", "/ws"):
         status, _, body = live.run(get(live, path))
         assert status == 403, path
         assert b"token" in body
@@ -120,9 +120,10 @@ def test_the_token_becomes_an_http_only_strict_cookie_and_leaves_the_url(live):
     assert set_cookie.startswith(f"{live.access.cookie}={live.access.token};")
     assert "HttpOnly" in set_cookie and "SameSite=Strict" in set_cookie
     status, headers, body = live.run(get(live, "/", cookie(live)))
-    assert status == 200 and b"<canvas" in body
+    assert status == 200 and b'<div id="live">' in body and b"/view.js" in body
     assert "script-src 'self'" in headers["Content-Security-Policy"]
     assert live.run(get(live, "/page.js", cookie(live)))[0] == 200
+    assert live.run(get(live, "/view.js", cookie(live)))[0] == 200
 
 
 def test_a_websocket_from_another_origin_or_without_cookie_is_refused(live):
@@ -413,9 +414,11 @@ def test_a_malformed_message_from_the_page_gets_an_error(opened, live):
         assert (await page.evaluate("live.errors[0]")).startswith("not JSON")
         await until(page, "live.status.viewers === 1")
         box = await page.evaluate("document.getElementById('message').className")
-        assert box == "error"
+        assert "error" in box.split()
         moving = await steps(page)
         await until(page, f"live.status.steps > {moving}")  # the page still runs
+
+    in_page(opened, live, scenario)
 
 
 def test_save_frame_from_the_page_writes_a_png(opened, live):
@@ -426,8 +429,6 @@ def test_save_frame_from_the_page_writes_a_png(opened, live):
         path = text.removeprefix("saved ")
         assert path.endswith(".png") and path in map(str, live.session.saved)
         assert live.session.saved[-1].parent == live.session.frames_dir
-
-    in_page(opened, live, scenario)
 
     in_page(opened, live, scenario)
 

@@ -34,7 +34,8 @@ from tornado.httpserver import HTTPServer
 from tornado.netutil import bind_sockets
 
 from .access import SSH_LINE, Access, is_loopback, origin_allowed
-from .session import CommandError, Frame, LiveSession
+from .loop import command, hello, run_frames
+from .session import Frame, LiveSession
 
 _LOG = logging.getLogger(__name__)
 #: The longest control message accepted (bytes); a longer one ends its connection.
@@ -88,7 +89,8 @@ class LiveServer:
         self.clients: set[LiveSocket] = set()
         folder = resources.files(__package__ or "taichi_slider.live")
         self.files = {
-            name: (folder / name).read_bytes() for name in ("page.html", "page.js")
+            name: (folder / name).read_bytes()
+            for name in ("page.html", "page.js", "view.js")
         }
         self.loop: asyncio.AbstractEventLoop | None = None
         self.port = access.port
@@ -98,6 +100,7 @@ class LiveServer:
         routes: list[Any] = [
             (r"/", PageHandler, {"server": self, "name": "page.html"}),
             (r"/page\.js", PageHandler, {"server": self, "name": "page.js"}),
+            (r"/view\.js", PageHandler, {"server": self, "name": "view.js"}),
             (r"/ws", LiveSocket, {"server": self}),
         ]
         return tornado.web.Application(
@@ -127,24 +130,8 @@ class LiveServer:
             self.loop.call_soon_threadsafe(self._stop.set)
 
     async def _simulate(self) -> None:
-        while True:
-            if not self.clients or self.session.paused:
-                self._wake.clear()
-                await self._wake.wait()
-                continue
-            started = self.loop.time() if self.loop else 0.0
-            self._advance()
-            spent = (self.loop.time() if self.loop else 0.0) - started
-            await asyncio.sleep(max(0.0, 1.0 / self.max_fps - spent))
-
-    def _advance(self) -> None:
-        try:
-            frame = self.session.advance()
-        except Exception as exc:  # a failed simulation pauses and says why
-            self.session.paused = True
-            self.broadcast(None, {"type": "error", "message": " ".join(str(exc).split())})
-            return
-        self.broadcast(frame)
+        watched = lambda: bool(self.clients)  # noqa: E731
+        await run_frames(self.session, watched, self._wake, self.broadcast, self.max_fps)
 
     # ------------------------------------------------------------------ pages
     def status(self) -> str:
@@ -154,14 +141,7 @@ class LiveServer:
         """A new page: the history of ``Cs(T)``, the status, the present frame."""
         self.clients.add(client)
         s = self.session
-        hello = {
-            "type": "hello",
-            "history": s.history,
-            "scale": s.scale,
-            "dim": s.scene.dim,
-        }
-        hello["controls"] = {"mu": [0.1, 32.0], "speed": [1, 500], "columns": s.columns}
-        client.send(json.dumps(hello))
+        client.send(json.dumps(hello(s)))
         client.send_frame(s.frame(), self.status())
         self.broadcast(None)  # everyone sees the number of viewers
         self._wake.set()
@@ -186,22 +166,12 @@ class LiveServer:
 
     def command(self, client: LiveSocket, message: str | bytes) -> None:
         """Apply one page's command; an error goes back to that page alone."""
-        try:
-            if isinstance(message, bytes):
-                raise CommandError("a command is JSON text; a binary message is not one")
-            try:
-                data = json.loads(message)
-            except ValueError as exc:
-                raise CommandError(f"not JSON ({exc})") from None
-            frame, reply = self.session.apply(data)
-        except CommandError as exc:
-            client.send(json.dumps({"type": "error", "message": str(exc)}))
-            return
-        except Exception as exc:  # a failed reset or step: said, the server lives on
-            self.session.paused = True
-            client.send(
-                json.dumps({"type": "error", "message": " ".join(str(exc).split())})
-            )
+        data, error = decode(message)
+        frame = reply = None
+        if error is None:
+            frame, reply, error = command(self.session, data)
+        if error is not None:
+            client.send(json.dumps({"type": "error", "message": error}))
             return
         self.broadcast(frame)
         if reply is not None:
@@ -307,6 +277,16 @@ class LiveSocket(tornado.websocket.WebSocketHandler):
             return None
         future.add_done_callback(_quiet)
         return future
+
+
+def decode(message: str | bytes) -> tuple[Any, str | None]:
+    """A page's message as JSON data, or the one-line error to send back."""
+    if isinstance(message, bytes):
+        return None, "a command is JSON text; a binary message is not one"
+    try:
+        return json.loads(message), None
+    except ValueError as exc:
+        return None, f"not JSON ({exc})"
 
 
 def _log_request(handler: tornado.web.RequestHandler) -> None:
