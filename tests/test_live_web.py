@@ -468,3 +468,69 @@ def test_1d_scrolls_with_the_newest_column_at_the_right(browser, live):
     finally:
         for sock in sockets:
             sock.close()
+
+
+def test_two_pages_share_one_simulation_and_the_last_command_wins(browser, live):
+    """A server of its own, two pages (browsers apart, as two people): both get the
+    frames; a command from either acts on the one simulation and both follow it
+    (the last one wins); closing one page leaves the other running; with none open
+    the simulation waits."""
+    from taichi_slider.live.access import Access
+    from taichi_slider.live.server import LiveServer, bind
+    from taichi_slider.live.session import LiveSession
+
+    session = LiveSession(Scene(dim=2, size=12, seed=7), steps_per_frame=2)
+    sockets = bind("127.0.0.1", 0)
+    port = sockets[0].getsockname()[1]
+    server = LiveServer(session, Access(port), max_fps=30)
+    url = f"http://127.0.0.1:{port}/?token={server.access.token}"
+
+    async def both(pages, expression):
+        for page in pages:
+            await until(page, expression)
+
+    async def scenario():
+        task = asyncio.ensure_future(server.run(sockets))
+        contexts = [await browser.new_context() for _ in range(2)]
+        pages = [await context.new_page() for context in contexts]
+        for page in pages:
+            await page.goto(url)
+        a, b = pages
+        await both(pages, "window.live && live.status && live.status.viewers === 2")
+        counts = [await page.evaluate("live.frames") for page in pages]
+        await until(a, f"live.frames > {counts[0] + 5}")
+        await until(b, f"live.frames > {counts[1] + 5}")
+        await a.fill("#mu", "3")
+        await both(pages, "live.status.mu === 3")
+        await b.fill("#mu", "4.5")  # the later command wins, for both
+        await both(pages, "live.status.mu === 4.5")
+        assert session.scene.mu == 4.5
+        await a.click("#pause")
+        await both(pages, "live.status.paused")
+        held = session.engine.steps_done
+        await both(pages, f"live.status.steps === {held}")
+        for page in pages:  # both show the one paused state
+            np.testing.assert_array_equal(await pixels(page), session.image())
+        await b.click("#pause")  # b's page says "resume": b resumes it for both
+        await both(pages, f"!live.status.paused && live.status.steps > {held}")
+        await contexts[0].close()
+        await until(b, "live.status.viewers === 1")
+        moving = await steps(b)
+        await until(b, f"live.status.steps > {moving + 10}")  # b runs on
+        await contexts[1].close()
+        end = time.monotonic() + 10
+        while server.clients:
+            assert time.monotonic() < end, "the closed pages still count"
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.1)
+        held = session.engine.steps_done
+        await asyncio.sleep(0.5)
+        assert session.engine.steps_done == held  # nobody watching: it waits
+        server.stop()
+        await task
+
+    try:
+        live.run(scenario())
+    finally:
+        for sock in sockets:
+            sock.close()
