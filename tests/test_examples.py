@@ -40,3 +40,9 @@ def test_example_notebook_runs_and_shows_its_plots(name, tmp_path):
     if name.startswith("01"):
         text = "".join(o.get("data", {}).get("text/plain", "") for o in code[1].outputs)
         assert text.startswith("<Run 1D fixed N=256") and len(text) < 300, text
+    if name.startswith("04"):  # the live view: a widget, shown, advanced headless
+        widget = "application/vnd.jupyter.widget-view+json"
+        (shown,) = [o for o in code[1].outputs if widget in o.get("data", {})]
+        assert shown["data"]["text/plain"].startswith("<LiveView 2D 32×32"), shown
+        assert "step 50," in shown["data"]["text/plain"]
+        assert "widgets" in nb.metadata  # the widget's state, saved by the runner
