@@ -259,3 +259,133 @@ def _frames(kc, comm_id, seconds):
             if data.get("content", {}).get("type") == "frame" and m.get("buffers"):
                 frames += 1
     return frames
+
+
+# ---------------------------------------------------------------------- browser
+#: A stand-in for the notebook's widget manager: the model anywidget gives render().
+HARNESS = """async (esm) => {
+  const url = URL.createObjectURL(new Blob([esm], { type: "text/javascript" }));
+  const widget = (await import(url)).default;
+  const handlers = {};
+  const state = { status: {} };
+  window.sent = [];
+  const model = {
+    get: (key) => state[key],
+    on: (event, f) => { (handlers[event] = handlers[event] || []).push(f); },
+    off: (event, f) => {
+      handlers[event] = (handlers[event] || []).filter((g) => g !== f);
+    },
+    send: (message) => { window.sent.push(message); },
+  };
+  window.deliver = (message, bytes) => {
+    const buffers = bytes ? [new DataView(new Uint8Array(bytes).buffer)] : [];
+    (handlers["msg:custom"] || []).forEach((f) => f(message, buffers));
+  };
+  window.setStatus = (status) => {
+    state.status = status;
+    (handlers["change:status"] || []).forEach((f) => f());
+  };
+  const el = document.getElementById("root");
+  window.cleanup = widget.render({ model, el });
+  window.live = el.live;
+}"""
+
+
+def test_the_widgets_script_draws_frames_and_sends_the_controls(ts, loop, tmp_path):
+    """The widget's own script (view.js and widget.js) in headless Chromium, with a
+    stand-in for the widget manager that carries the real widget's messages both
+    ways: the view opens, frames arrive and are drawn block for block, its pause
+    button pauses the kernel's simulation, its mu slider resets the scene, and its
+    removal says it is gone."""
+    import shutil
+
+    import taichi_slider
+    from taichi_slider.live.widget import _script
+
+    chromium = next(
+        (p for p in map(shutil.which, ("chromium", "chromium-browser")) if p), None
+    )
+    if chromium is None:
+        pytest.skip("no Chromium here (.ci/run installs Debian's chromium)")
+    async_api = pytest.importorskip("playwright.async_api", reason="no playwright")
+
+    async def scenario():
+        widget = taichi_slider.view(
+            Scene(dim=2, size=12, mu=2.5, seed=4), steps_per_frame=2, frames_dir=tmp_path
+        )
+        sent = []
+        widget._send = lambda msg, buffers=None: sent.append((msg, buffers))
+        driver = await async_api.async_playwright().start()
+        browser = await driver.chromium.launch(
+            executable_path=chromium, args=["--no-sandbox"]
+        )
+        try:
+            page = await browser.new_page()
+            await page.set_content('<div id="root"></div>')
+            await page.evaluate(HARNESS, _script())
+            bridge = Bridge(widget, sent, page)
+            await bridge.until(
+                "live.frames >= 1 && live.status && live.status.viewers === 1"
+            )
+            held = widget.session.engine.steps_done
+            await bridge.until(f"live.status.steps > {held + 10}")
+            await page.click("button[data-part=pause]")
+            await bridge.until("live.status.paused")
+            assert widget.session.paused
+            await bridge.until(f"live.status.steps === {widget.session.engine.steps_done}")
+            shown = await bridge.pixels()
+            np.testing.assert_array_equal(shown, widget.session.image())
+            width = await page.evaluate("getComputedStyle(live.parts.picture).width")
+            assert width == f"{12 * 8}px"  # scaled in the page, 8 px per block
+            await page.fill("input[data-part=mu]", "3.5")
+            await bridge.until("live.status.mu === 3.5 && live.history.length <= 1")
+            assert widget.session.scene.mu == 3.5
+            await page.evaluate("window.sent.push({type: 'jump'})")
+            await bridge.until("live.errors.length === 1")
+            assert "unknown command 'jump'" in await page.evaluate("live.errors[0]")
+            await page.evaluate("cleanup()")
+            await bridge.pump()
+            assert widget.views == {} and widget.status["viewers"] == 0
+        finally:
+            await browser.close()
+            await driver.stop()
+            widget.close()
+
+    loop.run_until_complete(asyncio.wait_for(scenario(), 120))
+
+
+class Bridge:
+    """Carries the widget's messages to the page and the page's back, as the comm
+    would (the status trait's updates as ``change:status``)."""
+
+    def __init__(self, widget, sent, page):
+        self.widget, self.sent, self.page = widget, sent, page
+
+    async def pump(self):
+        from_page = await self.page.evaluate("window.sent.splice(0)")
+        for message in from_page:
+            self.widget._handle_custom_msg(message, [])
+        out, self.sent[:] = list(self.sent), []
+        for message, buffers in out:
+            if message.get("method") == "custom":
+                data = list(bytes(buffers[0])) if buffers else None
+                await self.page.evaluate(
+                    "([m, b]) => deliver(m, b)", [message["content"], data]
+                )
+            elif message.get("method") == "update" and "status" in message["state"]:
+                await self.page.evaluate("(s) => setStatus(s)", message["state"]["status"])
+
+    async def until(self, expression, timeout=30.0):
+        end = time.monotonic() + timeout
+        while not await self.page.evaluate(f"() => Boolean({expression})"):
+            assert time.monotonic() < end, f"timed out waiting for {expression}"
+            await self.pump()
+            await asyncio.sleep(0.03)
+
+    async def pixels(self):
+        width, height, data = await self.page.evaluate(
+            """() => { const c = live.parts.picture;
+            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+            return [c.width, c.height, Array.from(d)]; }"""
+        )
+        return np.array(data, np.uint8).reshape(height, width, 4)[..., :3]
