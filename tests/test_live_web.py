@@ -493,9 +493,12 @@ def test_two_pages_share_one_simulation_and_the_last_command_wins(browser, live)
         task = asyncio.ensure_future(server.run(sockets))
         contexts = [await browser.new_context() for _ in range(2)]
         pages = [await context.new_page() for context in contexts]
-        for page in pages:
-            await page.goto(url)
         a, b = pages
+        await a.goto(url)
+        await until(a, "window.live && live.frames > 10")
+        await b.goto(url)  # joins a running simulation: its Cs(T) curve so far too
+        await until(b, "window.live && live.status && live.history.length > 10")
+        assert await b.evaluate("live.history[0][0]") == 0.0
         await both(pages, "window.live && live.status && live.status.viewers === 2")
         counts = [await page.evaluate("live.frames") for page in pages]
         await until(a, f"live.frames > {counts[0] + 5}")

@@ -85,11 +85,13 @@ def command(
 
 
 def hello(session: LiveSession) -> dict[str, Any]:
-    """What a new viewer needs before its first frame: the ``Cs(T)`` curve so far,
-    pixels per block, the dimension and the controls' ranges."""
+    """What a new viewer needs before its first frame: the ``Cs(T)`` curve so far
+    (of run number ``run``), pixels per block, the dimension and the controls'
+    ranges."""
     return {
         "type": "hello",
         "history": session.history,
+        "run": session.run,
         "scale": session.scale,
         "dim": session.scene.dim,
         "controls": {

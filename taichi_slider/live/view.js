@@ -218,6 +218,7 @@ function liveView(root, send, ids) {
       live.scale = message.scale;
       live.columns = message.controls.columns;
       live.history = message.history.slice();
+      live.run = message.run;  // the curve so far is this run's: kept by its status
     } else if (message.type === "error") {
       live.errors.push(message.message);
       say(message.message, true);
