@@ -160,6 +160,11 @@ def test_the_simulation_waits_once_no_view_is_open(made, loop):
     run(loop, 0.3)
     assert widget.session.engine.steps_done == steps and widget.status["viewers"] == 0
     assert widget.running  # waiting, not ended
+    sent.clear()
+    widget.command({"type": "alive", "view": "b"})  # back after all: a whole frame
+    assert [c["type"] for c, _ in customs(sent)][:2] == ["hello", "frame"]
+    assert widget.status["viewers"] == 1
+    widget.command({"type": "close", "view": "b"})
 
 
 def test_save_frame_and_advance_from_code(made, loop):

@@ -30,6 +30,7 @@ from typing import Any
 import anywidget
 import traitlets
 
+from ..model.scene import Scene
 from ..render.frames import describe
 from .loop import advance, command, hello, run_frames
 from .session import Frame, LiveSession
@@ -79,7 +80,7 @@ class LiveView(anywidget.AnyWidget):
 
     def __init__(
         self,
-        scene,
+        scene: Scene,
         max_fps: float = 30.0,
         clock: Callable[[], float] = time.monotonic,
         **options: Any,
@@ -189,14 +190,14 @@ class LiveView(anywidget.AnyWidget):
         kind = message["type"]
         if kind == "close":
             self.views.pop(view, None)
-        elif kind == "alive" and view not in self.views:
-            self.views[view] = self.clock()  # silent too long, or a kernel restart
-        else:
-            known = view in self.views
+        elif kind == "open" or view not in self.views:
+            # A new view, or one counted gone (silent too long, a kernel restart):
+            # it gets the curve so far and the present frame.
             self.views[view] = self.clock()
-            if kind == "open" or not known:
-                self.send(hello(self.session))
-                self.publish(self.session.frame())
+            self.send(hello(self.session))
+            self.publish(self.session.frame())
+        else:
+            self.views[view] = self.clock()
         self.status = self._status()
         self._start()
         self._wake.set()
