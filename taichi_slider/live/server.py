@@ -1,8 +1,9 @@
 """The running simulation in a browser: a local server (tornado) and its page.
 
 ``taichi-slider view SCENE --web`` serves one :class:`~.session.LiveSession` at
-``http://127.0.0.1:PORT/`` (:func:`serve`).  The page (``page.html``, ``page.js``)
-gets frames at block resolution over a websocket and scales them with crisp pixels;
+``http://127.0.0.1:PORT/`` (:func:`serve`).  The page (``page.html``, ``page.js``;
+the view itself in ``view.js``, which the notebook widget shares) gets frames at
+block resolution over a websocket and scales them with crisp pixels;
 it sends the controls back as JSON (the commands of :mod:`.session`).
 
 * The simulation runs while at least one page is open (and not paused), at most
@@ -181,7 +182,8 @@ class LiveServer:
 
 
 class PageHandler(tornado.web.RequestHandler):
-    """``/`` and ``/page.js``: the token exchanged for the cookie, then the files."""
+    """``/``, ``/page.js``, ``/view.js``: the token exchanged for the cookie, then the
+    files."""
 
     def initialize(self, server: LiveServer, name: str) -> None:
         self.server, self.name = server, name

@@ -4,7 +4,7 @@
 it with the package's paint kernel (:mod:`taichi_slider.render.paint`) at block
 resolution, keeps the ``Cs(T)`` curve and the numbers a viewer shows, and applies
 the controls as plain messages (dicts, as JSON decodes them; :meth:`apply`).  The
-browser server (:mod:`.server`) wraps it; a notebook widget can wrap it the same way.
+browser server (:mod:`.server`) and the notebook widget (:mod:`.widget`) wrap it.
 
 Controls (``{"type": ...}``; a bad message raises :class:`CommandError`, one line):
 
