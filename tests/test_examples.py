@@ -1,6 +1,7 @@
 """The example notebooks run from top to bottom in a fresh kernel (nbclient), show
 their plots inline and print no warnings; they are committed without outputs."""
 
+import os
 from pathlib import Path
 
 import pytest
@@ -31,7 +32,13 @@ def test_example_notebook_runs_and_shows_its_plots(name, tmp_path):
     client = nbclient.NotebookClient(
         nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
     )
-    client.execute()
+    # The kernel imports the package these tests import (a work tree's, on
+    # PYTHONPATH, or the installed one), whatever its own folder.
+    import taichi_slider
+
+    home = str(Path(taichi_slider.__file__).resolve().parents[1])
+    path = os.pathsep.join(p for p in (home, os.environ.get("PYTHONPATH")) if p)
+    client.execute(env={**os.environ, "PYTHONPATH": path})
     outputs = [o for c in code for o in c.outputs]
     assert any("image/png" in o.get("data", {}) for o in outputs), "no inline plot"
     streams = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
