@@ -84,7 +84,9 @@ class Clock:
     @staticmethod
     def steps(n_steps: int) -> int:
         """``n_steps`` checked: a whole number >= 0 (``ValueError`` otherwise)."""
-        if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral):
+        if type(n_steps) is not int and (  # a plain int: no abstract-class check
+            isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral)
+        ):
             raise ValueError(f"n_steps = {n_steps!r}: must be a whole number")
         if n_steps < 0:
             raise ValueError(f"n_steps = {n_steps}: must be >= 0")

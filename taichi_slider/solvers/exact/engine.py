@@ -436,6 +436,9 @@ class FastExactEngine(ExactEngine):
         self._log_events = log_events
         self._compiled = compiled
         self._pool: ThreadPoolExecutor | None = None
+        # Read once: os.cpu_count() costs about 10 us, a tenth of a steady-state
+        # advance of one time unit (a run advances once per recorded unit).
+        self._cores = os.cpu_count() or 1
         # Seconds per realization of the last advance (inf: the first is threaded).
         self._seconds_per_lattice = math.inf
         super().__init__(scene, state=state)
@@ -470,7 +473,7 @@ class FastExactEngine(ExactEngine):
         run records every time unit by default) costs less in turn than handed to
         threads (docs/BENCHMARKS.md)."""
         t = self.clock.step_time(n_steps)
-        workers = min(len(self.lattices), os.cpu_count() or 1)
+        workers = min(len(self.lattices), self._cores)
         threaded = (
             workers > 1
             and self._seconds_per_lattice >= THREADS_FROM
