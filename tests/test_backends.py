@@ -22,7 +22,7 @@ COMPARE = textwrap.dedent("""
     import numpy as np
     import taichi_slider as ts
     from taichi_slider.solvers.reference import ReferenceEngine
-    arch = ts.init("gpu")
+    arch = ts.init(sys.argv[2])  # by name: "gpu" skips a software Vulkan device
     out = {"arch": arch, "cases": []}
     for dim, size in ((1, 64), (2, 12)):
         for bc in ("periodic", "fixed", "free"):
@@ -60,7 +60,7 @@ def test_gpu_matches_numpy_oracle(dtype, tol):
             "no GPU backend (CUDA or Vulkan) in this machine: Taichi fell back to the CPU"
         )
     proc = subprocess.run(
-        [sys.executable, "-c", COMPARE, dtype], capture_output=True, text=True
+        [sys.executable, "-c", COMPARE, dtype, arch], capture_output=True, text=True
     )
     if dtype == "f64" and proc.returncode != 0 and "f64" in proc.stderr:
         pytest.skip(f"{arch} has no f64 support")
@@ -70,3 +70,47 @@ def test_gpu_matches_numpy_oracle(dtype, tol):
         assert case["stepping"] == "lattice"
         assert case["flags"] == 0, case
         assert case["dx"] < tol and case["dv"] < tol, case
+
+
+SOFTWARE_FALLBACK = textwrap.dedent("""
+    import json, warnings
+    import taichi_slider as ts
+    from taichi_slider.solvers.taichi.runtime import SoftwareGPUWarning
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        arch = ts.init("gpu")
+    said = [str(w.message) for w in seen if w.category is SoftwareGPUWarning]
+    print(json.dumps({"gpu": arch, "said": said, "vulkan": ts.init("vulkan")}))
+""")
+
+
+def test_gpu_on_a_software_vulkan_device_runs_on_the_cpu_and_says_so():
+    from taichi_slider.solvers.taichi.devices import only_software_vulkan
+
+    device = only_software_vulkan()
+    if device is None:
+        pytest.skip("this machine has no Vulkan device, or a hardware one")
+    proc = subprocess.run(
+        [sys.executable, "-c", SOFTWARE_FALLBACK], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["gpu"] == "cpu"
+    assert len(result["said"]) == 1 and device.name in result["said"][0]
+    assert result["vulkan"] == "vulkan"  # asked for by name, the device is used
+
+
+@pytest.mark.parametrize(
+    "name, kind, software",
+    [
+        ("llvmpipe (LLVM 15.0.6, 256 bits)", "cpu", True),
+        ("SwiftShader Device (Subzero)", "cpu", True),
+        ("SwiftShader Device (LLVM 10.0.0)", "other", True),
+        ("NVIDIA H100 80GB HBM3", "discrete", False),
+        ("Intel(R) UHD Graphics 620 (KBL GT2)", "integrated", False),
+    ],
+)
+def test_software_vulkan_devices_are_told_from_hardware_ones(name, kind, software):
+    from taichi_slider.solvers.taichi.devices import VulkanDevice
+
+    assert VulkanDevice(name, kind).software is software

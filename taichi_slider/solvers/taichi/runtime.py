@@ -22,6 +22,8 @@ from typing import Any
 
 import taichi as ti
 
+from .devices import only_software_vulkan
+
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")
 
 _state: dict[str, Any] = {"arch": None, "options": None, "warned": False}
@@ -32,6 +34,10 @@ CACHE_ENV = "TI_OFFLINE_CACHE_FILE_PATH"
 
 class CacheFolderWarning(RuntimeWarning):
     """Taichi's kernel cache folder cannot be written: compiling without it."""
+
+
+class SoftwareGPUWarning(RuntimeWarning):
+    """``arch="gpu"`` found only a software Vulkan device: running on the CPU."""
 
 
 def cache_folder(kwargs: dict[str, Any] | None = None) -> tuple[Path, bool]:
@@ -113,7 +119,10 @@ def init(
     ----------
     arch : {"cpu", "gpu", "cuda", "vulkan"}
         Backend. ``"gpu"`` takes the best GPU backend present and falls back to the
-        CPU where there is none (Taichi's rule).
+        CPU where there is none (Taichi's rule), or where the only one is a
+        software Vulkan device (lavapipe, llvmpipe, SwiftShader: one
+        :class:`SoftwareGPUWarning`); ``"vulkan"`` uses whatever Vulkan device
+        there is.
     fast_math : bool
         Taichi's fast-math (on by default). Off gives results closer to numpy's.
     debug : bool
@@ -137,19 +146,34 @@ def init(
     options = (arch, fast_math, debug, offline_cache, tuple(sorted(kwargs.items())))
     if _state["options"] == options:
         return _state["arch"]
-    offline_cache = _usable_cache(offline_cache, kwargs)
-    with contextlib.redirect_stdout(io.StringIO()):  # "[Taichi] Starting on arch=..."
-        ti.init(
-            arch=getattr(ti, arch),
-            fast_math=fast_math,
-            debug=debug,
-            offline_cache=offline_cache,
-            log_level=kwargs.pop("log_level", ti.WARN),
-            **kwargs,
-        )
+    settings = dict(
+        fast_math=fast_math,
+        debug=debug,
+        offline_cache=_usable_cache(offline_cache, kwargs),
+        log_level=kwargs.pop("log_level", ti.WARN),
+        **kwargs,
+    )
+    _start(arch, settings)
+    if arch == "gpu" and current_arch() == "vulkan":
+        software = only_software_vulkan()
+        if software is not None:
+            warnings.warn(
+                f"arch 'gpu': the only Vulkan device is {software.name!r}, a software "
+                f"one that runs on the CPU many times slower than Taichi's CPU "
+                f"backend: running on the CPU (ask for arch 'vulkan' to use it)",
+                SoftwareGPUWarning,
+                stacklevel=2,
+            )
+            ti.reset()
+            _start("cpu", settings)
     _state["arch"] = current_arch()
     _state["options"] = options
     return _state["arch"]
+
+
+def _start(arch: str, settings: dict[str, Any]) -> None:
+    with contextlib.redirect_stdout(io.StringIO()):  # "[Taichi] Starting on arch=..."
+        ti.init(arch=getattr(ti, arch), **settings)
 
 
 def is_initialized() -> bool:
