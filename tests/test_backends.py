@@ -1,5 +1,11 @@
 """CPU against GPU where a GPU backend is present (skipped with a reason elsewhere).
 
+On a machine without a GPU, Debian's mesa-vulkan-drivers (installed by .ci/run)
+gives a software Vulkan device (lavapipe), on which the GPU code paths compile and
+run: every boundary and integrator and each option of the model (the driver plate,
+dynamic friction, the paper's rules as printed, the uniform random start), 1D and
+2D, in f32 (within 2e-4 of the float64 oracle after 200 steps) and f64 (1e-10).
+
 Taichi runs one backend per process, so the GPU side runs in a subprocess that
 compares the engine on the GPU with the numpy oracle and prints the differences.
 """
@@ -24,22 +30,30 @@ COMPARE = textwrap.dedent("""
     from taichi_slider.solvers.reference import ReferenceEngine
     arch = ts.init(sys.argv[2])  # by name: "gpu" skips a software Vulkan device
     out = {"arch": arch, "cases": []}
+    # Every boundary and integrator, then each option of the model on its own
+    # (the driver plate, dynamic friction, the paper's rules as printed).
+    plain = [dict(bc=bc, integrator=integrator)
+             for bc in ("periodic", "fixed", "free") for integrator in ("verlet", "rk4")]
+    options = [dict(k_plate=0.2, v_plate=0.05), dict(f_dynamic=0.3),
+               dict(stick_rule="naive"), dict(threshold="signed"),
+               dict(random_distribution="uniform"),
+               dict(k_plate=0.2, v_plate=0.05, f_dynamic=0.3, integrator="rk4")]
     for dim, size in ((1, 64), (2, 12)):
-        for bc in ("periodic", "fixed", "free"):
-            for integrator in ("verlet", "rk4"):
-                scene = ts.Scene(dim=dim, size=size, bc=bc, integrator=integrator,
-                                 mu=2.0, dt=0.05, t_end=10, realizations=3, seed=5,
-                                 dtype=sys.argv[1])
-                engine = ts.Engine(scene)
-                ref = ReferenceEngine(scene)
-                engine.advance(200)
-                ref.step(200)
-                s = engine.get_state()
-                out["cases"].append({
-                    "case": f"{dim}D {bc} {integrator}", "stepping": engine.stepping,
-                    "dx": float(np.abs(s.x - ref.x).max()),
-                    "dv": float(np.abs(s.v - ref.v).max()),
-                    "flags": int((s.slipping != ref.slipping).sum())})
+        for extra in plain + options:
+            kw = dict(dict(bc="periodic", integrator="verlet"), **extra)
+            scene = ts.Scene(dim=dim, size=size, mu=2.0, dt=0.05, t_end=10,
+                             realizations=3, seed=5, dtype=sys.argv[1], **kw)
+            engine = ts.Engine(scene)
+            ref = ReferenceEngine(scene)
+            engine.advance(200)
+            ref.step(200)
+            s = engine.get_state()
+            case = " ".join(f"{k}={v}" for k, v in kw.items())
+            out["cases"].append({
+                "case": f"{dim}D {case}", "stepping": engine.stepping,
+                "dx": float(np.abs(s.x - ref.x).max()),
+                "dv": float(np.abs(s.v - ref.v).max()),
+                "flags": int((s.slipping != ref.slipping).sum())})
     print(json.dumps(out))
 """)
 
