@@ -33,7 +33,8 @@ import numpy as np
 import pytest
 
 from taichi_slider.cli.main import main
-from taichi_slider.io.outputs import foreign_entries, is_our_picture, is_run_dir
+from taichi_slider.io.outputs import foreign_entries, is_run_dir
+from taichi_slider.io.pictures import is_our_picture
 
 ROOT = Path(__file__).resolve().parents[1]
 EVERY = os.environ.get("TAICHI_SLIDER_FAULT_EVERY") == "1"
@@ -295,7 +296,7 @@ def test_a_folder_holding_only_a_dead_writers_temporary_counts_as_empty(tmp_path
 def test_a_gif_of_ours_is_recognised_without_its_sidecar(tmp_path):
     import imageio.v2 as imageio
 
-    from taichi_slider.io.outputs import is_our_picture, mark_gif
+    from taichi_slider.io.pictures import is_our_picture, mark_gif
 
     frames = [np.full((4, 4, 3), 40 * i, np.uint8) for i in range(3)]
     for name in ("ours.gif", "mine.gif"):

@@ -461,3 +461,61 @@ def test_sighup_is_one_line_like_sigterm(ts, tmp_path):
     lines = [line for line in err.splitlines() if line.startswith("taichi-slider:")]
     assert len(lines) == 1 and "interrupted (SIGHUP)" in lines[0], err
     assert not [p for p in tmp_path.rglob(".*") if ".tmp-" in p.name]
+
+
+# ---------------------------------------------------------------------- animations
+ANIMATION = "dim = 2\nsize = 8\nt_end = 2\ndt = 0.05\n"
+RENDER = ["render", "a.toml", "--frames", "3", "--no-progress"]
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_an_animation_of_ours_is_recognised_without_its_sidecar(ts, in_tmp, suffix):
+    """A kill between the animation's rename and its sidecar's leaves the animation
+    alone: it carries our tag itself (a GIF comment, an MP4 ``free`` box), still
+    decodes to every frame, and ``--overwrite`` replaces it; one of the user's does
+    not carry it."""
+    import imageio.v2 as imageio
+
+    from taichi_slider.io.pictures import is_our_picture
+
+    (in_tmp / "a.toml").write_text(ANIMATION)
+    out = f"a{suffix}"
+    assert main([*RENDER, "--out", out]) == 0
+    (in_tmp / f"{out}.json").unlink()
+    assert is_our_picture(in_tmp / out)
+    assert len(imageio.mimread(in_tmp / out)) == 3
+    assert main([*RENDER, "--out", out, "--overwrite"]) == 0
+    assert (in_tmp / f"{out}.json").is_file()
+    frames = [np.full((8, 8, 3), 40 * i, np.uint8) for i in range(3)]
+    imageio.mimsave(in_tmp / f"mine{suffix}", frames)  # the user's: no tag
+    assert not is_our_picture(in_tmp / f"mine{suffix}")
+
+
+def test_a_sidecar_of_ours_whose_animation_is_gone_is_replaced(ts, in_tmp, capsys):
+    """What is left of ours (a sidecar whose GIF was deleted) does not block the
+    next render; a sidecar name holding the user's file, link or folder does, with
+    and without ``--overwrite``, before any work, and is left untouched."""
+    (in_tmp / "a.toml").write_text(ANIMATION)
+    assert main([*RENDER, "--out", "a.gif"]) == 0
+    (in_tmp / "a.gif").unlink()
+    assert main([*RENDER, "--out", "a.gif"]) == 0
+    assert outputs.is_tagged(json.loads((in_tmp / "a.gif.json").read_text()), "picture")
+    (in_tmp / "b.gif.json").write_text('{"my": "notes"}\n')
+    (in_tmp / "c.gif.json").symlink_to(in_tmp / "a.gif.json")
+    (in_tmp / "d.gif.json").mkdir()
+    for name, words in (("b", "not an animation's sidecar"), ("c", "symbolic link")):
+        for extra in ([], ["--overwrite"]):
+            assert main([*RENDER, "--out", f"{name}.gif", *extra]) == 2
+            one_error_line(capsys.readouterr().err, f"{name}.gif.json", words)
+    assert main([*RENDER, "--out", "d.gif"]) == 2
+    one_error_line(capsys.readouterr().err, "d.gif.json", "a folder")
+    assert (in_tmp / "b.gif.json").read_text() == '{"my": "notes"}\n'
+    assert not (in_tmp / "b.gif").exists() and not (in_tmp / "d.gif").exists()
+    # Our GIF with a sidecar of the user's beside it: --overwrite leaves both.
+    assert main([*RENDER, "--out", "e.gif"]) == 0
+    (in_tmp / "e.gif.json").write_text("mine\n")
+    gif = (in_tmp / "e.gif").read_bytes()
+    assert main([*RENDER, "--out", "e.gif", "--overwrite"]) == 2
+    one_error_line(capsys.readouterr().err, "e.gif.json")
+    assert (in_tmp / "e.gif").read_bytes() == gif
+    assert (in_tmp / "e.gif.json").read_text() == "mine\n"

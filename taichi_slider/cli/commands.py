@@ -242,16 +242,14 @@ def _inside(folder: Path, name: str, source: str) -> Path:
 
 
 def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
-    """An existing picture is replaced only with --overwrite and only if ours; two
-    scenes never write one file."""
+    """An existing picture is replaced only with --overwrite and only if ours (an
+    animation's sidecar likewise, :func:`~taichi_slider.io.pictures.check_sidecar`);
+    two scenes never write one file."""
     from ..io.outputs import check_output
 
     if path.resolve() in {p.resolve() for p in earlier}:
         raise CliError(f"{path}: two scenes render to the same file")
     check_output(path, overwrite=overwrite, kind="picture")
-    sidecar = Path(f"{path}.json")
-    if path.suffix.lower() != ".png" and sidecar.exists() and not path.exists():
-        raise CliError(f"{sidecar} exists without its animation: move it away first")
 
 
 def _cmd_view(args: argparse.Namespace) -> int:

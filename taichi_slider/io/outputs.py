@@ -5,8 +5,9 @@ frames) follows, so that a user's data is never lost (docs/RELIABILITY.md lists 
 cases tried):
 
 * An output *of ours* carries a mark we wrote: a ``.taichi-slider`` file inside a run
-  or sweep folder, ``"written_by": "taichi-slider"`` inside a PNG's text chunk, an
-  animation's ``.json`` sidecar or check-dt's JSON.  Outputs written before the mark
+  or sweep folder, ``"written_by": "taichi-slider"`` inside a PNG's text chunk, at
+  the end of a GIF or MP4 (:mod:`.pictures`), in an animation's ``.json`` sidecar, a
+  checkpoint's metadata or check-dt's JSON.  Outputs written before the mark
   existed are recognised by a full check of their contents, never by their names.
 * An existing output is refused before any work starts, unless the caller asked to
   overwrite it; and even then only an output of ours is replaced, and a folder only
@@ -42,13 +43,25 @@ from pathlib import Path
 from typing import Any
 
 from .faults import fault_point
+from .marks import (
+    OutputError,
+    OutputExists,
+    OutputLocked,
+    _is_file,
+    _is_folder,
+    _is_link,
+    _json,
+    _lstat_quiet,
+    describe_mode,
+    is_tagged,
+    tag,
+)
+from .pictures import check_sidecar, is_our_picture
 
 #: The files of a saved run (:meth:`taichi_slider.Run.save`).
 RUN_FILES = ("summary.json", "series.npz", "state.npz")
 #: The mark inside every output folder of ours.
 MARKER = ".taichi-slider"
-#: The value of ``written_by`` in every mark and tag of ours.
-WRITTEN_BY = "taichi-slider"
 #: What a sweep directory holds (:func:`taichi_slider.sweep.run_sweep`).
 SWEEP_MARKER = "sweep.json"
 SWEEP_FILES = {
@@ -81,33 +94,7 @@ _KINDS = {
 _FOLDER_KINDS = ("run", "sweep")
 
 
-class OutputError(ValueError):
-    """An output that may not be written or replaced: one line, exit status 2."""
-
-
-class OutputExists(OutputError, FileExistsError):
-    """The output exists and the caller did not ask to replace it."""
-
-
-class OutputLocked(OutputError):
-    """Another live process holds the output's lock."""
-
-
 # ---------------------------------------------------------------------- marks
-def tag(kind: str) -> dict[str, str]:
-    """What every file of ours carries: ``{"written_by": "taichi-slider", "kind": …}``."""
-    return {"written_by": WRITTEN_BY, "kind": kind}
-
-
-def is_tagged(data: Any, kind: str | None = None) -> bool:
-    """Whether ``data`` (a parsed JSON value) carries our tag (of ``kind``)."""
-    return (
-        isinstance(data, dict)
-        and data.get("written_by") == WRITTEN_BY
-        and (kind is None or data.get("kind") == kind)
-    )
-
-
 def write_marker(folder: Path, kind: str) -> None:
     """Mark ``folder`` as an output of ours of ``kind``."""
     from .._version import __version__
@@ -119,46 +106,6 @@ def write_marker(folder: Path, kind: str) -> None:
 def marked(folder: Path, kind: str) -> bool:
     """Whether ``folder`` holds our mark of ``kind`` (a regular file)."""
     return _is_file(folder / MARKER) and is_tagged(_json(folder / MARKER), kind)
-
-
-def describe_mode(mode: int) -> str:
-    """``a folder``, ``a file``, ``a FIFO``, ``a character device``, …"""
-    for test, what in (
-        (stat.S_ISDIR, "a folder"),
-        (stat.S_ISREG, "a file"),
-        (stat.S_ISLNK, "a symbolic link"),
-        (stat.S_ISFIFO, "a FIFO (named pipe)"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-        (stat.S_ISSOCK, "a socket"),
-    ):
-        if test(mode):
-            return what
-    return "not a file"
-
-
-def _is_file(path: Path) -> bool:
-    st = _lstat_quiet(path)
-    return st is not None and stat.S_ISREG(st.st_mode)
-
-
-def _is_folder(path: Path) -> bool:
-    st = _lstat_quiet(path)
-    return st is not None and stat.S_ISDIR(st.st_mode)
-
-
-def _lstat_quiet(path: Path) -> os.stat_result | None:
-    try:
-        return os.lstat(path)
-    except OSError:
-        return None
-
-
-def _json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def _is_zip(path: Path) -> bool:
@@ -206,73 +153,6 @@ def is_sweep_dir(path: Path) -> bool:
     )
 
 
-def is_our_picture(path: Path) -> bool:
-    """Whether ``path`` is a picture that :mod:`taichi_slider.render` wrote: a PNG
-    whose ``taichi-slider`` text chunk carries our tag (or, written before the tag,
-    a scene), a GIF ending with our tag (:data:`GIF_MARK`), or a GIF / MP4 whose
-    ``.json`` sidecar does."""
-    path = Path(path)
-    if not _is_file(path):
-        return False
-    if path.suffix.lower() == ".png":
-        try:
-            from PIL import Image
-
-            with Image.open(path) as image:
-                if image.format != "PNG":
-                    return False
-                text = image.info.get("taichi-slider")
-        except Exception:  # not an image, or an unreadable one: not ours to replace
-            return False
-        try:
-            data = json.loads(text) if isinstance(text, str) else None
-        except ValueError:
-            return False
-        return _picture_record(data)
-    magic = _head(path, 12)
-    if path.suffix.lower() == ".gif" and not magic.startswith((b"GIF87a", b"GIF89a")):
-        return False
-    if path.suffix.lower() == ".mp4" and magic[4:8] != b"ftyp":
-        return False
-    if path.suffix.lower() == ".gif" and _tail(path, len(GIF_MARK)) == GIF_MARK:
-        return True
-    sidecar = Path(f"{path}.json")
-    return _is_file(sidecar) and _picture_record(_json(sidecar))
-
-
-#: The end of every GIF of ours: a comment extension holding our tag, then the trailer.
-_GIF_TAG = json.dumps(tag("picture")).encode()
-GIF_MARK = b"\x21\xfe" + bytes([len(_GIF_TAG)]) + _GIF_TAG + b"\x00\x3b"
-
-
-def mark_gif(path: Path) -> None:
-    """Put our tag into the GIF at ``path`` (a comment before its trailer), so that
-    the file is recognised as ours without its sidecar (a kill between the two)."""
-    with open(path, "r+b") as handle:
-        handle.seek(-1, os.SEEK_END)
-        if handle.read(1) != b"\x3b":
-            raise ValueError(f"{path}: not a complete GIF (no trailer)")
-        handle.seek(-1, os.SEEK_END)
-        handle.write(GIF_MARK)
-
-
-def _tail(path: Path, n: int) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            f.seek(max(0, os.fstat(f.fileno()).st_size - n))
-            return f.read(n)
-    except OSError:
-        return b""
-
-
-def _picture_record(data: Any) -> bool:
-    return is_tagged(data, "picture") or (
-        isinstance(data, dict)
-        and "written_by" not in data
-        and isinstance(data.get("scene"), dict)
-    )
-
-
 def is_check_dt_result(path: Path) -> bool:
     """Whether ``path`` is a JSON file that ``check-dt`` wrote: tagged, or (written
     before the tag) exactly check-dt's keys."""
@@ -283,14 +163,6 @@ def is_check_dt_result(path: Path) -> bool:
     return is_tagged(data, "check-dt") or (
         isinstance(data, dict) and set(data) == CHECK_DT_KEYS
     )
-
-
-def _head(path: Path, n: int) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read(n)
-    except OSError:
-        return b""
 
 
 def is_ours(path: Path, kind: str) -> bool:
@@ -380,11 +252,6 @@ def _foreign_in_sweep(path: Path, found: list[str]) -> None:
 def _strip(lock_name: str) -> str:
     match = _LOCK.match(lock_name)
     return match["name"] if match else ""
-
-
-def _is_link(path: Path) -> bool:
-    st = _lstat_quiet(path)
-    return st is not None and stat.S_ISLNK(st.st_mode)
 
 
 def _names(found: list[str], most: int = 5) -> str:
@@ -526,6 +393,8 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
     why = protected(path)
     if why:
         raise OutputError(f"{path} {why}: refusing to write there")
+    if kind == "picture":
+        check_sidecar(path)  # an animation's sidecar is replaced with it
     st = _lstat_quiet(path)
     if st is None:
         return path

@@ -3,7 +3,8 @@
 Files are written through :func:`taichi_slider.io.outputs.writing` (a temporary
 name, renamed when complete), so an interrupted render leaves nothing half-written.
 PNGs carry their provenance, tagged ``"written_by": "taichi-slider"``, in a
-``taichi-slider`` text chunk; animations get a tagged ``.json`` sidecar.
+``taichi-slider`` text chunk; animations end with our tag (a GIF comment, an MP4
+``free`` box: :mod:`taichi_slider.io.pictures`) and get a tagged ``.json`` sidecar.
 """
 
 import json
@@ -75,7 +76,8 @@ def write_animation(
     encoder); frames captioned with their time never are identical."""
     import imageio.v2 as imageio
 
-    from ..io.outputs import mark_gif, tag, write_text_atomically, writing
+    from ..io.outputs import tag, write_text_atomically, writing
+    from ..io.pictures import mark_animation
 
     path = Path(path)
     suffix = check_suffix(path)
@@ -91,7 +93,6 @@ def write_animation(
                 if progress is not None:
                     progress.update(1)
             imageio.mimsave(tmp, images, format="GIF", duration=1000.0 / fps, loop=0)
-            mark_gif(tmp)  # ours even before its sidecar is in place
         else:
             writer = imageio.get_writer(
                 tmp,
@@ -111,6 +112,7 @@ def write_animation(
                         progress.update(1)
             finally:
                 writer.close()
+        mark_animation(tmp)  # ours even before its sidecar is in place
     record = {**tag("picture"), **(metadata or {}), "frames": count, "fps": fps}
     write_text_atomically(Path(str(path) + ".json"), json.dumps(record, indent=2) + "\n")
     return path, count
