@@ -125,6 +125,39 @@ def test_overwrite_replaces_a_sweep_with_a_damaged_sweep_json(
     assert (out / MARKER).is_file()
 
 
+def test_overwrite_counts_our_set_aside_files_as_ours(ts, finished, tmp_path, capsys):
+    """What ``set_aside`` renamed (a damaged ``sweep.json``, point folder or
+    checkpoint) is ours: ``--overwrite`` replaces a sweep holding them.  A file of
+    the user's that only looks like one (a name we never set aside, another stamp)
+    is still named, and the folder left alone."""
+    import shutil
+
+    from taichi_slider.io.outputs import foreign_entries, set_aside
+
+    path, out = finished
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    (copy / "checkpoints").mkdir(exist_ok=True)
+    (copy / "checkpoints" / "k.npz").write_bytes(b"PK damaged")
+    for damaged in (copy / "sweep.json", copy / "checkpoints" / "k.npz"):
+        set_aside(damaged, "damaged", warn=lambda message: None)
+    (copy / "sweep.json").write_text((out / "sweep.json").read_text())
+    point = sorted((copy / "points").iterdir())[0]
+    shutil.copytree(point, copy / "points" / "spare")
+    set_aside(copy / "points" / "spare", "damaged", warn=lambda message: None)
+    assert foreign_entries(copy, "sweep") == []
+    capsys.readouterr()
+    assert sweep(str(path), "--out", str(copy), "--overwrite") == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert not list(copy.rglob("*.damaged-*"))
+    for name in ("notes.damaged-20260101T000000000000", "sweep.json.damaged-today"):
+        (copy / name).write_text("mine")
+        assert foreign_entries(copy, "sweep") == [name]
+        assert sweep(str(path), "--out", str(copy), "--overwrite") == 2
+        error_line(capsys.readouterr().err, "did not write", name)
+        (copy / name).unlink()
+
+
 def test_a_users_folder_with_a_broken_sweep_json_is_still_refused(ts, in_tmp, capsys):
     path = write(in_tmp, TINY)
     mine = in_tmp / "mine"

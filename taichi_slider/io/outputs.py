@@ -85,6 +85,8 @@ NAME_RESERVE = 32
 
 _TMP = re.compile(r"^\.(?P<name>.+?)\.(?P<tag>tmp|old)-(?P<pid>\d+)(?P<rest>.*)$")
 _LOCK = re.compile(r"^\.(?P<name>.+)\.lock$")
+#: What :func:`set_aside` names a damaged file: ``<name>.damaged-<stamp>``.
+_DAMAGED = re.compile(r"^(?P<name>.+)\.damaged-\d{8}T\d{12}$")
 _KINDS = {
     "run": "a run directory of taichi-slider",
     "sweep": "a sweep directory of taichi-slider",
@@ -217,11 +219,21 @@ def _foreign_in_run(path: Path, prefix: str, found: list[str]) -> None:
             found.append(prefix + entry.name)
 
 
+def _set_aside(entry: Path, names: set[str] | None = None) -> bool:
+    """Whether ``entry`` is a file of ours that :func:`set_aside` renamed: named
+    ``<name>.damaged-<stamp>``, ``<name>`` one of ``names`` (any, without), a
+    regular file."""
+    match = _DAMAGED.match(entry.name)
+    return (
+        match is not None and (names is None or match["name"] in names) and _is_file(entry)
+    )
+
+
 def _foreign_in_sweep(path: Path, found: list[str]) -> None:
     files = SWEEP_FILES | {MARKER}
     for entry in sorted(path.iterdir()):
         name = entry.name
-        if name in files and _is_file(entry):
+        if (name in files and _is_file(entry)) or _set_aside(entry, files):
             continue
         if _our_temporary(name, files) and not _is_link(entry):
             continue
@@ -235,14 +247,19 @@ def _foreign_in_sweep(path: Path, found: list[str]) -> None:
                     continue
                 elif _is_folder(point) and is_run_dir(point):
                     _foreign_in_run(point, f"points/{point.name}/", found)
+                elif _DAMAGED.match(point.name) and _is_folder(point):
+                    # A damaged point set aside: what it holds must be a run's.
+                    _foreign_in_run(point, f"points/{point.name}/", found)
                 else:
                     found.append(f"points/{point.name}")
             continue
         if name == "checkpoints" and _is_folder(entry):
             for ck in sorted(entry.iterdir()):
                 ours = (
-                    ck.suffix == ".npz" and not ck.name.startswith(".") and _is_file(ck)
-                ) or (_our_temporary(ck.name) and _is_file(ck))
+                    (ck.suffix == ".npz" and not ck.name.startswith(".") and _is_file(ck))
+                    or (_our_temporary(ck.name) and _is_file(ck))
+                    or _set_aside(ck)
+                )
                 if not ours:
                     found.append(f"checkpoints/{ck.name}")
             continue
