@@ -135,6 +135,34 @@ def test_an_intact_checkpoint_still_resumes_bit_for_bit(ts, tmp_path):
         assert np.array_equal(run.energy, simulate(scene).energy)
 
 
+def test_a_checkpoint_carries_our_tag_and_one_written_before_it_still_resumes(ts, tmp_path):
+    """A checkpoint's metadata carries ``written_by``/``kind`` like every output of
+    ours.  One written before the tag (no ``written_by``) is judged by the full check
+    and resumed bit for bit; one whose tag is another program's is set aside."""
+    import warnings
+
+    from taichi_slider.io.outputs import is_tagged
+    from taichi_slider.run.simulate import simulate
+
+    scene, path = small_checkpoint(tmp_path)
+    with np.load(path) as data:
+        assert is_tagged(json.loads(str(data["meta"])), "checkpoint")
+    reference = simulate(scene).energy
+    rewrite(path, lambda a, m: [m.pop("written_by"), m.pop("kind")])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: nothing set aside
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert run.info["resumed_from_checkpoint"] is True
+    assert np.array_equal(run.energy, reference)
+    (tmp_path / "other").mkdir()
+    scene, path = small_checkpoint(tmp_path / "other")
+    rewrite(path, lambda a, m: m.update(written_by="another-program"))
+    with pytest.warns(UserWarning, match="not a checkpoint of taichi-slider's"):
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert run.info["resumed_from_checkpoint"] is False
+    assert np.array_equal(run.energy, reference)
+
+
 def test_a_checkpoint_of_another_initial_file_is_set_aside(ts, tmp_path):
     from taichi_slider.run.simulate import simulate
 
@@ -321,6 +349,34 @@ def test_the_python_api_refuses_before_allocating(monkeypatch):
     monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "64G")
     with pytest.raises(MemoryLimitError, match="2D 100000x100000.*more than the 64 GiB"):
         make_engine(Scene(dim=2, size=100_000))
+
+
+def test_a_run_until_steady_is_bounded_by_its_cap_not_its_end(
+    ts, capsys, in_tmp_folder, monkeypatch
+):
+    """A point run until steady records on to ``t_cap``: its memory is estimated to
+    ``t_cap`` (here 4e8 samples, hundreds of GiB), not to ``t_end`` (80 samples), by
+    the sweep before any point runs and by ``simulate`` before the engine is built."""
+    from taichi_slider.model.limits import MemoryLimitError, run_length, scene_bytes
+    from taichi_slider.run.record import UntilSteady
+    from taichi_slider.run.simulate import simulate
+
+    (in_tmp_folder / "s.toml").write_text(
+        "[scene]\nsize = 16\nt_end = 2\nrecord_interval = 0.025\n\n"
+        "[sweep]\nmu = [2, 3]\n\n[sweep.steady]\nwindow = 1\nt_cap = 1e7\n"
+    )
+    code, err = cli(capsys, "sweep", "s.toml", "--dry-run")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "a run of 1D 16, 1 realization to t_cap = 1e+07 needs about" in err, err
+    scene = Scene(size=16, t_end=2, record_interval=0.025)
+    until = UntilSteady(window=1, t_cap=1e7)
+    assert run_length(scene, until) == 1e7 and run_length(scene) == 2
+    assert scene_bytes(scene, until) > 1000 * scene_bytes(scene)
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "1G")
+    with pytest.raises(MemoryLimitError, match="to t_cap = 1e"):
+        simulate(scene, until_steady=until)
+    # A cap before t_end does not shorten the run: t_end bounds it.
+    assert run_length(scene, UntilSteady(window=1, t_cap=1)) == 2
 
 
 def test_the_estimate_follows_its_formula():

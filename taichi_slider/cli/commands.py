@@ -290,8 +290,8 @@ def _cmd_sweep(args) -> int:
     # Every point validated first (a bar over them where there are many).
     sweep = Sweep.from_toml(args.sweep_file, progress=args.progress)
     at_once = 1 if args.scheduler else min(args.workers, len(sweep.points))
-    largest = max(sweep.points, key=lambda point: scene_bytes(point.scene))
-    check_scene(largest.scene, copies=at_once)  # the others need less
+    largest = max(sweep.points, key=lambda point: scene_bytes(point.scene, sweep.until))
+    check_scene(largest.scene, copies=at_once, until=sweep.until)  # the others: less
     out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
     if args.dry_run:

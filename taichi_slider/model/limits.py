@@ -16,10 +16,11 @@ state, neighbour tables, modes and event heap, all float64 or int64).  The recor
 adds, per sample and realization, six float64 series (time, energy, stuck fraction,
 turnover, work, dissipation) with Python's overhead of one array per sample, twice
 (the lists and the arrays of the finished run); the samples are
-``t_end / record_interval + 1``.  So::
+``T / record_interval + 1``, ``T`` the run's length: ``t_end``, or ``t_cap`` for a
+run until steady (which records on past ``t_end``).  So::
 
     bytes = R' N ((4 + 2 flows) s + 1 + 41 + 2 s + 1)
-            + 2 (t_end / record_interval + 1) * 6 * (8 R + 112)
+            + 2 (T / record_interval + 1) * 6 * (8 R + 112)
 
 with ``R'`` the padded ensemble and ``N`` the blocks of one realization.  A picture
 adds its images (:func:`picture_bytes`).
@@ -75,13 +76,24 @@ def state_bytes(scene: Scene) -> int:
     return 4 if scene.dtype == "f32" else 8
 
 
-def samples(scene: Scene) -> int:
-    """Recorded samples of a run to ``t_end`` (at most)."""
-    return int(scene.t_end / scene.record_interval) + 1
+def run_length(scene: Scene, until: Any = None) -> float:
+    """How long a run of ``scene`` may go: ``t_end``, or for a run until steady
+    (``until``, an :class:`~taichi_slider.run.record.UntilSteady`) its ``t_cap``
+    where that is later (it runs on past ``t_end`` until steady or the cap)."""
+    cap = getattr(until, "t_cap", None) if until is not None else None
+    if cap is None or not math.isfinite(cap):
+        return scene.t_end
+    return max(scene.t_end, float(cap))
 
 
-def scene_bytes(scene: Scene) -> int:
-    """Bytes a run of ``scene`` holds at its peak (the module's formula)."""
+def samples(scene: Scene, until: Any = None) -> int:
+    """Recorded samples of a run to :func:`run_length` (at most)."""
+    return int(run_length(scene, until) / scene.record_interval) + 1
+
+
+def scene_bytes(scene: Scene, until: Any = None) -> int:
+    """Bytes a run of ``scene`` (until steady: ``until``) holds at its peak (the
+    module's formula)."""
     s = state_bytes(scene)
     blocks = scene.n_blocks
     if scene.integrator == "exact":
@@ -93,7 +105,7 @@ def scene_bytes(scene: Scene) -> int:
         realizations = -(-scene.realizations // MAX_LANES) * MAX_LANES
     host = HOST_BYTES_PER_BLOCK + 2 * s + 1
     fields = realizations * blocks * per_block + scene.realizations * blocks * host
-    record = 2 * samples(scene) * SERIES * (8 * scene.realizations + SAMPLE_OVERHEAD)
+    record = 2 * samples(scene, until) * SERIES * (8 * scene.realizations + SAMPLE_OVERHEAD)
     return fields + record
 
 
@@ -208,13 +220,15 @@ def check_memory(needed: int, what: str) -> None:
         )
 
 
-def check_scene(scene: Scene, copies: int = 1) -> None:
+def check_scene(scene: Scene, copies: int = 1, until: Any = None) -> None:
     """:func:`check_memory` of ``copies`` runs of ``scene`` at once (a sweep's
-    workers)."""
+    workers), each until steady where ``until`` is given (recorded to ``t_cap``)."""
     what = f"a run of {describe_size(scene)}"
     if copies > 1:
         what = f"{copies} runs at once of {describe_size(scene)}"
-    check_memory(copies * scene_bytes(scene), what)
+    if until is not None and run_length(scene, until) > scene.t_end:
+        what += f" to t_cap = {run_length(scene, until):g}"
+    check_memory(copies * scene_bytes(scene, until), what)
 
 
 def gib(n: float) -> str:
@@ -236,5 +250,6 @@ __all__ = [
     "memory_limit",
     "parse_size",
     "picture_bytes",
+    "run_length",
     "scene_bytes",
 ]

@@ -2,8 +2,10 @@
 
 A checkpoint is one ``.npz``: the engine's state (``engine_*``: what
 :meth:`Engine.checkpoint` returns, or the state and clock of a solver without it),
-the record so far (``record_*``) and a JSON ``meta`` entry (scene, the digest of its
-initial file, bookkeeping).  Before use a checkpoint passes :func:`check_checkpoint`
+the record so far (``record_*``) and a JSON ``meta`` entry (our tag, ``"written_by":
+"taichi-slider", "kind": "checkpoint"``; scene, the digest of its initial file,
+bookkeeping).  A checkpoint written before the tag is judged by the same full
+check, and resumed when it passes.  Before use a checkpoint passes :func:`check_checkpoint`
 in full: its entries have the very keys, shapes and dtypes of the engine's own
 :meth:`Solver.checkpoint`, every float is finite, every flag is one the engine
 writes, the stored forces are those of the stored displacements, the last recorded
@@ -25,11 +27,11 @@ from typing import Any
 import numpy as np
 
 from ..io.outputs import (
-    fault_point,
-    remove_path,
+    is_tagged,
     remove_stale_temporaries,
-    replace_atomically,
     set_aside,
+    tag,
+    writing,
 )
 from ..model.lattice import applied_force, scene_energy
 from ..model.scene import Scene
@@ -92,6 +94,7 @@ class Checkpointer:
         for name in RECORD_NAMES:
             arrays[f"record_{name}"] = np.array(record[name])
         meta = {
+            **tag("checkpoint"),
             "scene": self.scene.to_dict(),
             "next_check": int(record["next_check"]),
             "stepping_seconds": float(record["stepping_seconds"]),
@@ -100,15 +103,8 @@ class Checkpointer:
             "version": _version(),
         }
         arrays["meta"] = np.array(json.dumps(meta))
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}.npz"
-        try:
-            fault_point("write", tmp)
+        with writing(self.path, suffix=".npz") as tmp:
             np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            replace_atomically(tmp, self.path)
-        except BaseException:
-            remove_path(tmp)
-            raise
 
     @property
     def initial_digest(self) -> str:
@@ -190,6 +186,9 @@ class Checkpointer:
         scene = self.scene
         if not isinstance(meta, dict):
             raise CheckpointError("no metadata")
+        if "written_by" in meta and not is_tagged(meta, "checkpoint"):
+            # Untagged: written before the tag, judged by the checks that follow.
+            raise CheckpointError("its metadata is not a checkpoint of taichi-slider's")
         for key, kind in META_KEYS.items():
             value = meta.get(key)
             if (

@@ -156,6 +156,10 @@ def simulate(
         If the state becomes NaN or Inf (the message names the step and realization).
     """
     start = time.perf_counter()
+    if until_steady is not None:  # it records on past t_end, up to t_cap
+        from ..model.limits import check_scene
+
+        check_scene(scene, until=until_steady)
     engine = make_engine(scene, state=state, stepping=stepping, arch=arch)
     compile_start = time.perf_counter()
     engine.compile()
