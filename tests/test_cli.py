@@ -140,3 +140,32 @@ def test_run_with_the_exact_integrator_reports_events(tmp_path, capsys):
     assert summary["scene"]["integrator"] == "exact"
     assert summary["energy_relative_change"] < 1e-12
     assert set(summary["events"]) >= {"stick", "slip", "searches"}
+
+
+def test_the_exit_statuses_the_code_uses_are_those_the_docstring_lists():
+    """Every status a command returns (``return N``, ``N if … else M``), and every
+    interruption's (``STOP_SIGNALS``), is listed in ``cli/main.py``'s docstring,
+    and nothing else is."""
+    import ast
+    import re
+    from pathlib import Path
+
+    import taichi_slider.cli.main as cli_main
+    from taichi_slider.cli.errors import STOP_SIGNALS
+
+    used = set(STOP_SIGNALS.values())
+    folder = Path(cli_main.__file__).parent
+    for name in ("main.py", "commands.py", "errors.py"):
+        for node in ast.walk(ast.parse((folder / name).read_text())):
+            if isinstance(node, ast.Return) and node.value is not None:
+                values = [node.value]
+                if isinstance(node.value, ast.IfExp):
+                    values = [node.value.body, node.value.orelse]
+                used |= {
+                    v.value
+                    for v in values
+                    if isinstance(v, ast.Constant) and type(v.value) is int
+                }
+    doc = cli_main.__doc__.split("Exit statuses:")[1]
+    listed = {int(n) for n in re.findall(r"(?:^|[;,] )(\d+) ", " ".join(doc.split()))}
+    assert listed == used, (sorted(listed), sorted(used))

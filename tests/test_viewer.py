@@ -85,3 +85,47 @@ def test_missing_vulkan_message_points_to_offscreen(ts, monkeypatch, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "needs Vulkan" in err and "taichi-slider render" in err
+
+
+class FakeWindow:
+    """Enough of ``ti.ui.Window`` for the viewer to be built without Vulkan."""
+
+    def __init__(self, *args, **kwargs):
+        self.running = False
+
+    def get_canvas(self):
+        return None
+
+    def get_gui(self):
+        return None
+
+
+def test_save_frame_takes_the_files_lock_and_replaces_only_a_frame_of_ours(
+    ts, tmp_path, monkeypatch
+):
+    """ "save frame" holds the frame's OutputLock: while another writer holds it the
+    save is refused and nothing is written; once free the frame is written (and
+    saved again over our own frame), while a PNG of the user's of that name is
+    never replaced.  Runs without a GGUI window (no Vulkan needed)."""
+    import taichi as ti
+    from PIL import Image
+
+    from taichi_slider.io.lock import OutputLock
+    from taichi_slider.io.outputs import OutputError, OutputLocked
+    from taichi_slider.render import viewer
+
+    monkeypatch.setattr(ti.ui, "Window", FakeWindow)
+    scene = Scene(dim=2, size=8, mu=2.5, t_end=10, seed=3)
+    view = viewer.Viewer(scene, show_window=False, scale=2, frames_dir=tmp_path)
+    path = tmp_path / f"frame-2d-mu2.5-T{view.engine.time:08.1f}.png"
+    with OutputLock(path):
+        with pytest.raises(OutputLocked, match="being written by another"):
+            view.save_frame()
+    assert not path.exists() and view.saved == []
+    assert view.save_frame() == path and path.is_file()
+    assert view.save_frame() == path  # our own frame, replaced
+    Image.new("RGB", (4, 4)).save(path)
+    mine = path.read_bytes()
+    with pytest.raises(OutputError, match="not a picture written by taichi-slider"):
+        view.save_frame()
+    assert path.read_bytes() == mine

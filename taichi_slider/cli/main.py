@@ -1,10 +1,13 @@
 """The ``taichi-slider`` command line: thin over the Python API.
 
-Exit codes: 0 success (also when standard output was a pipe closed early: the
-outputs were written); 2 bad input or an error of the file system (one line on
+Exit statuses: 0 success (also when standard output was a pipe closed early: the
+outputs were written); 1 ``check-dt`` found the observables dt-dependent (its
+table and JSON written); 2 bad input or an error of the file system (one line on
 stderr naming the field or path; nothing half-written); 3 the simulation failed
-(non-finite state); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM, 129 by
-SIGHUP (one line; finished work and the last checkpoint kept, temporaries
+(non-finite state); 4 a sweep lost the processes running its points (a pool
+worker died, the Dask scheduler went away; finished points and checkpoints kept,
+the same command resumes); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM,
+129 by SIGHUP (one line; finished work and the last checkpoint kept, temporaries
 removed).
 """
 

@@ -141,8 +141,8 @@ class Viewer:
         from ..io.lock import OutputLock
         from ..io.outputs import check_output
 
-        check_output(path, overwrite=True, kind="picture")  # a frame of ours, or none
-        with OutputLock(path):
+        with OutputLock(path):  # one writer of the file; then checked as it stands
+            check_output(path, overwrite=True, kind="picture")  # a frame of ours, or none
             write_png(
                 path,
                 self.renderer.painter.to_numpy(),
