@@ -10,3 +10,10 @@ def ts():
 
     taichi_slider.init("cpu")
     return taichi_slider
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    """The test's temporary folder, made the working folder."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

@@ -9,8 +9,10 @@ user's ``notes.txt``: the command with ``kill:k`` must die by SIGKILL, and with
 rerun (``--overwrite`` where the rules want it) must succeed and equal the
 uninterrupted result, the user's files unchanged, no temporary left.
 
-The faulted command runs in a subprocess (Taichi's start, seconds, each); the rerun
-runs here.  Points that differ only in numbers (pids, the sweep's point keys, the
+The faulted commands run in subprocesses side by side (:data:`WORKERS` at once,
+each point in its own folder); the reruns run here, one at a time, as each faulted
+command ends (Taichi, xarray and matplotlib started once).  Points that
+differ only in numbers (pids, the sweep's point keys, the
 n-th checkpoint) are one point: the first of each is tried, and the last point of the
 command; ENOSPC is tried at the renames (``write`` and ``rename`` fail through the
 same clean-up).  ``TAICHI_SLIDER_FAULT_EVERY=1`` tries every point, both faults.
@@ -31,12 +33,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_cli, snapshot
 
 from taichi_slider.cli.main import main
 from taichi_slider.io.outputs import foreign_entries, is_run_dir
 from taichi_slider.io.pictures import is_our_picture
 
-ROOT = Path(__file__).resolve().parents[1]
+#: Points tried at once (each a subprocess in its own folder).
+WORKERS = (os.cpu_count() or 1) + 1
 EVERY = os.environ.get("TAICHI_SLIDER_FAULT_EVERY") == "1"
 NOTES = b"my notes, not taichi-slider's\n"
 TEMPORARY = re.compile(r"^\..+\.(tmp|old)-\d+")
@@ -104,36 +108,31 @@ CASES = [
 ]
 
 
-def env(fault: str | None, log: Path | None = None) -> dict[str, str]:
-    environ = dict(os.environ)
-    environ["PYTHONPATH"] = os.pathsep.join(
-        [str(ROOT), *filter(None, [environ.get("PYTHONPATH")])]
-    )
-    environ.pop("TAICHI_SLIDER_FAULT", None)
-    environ.pop("TAICHI_SLIDER_FAULT_LOG", None)
-    if fault:
-        environ["TAICHI_SLIDER_FAULT"] = fault
-    if log:
-        environ["TAICHI_SLIDER_FAULT_LOG"] = str(log)
-    return environ
-
-
 def command(args: list[str], cwd: Path, fault: str | None, log: Path | None = None):
-    return subprocess.run(
-        [sys.executable, "-m", "taichi_slider.cli.main", *args, "--no-progress"],
-        cwd=cwd,
-        env=env(fault, log),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    """The command in a subprocess, with ``TAICHI_SLIDER_FAULT=fault``."""
+    settings = {"TAICHI_SLIDER_FAULT": fault} if fault else {}
+    if log is not None:
+        settings["TAICHI_SLIDER_FAULT_LOG"] = str(log)
+    return run_cli([*args, "--no-progress"], cwd, **settings)
 
 
-def rerun(args: list[str], cwd: Path, monkeypatch) -> int:
-    """The command again, here (Taichi is started once)."""
+def rerun(args: list[str], cwd: Path, monkeypatch) -> None:
+    """The command again, without a fault, here (Taichi, xarray and matplotlib are
+    started once): it must succeed."""
     with monkeypatch.context() as m:
         m.chdir(cwd)
-        return main([*args, "--no-progress"])
+        assert main([*args, "--no-progress"]) == 0, args
+
+
+def side_by_side(fault, then, items) -> None:
+    """``fault(item)`` for every item, :data:`WORKERS` at once (each a subprocess),
+    and ``then(fault's result)`` here in this thread, in order, as each is ready;
+    the first failure is raised."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(WORKERS) as pool:
+        for future in [pool.submit(fault, item) for item in items]:
+            then(future.result())
 
 
 def prepare(case: Case, folder: Path, old: Path | None) -> None:
@@ -232,18 +231,23 @@ def sample(points: list[tuple[int, str, str]], whats: set[str]) -> list[int]:
 def made(ts, tmp_path_factory):
     """For each case: its fault points, its uninterrupted result, its old output."""
     base = tmp_path_factory.mktemp("faults")
-    found = {}
+    olds = {}
     for case in CASES:
-        old = None
+        olds[case.name] = None
         if case.old is not None:
-            old = base / f"{case.name}-old" / case.output
+            old = olds[case.name] = base / f"{case.name}-old" / case.output
             old.parent.mkdir()
             assert main([*case.old, "--out", str(old), "--no-progress"]) == 0
+    found = {}
+
+    def count(case: Case) -> None:
         folder = base / f"{case.name}-plain"
-        prepare(case, folder, old)
+        prepare(case, folder, olds[case.name])
         points = fault_points(case, folder)
         check_clean(case, folder)
-        found[case.name] = (points, result(case, folder / case.output), old)
+        found[case.name] = (points, result(case, folder / case.output), olds[case.name])
+
+    side_by_side(count, lambda done: None, CASES)
     return found
 
 
@@ -315,12 +319,17 @@ def test_killed_at_every_fault_point_the_rerun_equals_a_plain_command(
 ):
     points, reference, old = made[case.name]
     old_result = result(case, old) if old is not None else None
-    for k in sample(points, {"write", "rename", "renamed"}):
+
+    def kill_at(k: int) -> tuple[int, str, Path]:
         where = f"kill:{k} ({points[k - 1][1]} {points[k - 1][2]})"
         folder = tmp_path / f"kill-{k}"
         prepare(case, folder, old)
         done = command(case.args, folder, f"kill:{k}")
         assert done.returncode == -signal.SIGKILL, (where, done.stderr)
+        return k, where, folder
+
+    def check(killed: tuple[int, str, Path]) -> None:
+        k, where, folder = killed
         out = folder / case.output
         exists = out.exists()
         if case.kind != "sweep" and exists:
@@ -330,10 +339,11 @@ def test_killed_at_every_fault_point_the_rerun_equals_a_plain_command(
                 old_result is not None and same(now, old_result)
             ), where
         overwrite = case.kind != "sweep" and exists and "--overwrite" not in case.args
-        code = rerun(case.args + ["--overwrite"] * overwrite, folder, monkeypatch)
-        assert code == 0, where
+        rerun(case.args + ["--overwrite"] * overwrite, folder, monkeypatch)
         assert same(result(case, out), reference), where
         check_clean(case, folder)
+
+    side_by_side(kill_at, check, sample(points, {"write", "rename", "renamed"}))
 
 
 @pytest.mark.slow
@@ -342,7 +352,8 @@ def test_a_full_disk_at_every_rename_is_one_line_and_the_rerun_succeeds(
     case, made, tmp_path, monkeypatch, capsys
 ):
     points, reference, old = made[case.name]
-    for k in sample(points, {"rename"} if not EVERY else {"write", "rename"}):
+
+    def fill_at(k: int) -> tuple[str, Path, bool]:
         where = f"enospc:{k} ({points[k - 1][1]} {points[k - 1][2]})"
         folder = tmp_path / f"enospc-{k}"
         prepare(case, folder, old)
@@ -369,15 +380,14 @@ def test_a_full_disk_at_every_rename_is_one_line_and_the_rerun_succeeds(
             assert points[k - 1][2] != case.output, where
             assert same(result(case, out), reference), where
             overwrite = True
-        code = rerun(case.args + ["--overwrite"] * overwrite, folder, monkeypatch)
-        assert code == 0, where
+        return where, folder, overwrite
+
+    def check(filled: tuple[str, Path, bool]) -> None:
+        where, folder, overwrite = filled
+        rerun(case.args + ["--overwrite"] * overwrite, folder, monkeypatch)
         assert same(result(case, folder / case.output), reference), where
         check_clean(case, folder)
+
+    ks = sample(points, {"rename"} if not EVERY else {"write", "rename"})
+    side_by_side(fill_at, check, ks)
     capsys.readouterr()
-
-
-def snapshot(folder: Path) -> dict:
-    return {
-        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
-        for p in sorted(folder.rglob("*"))
-    }

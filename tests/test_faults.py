@@ -10,12 +10,12 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import cli, lock_held_elsewhere, one_error_line, snapshot, write
 
 from taichi_slider.cli.main import main
 from taichi_slider.io.lock import OutputLock
@@ -69,36 +69,8 @@ checkpoint_interval = 200
 """
 
 
-def one_error_line(err: str, *words: str) -> str:
-    """The only line on stderr, an error naming ``words``."""
-    lines = [
-        line
-        for line in err.strip().splitlines()
-        if line and not (line.startswith("sweep ") and "point(s) into" in line)
-    ]
-    assert len(lines) == 1, lines
-    assert lines[0].startswith("taichi-slider: error:"), lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-    return lines[0]
-
-
-def snapshot(folder: Path) -> dict:
-    """Every file under ``folder`` with its bytes (to show nothing was touched)."""
-    return {
-        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
-        for p in sorted(folder.rglob("*"))
-    }
-
-
 def temporaries(folder: Path) -> list[Path]:
     return [p for p in folder.rglob(".*") if ".tmp-" in p.name or ".old-" in p.name]
-
-
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 @pytest.fixture(scope="module")
@@ -107,17 +79,6 @@ def saved_run(ts, tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "run"
     assert main(RUN + ["--out", str(out)]) == 0
     return out
-
-
-def cli(*args, cwd=None, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "taichi_slider.cli.main", *args],
-        cwd=cwd,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        **kwargs,
-    )
 
 
 # ---------------------------------------------------------------------- --overwrite
@@ -376,12 +337,6 @@ def test_render_out_a_folder_and_times_beyond_t_end(ts, in_tmp, capsys):
 
 
 # ---------------------------------------------------------------------- sweep files
-def write(folder: Path, text: str, name="sweep.toml") -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
 @pytest.mark.parametrize(
     "text,match",
     [
@@ -578,26 +533,6 @@ def test_inconsistent_checkpoint_is_set_aside_and_the_run_restarts(
 
 
 # ---------------------------------------------------------------------- locks
-HOLD_LOCK = (
-    "import sys, time; from taichi_slider.io.lock import OutputLock; "
-    "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
-    "time.sleep(60)"
-)
-
-
-@contextlib.contextmanager
-def lock_held_elsewhere(path: Path):
-    proc = subprocess.Popen(
-        [sys.executable, "-c", HOLD_LOCK, str(path)], stdout=subprocess.PIPE, text=True
-    )
-    try:
-        while (line := proc.stdout.readline()) and line.strip() != "held":
-            pass  # (Taichi's banner comes first)
-        assert line.strip() == "held"
-        yield proc.pid
-    finally:
-        proc.kill()
-        proc.wait()
 
 
 def test_a_second_run_or_sweep_on_one_output_is_refused_naming_the_holder(

@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ROOT, tree_env
 
 from taichi_slider.cli.main import main
 from taichi_slider.model.scene import Scene
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -278,7 +277,7 @@ def test_a_fifo_as_initial_file_is_refused_without_opening_it(tmp_path):
         text=True,
         timeout=60,
         cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        env=tree_env(),
     )
     assert "not a regular file" in done.stdout, done.stderr
 
@@ -424,7 +423,7 @@ def test_a_seed_beyond_32_bits_is_refused_where_fields_are_checked():
 
 # ---------------------------------------------------------------- the environment
 def run_with_home(tmp_path: Path, home: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "HOME": str(home), "PYTHONPATH": str(ROOT)}
+    env = tree_env(HOME=str(home))
     for name in ("TI_OFFLINE_CACHE_FILE_PATH", "TI_OFFLINE_CACHE", "XDG_CACHE_HOME"):
         env.pop(name, None)
     return subprocess.run(

@@ -12,12 +12,12 @@ import os
 import signal
 import stat
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import cli, dead_pid, lock_held_elsewhere, one_error_line, snapshot
 
 from taichi_slider.cli.main import main
 from taichi_slider.io import outputs
@@ -56,40 +56,6 @@ record_interval = 1.0
 [sweep]
 mu = [2, 8]
 """
-
-
-def one_error_line(err: str, *words: str) -> str:
-    lines = [
-        line
-        for line in err.strip().splitlines()
-        if line and not (line.startswith("sweep ") and "point(s) into" in line)
-    ]
-    assert len(lines) == 1, lines
-    assert lines[0].startswith("taichi-slider: error:"), lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-    return lines[0]
-
-
-def snapshot(folder: Path) -> dict:
-    return {
-        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
-        for p in sorted(folder.rglob("*"))
-    }
-
-
-def dead_pid() -> int:
-    """The pid of a process that has ended."""
-    proc = subprocess.Popen(["true"])
-    proc.wait()
-    assert not outputs.pid_alive(proc.pid)
-    return proc.pid
-
-
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 @pytest.fixture
@@ -247,31 +213,6 @@ def test_release_keeps_the_lock_file_so_a_third_writer_is_refused(tmp_path):
     assert first.path.exists()
 
 
-HOLD_LOCK = (
-    "import sys, time; from taichi_slider.io.lock import OutputLock; "
-    "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
-    "time.sleep(60)"
-)
-
-
-@contextlib.contextmanager
-def lock_held_elsewhere(path: Path):
-    proc = subprocess.Popen(
-        [sys.executable, "-c", HOLD_LOCK, str(path)],
-        stdout=subprocess.PIPE,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])),
-    )
-    try:
-        while (line := proc.stdout.readline()) and line.strip() != "held":
-            pass
-        assert line.strip() == "held"
-        yield proc.pid
-    finally:
-        proc.kill()
-        proc.wait()
-
-
 @pytest.mark.slow
 def test_a_second_writer_of_one_path_is_refused_for_render_and_run(ts, in_tmp, capsys):
     (in_tmp / "s.toml").write_text(SCENE.format(output="p.png"))
@@ -412,15 +353,6 @@ def test_a_full_disk_names_the_path(ts, in_tmp, monkeypatch, capsys):
 
 
 # ---------------------------------------------------------------------- exits
-def cli(*args, cwd=None, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "taichi_slider.cli.main", *args],
-        cwd=cwd,
-        env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])),
-        **kwargs,
-    )
-
-
 @pytest.mark.slow
 def test_a_saved_run_whose_stdout_pipe_closed_exits_0(ts, tmp_path):
     read, write = os.pipe()

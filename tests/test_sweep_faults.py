@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import write
 
 from taichi_slider.cli.main import main
 from taichi_slider.io.outputs import MARKER
@@ -25,12 +26,6 @@ record_interval = 0.5
 [sweep]
 mu = [2, 8]
 """
-
-
-def write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
 
 
 def sweep(*args: str) -> int:
@@ -168,12 +163,6 @@ def test_a_users_folder_with_a_broken_sweep_json_is_still_refused(ts, in_tmp, ca
         assert sweep(str(path), "--out", str(mine), *extra) == 2
         error_line(capsys.readouterr().err, "not a sweep directory")
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt", "points", "sweep.json"]
-
-
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 # ---------------------------------------------------------------------- sizes

@@ -6,7 +6,6 @@ function returns numpy.
 """
 
 import numpy as np
-from scipy import ndimage
 
 from ..model.lattice import Boundary, boundary_of
 
@@ -50,6 +49,8 @@ def label_lattice(
     """
     wraps = boundary_of(bc).wraps
     slipping = np.asarray(slipping, dtype=bool)
+    from scipy import ndimage  # imported here: half a second at every start otherwise
+
     structure = ndimage.generate_binary_structure(slipping.ndim, 1)  # 4-connected
     labels, k = ndimage.label(slipping, structure=structure)
     if wraps and k > 1:

@@ -3,7 +3,6 @@
 import math
 
 import numpy as np
-from scipy import signal
 
 
 def velocity_spectrum(v: np.ndarray, sample_interval: float, segments: int = 1):
@@ -27,6 +26,8 @@ def velocity_spectrum(v: np.ndarray, sample_interval: float, segments: int = 1):
     """
     v = np.asarray(v, dtype=np.float64)
     nperseg = max(8, v.size // segments)
+    from scipy import signal  # imported here: a second at every start otherwise
+
     f, p = signal.welch(
         v,
         fs=1.0 / sample_interval,
