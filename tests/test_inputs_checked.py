@@ -500,3 +500,27 @@ def test_the_test_extra_installs_what_the_tls_test_needs():
         r.split(">")[0].split("[")[0] for r in project["optional-dependencies"]["test"]
     }
     assert "cryptography" in names
+
+
+@pytest.mark.parametrize("what", ["notes", "folder", "symlink"])
+def test_a_users_file_where_the_checkpoint_goes_is_refused_not_set_aside(
+    ts, in_tmp_folder, capsys, what
+):
+    """``run --checkpoint-every`` where ``OUT.checkpoint.npz`` holds a file of the
+    user's (not a .npz), a folder or a link: one line before any work, exit 2, the
+    thing untouched (it was 'resumed from', then renamed .damaged-…)."""
+    path = in_tmp_folder / "r.checkpoint.npz"
+    (in_tmp_folder / "mine.txt").write_text("mine\n")
+    if what == "notes":
+        path.write_text("my notes\n")
+    elif what == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to(in_tmp_folder / "mine.txt")
+    argv = ["run", "--size", "16", "--t-end", "2", "--dt", "0.05", "--no-progress"]
+    code, err = cli(capsys, *argv, "--out", "r", "--checkpoint-every", "1")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "r.checkpoint.npz is" in err and "move it away first" in err, err
+    assert "resuming" not in err and not (in_tmp_folder / "r").exists()
+    assert not list(in_tmp_folder.glob("*.damaged-*"))
+    assert (in_tmp_folder / "mine.txt").read_text() == "mine\n"

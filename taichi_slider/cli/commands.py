@@ -79,6 +79,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         checkpoint = out.with_name(f"{out.name}.checkpoint.npz")
     check_output(out, overwrite=args.overwrite, kind="run")  # before any work
+    if checkpoint is not None:
+        from ..run.checkpoint import check_checkpoint_path
+
+        check_checkpoint_path(checkpoint)
     if args.dry_run:
         print(f"would run: {describe(scene)} -> {out}")
         return 0

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from ..io.outputs import (
+    OutputError,
+    describe_mode,
     is_tagged,
     remove_stale_temporaries,
     set_aside,
@@ -59,6 +62,39 @@ ENERGY_TOLERANCE = 1e-6
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used: the reason, in words."""
+
+
+#: How every ``.npz`` (a zip archive) begins.
+ZIP_MAGIC = b"PK\x03\x04"
+
+
+def check_checkpoint_path(path: str | os.PathLike) -> None:
+    """Refuse (:class:`~taichi_slider.io.outputs.OutputError`, one line) a checkpoint
+    path that holds something other than a checkpoint file: a folder, a link, a
+    FIFO, or a file that is not a zip archive (every checkpoint, of this version or
+    an earlier one, is one).  Such a thing is the user's: it is never set aside.  A
+    zip archive is taken for a checkpoint and checked in full when loaded (set aside
+    if damaged)."""
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        what = describe_mode(st.st_mode)
+    else:
+        try:
+            with open(path, "rb") as handle:
+                head = handle.read(len(ZIP_MAGIC))
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot read: {exc.strerror}") from None
+        if head == ZIP_MAGIC:
+            return
+        what = "a file that is not a checkpoint (not a .npz archive)"
+    raise OutputError(
+        f"{path} is {what}: the checkpoint of this run goes there; move it away "
+        f"first (taichi-slider sets aside only checkpoints it wrote)"
+    )
 
 
 class Checkpointer:
@@ -124,6 +160,7 @@ class Checkpointer:
         checkpoint past it is inconsistent.
         """
         remove_stale_temporaries(self.path.parent, self.path.name)
+        check_checkpoint_path(self.path)  # the user's is refused, not set aside
         if not self.path.exists():
             return None
         try:
@@ -423,6 +460,7 @@ __all__ = [
     "CheckpointError",
     "Checkpointer",
     "check_checkpoint",
+    "check_checkpoint_path",
     "engine_arrays",
     "finished_run_problem",
     "initial_digest",
