@@ -312,3 +312,36 @@ def test_a_pooled_sweep_whose_worker_is_killed_exits_in_one_line_and_resumes(ts,
     assert str(out) in line
     wait_for(lambda: not any(alive(p) for p in workers), 15, "the workers to end")
     assert list((out / "checkpoints").glob("*.npz"))  # kept, to resume from
+
+
+@pytest.mark.parametrize(
+    "table,words",
+    [
+        ("steddy", "unknown table [sweep.steddy] (did you mean [sweep.steady]?)"),
+        ("plots", "unknown table [sweep.plots]: a sweep file has the tables"),
+    ],
+)
+def test_a_misspelt_sweep_table_is_named_as_a_table(in_tmp, capsys, table, words):
+    """``[sweep.steddy]`` was reported as an unknown field 'steddy' (did you mean
+    seed?): it is a table, and the table meant is named."""
+    path = write(in_tmp, TINY + f"\n[sweep.{table}]\nwindow = 1\n")
+    assert sweep(str(path), "--dry-run") == 2
+    error_line(capsys.readouterr().err, words)
+
+
+def test_a_file_where_a_resumed_sweep_keeps_its_points_is_named(in_tmp, capsys):
+    """A sweep folder of ours whose ``points`` is a file (``points: File exists``)
+    or a link: one line naming it and what belongs there, before any work."""
+    from taichi_slider.io.outputs import write_marker
+
+    path = write(in_tmp, TINY)
+    for what in ("file", "link"):
+        out = in_tmp / f"sw-{what}"
+        out.mkdir()
+        write_marker(out, "sweep")
+        if what == "file":
+            (out / "points").write_text("mine")
+        else:
+            (out / "points").symlink_to(in_tmp)
+        assert sweep(str(path), "--out", str(out)) == 2
+        error_line(capsys.readouterr().err, "points is a", "keeps its points")

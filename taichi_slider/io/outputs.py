@@ -435,6 +435,13 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str) -> Path
             f"those; refusing to touch it"
         )
     if kind == "sweep" and not overwrite:
+        for name in sorted(SWEEP_ENTRIES - SWEEP_FILES):  # points/, checkpoints/
+            inner = _lstat_quiet(path / name)
+            if inner is not None and not stat.S_ISDIR(inner.st_mode):
+                raise OutputError(
+                    f"{path / name} is {describe_mode(inner.st_mode)}, where the sweep "
+                    f"keeps its {name} (a folder): move it away first"
+                )
         return path  # resumed by the sweep itself
     if not overwrite:
         raise OutputExists(f"{path} exists (use --overwrite to replace it)")

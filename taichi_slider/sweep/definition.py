@@ -196,6 +196,17 @@ def _axes(spec: dict, source: str) -> dict[str, list]:
     """The grid's axes: every remaining ``[sweep]`` key, a non-empty list of values."""
     axes = {}
     for name, values in spec.items():
+        if name not in SCENE_FIELDS and isinstance(values, dict):
+            # A table [sweep.NAME]: steady is the only one (read before the axes).
+            hint = (
+                " (did you mean [sweep.steady]?)"
+                if did_you_mean(name, ["steady"], "")
+                else ""
+            )
+            raise SweepError(
+                f"{source}: unknown table [sweep.{name}]{hint}: a sweep file has the "
+                f"tables [scene], [sweep] and [sweep.steady]"
+            )
         if name not in SCENE_FIELDS:
             raise SweepError(
                 f"{source}: [sweep] has unknown field {_unknown(name)} "
