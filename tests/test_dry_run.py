@@ -109,3 +109,22 @@ def test_a_dry_run_still_checks_the_output_path(in_tmp, capsys):
     (in_tmp / "taken" / "notes.txt").write_text("mine")
     assert main(["run", "s.toml", "--out", "taken", "--dry-run"]) == 2
     assert "taken" in only_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("command", ["run", "render", "check-dt"])
+def test_a_dry_run_reads_the_initial_file_as_the_run_would(in_tmp, capsys, command):
+    """``initial_file`` naming a folder (or a file that is not an array) was
+    accepted by ``--dry-run`` (exit 0, "would run") and refused only by the run:
+    it is read and checked as the run reads it."""
+    (in_tmp / "idir").mkdir()
+    (in_tmp / "not.npy").write_text("not an array")
+    for name, words in (("idir", "a folder"), ("not.npy", "cannot read")):
+        (in_tmp / "i.toml").write_text(
+            f'size = 16\nt_end = 2\ninitial = "file"\ninitial_file = "{name}"\n'
+            '[render]\noutput = "i.png"\n'
+        )
+        assert main([command, "i.toml", "--dry-run"]) == 2
+        err = only_line(capsys.readouterr().err)
+        assert f"Scene.initial_file = '{in_tmp / name}'" in err or name in err, err
+        assert words in err, err
+    assert not (in_tmp / "runs").exists()

@@ -56,6 +56,15 @@ def describe(scene: Scene) -> str:
     )
 
 
+def check_inputs(scene: Scene) -> None:
+    """What a dry run reads beyond the scene, as the run would: the initial file
+    (``initial = "file"``), read and checked in full; ``ValueError`` in one line."""
+    if scene.initial == "file":
+        from ..model.initial import file_state
+
+        file_state(scene)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..io.lock import OutputLock
     from ..io.outputs import check_output
@@ -84,6 +93,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         check_checkpoint_path(checkpoint)
     if args.dry_run:
+        check_inputs(scene)
         print(f"would run: {describe(scene)} -> {out}")
         return 0
     with OutputLock(out):
@@ -210,6 +220,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         _LOG.debug("%s -> %s: scene %s, render %s", name, path, scene.to_dict(), spec)
         jobs.append((scene, spec, path))
         if args.dry_run:
+            check_inputs(scene)
             print(f"would render: {describe(scene)}, {kind} -> {path}")
     if args.dry_run:
         return 0
@@ -363,6 +374,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
             else f"{path} is a folder: give a file"
         )
     if args.dry_run:
+        check_inputs(scene)
         print(
             f"would check dt: {describe(scene)} at dt, dt/2 and reference "
             f"{args.reference} -> {path}"
