@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ROOT, tree_env
 
 from taichi_slider.cli.main import main
 from taichi_slider.model.scene import Scene
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -133,6 +132,34 @@ def test_an_intact_checkpoint_still_resumes_bit_for_bit(ts, tmp_path):
         run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
         assert run.info["resumed_from_checkpoint"] is True, fields
         assert np.array_equal(run.energy, simulate(scene).energy)
+
+
+def test_a_checkpoint_carries_our_tag_and_one_written_before_it_still_resumes(ts, tmp_path):
+    """A checkpoint's metadata carries ``written_by``/``kind`` like every output of
+    ours.  One written before the tag (no ``written_by``) is judged by the full check
+    and resumed bit for bit; one whose tag is another program's is set aside."""
+    import warnings
+
+    from taichi_slider.io.outputs import is_tagged
+    from taichi_slider.run.simulate import simulate
+
+    scene, path = small_checkpoint(tmp_path)
+    with np.load(path) as data:
+        assert is_tagged(json.loads(str(data["meta"])), "checkpoint")
+    reference = simulate(scene).energy
+    rewrite(path, lambda a, m: [m.pop("written_by"), m.pop("kind")])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: nothing set aside
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert run.info["resumed_from_checkpoint"] is True
+    assert np.array_equal(run.energy, reference)
+    (tmp_path / "other").mkdir()
+    scene, path = small_checkpoint(tmp_path / "other")
+    rewrite(path, lambda a, m: m.update(written_by="another-program"))
+    with pytest.warns(UserWarning, match="not a checkpoint of taichi-slider's"):
+        run = simulate(scene, checkpoint=path, checkpoint_every=0.5)
+    assert run.info["resumed_from_checkpoint"] is False
+    assert np.array_equal(run.energy, reference)
 
 
 def test_a_checkpoint_of_another_initial_file_is_set_aside(ts, tmp_path):
@@ -250,7 +277,7 @@ def test_a_fifo_as_initial_file_is_refused_without_opening_it(tmp_path):
         text=True,
         timeout=60,
         cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        env=tree_env(),
     )
     assert "not a regular file" in done.stdout, done.stderr
 
@@ -323,6 +350,34 @@ def test_the_python_api_refuses_before_allocating(monkeypatch):
         make_engine(Scene(dim=2, size=100_000))
 
 
+def test_a_run_until_steady_is_bounded_by_its_cap_not_its_end(
+    ts, capsys, in_tmp_folder, monkeypatch
+):
+    """A point run until steady records on to ``t_cap``: its memory is estimated to
+    ``t_cap`` (here 4e8 samples, hundreds of GiB), not to ``t_end`` (80 samples), by
+    the sweep before any point runs and by ``simulate`` before the engine is built."""
+    from taichi_slider.model.limits import MemoryLimitError, run_length, scene_bytes
+    from taichi_slider.run.record import UntilSteady
+    from taichi_slider.run.simulate import simulate
+
+    (in_tmp_folder / "s.toml").write_text(
+        "[scene]\nsize = 16\nt_end = 2\nrecord_interval = 0.025\n\n"
+        "[sweep]\nmu = [2, 3]\n\n[sweep.steady]\nwindow = 1\nt_cap = 1e7\n"
+    )
+    code, err = cli(capsys, "sweep", "s.toml", "--dry-run")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "a run of 1D 16, 1 realization to t_cap = 1e+07 needs about" in err, err
+    scene = Scene(size=16, t_end=2, record_interval=0.025)
+    until = UntilSteady(window=1, t_cap=1e7)
+    assert run_length(scene, until) == 1e7 and run_length(scene) == 2
+    assert scene_bytes(scene, until) > 1000 * scene_bytes(scene)
+    monkeypatch.setenv("TAICHI_SLIDER_MEMORY_LIMIT", "1G")
+    with pytest.raises(MemoryLimitError, match="to t_cap = 1e"):
+        simulate(scene, until_steady=until)
+    # A cap before t_end does not shorten the run: t_end bounds it.
+    assert run_length(scene, UntilSteady(window=1, t_cap=1)) == 2
+
+
 def test_the_estimate_follows_its_formula():
     from taichi_slider.model.limits import parse_size, scene_bytes
 
@@ -368,7 +423,7 @@ def test_a_seed_beyond_32_bits_is_refused_where_fields_are_checked():
 
 # ---------------------------------------------------------------- the environment
 def run_with_home(tmp_path: Path, home: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "HOME": str(home), "PYTHONPATH": str(ROOT)}
+    env = tree_env(HOME=str(home))
     for name in ("TI_OFFLINE_CACHE_FILE_PATH", "TI_OFFLINE_CACHE", "XDG_CACHE_HOME"):
         env.pop(name, None)
     return subprocess.run(
@@ -445,3 +500,27 @@ def test_the_test_extra_installs_what_the_tls_test_needs():
         r.split(">")[0].split("[")[0] for r in project["optional-dependencies"]["test"]
     }
     assert "cryptography" in names
+
+
+@pytest.mark.parametrize("what", ["notes", "folder", "symlink"])
+def test_a_users_file_where_the_checkpoint_goes_is_refused_not_set_aside(
+    ts, in_tmp_folder, capsys, what
+):
+    """``run --checkpoint-every`` where ``OUT.checkpoint.npz`` holds a file of the
+    user's (not a .npz), a folder or a link: one line before any work, exit 2, the
+    thing untouched (it was 'resumed from', then renamed .damaged-…)."""
+    path = in_tmp_folder / "r.checkpoint.npz"
+    (in_tmp_folder / "mine.txt").write_text("mine\n")
+    if what == "notes":
+        path.write_text("my notes\n")
+    elif what == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to(in_tmp_folder / "mine.txt")
+    argv = ["run", "--size", "16", "--t-end", "2", "--dt", "0.05", "--no-progress"]
+    code, err = cli(capsys, *argv, "--out", "r", "--checkpoint-every", "1")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "r.checkpoint.npz is" in err and "move it away first" in err, err
+    assert "resuming" not in err and not (in_tmp_folder / "r").exists()
+    assert not list(in_tmp_folder.glob("*.damaged-*"))
+    assert (in_tmp_folder / "mine.txt").read_text() == "mine\n"

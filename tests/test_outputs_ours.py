@@ -12,12 +12,12 @@ import os
 import signal
 import stat
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import cli, dead_pid, lock_held_elsewhere, one_error_line, snapshot
 
 from taichi_slider.cli.main import main
 from taichi_slider.io import outputs
@@ -56,40 +56,6 @@ record_interval = 1.0
 [sweep]
 mu = [2, 8]
 """
-
-
-def one_error_line(err: str, *words: str) -> str:
-    lines = [
-        line
-        for line in err.strip().splitlines()
-        if line and not (line.startswith("sweep ") and "point(s) into" in line)
-    ]
-    assert len(lines) == 1, lines
-    assert lines[0].startswith("taichi-slider: error:"), lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-    return lines[0]
-
-
-def snapshot(folder: Path) -> dict:
-    return {
-        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
-        for p in sorted(folder.rglob("*"))
-    }
-
-
-def dead_pid() -> int:
-    """The pid of a process that has ended."""
-    proc = subprocess.Popen(["true"])
-    proc.wait()
-    assert not outputs.pid_alive(proc.pid)
-    return proc.pid
-
-
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 @pytest.fixture
@@ -247,31 +213,6 @@ def test_release_keeps_the_lock_file_so_a_third_writer_is_refused(tmp_path):
     assert first.path.exists()
 
 
-HOLD_LOCK = (
-    "import sys, time; from taichi_slider.io.lock import OutputLock; "
-    "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); "
-    "time.sleep(60)"
-)
-
-
-@contextlib.contextmanager
-def lock_held_elsewhere(path: Path):
-    proc = subprocess.Popen(
-        [sys.executable, "-c", HOLD_LOCK, str(path)],
-        stdout=subprocess.PIPE,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])),
-    )
-    try:
-        while (line := proc.stdout.readline()) and line.strip() != "held":
-            pass
-        assert line.strip() == "held"
-        yield proc.pid
-    finally:
-        proc.kill()
-        proc.wait()
-
-
 @pytest.mark.slow
 def test_a_second_writer_of_one_path_is_refused_for_render_and_run(ts, in_tmp, capsys):
     (in_tmp / "s.toml").write_text(SCENE.format(output="p.png"))
@@ -412,15 +353,6 @@ def test_a_full_disk_names_the_path(ts, in_tmp, monkeypatch, capsys):
 
 
 # ---------------------------------------------------------------------- exits
-def cli(*args, cwd=None, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "taichi_slider.cli.main", *args],
-        cwd=cwd,
-        env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])),
-        **kwargs,
-    )
-
-
 @pytest.mark.slow
 def test_a_saved_run_whose_stdout_pipe_closed_exits_0(ts, tmp_path):
     read, write = os.pipe()
@@ -461,3 +393,61 @@ def test_sighup_is_one_line_like_sigterm(ts, tmp_path):
     lines = [line for line in err.splitlines() if line.startswith("taichi-slider:")]
     assert len(lines) == 1 and "interrupted (SIGHUP)" in lines[0], err
     assert not [p for p in tmp_path.rglob(".*") if ".tmp-" in p.name]
+
+
+# ---------------------------------------------------------------------- animations
+ANIMATION = "dim = 2\nsize = 8\nt_end = 2\ndt = 0.05\n"
+RENDER = ["render", "a.toml", "--frames", "3", "--no-progress"]
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_an_animation_of_ours_is_recognised_without_its_sidecar(ts, in_tmp, suffix):
+    """A kill between the animation's rename and its sidecar's leaves the animation
+    alone: it carries our tag itself (a GIF comment, an MP4 ``free`` box), still
+    decodes to every frame, and ``--overwrite`` replaces it; one of the user's does
+    not carry it."""
+    import imageio.v2 as imageio
+
+    from taichi_slider.io.pictures import is_our_picture
+
+    (in_tmp / "a.toml").write_text(ANIMATION)
+    out = f"a{suffix}"
+    assert main([*RENDER, "--out", out]) == 0
+    (in_tmp / f"{out}.json").unlink()
+    assert is_our_picture(in_tmp / out)
+    assert len(imageio.mimread(in_tmp / out)) == 3
+    assert main([*RENDER, "--out", out, "--overwrite"]) == 0
+    assert (in_tmp / f"{out}.json").is_file()
+    frames = [np.full((8, 8, 3), 40 * i, np.uint8) for i in range(3)]
+    imageio.mimsave(in_tmp / f"mine{suffix}", frames)  # the user's: no tag
+    assert not is_our_picture(in_tmp / f"mine{suffix}")
+
+
+def test_a_sidecar_of_ours_whose_animation_is_gone_is_replaced(ts, in_tmp, capsys):
+    """What is left of ours (a sidecar whose GIF was deleted) does not block the
+    next render; a sidecar name holding the user's file, link or folder does, with
+    and without ``--overwrite``, before any work, and is left untouched."""
+    (in_tmp / "a.toml").write_text(ANIMATION)
+    assert main([*RENDER, "--out", "a.gif"]) == 0
+    (in_tmp / "a.gif").unlink()
+    assert main([*RENDER, "--out", "a.gif"]) == 0
+    assert outputs.is_tagged(json.loads((in_tmp / "a.gif.json").read_text()), "picture")
+    (in_tmp / "b.gif.json").write_text('{"my": "notes"}\n')
+    (in_tmp / "c.gif.json").symlink_to(in_tmp / "a.gif.json")
+    (in_tmp / "d.gif.json").mkdir()
+    for name, words in (("b", "not an animation's sidecar"), ("c", "symbolic link")):
+        for extra in ([], ["--overwrite"]):
+            assert main([*RENDER, "--out", f"{name}.gif", *extra]) == 2
+            one_error_line(capsys.readouterr().err, f"{name}.gif.json", words)
+    assert main([*RENDER, "--out", "d.gif"]) == 2
+    one_error_line(capsys.readouterr().err, "d.gif.json", "a folder")
+    assert (in_tmp / "b.gif.json").read_text() == '{"my": "notes"}\n'
+    assert not (in_tmp / "b.gif").exists() and not (in_tmp / "d.gif").exists()
+    # Our GIF with a sidecar of the user's beside it: --overwrite leaves both.
+    assert main([*RENDER, "--out", "e.gif"]) == 0
+    (in_tmp / "e.gif.json").write_text("mine\n")
+    gif = (in_tmp / "e.gif").read_bytes()
+    assert main([*RENDER, "--out", "e.gif", "--overwrite"]) == 2
+    one_error_line(capsys.readouterr().err, "e.gif.json")
+    assert (in_tmp / "e.gif").read_bytes() == gif
+    assert (in_tmp / "e.gif.json").read_text() == "mine\n"

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import write
 
 from taichi_slider.cli.main import main
 from taichi_slider.io.outputs import MARKER
@@ -25,12 +26,6 @@ record_interval = 0.5
 [sweep]
 mu = [2, 8]
 """
-
-
-def write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
 
 
 def sweep(*args: str) -> int:
@@ -125,6 +120,39 @@ def test_overwrite_replaces_a_sweep_with_a_damaged_sweep_json(
     assert (out / MARKER).is_file()
 
 
+def test_overwrite_counts_our_set_aside_files_as_ours(ts, finished, tmp_path, capsys):
+    """What ``set_aside`` renamed (a damaged ``sweep.json``, point folder or
+    checkpoint) is ours: ``--overwrite`` replaces a sweep holding them.  A file of
+    the user's that only looks like one (a name we never set aside, another stamp)
+    is still named, and the folder left alone."""
+    import shutil
+
+    from taichi_slider.io.outputs import foreign_entries, set_aside
+
+    path, out = finished
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    (copy / "checkpoints").mkdir(exist_ok=True)
+    (copy / "checkpoints" / "k.npz").write_bytes(b"PK damaged")
+    for damaged in (copy / "sweep.json", copy / "checkpoints" / "k.npz"):
+        set_aside(damaged, "damaged", warn=lambda message: None)
+    (copy / "sweep.json").write_text((out / "sweep.json").read_text())
+    point = sorted((copy / "points").iterdir())[0]
+    shutil.copytree(point, copy / "points" / "spare")
+    set_aside(copy / "points" / "spare", "damaged", warn=lambda message: None)
+    assert foreign_entries(copy, "sweep") == []
+    capsys.readouterr()
+    assert sweep(str(path), "--out", str(copy), "--overwrite") == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert not list(copy.rglob("*.damaged-*"))
+    for name in ("notes.damaged-20260101T000000000000", "sweep.json.damaged-today"):
+        (copy / name).write_text("mine")
+        assert foreign_entries(copy, "sweep") == [name]
+        assert sweep(str(path), "--out", str(copy), "--overwrite") == 2
+        error_line(capsys.readouterr().err, "did not write", name)
+        (copy / name).unlink()
+
+
 def test_a_users_folder_with_a_broken_sweep_json_is_still_refused(ts, in_tmp, capsys):
     path = write(in_tmp, TINY)
     mine = in_tmp / "mine"
@@ -135,12 +163,6 @@ def test_a_users_folder_with_a_broken_sweep_json_is_still_refused(ts, in_tmp, ca
         assert sweep(str(path), "--out", str(mine), *extra) == 2
         error_line(capsys.readouterr().err, "not a sweep directory")
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt", "points", "sweep.json"]
-
-
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 # ---------------------------------------------------------------------- sizes
@@ -290,3 +312,36 @@ def test_a_pooled_sweep_whose_worker_is_killed_exits_in_one_line_and_resumes(ts,
     assert str(out) in line
     wait_for(lambda: not any(alive(p) for p in workers), 15, "the workers to end")
     assert list((out / "checkpoints").glob("*.npz"))  # kept, to resume from
+
+
+@pytest.mark.parametrize(
+    "table,words",
+    [
+        ("steddy", "unknown table [sweep.steddy] (did you mean [sweep.steady]?)"),
+        ("plots", "unknown table [sweep.plots]: a sweep file has the tables"),
+    ],
+)
+def test_a_misspelt_sweep_table_is_named_as_a_table(in_tmp, capsys, table, words):
+    """``[sweep.steddy]`` was reported as an unknown field 'steddy' (did you mean
+    seed?): it is a table, and the table meant is named."""
+    path = write(in_tmp, TINY + f"\n[sweep.{table}]\nwindow = 1\n")
+    assert sweep(str(path), "--dry-run") == 2
+    error_line(capsys.readouterr().err, words)
+
+
+def test_a_file_where_a_resumed_sweep_keeps_its_points_is_named(in_tmp, capsys):
+    """A sweep folder of ours whose ``points`` is a file (``points: File exists``)
+    or a link: one line naming it and what belongs there, before any work."""
+    from taichi_slider.io.outputs import write_marker
+
+    path = write(in_tmp, TINY)
+    for what in ("file", "link"):
+        out = in_tmp / f"sw-{what}"
+        out.mkdir()
+        write_marker(out, "sweep")
+        if what == "file":
+            (out / "points").write_text("mine")
+        else:
+            (out / "points").symlink_to(in_tmp)
+        assert sweep(str(path), "--out", str(out)) == 2
+        error_line(capsys.readouterr().err, "points is a", "keeps its points")

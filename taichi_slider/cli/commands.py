@@ -56,6 +56,15 @@ def describe(scene: Scene) -> str:
     )
 
 
+def check_inputs(scene: Scene) -> None:
+    """What a dry run reads beyond the scene, as the run would: the initial file
+    (``initial = "file"``), read and checked in full; ``ValueError`` in one line."""
+    if scene.initial == "file":
+        from ..model.initial import file_state
+
+        file_state(scene)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..io.lock import OutputLock
     from ..io.outputs import check_output
@@ -79,7 +88,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         checkpoint = out.with_name(f"{out.name}.checkpoint.npz")
     check_output(out, overwrite=args.overwrite, kind="run")  # before any work
+    if checkpoint is not None:
+        from ..run.checkpoint import check_checkpoint_path
+
+        check_checkpoint_path(checkpoint)
     if args.dry_run:
+        check_inputs(scene)
         print(f"would run: {describe(scene)} -> {out}")
         return 0
     with OutputLock(out):
@@ -206,6 +220,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         _LOG.debug("%s -> %s: scene %s, render %s", name, path, scene.to_dict(), spec)
         jobs.append((scene, spec, path))
         if args.dry_run:
+            check_inputs(scene)
             print(f"would render: {describe(scene)}, {kind} -> {path}")
     if args.dry_run:
         return 0
@@ -242,16 +257,14 @@ def _inside(folder: Path, name: str, source: str) -> Path:
 
 
 def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
-    """An existing picture is replaced only with --overwrite and only if ours; two
-    scenes never write one file."""
+    """An existing picture is replaced only with --overwrite and only if ours (an
+    animation's sidecar likewise, :func:`~taichi_slider.io.pictures.check_sidecar`);
+    two scenes never write one file."""
     from ..io.outputs import check_output
 
     if path.resolve() in {p.resolve() for p in earlier}:
         raise CliError(f"{path}: two scenes render to the same file")
     check_output(path, overwrite=overwrite, kind="picture")
-    sidecar = Path(f"{path}.json")
-    if path.suffix.lower() != ".png" and sidecar.exists() and not path.exists():
-        raise CliError(f"{sidecar} exists without its animation: move it away first")
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -292,8 +305,8 @@ def _cmd_sweep(args) -> int:
     # Every point validated first (a bar over them where there are many).
     sweep = Sweep.from_toml(args.sweep_file, progress=args.progress)
     at_once = 1 if args.scheduler else min(args.workers, len(sweep.points))
-    largest = max(sweep.points, key=lambda point: scene_bytes(point.scene))
-    check_scene(largest.scene, copies=at_once)  # the others need less
+    largest = max(sweep.points, key=lambda point: scene_bytes(point.scene, sweep.until))
+    check_scene(largest.scene, copies=at_once, until=sweep.until)  # the others: less
     out = Path(args.out) if args.out else default_sweep_out(args.sweep_file)
     check_sweep_output(sweep, out, args.overwrite)  # before anything is written
     if args.dry_run:
@@ -361,6 +374,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
             else f"{path} is a folder: give a file"
         )
     if args.dry_run:
+        check_inputs(scene)
         print(
             f"would check dt: {describe(scene)} at dt, dt/2 and reference "
             f"{args.reference} -> {path}"

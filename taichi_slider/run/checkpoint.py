@@ -2,8 +2,10 @@
 
 A checkpoint is one ``.npz``: the engine's state (``engine_*``: what
 :meth:`Engine.checkpoint` returns, or the state and clock of a solver without it),
-the record so far (``record_*``) and a JSON ``meta`` entry (scene, the digest of its
-initial file, bookkeeping).  Before use a checkpoint passes :func:`check_checkpoint`
+the record so far (``record_*``) and a JSON ``meta`` entry (our tag, ``"written_by":
+"taichi-slider", "kind": "checkpoint"``; scene, the digest of its initial file,
+bookkeeping).  A checkpoint written before the tag is judged by the same full
+check, and resumed when it passes.  Before use a checkpoint passes :func:`check_checkpoint`
 in full: its entries have the very keys, shapes and dtypes of the engine's own
 :meth:`Solver.checkpoint`, every float is finite, every flag is one the engine
 writes, the stored forces are those of the stored displacements, the last recorded
@@ -18,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -25,11 +28,13 @@ from typing import Any
 import numpy as np
 
 from ..io.outputs import (
-    fault_point,
-    remove_path,
+    OutputError,
+    describe_mode,
+    is_tagged,
     remove_stale_temporaries,
-    replace_atomically,
     set_aside,
+    tag,
+    writing,
 )
 from ..model.lattice import applied_force, scene_energy
 from ..model.scene import Scene
@@ -57,6 +62,39 @@ ENERGY_TOLERANCE = 1e-6
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used: the reason, in words."""
+
+
+#: How every ``.npz`` (a zip archive) begins.
+ZIP_MAGIC = b"PK\x03\x04"
+
+
+def check_checkpoint_path(path: str | os.PathLike) -> None:
+    """Refuse (:class:`~taichi_slider.io.outputs.OutputError`, one line) a checkpoint
+    path that holds something other than a checkpoint file: a folder, a link, a
+    FIFO, or a file that is not a zip archive (every checkpoint, of this version or
+    an earlier one, is one).  Such a thing is the user's: it is never set aside.  A
+    zip archive is taken for a checkpoint and checked in full when loaded (set aside
+    if damaged)."""
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        what = describe_mode(st.st_mode)
+    else:
+        try:
+            with open(path, "rb") as handle:
+                head = handle.read(len(ZIP_MAGIC))
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot read: {exc.strerror}") from None
+        if head == ZIP_MAGIC:
+            return
+        what = "a file that is not a checkpoint (not a .npz archive)"
+    raise OutputError(
+        f"{path} is {what}: the checkpoint of this run goes there; move it away "
+        f"first (taichi-slider sets aside only checkpoints it wrote)"
+    )
 
 
 class Checkpointer:
@@ -92,6 +130,7 @@ class Checkpointer:
         for name in RECORD_NAMES:
             arrays[f"record_{name}"] = np.array(record[name])
         meta = {
+            **tag("checkpoint"),
             "scene": self.scene.to_dict(),
             "next_check": int(record["next_check"]),
             "stepping_seconds": float(record["stepping_seconds"]),
@@ -100,15 +139,8 @@ class Checkpointer:
             "version": _version(),
         }
         arrays["meta"] = np.array(json.dumps(meta))
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}.npz"
-        try:
-            fault_point("write", tmp)
+        with writing(self.path, suffix=".npz") as tmp:
             np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            replace_atomically(tmp, self.path)
-        except BaseException:
-            remove_path(tmp)
-            raise
 
     @property
     def initial_digest(self) -> str:
@@ -128,6 +160,7 @@ class Checkpointer:
         checkpoint past it is inconsistent.
         """
         remove_stale_temporaries(self.path.parent, self.path.name)
+        check_checkpoint_path(self.path)  # the user's is refused, not set aside
         if not self.path.exists():
             return None
         try:
@@ -190,6 +223,9 @@ class Checkpointer:
         scene = self.scene
         if not isinstance(meta, dict):
             raise CheckpointError("no metadata")
+        if "written_by" in meta and not is_tagged(meta, "checkpoint"):
+            # Untagged: written before the tag, judged by the checks that follow.
+            raise CheckpointError("its metadata is not a checkpoint of taichi-slider's")
         for key, kind in META_KEYS.items():
             value = meta.get(key)
             if (
@@ -424,6 +460,7 @@ __all__ = [
     "CheckpointError",
     "Checkpointer",
     "check_checkpoint",
+    "check_checkpoint_path",
     "engine_arrays",
     "finished_run_problem",
     "initial_digest",
