@@ -12,6 +12,7 @@ compares the engine on the GPU with the numpy oracle and prints the differences.
 
 import functools
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -128,3 +129,24 @@ def test_software_vulkan_devices_are_told_from_hardware_ones(name, kind, softwar
     from taichi_slider.solvers.taichi.devices import VulkanDevice
 
     assert VulkanDevice(name, kind).software is software
+
+
+def test_a_scene_larger_than_the_device_memory_is_refused_in_one_line(tmp_path):
+    from taichi_slider.solvers.taichi.devices import vulkan_memory
+
+    total = vulkan_memory()
+    if total is None or gpu_arch() != "vulkan":
+        pytest.skip("no Vulkan device whose memory the loader reports")
+    size = 1 << 24
+    realizations = -(-total // (size * 33)) + 1  # 33 bytes of fields a block (f64)
+    env = dict(os.environ, TAICHI_SLIDER_MEMORY_LIMIT="1T")  # the CPU's bound out
+    command = [sys.executable, "-m", "taichi_slider", "run", "--arch", "vulkan"]
+    proc = subprocess.run(
+        command + ["--size", str(size), "--realizations", str(realizations), "--t-end",
+                   "1", "--out", str(tmp_path / "run")],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "of vulkan device memory, more than the device's" in lines[-1]
+    assert not (tmp_path / "run").exists()

@@ -91,20 +91,22 @@ def samples(scene: Scene, until: Any = None) -> int:
     return int(run_length(scene, until) / scene.record_interval) + 1
 
 
+def engine_bytes(scene: Scene) -> int:
+    """Bytes of the solver's own arrays for ``scene`` (the Taichi engine's fields,
+    on the device where it runs on a GPU; the exact solver's state)."""
+    if scene.integrator == "exact":
+        return scene.realizations * scene.n_blocks * EXACT_BYTES_PER_BLOCK
+    flows = 2 if scene.has_plate or scene.has_friction else 0
+    per_block = (4 + flows) * state_bytes(scene) + 1
+    realizations = -(-scene.realizations // MAX_LANES) * MAX_LANES
+    return realizations * scene.n_blocks * per_block
+
+
 def scene_bytes(scene: Scene, until: Any = None) -> int:
     """Bytes a run of ``scene`` (until steady: ``until``) holds at its peak (the
     module's formula)."""
-    s = state_bytes(scene)
-    blocks = scene.n_blocks
-    if scene.integrator == "exact":
-        per_block = EXACT_BYTES_PER_BLOCK
-        realizations = scene.realizations
-    else:
-        flows = 2 if scene.has_plate or scene.has_friction else 0
-        per_block = (4 + flows) * s + 1
-        realizations = -(-scene.realizations // MAX_LANES) * MAX_LANES
-    host = HOST_BYTES_PER_BLOCK + 2 * s + 1
-    fields = realizations * blocks * per_block + scene.realizations * blocks * host
+    host = HOST_BYTES_PER_BLOCK + 2 * state_bytes(scene) + 1
+    fields = engine_bytes(scene) + scene.realizations * scene.n_blocks * host
     record = 2 * samples(scene, until) * SERIES * (8 * scene.realizations + SAMPLE_OVERHEAD)
     return fields + record
 
@@ -247,6 +249,9 @@ __all__ = [
     "check_memory",
     "check_picture",
     "check_scene",
+    "describe_size",
+    "engine_bytes",
+    "gib",
     "memory_limit",
     "parse_size",
     "picture_bytes",

@@ -40,6 +40,7 @@ from ...model.lattice import boundary_of
 from ...model.scene import Scene
 from ..protocol import Clocked, SimulationError, require_finite, start_state
 from . import passes
+from .devices import check_device_memory
 from .runtime import current_arch, ensure_initialized
 
 STUCK = passes.STUCK
@@ -160,6 +161,8 @@ class Engine(Clocked):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
+        if self.arch != "cpu":  # the CPU's memory is checked by make_engine
+            check_device_memory(scene, self.arch)
         self.scene = scene
         # Compile-time structure, read by ti.static in the kernels (passes.py).
         self.boundary = boundary_of(scene.bc)
