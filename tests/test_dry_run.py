@@ -128,3 +128,22 @@ def test_a_dry_run_reads_the_initial_file_as_the_run_would(in_tmp, capsys, comma
         assert f"Scene.initial_file = '{in_tmp / name}'" in err or name in err, err
         assert words in err, err
     assert not (in_tmp / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "command", [["run", "--dry-run"], ["check-dt", "--dry-run"], ["view"]]
+)
+def test_a_file_with_no_scene_field_is_refused_by_a_command_that_reads_only_the_scene(
+    in_tmp, capsys, command
+):
+    (in_tmp / "r.toml").write_text('[render]\nkind = "spacetime"\n')
+    before = files_in(in_tmp)
+    assert main([command[0], "r.toml", *command[1:]]) == 2
+    line = only_line(capsys.readouterr().err)
+    assert "no scene field" in line and "default scene" in line
+    assert files_in(in_tmp) == before
+
+
+def test_render_reads_a_file_that_has_only_a_render_table(in_tmp, capsys):
+    (in_tmp / "r.toml").write_text('[render]\nkind = "spacetime"\n')
+    assert main(["render", "r.toml", "--out", "r.png", "--dry-run"]) == 0

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..model.fields import EVERY_SCENE_COMMAND, FIELDS
+from ..model.files import read_scene_file
 from ..model.scene import Scene
 from ..solvers.taichi.runtime import ARCHS
 from .errors import CliError
@@ -66,6 +67,12 @@ def scene_from_args(args: argparse.Namespace, path=None) -> Scene:
         source = scene_file(path)
         data = Scene.from_toml(source).to_dict(explicit_only=True)
         check_other_tables(source)
+        if getattr(args, "command", None) != "render" and not read_scene_file(source)[0]:
+            raise CliError(
+                f"{source}: no scene field (no [scene] table, no top-level key): "
+                f"{args.command} reads only the scene, so it would run the default "
+                f"scene; leave the file out for that, or give its fields"
+            )
     given = {}
     for name in scene_flags():
         value = getattr(args, name, None)
