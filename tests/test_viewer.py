@@ -81,6 +81,7 @@ def test_missing_vulkan_message_points_to_offscreen(ts, monkeypatch, capsys):
         raise RuntimeError("[vulkan_device_creator.cpp] Vulkan is not available")
 
     monkeypatch.setattr(ti.ui, "Window", no_vulkan)
+    monkeypatch.setenv("DISPLAY", ":0")  # a display, but no Vulkan
     assert main(["view", "--dim", "2", "--size", "8", "--t-end", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
@@ -129,3 +130,26 @@ def test_save_frame_takes_the_files_lock_and_replaces_only_a_frame_of_ours(
     with pytest.raises(OutputError, match="not a picture written by taichi-slider"):
         view.save_frame()
     assert path.read_bytes() == mine
+
+
+def test_view_without_a_display_is_one_line_pointing_to_the_browser(monkeypatch, capsys):
+    import sys
+
+    from taichi_slider.cli.main import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert main(["view", "--size", "16"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "needs a display" in lines[0] and "--web" in lines[0]
+
+
+def test_a_display_or_an_offscreen_viewer_needs_no_check(monkeypatch):
+    from taichi_slider.render.viewer import check_display
+
+    monkeypatch.setenv("DISPLAY", ":0")
+    check_display(show_window=True)
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    check_display(show_window=False)  # offscreen: no window, no display needed

@@ -268,7 +268,7 @@ def _check_picture(path: Path, overwrite: bool, earlier: list[Path]) -> None:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from ..render.viewer import Viewer, VulkanMissing
+    from ..render.viewer import NoWindow, Viewer
     from ..solvers.taichi.runtime import init
 
     scene = scene_from_args(args)
@@ -284,7 +284,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
             steps_per_frame=args.steps_per_frame,
             frames_dir=args.frames_dir,
         )
-    except VulkanMissing as exc:
+    except NoWindow as exc:  # no Vulkan, or no display
         print(f"taichi-slider: error: {exc}", file=sys.stderr)
         return 2
     viewer.run()

@@ -6,6 +6,8 @@ mode, a live stuck-fraction readout, and "save frame" (a PNG in ``out/frames/``)
 ``show_window=False`` GGUI renders offscreen (the tests use that).
 """
 
+import os
+import sys
 from pathlib import Path
 
 import taichi as ti
@@ -15,8 +17,30 @@ from .paint import MODES
 from .writer import write_png
 
 
-class VulkanMissing(RuntimeError):
+class NoWindow(RuntimeError):
+    """GGUI cannot open a window here (said in one line, with what to do instead)."""
+
+
+class VulkanMissing(NoWindow):
     """GGUI could not open: no Vulkan driver."""
+
+
+class NoDisplay(NoWindow):
+    """No display to open a window on (Linux: neither ``DISPLAY`` nor
+    ``WAYLAND_DISPLAY``): GLFW would end the process with status 1."""
+
+
+def check_display(show_window: bool) -> None:
+    """Raise :class:`NoDisplay` where a window is asked for on a Linux machine with
+    no display (over SSH, in a container, on a cluster node)."""
+    has_display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if show_window and sys.platform.startswith("linux") and not has_display:
+        raise NoDisplay(
+            "the live viewer needs a display, and this session has none (DISPLAY "
+            "and WAYLAND_DISPLAY are unset); watch it in a browser instead: "
+            "taichi-slider view SCENE --web (it prints the URL and the ssh -L line), "
+            "or render it: taichi-slider render SCENE --out FILE.gif"
+        )
 
 
 def refuse_exact(scene) -> None:
@@ -63,6 +87,7 @@ class Viewer:
         from ..solvers.registry import make_engine
 
         refuse_exact(scene)
+        check_display(show_window)
         self.scene = scene
         self.scale = scale or (8 if scene.dim == 2 else 1)
         self.steps_per_frame = steps_per_frame
