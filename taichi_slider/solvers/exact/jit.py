@@ -28,6 +28,11 @@ except ImportError:  # pragma: no cover - numba is optional
     List = None
 
 AVAILABLE = _numba is not None
+#: numba's own (underscored) option for reference counting, where it has one.
+_NRT_OPTION = AVAILABLE and hasattr(
+    import_module("numba.core.cpu").CPUTargetOptions, "_nrt"
+)
+_COUNTED: dict[str, Any] = {"_nrt": True} if _NRT_OPTION else {}
 
 #: The wing's modules whose code or constants compiled functions use: a change in
 #: any of them invalidates every cached function of the wing.
@@ -105,8 +110,11 @@ def _compiled(func, **options):
 
 def jit(func):
     """Compile ``func`` (nogil: realizations run in threads at once,
-    ``FastExactEngine.advance``); ``func`` itself without numba."""
-    return _compiled(func)
+    ``FastExactEngine.advance``); ``func`` itself without numba.  Reference
+    counting is asked for explicitly: numba otherwise inherits the first caller's
+    setting, and a loop compiled without it (:func:`jit_fast_bare`) that reaches a
+    function first would compile it, and its allocations, without it too."""
+    return _compiled(func, **_COUNTED)
 
 
 def jit_inline(func):
@@ -132,7 +140,7 @@ def jit_fast(func):
     """:func:`jit` with reassociation and contraction allowed (SIMD sums on the
     samples; rounding of a sample moves by ~1e-16, the refinements are not
     affected)."""
-    return _compiled(func, fastmath={"reassoc", "contract"})
+    return _compiled(func, fastmath={"reassoc", "contract"}, **_COUNTED)
 
 
 def jit_fast_bare(func):

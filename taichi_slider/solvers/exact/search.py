@@ -72,7 +72,28 @@ def _search_dense(
     modes = w.size
     # The work arrays, views of one allocation (most searches of the transient are
     # short: an allocation each cost more than their sampling).
-    per_mode = np.empty((10, modes))
+    per_mode = np.empty((10, modes))  # d, d_prev, dv, ad, w2, w4, cs, sn, rot_c, rot_s
+    # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A;
+    # and the larger |d2A/dT2| at an interval's ends.
+    per_row = np.empty((7, rows))
+    hits = np.empty(rows, dtype=np.int64)
+    return _dense_steps(
+        t_from, k0, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds,
+        out, per_mode, per_row, hits,
+    )  # fmt: skip
+
+
+@jit_fast_bare
+def _dense_steps(
+    t_from, k0, m, delta, n_stick, n_own, p, c, w, q0, b0, t0, tol, margin, kinds,
+    out, per_mode, per_row, hits,
+):  # fmt: skip
+    """The loop of :func:`_search_dense`, on the work arrays it allocated (compiled
+    without reference counting, as :func:`_safe_steps`: the candidate filter
+    inlined into it would otherwise count each of its arrays at every sample with
+    a hit, and each swap of the last and this sample's views)."""
+    rows = p.shape[0]
+    modes = w.size
     d = per_mode[0]
     d_prev = per_mode[1]  # the last sample's modal displacements (for d2A/dT2)
     dv = per_mode[2]
@@ -83,8 +104,6 @@ def _search_dense(
     sn = per_mode[7]
     rot_c = per_mode[8]
     rot_s = per_mode[9]
-    # Per row, at the last sample (0) and this one (1): y (X or F), V or dF/dT, A.
-    per_row = np.empty((7, rows))
     y0 = per_row[0]
     y1 = per_row[1]
     v0 = per_row[2]
@@ -92,7 +111,6 @@ def _search_dense(
     a0 = per_row[4]
     a1 = per_row[5]
     bend = per_row[6]  # the larger |d2A/dT2| at an interval's ends
-    hits = np.empty(rows, dtype=np.int64)
     samples = 0
     for l in range(modes):
         w2[l] = w[l] * w[l]
