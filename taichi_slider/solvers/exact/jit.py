@@ -131,7 +131,7 @@ def jit_bare(func):
     numba without it gets plain :func:`jit`, slower and the same."""
     if _numba is None:
         return func
-    if not hasattr(import_module("numba.core.cpu").CPUTargetOptions, "_nrt"):
+    if not _NRT_OPTION:
         return jit(func)  # pragma: no cover - numba 0.68 has it
     return _compiled(func, _nrt=False)
 
@@ -149,7 +149,7 @@ def jit_fast_bare(func):
     arrays either."""
     if _numba is None:
         return func
-    if not hasattr(import_module("numba.core.cpu").CPUTargetOptions, "_nrt"):
+    if not _NRT_OPTION:
         return jit_fast(func)  # pragma: no cover - numba 0.68 has it
     return _compiled(func, fastmath={"reassoc", "contract"}, _nrt=False)
 
