@@ -19,7 +19,11 @@ numbers are to be set beside.
 
     python bench/gpu.py                         # on CUDA, every scene
     python bench/gpu.py --arch vulkan --quick   # any Vulkan device, small scenes
+    python bench/gpu.py --shared-kib 200        # tiles planned for 200 KiB too
     python bench/gpu.py --json out/bench/gpu.json
+
+The ``tiles`` strategy moves less than a streamed step (its tiles stay on chip for
+several steps), so its ``of bandwidth`` may pass 1.
 """
 
 import argparse
@@ -41,7 +45,7 @@ SCENES = {
 }
 SMALL = ("1D 4096 x 25", "2D 64x64 x 25")
 #: The engine's strategies that run on a GPU backend.
-GPU_STRATEGIES = ("lattice",)
+GPU_STRATEGIES = ("tiles", "lattice")
 
 
 def device_copy_bandwidth(repeats: int, n: int = 1 << 23) -> float:
@@ -90,11 +94,23 @@ def side(job: dict) -> dict:
             t_end=1000.0, seed=1, **kw,
         )  # fmt: skip
         for stepping in job["steppings"]:
-            engine = ts.Engine(scene, stepping=stepping)
+            label, shared = stepping, None
+            if stepping.startswith("tiles@"):  # tiles planned for this much memory
+                shared = int(stepping.split("@")[1]) * 1024
+                stepping = "tiles"
+            try:
+                engine = ts.Engine(scene, stepping=stepping, shared_bytes=shared)
+            except ValueError as error:  # a tile does not fit: said in the table
+                out["rows"].append({"scene": name, "stepping": label, "rate": None,
+                                    "why": str(error)})  # fmt: skip
+                continue
             engine.compile()
             updates = scene.n_blocks * scene.realizations
             rate = best_rate(engine.advance, updates, job["seconds"], job["repeats"])
-            out["rows"].append({"scene": name, "stepping": engine.stepping, "rate": rate})
+            if engine.tiles is not None:
+                g = engine.tiles
+                label = f"{label} ({g.ext}^{scene.dim}, {g.steps} steps a launch)"
+            out["rows"].append({"scene": name, "stepping": label, "rate": rate})
             del engine
     return out
 
@@ -126,6 +142,11 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="the small scenes only")
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--shared-kib",
+        type=int,
+        help="also time tiles planned for this much shared memory a work group",
+    )
     parser.add_argument("--json", type=Path)
     parser.add_argument("--side", help=argparse.SUPPRESS)  # one backend's process
     args = parser.parse_args(argv)
@@ -133,7 +154,10 @@ def main(argv=None):
         print(json.dumps(side(json.loads(args.side))))
         return 0
     scenes = {k: v for k, v in SCENES.items() if not args.quick or k in SMALL}
-    device = run_side(args.arch, GPU_STRATEGIES, args, scenes)
+    steppings = GPU_STRATEGIES
+    if args.shared_kib:
+        steppings += (f"tiles@{args.shared_kib}",)
+    device = run_side(args.arch, steppings, args, scenes)
     if device["arch"] == "cpu":
         raise SystemExit(f"arch {args.arch!r}: no such device here (Taichi ran on the CPU)")
     cpu = run_side("cpu", ("auto",), args, scenes)
@@ -148,6 +172,9 @@ def main(argv=None):
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for row in device["rows"]:
         other = cpu_rate[row["scene"]]
+        if row["rate"] is None:
+            print(f"| {row['scene']} | {row['stepping']} | - | - | {row['why']} | | |")
+            continue
         print(
             f"| {row['scene']} | {row['stepping']} | {row['rate'] / 1e6:.0f} | "
             f"{row['rate'] / limit:.2f} | {other['stepping']} | {other['rate'] / 1e6:.0f} | "

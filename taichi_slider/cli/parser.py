@@ -156,7 +156,7 @@ def _add_run_parser(sub) -> None:
     add_scene_flags(run, recording=True)
     run.add_argument(
         "--stepping",
-        choices=("auto", "ensemble", "bands", "lattice"),
+        choices=("auto", "ensemble", "bands", "tiles", "lattice"),
         default="auto",
         help="engine stepping strategy",
     )

@@ -121,7 +121,7 @@ def simulate(
     scene : Scene
     arch : {"cpu", "gpu", "cuda", "vulkan"}, optional
         Backend, used if Taichi is not initialised yet (default cpu).
-    stepping : {"auto", "ensemble", "bands", "lattice"}
+    stepping : {"auto", "ensemble", "bands", "tiles", "lattice"}
         Engine stepping strategy.
     state : State, optional
         Initial state instead of the scene's initial condition.

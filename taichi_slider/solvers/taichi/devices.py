@@ -56,9 +56,33 @@ class _InstanceCreateInfo(ctypes.Structure):
     ]
 
 
+#: ``VkPhysicalDeviceLimits`` (Vulkan 1.0) as far as the compute limits: 11
+#: ``uint32_t``, 2 ``VkDeviceSize``, 38 ``uint32_t`` (the descriptor, vertex,
+#: tessellation, geometry and fragment limits), then ``maxComputeSharedMemorySize``
+#: and the work-group limits.
+_LIMIT_FIELDS: list[tuple[str, Any]] = (
+    [(f"_image_{i}", ctypes.c_uint32) for i in range(11)]
+    + [("bufferImageGranularity", ctypes.c_uint64)]
+    + [("sparseAddressSpaceSize", ctypes.c_uint64)]
+    + [(f"_stage_{i}", ctypes.c_uint32) for i in range(38)]
+    + [
+        ("maxComputeSharedMemorySize", ctypes.c_uint32),
+        ("maxComputeWorkGroupCount", ctypes.c_uint32 * 3),
+        ("maxComputeWorkGroupInvocations", ctypes.c_uint32),
+        ("maxComputeWorkGroupSize", ctypes.c_uint32 * 3),
+    ]
+)
+
+
+class _LimitsHead(ctypes.Structure):
+    """The first fields of ``VkPhysicalDeviceLimits`` (:data:`_LIMIT_FIELDS`)."""
+
+    _fields_ = _LIMIT_FIELDS
+
+
 class _PropertiesHead(ctypes.Structure):
-    """The first fields of ``VkPhysicalDeviceProperties`` (the rest, the limits,
-    lands in the padding: the structure is about 830 bytes in Vulkan 1.0)."""
+    """The first fields of ``VkPhysicalDeviceProperties`` and of its limits (the
+    rest lands in the padding: the structure is about 830 bytes in Vulkan 1.0)."""
 
     _fields_ = [
         ("apiVersion", ctypes.c_uint32),
@@ -67,6 +91,8 @@ class _PropertiesHead(ctypes.Structure):
         ("deviceID", ctypes.c_uint32),
         ("deviceType", ctypes.c_uint32),
         ("deviceName", ctypes.c_char * 256),
+        ("pipelineCacheUUID", ctypes.c_uint8 * 16),
+        ("limits", _LimitsHead),
         ("rest", ctypes.c_uint8 * 4096),
     ]
 
@@ -140,6 +166,14 @@ def _local_memory(vk, handles) -> int | None:
     return max(local) if local else None
 
 
+def _shared_memory(vk, handles) -> int | None:
+    if not handles:
+        return None
+    props = _PropertiesHead()
+    vk.vkGetPhysicalDeviceProperties(handles[0], ctypes.byref(props))
+    return int(props.limits.maxComputeSharedMemorySize) or None
+
+
 def vulkan_devices() -> list[VulkanDevice] | None:
     """The machine's Vulkan devices, in the loader's order; None where no loader is
     installed or no instance can be made (then Taichi cannot use Vulkan either)."""
@@ -154,17 +188,54 @@ def vulkan_memory() -> int | None:
     return None if vk is None else _with_instance(vk, _local_memory)
 
 
-def cuda_memory() -> int | None:
-    """Bytes of memory of CUDA device 0 (the driver's ``cuDeviceTotalMem``, which
-    needs no context); None where no CUDA driver or device answers."""
+def vulkan_shared_memory() -> int | None:
+    """Bytes of on-chip memory a work group of the first Vulkan device may share
+    (``maxComputeSharedMemorySize``: 32 KiB on lavapipe, 48 KiB on NVIDIA's
+    drivers); None where it cannot be read."""
+    vk = _loader()
+    return None if vk is None else _with_instance(vk, _shared_memory)
+
+
+def _cuda():
+    """The CUDA driver with device 0 initialised, and that device; None where no
+    CUDA driver or device answers."""
     try:
         cuda = ctypes.CDLL("libcuda.so.1")
     except OSError:
         return None
     device = ctypes.c_int(0)
-    total = ctypes.c_size_t(0)
     if cuda.cuInit(0) != 0 or cuda.cuDeviceGet(ctypes.byref(device), 0) != 0:
         return None
+    return cuda, device
+
+
+#: ``CU_DEVICE_ATTRIBUTE_MAX_SHARED_MEMORY_PER_BLOCK``: the static shared memory a
+#: thread block may have (48 KiB on every CUDA device since Fermi); Taichi's shared
+#: arrays are static ones.
+_CUDA_SHARED_PER_BLOCK = 8
+
+
+def cuda_shared_memory() -> int | None:
+    """Bytes of static shared memory a thread block of CUDA device 0 may have;
+    None where no CUDA driver or device answers."""
+    found = _cuda()
+    if found is None:
+        return None
+    cuda, device = found
+    value = ctypes.c_int(0)
+    if cuda.cuDeviceGetAttribute(ctypes.byref(value), _CUDA_SHARED_PER_BLOCK, device):
+        return None
+    return int(value.value) or None
+
+
+def cuda_memory() -> int | None:
+    """Bytes of memory of CUDA device 0 (the driver's ``cuDeviceTotalMem``, which
+    needs no context); None where no CUDA driver or device answers."""
+    found = _cuda()
+    if found is None:
+        return None
+    cuda, device = found
+    total = ctypes.c_size_t(0)
     if cuda.cuDeviceTotalMem_v2(ctypes.byref(total), device) != 0:
         return None
     return int(total.value)
@@ -182,17 +253,37 @@ def device_memory(arch: str) -> int | None:
     return None
 
 
-def check_device_memory(scene: Any, arch: str) -> None:
+#: Bytes of shared memory a work group may use where the device does not say:
+#: the least that Vulkan 1.0 guarantees (``maxComputeSharedMemorySize``).
+GUARANTEED_SHARED = 16 * 1024
+
+
+@functools.cache
+def shared_memory(arch: str) -> int:
+    """Bytes of on-chip memory one work group (thread block) of the device Taichi
+    runs ``arch`` on may share: the device's own limit (CUDA: the static shared
+    memory per block; Vulkan: ``maxComputeSharedMemorySize``), or
+    :data:`GUARANTEED_SHARED` where it cannot be read.  Asked once per process."""
+    found = None
+    if arch == "cuda":
+        found = cuda_shared_memory()
+    elif arch == "vulkan":
+        found = vulkan_shared_memory()
+    return found or GUARANTEED_SHARED
+
+
+def check_device_memory(scene: Any, arch: str, extra: int = 0) -> None:
     """Refuse in one line (:class:`~taichi_slider.model.limits.MemoryLimitError`)
     a scene whose engine fields (:func:`~taichi_slider.model.limits.engine_bytes`)
-    exceed the memory of the device ``arch`` runs on, before they are allocated;
-    the override is the CPU's (``TAICHI_SLIDER_MEMORY_LIMIT=off``)."""
+    and ``extra`` bytes (a stepping strategy's own fields) exceed the memory of the
+    device ``arch`` runs on, before they are allocated; the override is the CPU's
+    (``TAICHI_SLIDER_MEMORY_LIMIT=off``)."""
     from ...model import limits
 
     if os.environ.get(limits.MEMORY_LIMIT_ENV, "").strip().lower() == "off":
         return
     total = device_memory(arch)
-    needed = limits.engine_bytes(scene)
+    needed = limits.engine_bytes(scene) + extra
     if total is not None and needed > total:
         raise limits.MemoryLimitError(
             f"a run of {limits.describe_size(scene)} needs about {limits.gib(needed)} "
@@ -215,8 +306,11 @@ __all__ = [
     "VulkanDevice",
     "check_device_memory",
     "cuda_memory",
+    "cuda_shared_memory",
     "device_memory",
     "only_software_vulkan",
+    "shared_memory",
     "vulkan_devices",
     "vulkan_memory",
+    "vulkan_shared_memory",
 ]

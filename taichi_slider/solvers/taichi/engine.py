@@ -24,9 +24,15 @@ strategies run the same passes:
     state streams through memory once per step.  The lines next to a cut (its seam)
     wait for the neighbouring band and are finished, pass by pass, by a second
     launch; two launches per step (``_band_sweeps``, ``_band_seams``).
+``"tiles"``
+    for a GPU: each work group holds a tile of one realization (and a halo around
+    it) in its on-chip shared memory and runs many steps on it per launch, reading
+    and writing the state in the device's memory once per launch (``tiles.py``).
 ``"lattice"``
-    a launch per pass, each a parallel loop over all blocks of all realizations.
-    Best on a GPU.
+    parallel loops over all blocks of all realizations, a launch for each pass
+    that reads at the neighbours what the pass before it wrote (Verlet 2 a step,
+    RK4 5; ``_advance_by_passes``): a GPU's strategy where a tile does not fit in
+    its shared memory.
 
 All give the numpy oracle's numbers; ``"auto"`` picks by backend and lattice size
 (``choose_strategy``).
@@ -39,14 +45,14 @@ from ...model.initial import State, state_from_arrays
 from ...model.lattice import boundary_of
 from ...model.scene import Scene
 from ..protocol import Clocked, SimulationError, require_finite, start_state
-from . import passes
-from .devices import check_device_memory
+from . import passes, tiles
+from .devices import check_device_memory, shared_memory
 from .runtime import current_arch, ensure_initialized
 
 STUCK = passes.STUCK
 SLIPPING = passes.SLIPPING
 
-STRATEGIES = ("auto", "ensemble", "bands", "lattice")
+STRATEGIES = ("auto", "ensemble", "bands", "tiles", "lattice")
 
 #: Lattices of more blocks than this are cut into bands on a CPU (``"auto"``): their
 #: state no longer fits a core's L2 cache, and wide lanes matter more than groups.
@@ -64,13 +70,22 @@ LINE_BLOCKS = 8
 
 
 def choose_strategy(scene: Scene, arch: str) -> str:
-    """The stepping strategy ``"auto"`` picks for ``scene`` on ``arch``."""
+    """The stepping strategy ``"auto"`` picks for ``scene`` on ``arch``: on a GPU
+    ``tiles`` where a tile of at least :data:`~.tiles.MIN_OWN_SHARE` own blocks fits
+    in a work group's shared memory, ``lattice`` otherwise; on a CPU ``ensemble``,
+    or ``bands`` for a lattice of more than :data:`BANDS_FROM` blocks."""
     if arch != "cpu":
-        return "lattice"
+        plan = tiles.plan_tiles(
+            scene, len(passes.PASSES[scene.integrator]), shared_memory(arch)
+        )
+        return "lattice" if plan is None else "tiles"
     if scene.n_blocks <= BANDS_FROM:
         return "ensemble"
     return "bands"
 
+
+#: Bytes of an element of each field type the engine allocates.
+_BYTES = {ti.i8: 1, ti.i32: 4, ti.i64: 8, ti.f32: 4, ti.f64: 8}
 
 #: Bytes of the SIMD vectors the CPU backend's code generator uses (LLVM keeps to
 #: 256-bit vectors on x86 even where AVX-512 is there): a group of lanes fills one.
@@ -79,7 +94,7 @@ SIMD_BYTES = 32
 
 def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
     """Realizations per SIMD group for ``stepping`` (1 means one realization per
-    group, no vector lanes).  The ``lattice`` strategy always uses 1.
+    group, no vector lanes).  The ``lattice`` and ``tiles`` strategies always use 1.
 
     A group fills one SIMD vector (:data:`SIMD_BYTES`: 4 lanes in f64, 8 in f32),
     and has fewer lanes where the realizations would otherwise leave a thread
@@ -88,7 +103,7 @@ def choose_lanes(scene: Scene, stepping: str, threads: int = 1) -> int:
     development machine: a vector per block, its group's state in the core's L2
     (docs/BENCHMARKS.md).  The ``bands`` strategy shares each lattice out among the
     threads, so its groups are as wide as the realizations allow."""
-    if stepping == "lattice" or scene.realizations == 1:
+    if stepping in ("lattice", "tiles") or scene.realizations == 1:
         return 1
     vector = SIMD_BYTES // (4 if scene.dtype == "f32" else 8)
     share = scene.realizations
@@ -117,7 +132,7 @@ class Interior:
 
 
 @ti.data_oriented
-class Engine(Clocked):
+class Engine(tiles.TilesStepping, Clocked):
     """An ensemble of lattices in Taichi fields, advanced by one integrator.
 
     Parameters
@@ -127,7 +142,7 @@ class Engine(Clocked):
         (dimension, boundary, integrator and dtype are compile-time structure).
     state : State, optional
         Initial state; default ``initial_state(scene)``.
-    stepping : {"auto", "ensemble", "bands", "lattice"}
+    stepping : {"auto", "ensemble", "bands", "tiles", "lattice"}
         Stepping strategy (module docstring). ``auto`` picks per backend and size.
     lanes : int, optional
         Realizations per SIMD group in the ``ensemble`` and ``bands`` strategies (a
@@ -139,6 +154,10 @@ class Engine(Clocked):
     bands : int, optional
         ``bands`` strategy: how many bands each lattice is cut into; default one per
         CPU thread (fewer when the lattice has too few lines).
+    shared_bytes : int, optional
+        ``tiles`` strategy: the shared memory of a work group to plan the tiles for;
+        default the device's (``devices.shared_memory``).  Less makes smaller tiles
+        (the tests cut small lattices into many).
 
     Notes
     -----
@@ -157,16 +176,18 @@ class Engine(Clocked):
         lanes: int | None = None,
         pipeline: bool = True,
         bands: int | None = None,
+        shared_bytes: int | None = None,
     ):
         if stepping not in STRATEGIES:
             raise ValueError(f"stepping = {stepping!r}: allowed: {', '.join(STRATEGIES)}")
         self.arch = ensure_initialized()
-        if self.arch != "cpu":  # the CPU's memory is checked by make_engine
-            check_device_memory(scene, self.arch)
         self.scene = scene
+        self._shared_bytes = shared_bytes
         # Compile-time structure, read by ti.static in the kernels (passes.py).
         self.boundary = boundary_of(scene.bc)
         self._schedule(stepping, lanes, pipeline, bands)
+        if self.arch != "cpu":  # the CPU's memory is checked by make_engine
+            check_device_memory(scene, self.arch, self._second_buffer_bytes())
         self._allocate()
         self.set_state(start_state(scene, state))
 
@@ -190,6 +211,7 @@ class Engine(Clocked):
         self.lanes = lanes
         self.groups = -(-scene.realizations // lanes)
         self.passes = passes.PASSES[scene.integrator]
+        self.tiles = self._plan_tiles()
         # The single-sweep order needs room for the lag of every pass and for the
         # seam of a periodic lattice; tiny lattices run pass after pass.
         # A "line" is the unit of the sweep: a row in 2D, a tile of LINE_BLOCKS
@@ -251,11 +273,15 @@ class Engine(Clocked):
         # the group's realizations.
         shape = (self.groups,) + scene.lattice_shape
         self.field_shape = shape
+        self._padding: list = []
 
         def field(dtype):
             if lanes == 1:
-                return ti.field(dtype, shape)
-            return ti.Vector.field(lanes, dtype, shape)
+                made = ti.field(dtype, shape)
+            else:
+                made = ti.Vector.field(lanes, dtype, shape)
+            self._pad_after(dtype, lanes * int(np.prod(shape)))
+            return made
 
         self.x = field(self.dtype)
         self.v = field(self.dtype)
@@ -294,6 +320,7 @@ class Engine(Clocked):
             self.direction = field(self.dtype)
         # Per line (tile in 1D, row in 2D): did a block of it stick in this step?
         self.line_sticks = ti.field(ti.i32, (self.groups, self.n_lines))
+        self._pad_after(ti.i32, self.groups * self.n_lines)
         # lazy_shift: the line strategies write shifts only where a block sticks,
         # one store per block less in the rules pass.  The rule that keeps them
         # right: between steps a line's shifts are nonzero only where its
@@ -306,6 +333,23 @@ class Engine(Clocked):
         )
         self.energy_sum = ti.field(ti.f64, scene.realizations)
         self.stuck_count = ti.field(ti.i64, scene.realizations)
+        self._allocate_second_copy(field)
+
+    def _pad_after(self, dtype, count: int) -> None:
+        """On a GPU, pad the field just made (``count`` elements of ``dtype``) to a
+        multiple of 8 bytes with a field of bytes that nothing reads.
+
+        Taichi 1.7's Vulkan backend misplaces fields after one whose size is not a
+        multiple of 8 bytes: on lavapipe, with a (1, 301) i32 field after four
+        (1, 301) f64 ones, its last element is the first f64 field's first one;
+        with the i32 field first, the f64 field after it starts 4 bytes early, on
+        top of that element.  Padded so, every field starts on 8 bytes and none
+        overlaps (``tests/test_backends.py`` runs odd sizes)."""
+        if self.arch == "cpu":
+            return
+        spare = -(count * _BYTES[dtype]) % 8
+        if spare:
+            self._padding.append(ti.field(ti.i8, spare))
 
     # ------------------------------------------------------------------ state
     def set_state(self, state: State, time: float = 0.0, dt: float | None = None) -> None:
@@ -430,17 +474,38 @@ class Engine(Clocked):
             for k in range(n_steps):
                 self._band_sweeps(dt, self.time + k * dt)
                 self._band_seams(dt, self.time + k * dt)
+        elif self.stepping == "tiles":
+            self._advance_in_tiles(n_steps, dt)
         else:
-            for k in range(n_steps):
-                for p in range(len(self.passes)):
-                    self._pass_kernel(p, self.groups, dt, self.time + k * dt)
+            self._advance_by_passes(n_steps, dt)
         ti.sync()
         self._set_plate_time(self.clock.step_time(n_steps))
+
+    def _advance_by_passes(self, n_steps: int, dt: float) -> None:
+        """The ``lattice`` strategy: a launch per pass that reads at the neighbours
+        what the pass before it wrote (the device-wide synchronisation that needs),
+        so ``passes - 1`` launches a step (Verlet 2, RK4 5).  A step's first pass
+        reads and writes only its own block, so it runs in the launch of the step
+        before's last pass, block by block after it."""
+        if n_steps == 0:
+            return
+        last = len(self.passes) - 1
+        self._pass_kernel(0, self.groups, dt, self.time)
+        for k in range(n_steps):
+            t_now = self.time + k * dt
+            for p in range(1, last):
+                self._pass_kernel(p, self.groups, dt, t_now)
+            if k + 1 < n_steps:
+                self._last_and_first_kernel(self.groups, dt, t_now)
+            else:
+                self._pass_kernel(last, self.groups, dt, t_now)
 
     def compile(self) -> None:
         """Compile every kernel of this engine without changing its state."""
         if self.stepping == "ensemble":
             self._advance_ensemble(0, self.scene.dt, 0.0)
+        elif self.stepping == "tiles":
+            self._compile_tiles()
         elif self.stepping == "bands":
             # Compiled on a copy of the state: a step is not free of side effects.
             data = self.checkpoint()
@@ -450,6 +515,7 @@ class Engine(Clocked):
         else:
             for p in range(len(self.passes)):
                 self._pass_kernel(p, 0, self.scene.dt, 0.0)
+            self._last_and_first_kernel(0, self.scene.dt, 0.0)
         self._measure()
         ti.sync()
 
@@ -716,6 +782,15 @@ class Engine(Clocked):
             passes.run_pass(self, p, I, sp)
 
     @ti.kernel
+    def _last_and_first_kernel(self, n_groups: ti.i32, dt_arg: ti.f64, t_now: ti.f64):
+        """A step's last pass, then, on the same block, the next step's first."""
+        for I in ti.grouped(ti.ndrange(n_groups, *self.lattice_shape)):
+            sp = self._step_params_of(dt_arg, t_now)
+            passes.run_pass(self, ti.static(len(self.passes) - 1), I, sp)
+            sp_next = self._step_params_of(dt_arg, t_now + dt_arg)
+            passes.run_pass(self, 0, I, sp_next)
+
+    @ti.kernel
     def _init_force(self):
         for I in ti.grouped(self.x):
             self.force[I] = passes.applied_force(self, self.x, I, passes.plate_now(self))
@@ -723,7 +798,7 @@ class Engine(Clocked):
 
     @ti.kernel
     def _measure(self):
-        if ti.static(self.stepping != "lattice"):
+        if ti.static(self.stepping in ("ensemble", "bands")):
             # One group per thread, summed in a fixed order: deterministic.
             for t in range(self.groups * SPREAD):
                 if t % SPREAD != 0:
