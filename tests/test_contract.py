@@ -21,6 +21,9 @@ SOLVER_CASES = [
     ("exact-reference", "exact-reference", {"integrator": "exact", "bc": "free"}),
     ("reference-verlet", "reference", {"integrator": "verlet"}),
     ("reference-rk4", "reference", {"integrator": "rk4", "bc": "free"}),
+    # Verlet to T = 2.5 (step 50 of 100), the exact solver after.
+    ("hybrid", "hybrid", {"integrator": "verlet", "exact_from": 2.5}),
+    ("hybrid-steady", "hybrid", {"integrator": "rk4", "exact_from": "steady"}),
 ]
 
 BASE = dict(

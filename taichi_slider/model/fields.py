@@ -40,6 +40,9 @@ INITIAL_CONDITIONS = ("random", "mode", "file")
 STICK_RULES = ("turning-point", "naive")
 THRESHOLDS = ("absolute", "signed")
 RANDOM_DISTRIBUTIONS = ("gaussian", "uniform")
+#: When a run that starts with verlet or rk4 hands over to the exact solver, besides
+#: a time (``exact_from``): once the stuck fraction is steady (docs/STEADY.md).
+SWITCH_WORDS = ("steady",)
 #: Seeds are below 2^31: sweep tables and labelled data (``results.nc``) hold them
 #: as 32-bit integers.
 MAX_SEED = 2**31
@@ -53,6 +56,34 @@ class _FromLevel:
 
 
 FROM_LEVEL: Any = _FromLevel()
+
+
+class NumberOr:
+    """The kind of a field that holds a number or one of a few words (``exact_from``:
+    a time, or ``"steady"``).
+
+    Called on a flag's text it gives the number the text reads as, or else the text
+    unchanged, for the field's check to refuse with its message (so that a bad value
+    on the command line reads as one from a file).  ``__name__`` is the type the
+    ``Scene`` attribute is annotated with (``float | str``).
+    """
+
+    def __init__(self, *words: str) -> None:
+        self.words = words
+        self.__name__ = "float | str"
+        self.text = "a number or " + " or ".join(repr(w) for w in words)
+
+    def __call__(self, value: Any) -> Any:
+        if isinstance(value, str) and value in self.words:
+            return value
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            return value
+
+    def __repr__(self) -> str:
+        return f"NumberOr{self.words!r}"
+
 
 #: Where a field's flag is offered: every command that takes a scene, or only
 #: those that record a series (``run``, ``check-dt``).
@@ -69,9 +100,10 @@ class Field:
     name : str
         The ``Scene`` attribute, TOML key and sweep axis; its flag is ``--name``
         with ``-`` for ``_``.
-    kind : {int, float, str}
+    kind : {int, float, str} or NumberOr
         Type of a value (ints are accepted where floats are meant; a bool is
-        never a number).
+        never a number); a :class:`NumberOr`: a number (checked as a float field
+        is) or one of its words.
     default : object
         Value when no source gives one; :data:`FROM_LEVEL` for the fields an
         accuracy level fills in.
@@ -108,7 +140,7 @@ class Field:
     """
 
     name: str
-    kind: type
+    kind: Any  # a type, or a NumberOr
     default: Any
     help: str
     long_name: str = ""
@@ -149,6 +181,8 @@ class Field:
         """The allowed values in words: the choices, the range, or the rule."""
         if self.choices:
             return self.choices_text or ", ".join(map(str, self.choices))
+        if isinstance(self.kind, NumberOr):
+            return " or ".join([self.range_text or "a number", *map(repr, self.kind.words)])
         return self.range_text or self.rule
 
     def check(self, checks: Checks, value: Any) -> Any:
@@ -161,7 +195,13 @@ class Field:
                 checks.fail(self.name, value, f"allowed: {self.allowed_text}")
             checks.choice(self.name, value, self.choices, self.choices_text or None)
             return value
-        if self.kind is float:
+        if isinstance(self.kind, NumberOr):
+            if isinstance(value, str) and value in self.kind.words:
+                return value
+            if not is_number(value):
+                checks.fail(self.name, value, f"allowed: {self.allowed_text}")
+            value = float(value)
+        elif self.kind is float:
             if not is_number(value):
                 checks.fail(self.name, value, "must be a finite number")
             value = float(value)
@@ -484,6 +524,26 @@ FIELDS: dict[str, Field] = dict(
             '"random"`` before they are scaled to ``mu``: standard normal '
             "(docs/MODEL.md) or uniform on ``[-1, 1]``.",
         ),
+        _field(
+            "exact_from",
+            NumberOr(*SWITCH_WORDS),
+            None,
+            "hand over from verlet/rk4 to the exact solver at this time, or once "
+            "the stuck fraction is steady (1D; 2D's exact solver is slow)",
+            "exact from",
+            TIME,
+            minimum=0.0,
+            optional=True,
+            doc="The hybrid (off by default): the scene's ``integrator`` (verlet or "
+            "rk4, float64) runs from the start to this time, the exact event-driven "
+            "solver from the state there on (:mod:`taichi_slider.solvers.hybrid`); "
+            '``"steady"``: once the integrator\'s stuck fraction passes '
+            "docs/STEADY.md's criterion (window 2000, 0.01 per decade), measured "
+            "inside the solver at every ``record_interval``.  It keeps the bias of "
+            "the time step's transient (``Cs_f`` 0.006 low at ``mu = 2`` with "
+            "verlet dt 0.05 to T = 8000; docs/REPRODUCTION.md).  The exact solver's "
+            "compiled loop is 1D; in 2D it runs in numpy, far slower.",
+        ),
     )
 )
 
@@ -492,7 +552,7 @@ LEVEL_FIELDS = tuple(n for n, f in FIELDS.items() if f.default is FROM_LEVEL)
 
 #: Fields added after scenes were first recorded (checkpoints, sweep.json): absent in
 #: an older record, they are their defaults (``Scene.same_as``).
-ADDED = ("stick_rule", "threshold", "random_distribution")
+ADDED = ("stick_rule", "threshold", "random_distribution", "exact_from")
 
 
 def default(name: str) -> Any:
@@ -504,6 +564,8 @@ def _type_text(f: Field) -> str:
     """The numpydoc type of a field: ``int``, ``{"f32", "f64"}``, ``int or None``."""
     if f.choices:
         text = "{" + ", ".join(repr(c).replace("'", '"') for c in f.choices) + "}"
+    elif isinstance(f.kind, NumberOr):
+        text = "float or {" + ", ".join(f'"{w}"' for w in f.kind.words) + "}"
     else:
         text = f.kind.__name__
     return f"{text} or None" if f.optional else text
@@ -566,8 +628,10 @@ __all__ = [
     "MAX_SEED",
     "RANDOM_DISTRIBUTIONS",
     "STICK_RULES",
+    "SWITCH_WORDS",
     "THRESHOLDS",
     "Field",
+    "NumberOr",
     "default",
     "labelled_attrs",
     "markdown_table",

@@ -26,7 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-from .fields import FIELDS
+from .fields import FIELDS, NumberOr
 
 #: Largest TOML file read (bytes): the shipped files are a few KB; a file of
 #: megabytes is a mistake (the wrong file named), refused before it is parsed.
@@ -206,6 +206,8 @@ def _shape(value: Any) -> str:
 def _kind_words(name: str) -> str:
     """What one value of the scene field ``name`` is, in words."""
     kind = FIELDS[name].kind
+    if isinstance(kind, NumberOr):
+        return kind.text
     return {int: "an integer", float: "a number", str: "a string"}.get(kind, kind.__name__)
 
 

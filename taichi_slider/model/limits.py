@@ -12,7 +12,8 @@ for ``f32``, 8 for ``f64``):
   forces (24), and the final state in the state's type (``2 s + 1``);
 
 the exact solver holds :data:`EXACT_BYTES_PER_BLOCK` instead of the fields (its
-state, neighbour tables, modes and event heap, all float64 or int64).  The record
+state, neighbour tables, modes and event heap, all float64 or int64), the hybrid
+(``exact_from``) both.  The record
 adds, per sample and realization, six float64 series (time, energy, stuck fraction,
 turnover, work, dissipation) with Python's overhead of one array per sample, twice
 (the lists and the arrays of the finished run); the samples are
@@ -99,7 +100,10 @@ def engine_bytes(scene: Scene) -> int:
     flows = 2 if scene.has_plate or scene.has_friction else 0
     per_block = (4 + flows) * state_bytes(scene) + 1
     realizations = -(-scene.realizations // MAX_LANES) * MAX_LANES
-    return realizations * scene.n_blocks * per_block
+    fields = realizations * scene.n_blocks * per_block
+    if scene.exact_from is not None:  # the hybrid holds both solvers
+        fields += scene.realizations * scene.n_blocks * EXACT_BYTES_PER_BLOCK
+    return fields
 
 
 def scene_bytes(scene: Scene, until: Any = None) -> int:

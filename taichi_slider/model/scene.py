@@ -148,6 +148,7 @@ class Scene:
     stick_rule: str = default("stick_rule")
     threshold: str = default("threshold")
     random_distribution: str = default("random_distribution")
+    exact_from: float | str | None = default("exact_from")
 
     def __post_init__(self) -> None:
         # Which of the level's fields no source gave: kept beside the fields (not one
@@ -207,6 +208,7 @@ class Scene:
         """The rules between fields (each field alone was checked against the
         field table); one ValueError naming the field."""
         self._validate_physics()
+        self._validate_hybrid()
         self._validate_time()
         self._validate_counts()
         self._validate_initial()
@@ -243,6 +245,46 @@ class Scene:
                 "the exact solver covers the paper's "
                 "model only: use verlet or rk4 with k_plate or f_dynamic",
             )
+
+    def _validate_hybrid(self) -> None:
+        """``exact_from``: what the exact solver takes over from must be a scene it
+        runs (the paper's rules, float64) after an integrator with a time step."""
+        if self.exact_from is None:
+            return
+        if self.integrator == "exact":
+            _fail(
+                "exact_from",
+                self.exact_from,
+                "hands verlet or rk4 over to the exact solver: with integrator = "
+                "'exact' leave it unset",
+            )
+        if self.dtype != "f64":
+            _fail(
+                "dtype",
+                self.dtype,
+                "exact_from hands the state to the exact solver, which computes in "
+                "float64: use dtype = 'f64'",
+            )
+        for name in ("stick_rule", "threshold"):
+            default = getattr(type(self), name)
+            if getattr(self, name) != default:
+                _fail(
+                    name,
+                    getattr(self, name),
+                    f"the exact solver after exact_from uses {default!r} only",
+                )
+        if self.has_plate or self.has_friction:
+            _fail(
+                "exact_from",
+                self.exact_from,
+                "the exact solver covers the paper's model only: leave it unset "
+                "with k_plate or f_dynamic",
+            )
+
+    @property
+    def hybrid(self) -> bool:
+        """Whether the run hands over to the exact solver (``exact_from`` set)."""
+        return self.exact_from is not None
 
     def _validate_time(self) -> None:
         """The time step against the stability limit; the run's length; float32's range."""

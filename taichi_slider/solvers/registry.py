@@ -28,6 +28,13 @@ def _taichi(scene: Scene, state: State | None, stepping: str, arch: str | None) 
     return Engine(scene, state=state, stepping=stepping)
 
 
+def _hybrid(scene: Scene, state: State | None, stepping: str, arch: str | None) -> Solver:
+    from .hybrid import HybridEngine
+
+    state = start_state(scene, state)
+    return HybridEngine(scene, _taichi(scene, state, stepping, arch), state=state)
+
+
 def _exact(scene: Scene, state: State | None, stepping: str, arch: str | None) -> Solver:
     from .exact.engine import FastExactEngine
 
@@ -51,11 +58,14 @@ def _reference(
 
 
 #: Solver name -> factory ``(scene, state, stepping, arch) -> Solver``.  The
-#: integrator table names the solver of each integrator; ``reference`` (the numpy
-#: oracle of verlet and rk4) and ``exact-reference`` (the plain event-driven solver,
-#: the oracle of ``exact``: the same events) are chosen explicitly.
+#: integrator table names the solver of each integrator, and a scene with
+#: ``exact_from`` gets ``hybrid`` (the Taichi engine, then the exact solver:
+#: :mod:`.hybrid`); ``reference`` (the numpy oracle of verlet and rk4) and
+#: ``exact-reference`` (the plain event-driven solver, the oracle of ``exact``: the
+#: same events) are chosen explicitly.
 SOLVERS: dict[str, Callable[..., Solver]] = {
     "taichi": _taichi,
+    "hybrid": _hybrid,
     "exact": _exact,
     "exact-reference": _exact_reference,
     "reference": _reference,
@@ -81,10 +91,12 @@ def make_engine(
         Stepping strategy of the Taichi engine (ignored by the others).
     arch : str, optional
         Taichi backend, used if Taichi is not initialised yet (default cpu).
-    solver : {"taichi", "exact", "exact-reference", "reference"}, optional
-        Default: the integrator table's solver of ``scene.integrator`` (Taichi for
-        verlet and rk4, the event-driven solver for exact: ``exact_fast``, with
-        ``exact.py``'s plain one as ``exact-reference``).
+    solver : {"taichi", "hybrid", "exact", "exact-reference", "reference"}, optional
+        Default: ``hybrid`` for a scene with ``exact_from`` (its integrator, then
+        the exact solver), else the integrator table's solver of
+        ``scene.integrator`` (Taichi for verlet and rk4, the event-driven solver for
+        exact: ``exact_fast``, with ``exact.py``'s plain one as
+        ``exact-reference``).
 
     Returns
     -------
@@ -99,9 +111,14 @@ def make_engine(
     from ..model.limits import check_scene
     from ..model.methods import METHODS
 
-    name = solver or METHODS[scene.integrator].solver
+    name = solver or ("hybrid" if scene.hybrid else METHODS[scene.integrator].solver)
     if name not in SOLVERS:
         raise ValueError(f"solver = {name!r}: allowed: {', '.join(SOLVERS)}")
+    if (name == "hybrid") != scene.hybrid:
+        raise ValueError(
+            f"solver {name!r} with exact_from = {scene.exact_from!r}: the hybrid "
+            "solver runs the scenes with exact_from set, and only those"
+        )
     if name in ("taichi", "reference") and scene.integrator == "exact":
         raise ValueError(f"solver {name!r} cannot run integrator 'exact'")
     if name in ("exact", "exact-reference") and scene.integrator != "exact":
