@@ -62,7 +62,9 @@ class SteadyWatch:
     def __init__(self, scene: Scene, criterion: SteadySwitch, capacity: int):
         self.criterion = criterion
         self.every = scene.record_steps
-        self.check_samples = max(1, round(criterion.window / 4 / scene.record_interval))
+        # Checked every quarter window (``UntilSteady``'s default), in samples.
+        quarter = steps_in(criterion.window / 4, scene.dt)
+        self.check_samples = max(1, round(quarter / self.every))
         reps = scene.realizations
         self.times = np.zeros(capacity)
         self.stuck = np.zeros((reps, capacity))
