@@ -98,25 +98,15 @@ def replot(path: str, scene: str) -> None:
 
 def hybrid(scene, t_from: float, t_end: float, progress):
     """Verlet (the scene) from the random start to ``t_from``, then the exact
-    event-driven solver from that state to ``t_end``: the record of both, joined.
+    event-driven solver from that state to ``t_end``: one run of the scene with
+    ``exact_from = t_from`` (taichi_slider/solvers/hybrid.py; 0: exact throughout).
 
-    Returns ``t`` (nT,), ``Cs`` (R, nT), the exact part's energy change and the wall
-    seconds of both parts."""
-    exact_scene = scene.replace(integrator="exact", dt=1.0, t_end=t_end - t_from)
-    if t_from == 0:  # exact from the random start
-        exact = ts.simulate(exact_scene, progress=progress)
-        return (
-            exact.t,
-            exact.stuck_fraction,
-            exact.energy_relative_change,
-            exact.wall_seconds,
-        )
-    md = ts.simulate(scene.replace(t_end=t_from), progress=progress)
-    exact = ts.simulate(exact_scene, state=md.state, progress=progress)
-    keep = exact.t > 0  # its first record is the handover state, already in md's
-    t = np.concatenate([md.t, exact.t[keep] + t_from])
-    cs = np.concatenate([md.stuck_fraction, exact.stuck_fraction[:, keep]], axis=1)
-    return t, cs, exact.energy_relative_change, md.wall_seconds + exact.wall_seconds
+    Returns ``t`` (nT,), ``Cs`` (R, nT), the exact part's energy change (from the
+    first record at or after ``t_from``) and the run's wall seconds."""
+    run = ts.simulate(scene.replace(exact_from=t_from, t_end=t_end), progress=progress)
+    exact = run.energy[:, run.t >= t_from]
+    change = float(np.max(np.abs(exact[:, -1] / exact[:, 0] - 1)))
+    return run.t, run.stuck_fraction, change, run.wall_seconds
 
 
 def hybrid_row(mu, scene, t_from, t_end, until, progress) -> dict:
@@ -161,7 +151,8 @@ def main():
         type=float,
         metavar="T",
         help="with --integrator exact: verlet through the transient to T (0: none), "
-        "the exact solver from there to the cap; Cs_f over the record's last quarter",
+        "the exact solver from there to the cap (the scene field exact_from); Cs_f "
+        "over the record's last quarter",
     )
     args = parser.parse_args()
     if args.replot:
