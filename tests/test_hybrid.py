@@ -257,3 +257,13 @@ def test_the_field_reaches_the_flag_the_attrs_and_the_records(ts, tmp_path):
     assert main([*args, "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scene"]["exact_from"] == 1.0
+
+
+def test_a_2d_hybrid_runs_the_exact_solver_in_numpy_after_the_switch(ts):
+    scene = Scene(**{**BASE, "dim": 2, "size": 6, "bc": "fixed"}, exact_from=1.0)
+    engine = make_engine(scene)
+    e0 = engine.measure()[0]
+    engine.advance(60)
+    assert engine.phase == "exact" and engine.switch_time == pytest.approx(1.0)
+    assert engine.get_state().x.shape == scene.shape
+    assert np.allclose(engine.measure()[0], e0, rtol=1e-2)
