@@ -267,3 +267,14 @@ def test_a_2d_hybrid_runs_the_exact_solver_in_numpy_after_the_switch(ts):
     assert engine.phase == "exact" and engine.switch_time == pytest.approx(1.0)
     assert engine.get_state().x.shape == scene.shape
     assert np.allclose(engine.measure()[0], e0, rtol=1e-2)
+
+
+def test_a_new_step_samples_the_steady_record_on_the_new_steps(ts):
+    scene = Scene(**BASE, exact_from="steady")
+    engine = make_engine(scene)
+    assert engine.watch.every == 20
+    engine.set_state(engine.get_state(), time=1.0, dt=scene.dt / 5)
+    assert engine.watch.every == 100 and int(engine.watch.counts[2]) == 1
+    engine.advance(200)
+    assert int(engine.watch.counts[2]) == 3
+    assert engine.watch.times[:3].tolist() == pytest.approx([1.0, 2.0, 3.0])

@@ -182,12 +182,9 @@ class HybridEngine(Clocked):
             "phase": (MD, EXACT),
         }
         self._log_events = log_events
+        self._steady = steady
         self._exact: Any = None
-        self.watch = (
-            SteadyWatch(scene, steady, WATCH_CAPACITY)
-            if scene.exact_from == "steady"
-            else None
-        )
+        self.watch: SteadyWatch | None = None
         self.set_state(start_state(scene, state))
 
     # ------------------------------------------------------------------ phases
@@ -263,7 +260,8 @@ class HybridEngine(Clocked):
         self._start_clock(time, dt)
         self.md.set_state(state, time, self.dt)
         self._phase, self._switch_steps = MD, -1
-        if self.watch is not None:
+        if self.scene.exact_from == "steady":  # sampled on this clock's steps
+            self.watch = SteadyWatch(self.scene, self._steady, WATCH_CAPACITY)
             self.watch.start(self.md)
         elif self._switch_step() == 0:
             self._switch(0)
