@@ -8,6 +8,7 @@ import numpy as np
 import taichi as ti
 
 from ..solvers.taichi.passes import SLIPPING
+from ..solvers.taichi.runtime import padding_after
 
 #: Colour modes: stuck/slipping (the paper's figures), velocity, energy.
 MODES = ("state", "velocity", "energy")
@@ -95,8 +96,11 @@ class Painter:
     def __init__(self, height: int, width: int):
         self.height, self.width = height, width
         self.image = ti.Vector.field(3, ti.u8, (height, width))
+        # On a GPU the canvas must start on 8 bytes (runtime.padding_after).
+        self._padding = padding_after(3 * height * width)
         # The same picture for GGUI's canvas: indexed (x, y) from the bottom left.
         self.canvas = ti.Vector.field(3, ti.f32, (width, height))
+        self._canvas_padding = padding_after(12 * height * width)
 
     @staticmethod
     def mode_index(mode: str) -> int:

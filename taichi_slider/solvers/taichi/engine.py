@@ -47,7 +47,7 @@ from ...model.scene import Scene
 from ..protocol import Clocked, SimulationError, require_finite, start_state
 from . import passes, tiles
 from .devices import check_device_memory, shared_memory
-from .runtime import current_arch, ensure_initialized
+from .runtime import current_arch, ensure_initialized, padding_after
 
 STUCK = passes.STUCK
 SLIPPING = passes.SLIPPING
@@ -337,19 +337,10 @@ class Engine(tiles.TilesStepping, Clocked):
 
     def _pad_after(self, dtype, count: int) -> None:
         """On a GPU, pad the field just made (``count`` elements of ``dtype``) to a
-        multiple of 8 bytes with a field of bytes that nothing reads.
-
-        Taichi 1.7's Vulkan backend misplaces fields after one whose size is not a
-        multiple of 8 bytes: on lavapipe, with a (1, 301) i32 field after four
-        (1, 301) f64 ones, its last element is the first f64 field's first one;
-        with the i32 field first, the f64 field after it starts 4 bytes early, on
-        top of that element.  Padded so, every field starts on 8 bytes and none
-        overlaps (``tests/test_backends.py`` runs odd sizes)."""
-        if self.arch == "cpu":
-            return
-        spare = -(count * _BYTES[dtype]) % 8
-        if spare:
-            self._padding.append(ti.field(ti.i8, spare))
+        multiple of 8 bytes (``runtime.padding_after``: a Taichi Vulkan fault)."""
+        padding = padding_after(count * _BYTES[dtype])
+        if padding is not None:
+            self._padding.append(padding)
 
     # ------------------------------------------------------------------ state
     def set_state(self, state: State, time: float = 0.0, dt: float | None = None) -> None:

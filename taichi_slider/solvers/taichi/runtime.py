@@ -205,6 +205,22 @@ def _matches(asked: str, running: str) -> bool:
     return asked == running
 
 
+def padding_after(nbytes: int) -> Any:
+    """On a GPU, a field of bytes that nothing reads, to be made right after a field
+    of ``nbytes`` bytes so that the next field starts on 8 bytes; None on a CPU or
+    where ``nbytes`` is a multiple of 8.  Keep it as long as the field before it.
+
+    Taichi 1.7's Vulkan backend misplaces a field after one whose size is not a
+    multiple of 8 bytes: on lavapipe, with a (1, 301) i32 field after four (1, 301)
+    f64 ones, its last element is the first f64 field's first one; with the i32
+    field first, the f64 field after it starts 4 bytes early, on top of that
+    element (docs/GPU.md; ``tests/test_backends.py`` runs odd sizes)."""
+    spare = -nbytes % 8
+    if current_arch() == "cpu" or not spare:
+        return None
+    return ti.field(ti.i8, spare)
+
+
 def current_arch() -> str:
     """Name of the running backend, ``"cpu"`` for any CPU."""
     arch = ti.cfg.arch
