@@ -142,6 +142,34 @@ def test_measure_block_energy_and_flows(case):
     assert np.allclose(solver.measure()[0], energy, rtol=2e-2)  # conserved
 
 
+def test_advance_sampled_samples_what_advance_and_measure_give(case):
+    scene, make = case
+    solver, twin = make(), make()
+    solver.compile()
+    steps = [3, 4, 9, 20]
+    samples = solver.advance_sampled(steps, flows=True, flags=True)
+    assert samples.energy.shape == samples.stuck.shape == (4, scene.realizations)
+    assert samples.slipping.shape == (4, *scene.shape)
+    for k, step in enumerate(steps):
+        twin.advance(step - twin.steps_done)
+        e, c = twin.measure()
+        w, d = twin.energy_flows()
+        assert samples.times[k] == twin.time
+        for got, want in zip(
+            (samples.energy, samples.stuck, samples.work, samples.dissipated), (e, c, w, d)
+        ):
+            assert np.array_equal(got[k], want)
+        assert np.array_equal(samples.slipping[k], twin.get_slipping())
+    assert solver.steps_done == 20 and solver.time == twin.time
+    assert np.array_equal(solver.get_state().x, twin.get_state().x)
+    bare = solver.advance_sampled([21])
+    assert bare.work is None and bare.dissipated is None and bare.slipping is None
+    for bad in ([21], [25, 25], [30, 26], [22.5]):
+        with pytest.raises(ValueError, match="steps"):
+            solver.advance_sampled(bad)
+    assert solver.steps_done == 21
+
+
 def test_check_finite_names_the_realization(case):
     _, make = case
     solver = make()

@@ -1,6 +1,13 @@
 """The stepping loop of :func:`~taichi_slider.run.simulate.simulate`: advance in
 chunks to each sample, record it, apply the stop rule and checkpoint; and the
-:class:`~taichi_slider.run.result.Run` of a finished loop."""
+:class:`~taichi_slider.run.result.Run` of a finished loop.
+
+A solver that samples at once (``samples_at_once``: the exact solver in 1D) goes
+through all the samples up to the next stop (the end, a steady-state check, a
+checkpoint; about 1% of ``t_end`` with a progress bar) in one
+:meth:`~taichi_slider.solvers.protocol.Solver.advance_sampled`, which records the
+same numbers; an observer (``on_record``) looks at the engine at every sample, and
+so keeps the sample-by-sample path."""
 
 from __future__ import annotations
 
@@ -15,8 +22,9 @@ __all__ = ["Loop", "finished_run"]
 
 
 class Loop:
-    """The stepping loop of :func:`simulate`: advance in chunks to each sample,
-    record it, then apply the stop rule (steady state) and checkpoint."""
+    """The stepping loop of :func:`simulate`: advance in chunks to each sample (or
+    through many at once), record it, then apply the stop rule (steady state) and
+    checkpoint."""
 
     def __init__(
         self,
@@ -65,17 +73,55 @@ class Loop:
             bar.update(engine.steps_done)
         if first_sample:
             self.recorder.sample(engine)
+        at_once = self.recorder.at_once and getattr(engine, "samples_at_once", False)
         while True:
             limit = schedule.limit(engine.steps_done, self.until is not None)
             if limit is not None and engine.steps_done >= limit:
                 return
-            every = schedule.record_steps
-            target = (engine.steps_done // every + 1) * every
-            self._advance_to(target if limit is None else min(target, limit), bar)
-            self.recorder.sample(engine)
+            if at_once:
+                self._sample_at_once(self._sample_steps(limit, bar is not None), bar)
+            else:
+                self._advance_to(self._next_sample(limit), bar)
+                self.recorder.sample(engine)
             if self._steady_now():
                 return
             self._checkpoint_if_due()
+
+    def _next_sample(self, limit: int | None, after: int | None = None) -> int:
+        """The step of the next sample after ``after`` (default: now): the next
+        multiple of ``record_steps``, or ``limit`` if that comes first."""
+        every = self.schedule.record_steps
+        done = self.engine.steps_done if after is None else after
+        target = (done // every + 1) * every
+        return target if limit is None else min(target, limit)
+
+    def _sample_steps(self, limit: int | None, bar: bool) -> list[int]:
+        """The samples to come up to the next stop (``limit``, a steady-state check
+        or a checkpoint due; ~1% of ``t_end`` with a progress ``bar``): the steps
+        of :meth:`_next_sample` up to the first at or after it."""
+        done, schedule = self.engine.steps_done, self.schedule
+        stops = [limit]
+        if bar:
+            stops.append(done + max(schedule.record_steps, schedule.n_steps // 100))
+        if self.until is not None:  # always, where limit is None (no cap)
+            stops.append(self.next_check)
+        if self.ckpt is not None:
+            stops.append(self.next_ckpt)
+        stop = min((s for s in stops if s is not None and s > done), default=done)
+        steps = [self._next_sample(limit)]
+        while steps[-1] < stop:
+            steps.append(self._next_sample(limit, steps[-1]))
+        return steps
+
+    def _sample_at_once(self, steps: list[int], bar) -> None:
+        """Advance to each of ``steps`` and record there, in one call of the
+        engine's :meth:`advance_sampled` (its time counts as stepping)."""
+        done = self.engine.steps_done
+        t0 = time.perf_counter()
+        self.recorder.advance_sampled(self.engine, steps)
+        self.stepping_seconds += time.perf_counter() - t0
+        if bar is not None:
+            bar.update(steps[-1] - done)
 
     def _advance_to(self, target: int, bar) -> None:
         engine = self.engine

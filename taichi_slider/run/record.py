@@ -99,17 +99,42 @@ class Recorder:
             lists["work"].append(w)
             lists["dissipated"].append(d)
         if self.track_turnover:
-            from ..observe.steady import flag_turnover
-
-            now = engine.get_slipping()
-            lists["turnover"].append(
-                np.full(self.scene.realizations, np.nan)
-                if self._flags is None
-                else flag_turnover(self._flags, now)
-            )
-            self._flags = now
+            self._turnover(engine.get_slipping())
         if self.on_record is not None:
             self.on_record(engine)
+
+    @property
+    def at_once(self) -> bool:
+        """Whether samples may be recorded in a batch (:meth:`record`): not when an
+        observer looks at the engine at every sample (``on_record``)."""
+        return self.on_record is None
+
+    def advance_sampled(self, engine, steps: list[int]) -> None:
+        """Advance ``engine`` to each of ``steps`` and record there what
+        :meth:`sample` would, from one
+        :meth:`~taichi_slider.solvers.protocol.Solver.advance_sampled`."""
+        samples = engine.advance_sampled(steps, self.flows, self.track_turnover)
+        lists = self.lists
+        for k in range(len(samples.times)):
+            lists["times"].append(float(samples.times[k]))
+            lists["energy"].append(samples.energy[k])
+            lists["stuck"].append(samples.stuck[k])
+            if self.flows:
+                lists["work"].append(samples.work[k])
+                lists["dissipated"].append(samples.dissipated[k])
+            if self.track_turnover:
+                self._turnover(samples.slipping[k])
+
+    def _turnover(self, now: np.ndarray) -> None:
+        """Record the flag turnover since the last sample, and keep ``now``."""
+        from ..observe.steady import flag_turnover
+
+        self.lists["turnover"].append(
+            np.full(self.scene.realizations, np.nan)
+            if self._flags is None
+            else flag_turnover(self._flags, now)
+        )
+        self._flags = now
 
     def array(self, name: str) -> np.ndarray:
         """A recorded series as (R, nT) (``times``: (nT,))."""

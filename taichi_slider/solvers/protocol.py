@@ -7,7 +7,9 @@ Taichi-free: importing it starts nothing.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,6 +32,79 @@ def require_finite(energy: np.ndarray, when: str) -> None:
         raise SimulationError(
             f"non-finite state (NaN or Inf) in realization(s) {bad.tolist()[:10]} {when}"
         )
+
+
+@dataclass(frozen=True)
+class Samples:
+    """What a run records at each of ``S`` sample times
+    (:meth:`Clocked.advance_sampled`): row ``k`` of every array is sample ``k``.
+
+    Attributes
+    ----------
+    times : ndarray, shape (S,)
+        The clock at each sample (``t0 + steps * dt``).
+    energy, stuck : ndarray, shape (S, R)
+        :meth:`Solver.measure` at each sample.
+    work, dissipated : ndarray, shape (S, R), or None
+        :meth:`Solver.energy_flows` at each sample (when asked for).
+    slipping : ndarray, shape (S, *scene.shape), or None
+        :meth:`Solver.get_slipping` at each sample (when asked for).
+    """
+
+    times: np.ndarray
+    energy: np.ndarray
+    stuck: np.ndarray
+    work: np.ndarray | None = None
+    dissipated: np.ndarray | None = None
+    slipping: np.ndarray | None = None
+
+
+def sample_steps(steps: Sequence[int], steps_done: int) -> np.ndarray:
+    """``steps`` checked as the steps of samples to come: whole numbers, increasing,
+    each after ``steps_done`` (``ValueError`` otherwise); int64, shape (S,)."""
+    out = np.array([Clock.steps(k) for k in steps], dtype=np.int64)
+    if out.size and (out[0] <= steps_done or np.any(np.diff(out) <= 0)):
+        raise ValueError(
+            f"sample steps {out.tolist()[:10]}: must increase from after "
+            f"steps_done = {steps_done}"
+        )
+    return out
+
+
+def sampled_by_steps(
+    solver: Any, steps: Sequence[int], flows: bool = False, flags: bool = False
+) -> Samples:
+    """The definition of :meth:`Clocked.advance_sampled` for any solver: advance to
+    each sample, then :meth:`~Solver.measure` (checked finite), and, if asked,
+    :meth:`~Solver.energy_flows` and :meth:`~Solver.get_slipping`."""
+    todo = sample_steps(steps, solver.steps_done)
+    rows: dict[str, list] = {name: [] for name in ("times", "e", "c", "w", "d", "s")}
+    for k in todo:
+        solver.advance(int(k) - solver.steps_done)
+        e, c = solver.measure()
+        solver.check_finite(e)
+        rows["times"].append(solver.time)
+        rows["e"].append(e)
+        rows["c"].append(c)
+        if flows:
+            w, d = solver.energy_flows()
+            rows["w"].append(w)
+            rows["d"].append(d)
+        if flags:
+            rows["s"].append(solver.get_slipping())
+    realizations = solver.scene.realizations
+
+    def stack(name, shape=(realizations,), dtype=np.float64):
+        return np.array(rows[name], dtype=dtype).reshape((len(todo), *shape))
+
+    return Samples(
+        np.array(rows["times"], dtype=np.float64),
+        stack("e"),
+        stack("c"),
+        stack("w") if flows else None,
+        stack("d") if flows else None,
+        stack("s", solver.scene.shape, bool) if flags else None,
+    )
 
 
 @runtime_checkable
@@ -106,6 +181,16 @@ class Solver(Protocol):
         """Raise :class:`SimulationError` naming realizations with non-finite energy."""
         ...
 
+    def advance_sampled(
+        self, steps: Sequence[int], flows: bool = False, flags: bool = False
+    ) -> Samples:
+        """Advance to each of ``steps`` (values of ``steps_done``, increasing) in
+        turn and sample there what a run records: :class:`Samples`, the same
+        numbers as :meth:`advance` and :meth:`measure` (and, if asked,
+        :meth:`energy_flows`, :meth:`get_slipping`) at each.  Raises
+        :class:`SimulationError` at the first sample that is not finite."""
+        ...
+
     def checkpoint(self) -> dict[str, np.ndarray]:
         """Everything the solver's future depends on, as numpy arrays."""
         ...
@@ -161,6 +246,20 @@ class Clocked:
     def _advance(self, n_steps: int) -> None:
         raise NotImplementedError
 
+    #: Whether :meth:`advance_sampled` costs less than advancing and measuring
+    #: sample by sample: a run then records through it
+    #: (:class:`taichi_slider.run.loop.Loop`); otherwise the run keeps its own
+    #: calls (a time-stepping solver advances in chunks between samples, for the
+    #: progress bar, and its plate clock rounds by those chunks).
+    samples_at_once: bool = False
+
+    def advance_sampled(
+        self, steps: Sequence[int], flows: bool = False, flags: bool = False
+    ) -> Samples:
+        """:meth:`Solver.advance_sampled`: here sample by sample
+        (:func:`sampled_by_steps`); a solver may do it at once."""
+        return sampled_by_steps(self, steps, flows, flags)
+
 
 def start_state(scene: Scene, state: State | None) -> State:
     """The state a solver starts from: ``state``, or else the scene's initial
@@ -172,4 +271,13 @@ def start_state(scene: Scene, state: State | None) -> State:
     return initial_state(scene)
 
 
-__all__ = ["Clocked", "SimulationError", "Solver", "require_finite", "start_state"]
+__all__ = [
+    "Clocked",
+    "Samples",
+    "SimulationError",
+    "Solver",
+    "require_finite",
+    "sample_steps",
+    "sampled_by_steps",
+    "start_state",
+]

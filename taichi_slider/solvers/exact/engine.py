@@ -22,12 +22,15 @@ import math
 import os
 import time
 import weakref
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import cast
 
 import numpy as np
 
 from ...model.initial import State
 from ...model.scene import Scene
+from ..protocol import Samples, require_finite, sample_steps
 from . import lattice as loop_lattice
 from . import search as compiled_search
 from .events import (
@@ -75,6 +78,12 @@ MODE_CACHE_BYTES = 256 << 20
 #: realizations) when the last one took at least this long per realization: below,
 #: handing them to threads costs more than it saves (docs/BENCHMARKS.md).
 THREADS_FROM = 1e-4
+
+
+#: :meth:`FastExactEngine.advance_sampled` keeps at most about this many bytes of
+#: samples (every block's energy, and the flags if asked for) at a time: a longer
+#: list of samples goes in parts.
+SAMPLE_BYTES = 64 << 20
 
 
 class _FastCluster(_Cluster):
@@ -488,6 +497,73 @@ class FastExactEngine(ExactEngine):
                 lat.advance_to(t)
         seconds = (time.perf_counter() - start) * (workers if threaded else 1)
         self._seconds_per_lattice = seconds / len(self.lattices)
+
+    @property
+    def samples_at_once(self) -> bool:  # type: ignore[override]
+        """Every realization on the compiled loop (1D): :meth:`advance_sampled`
+        runs each through all its samples in one compiled call."""
+        return all(isinstance(lat, LoopLattice) for lat in self.lattices)
+
+    def advance_sampled(
+        self, steps: Sequence[int], flows: bool = False, flags: bool = False
+    ) -> Samples:
+        """:meth:`Solver.advance_sampled <taichi_slider.solvers.protocol.Solver>`.
+
+        On the compiled loop each realization goes through all the samples in one
+        call (:meth:`LoopLattice.advance_sampled`), the realizations in threads,
+        one per core, with no handover per sample; the loop writes every block's
+        energy at each sample and numpy sums them as :meth:`measure` does, so the
+        numbers are the same to the bit.  Elsewhere (2D, numpy searches) sample by
+        sample."""
+        if not self.samples_at_once:
+            return super().advance_sampled(steps, flows, flags)
+        todo = sample_steps(steps, self.steps_done)
+        if todo.size == 0:
+            return super().advance_sampled((), flows, flags)  # no samples
+        most = max(1, SAMPLE_BYTES // (self.scene.realizations * self.scene.n_blocks * 9))
+        starts = range(0, todo.size, most)
+        parts = [self._sampled(todo[i : i + most], flags) for i in starts]
+        times, energy, stuck, slipping = (np.concatenate(a) for a in zip(*parts))
+        return Samples(
+            times,
+            energy,
+            stuck,
+            np.zeros_like(energy) if flows else None,  # the paper's model: no flows
+            np.zeros_like(energy) if flows else None,
+            slipping if flags else None,
+        )
+
+    def _sampled(self, todo: np.ndarray, flags: bool):
+        """``(times, energy, stuck, slipping)`` of the samples at steps ``todo``
+        (realizations in threads), the clock then at the last."""
+        lattices = cast("list[LoopLattice]", self.lattices)
+        n_r, n_s, n_blocks = len(lattices), todo.size, self.scene.n_blocks
+        times = np.array([self.clock.step_time(int(k) - self.steps_done) for k in todo])
+        blocks = np.empty((n_r, n_s, n_blocks))
+        counts = np.empty((n_r, n_s), dtype=np.int64)
+        fl = np.zeros((n_r, n_s if flags else 0, n_blocks), dtype=bool)
+
+        def run(r: int) -> None:
+            lattices[r].advance_sampled(times, blocks[r], counts[r], fl[r])
+
+        workers = min(n_r, self._cores)
+        start = time.perf_counter()
+        if workers > 1:
+            list(self._thread_pool(workers).map(run, range(n_r)))
+        else:
+            for r in range(n_r):
+                run(r)
+        seconds = (time.perf_counter() - start) * (workers if workers > 1 else 1)
+        self._seconds_per_lattice = seconds / n_r
+        self.clock.tick(int(todo[-1]) - self.steps_done)
+        # Row by row as measure() sums (R, N): the same pairwise sums.
+        sums = blocks.reshape(n_r * n_s, n_blocks).sum(axis=1)
+        energy = np.ascontiguousarray(sums.reshape(n_r, n_s).T)
+        stuck = np.ascontiguousarray(1.0 - counts.T / n_blocks)
+        for k in range(n_s):
+            require_finite(energy[k], f"at T = {times[k]:g} (exact integrator)")
+        slipping = fl.transpose(1, 0, 2).reshape((fl.shape[1], *self.scene.shape))
+        return times, energy, stuck, slipping
 
     def _thread_pool(self, workers: int) -> ThreadPoolExecutor:
         """The engine's threads, made once (shut down with the engine)."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from .events import FIRST_WINDOW, search_spacing
 from .jit import AVAILABLE
-from .loop import advance_to, start, state_at
+from .loop import advance_sampled, advance_to, start, state_at
 from .modes import (
     KINDS,
     Q_CACHE_MAX,
@@ -98,6 +98,7 @@ class LoopLattice:
         self.qtab, self.wtab = new_tables(tab)
         self._log_events = log_events
         self._advance = None  # advance_to's compiled entry, after the first call
+        self._sampled = None  # advance_sampled's
         start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
 
     @property
@@ -141,6 +142,21 @@ class LoopLattice:
             self._advance(*args)
         self.t = float(t_target)
 
+    def advance_sampled(self, times, energy, slipping, flags) -> None:
+        """:meth:`advance_to` each of ``times`` (float64, increasing) in turn, and
+        at each, sample ``k``, write the energy of every block into ``energy[k]``
+        (float64, shape (S, N)), the slipping blocks' count into ``slipping[k]``
+        (int64, (S,)) and, if ``flags`` (bool, (S, N) or (0, N)) has rows, the
+        slipping flags into ``flags[k]``: in one compiled call, without the GIL."""
+        args = (self.st, self.qtab, self.wtab, times, self._kinds, energy, slipping, flags)
+        if self._sampled is None:
+            advance_sampled(*args)
+            self._sampled = compiled_entry(advance_sampled, args)
+        else:
+            self._sampled(*args)
+        if len(times):
+            self.t = float(times[-1])
+
     def state(self, t: float | None = None):
         """``(x, v, slipping)`` as flat arrays at ``t`` (default: now)."""
         t = self.t if t is None else float(t)
@@ -180,3 +196,9 @@ def warm_up() -> None:
     )
     lattice.advance_to(4.0)
     lattice.state()
+    lattice.advance_sampled(
+        np.array([5.0]),
+        np.empty((1, 3)),
+        np.empty(1, dtype=np.int64),
+        np.empty((1, 3), dtype=bool),
+    )

@@ -28,7 +28,16 @@ import numpy as np
 from .events import ROOT_TOL, SLIP_MARGIN, next_window
 from .heap import heap_pop, heap_push
 from .jit import jit, jit_bare, jit_inline
-from .modes import FREE_FREE, FREE_HELD, HELD_FREE, HELD_HELD, NONE, RING, cached_modes
+from .modes import (
+    FREE_FREE,
+    FREE_HELD,
+    HELD_FREE,
+    HELD_HELD,
+    NONE,
+    RING,
+    WALL,
+    cached_modes,
+)
 from .search import DENSE_FIRST, search
 from .state import (
     C_IDLE,
@@ -703,8 +712,18 @@ def advance_to(st, qtab, wtab, t_target, kinds):
 def state_at(st, qtab, wtab, t):
     """``(x, v)`` of every block at ``t``."""
     n_blocks = st.nbr.shape[0]
-    x = st.x_stuck.copy()
-    v = np.zeros(n_blocks)
+    x = np.empty(n_blocks)
+    v = np.empty(n_blocks)
+    state_into(st, qtab, wtab, t, x, v)
+    return x, v
+
+
+@jit
+def state_into(st, qtab, wtab, t, x, v):
+    """:func:`state_at` into the caller's arrays ``x``, ``v`` (shape (N,))."""
+    n_blocks = st.nbr.shape[0]
+    x[:] = st.x_stuck
+    v[:] = 0.0
     for slot in range(st.s_alive.size):
         if not st.s_alive[slot]:
             continue
@@ -713,4 +732,49 @@ def state_at(st, qtab, wtab, t):
             i = (st.s_start[slot] + k) % n_blocks
             x[i] = xs[k]
             v[i] = vs[k]
-    return x, v
+
+
+@jit_bare
+def _block_energy_into(nbr, x, v, e):
+    """The energy of every block into ``e``: ``V^2/2`` plus a quarter of each
+    spring's ``dX^2`` (half of a wall spring's), the operations of
+    :func:`taichi_slider.model.lattice.block_energy` in its order, so that every
+    block's energy rounds alike (left neighbour before right; beyond a free edge
+    the block itself)."""
+    for i in range(x.size):
+        e_i = 0.5 * v[i] * v[i]
+        for side in range(2):
+            j = nbr[i, side]
+            share = 0.25
+            if j >= 0:
+                beyond = x[j]
+            elif j == WALL:
+                beyond = 0.0
+                share = 0.5
+            else:
+                beyond = x[i]
+            dx = beyond - x[i]
+            e_i = e_i + share * dx * dx
+        e[i] = e_i
+
+
+@jit
+def advance_sampled(st, qtab, wtab, times, kinds, energy, slipping, flags):
+    """:func:`advance_to` each of ``times`` in turn (increasing), and at each,
+    sample ``k``: the energy of every block into ``energy[k]`` (shape (S, N)), the
+    count of slipping blocks into ``slipping[k]`` and, where ``flags`` has rows,
+    the slipping flags into ``flags[k]``."""
+    n_blocks = st.nbr.shape[0]
+    x = np.empty(n_blocks)
+    v = np.empty(n_blocks)
+    for k in range(times.size):
+        advance_to(st, qtab, wtab, times[k], kinds)
+        state_into(st, qtab, wtab, times[k], x, v)
+        _block_energy_into(st.nbr, x, v, energy[k])
+        count = 0
+        for i in range(n_blocks):
+            if st.slipping[i]:
+                count += 1
+        slipping[k] = count
+        if flags.shape[0] > 0:
+            flags[k, :] = st.slipping
