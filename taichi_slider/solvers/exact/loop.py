@@ -33,7 +33,9 @@ from .modes import (
     FREE_HELD,
     HELD_FREE,
     HELD_HELD,
+    KINDS,
     NONE,
+    Q_CACHE_MAX,
     RING,
     WALL,
     cached_modes,
@@ -77,12 +79,24 @@ def _chain_block(st, slot, k):
 @jit
 def _cluster_at(st, qtab, wtab, slot, t):
     """``(x, v)`` of the cluster's blocks (chain order) at ``t``."""
-    om, q0, b0, x_eq = st.om, st.q0, st.b0, st.x_eq
     n = st.s_n[slot]
     q, _ = cached_modes(qtab, wtab, n, st.s_kind[slot])
+    x = np.empty(n)
+    v = np.empty(n)
+    _cluster_into(st, q, slot, t, x, v, np.empty(n), np.empty(n), False)
+    return x, v
+
+
+@jit_bare
+def _cluster_into(st, q, slot, t, x, v, d, dv, at_blocks):
+    """:func:`_cluster_at` into the caller's arrays, with the cluster's modes ``q``:
+    ``x[k]``, ``v[k]`` for the ``k``-th block of the run, or with ``at_blocks`` at
+    the block's own index (a whole lattice's arrays); ``d``, ``dv``: work arrays of
+    at least ``n``.  Bare (:func:`~taichi_slider.solvers.exact.jit.jit_bare`): a
+    sample of a steady state calls it for some 200 clusters."""
+    om, q0, b0, x_eq = st.om, st.q0, st.b0, st.x_eq
+    n = st.s_n[slot]
     tau = t - st.s_t0[slot]
-    d = np.empty(n)
-    dv = np.empty(n)
     for m in range(n):
         i = _chain_block(st, slot, m)
         w = om[i]
@@ -94,17 +108,16 @@ def _cluster_at(st, qtab, wtab, slot, t):
             s = math.sin(w * tau)
             d[m] = q0[i] * c + b0[i] * s
             dv[m] = w * (b0[i] * c - q0[i] * s)
-    x = np.empty(n)
-    v = np.empty(n)
     for k in range(n):
         xs = 0.0
         vs = 0.0
         for m in range(n):
             xs += q[k, m] * d[m]
             vs += q[k, m] * dv[m]
-        x[k] = x_eq[_chain_block(st, slot, k)] + xs
-        v[k] = vs
-    return x, v
+        i = _chain_block(st, slot, k)
+        out = i if at_blocks else k
+        x[out] = x_eq[i] + xs
+        v[out] = vs
 
 
 @jit_bare
@@ -721,17 +734,19 @@ def state_at(st, qtab, wtab, t):
 @jit
 def state_into(st, qtab, wtab, t, x, v):
     """:func:`state_at` into the caller's arrays ``x``, ``v`` (shape (N,))."""
-    n_blocks = st.nbr.shape[0]
     x[:] = st.x_stuck
     v[:] = 0.0
+    d = np.empty(x.size)
+    dv = np.empty(x.size)
     for slot in range(st.s_alive.size):
         if not st.s_alive[slot]:
             continue
-        xs, vs = _cluster_at(st, qtab, wtab, slot, t)
-        for k in range(st.s_n[slot]):
-            i = (st.s_start[slot] + k) % n_blocks
-            x[i] = xs[k]
-            v[i] = vs[k]
+        n, kind = st.s_n[slot], st.s_kind[slot]
+        if n <= Q_CACHE_MAX:  # cached when the cluster was made: one look-up
+            q = qtab[n * KINDS + kind]
+        else:
+            q, _ = cached_modes(qtab, wtab, n, kind)
+        _cluster_into(st, q, slot, t, x, v, d, dv, True)
 
 
 @jit_bare
