@@ -25,6 +25,7 @@ cases are checked to agree (every-1 both ways bit for bit; every-100 at its time
     python bench/exact_recording.py --realizations 2 --rounds 9
     python bench/exact_recording.py --quick          # 1024 blocks, short spans
     python bench/exact_recording.py --json bench/results/exact_recording.json
+    python bench/exact_recording.py --md-state /tmp/md3000.npz   # made once, reused
 
 Run it on a quiet machine: ratios on a loaded one are only rough.
 """
@@ -52,7 +53,14 @@ CASES = ("every-1", "every-100", "every-1-one-by-one")
 
 
 def md_state(args) -> State:
-    """The MD ensemble's state at ``--steady-from`` (from the random start)."""
+    """The MD ensemble's state at ``--steady-from`` (from the random start), read
+    from ``--md-state`` if that file exists (and written there if not)."""
+    made = np.array([args.size, args.mu, args.steady_from, args.md_realizations])
+    if args.md_state is not None and args.md_state.exists():
+        with np.load(args.md_state) as saved:
+            if not np.array_equal(saved["made"], made):
+                raise SystemExit(f"{args.md_state} is the state of another scene")
+            return State(saved["x"], saved["v"], saved["slipping"])
     scene = ts.Scene(
         dim=1, size=args.size, bc="periodic", mu=args.mu, dt=0.025, t_end=1.0,
         realizations=args.md_realizations, seed=0,
@@ -60,7 +68,10 @@ def md_state(args) -> State:
     engine = make_engine(scene)
     engine.compile()
     engine.advance(int(round(args.steady_from / 0.025)))
-    return engine.get_state()
+    state = engine.get_state()
+    if args.md_state is not None:
+        np.savez(args.md_state, x=state.x, v=state.v, slipping=state.slipping, made=made)
+    return state
 
 
 def exact_scene(args, realizations: int, interval: float) -> ts.Scene:
@@ -112,6 +123,12 @@ def main(argv=None) -> int:
     parser.add_argument("--span", type=float, default=2000.0)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument(
+        "--md-state",
+        type=Path,
+        help=".npz of the MD state: read if it exists, else made and written (the "
+        "same state for runs of this script on two trees)",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     if args.quick:
