@@ -183,9 +183,10 @@ def main(argv=None) -> int:
             f"({b['ratio_min']:.2f} - {b['ratio_max']:.2f}) |"
         )
     if args.json:
+        paths = {"json": str(args.json), "md_state": str(args.md_state)}
         args.json.write_text(
             json.dumps(
-                {"machine": machine_info(), "args": vars(args) | {"json": str(args.json)},
+                {"machine": machine_info(), "args": vars(args) | paths,
                  "rows": rows},
                 indent=1,
                 default=float,
