@@ -28,7 +28,18 @@ import numpy as np
 from .events import ROOT_TOL, SLIP_MARGIN, next_window
 from .heap import heap_pop, heap_push
 from .jit import jit, jit_bare, jit_inline
-from .modes import FREE_FREE, FREE_HELD, HELD_FREE, HELD_HELD, NONE, RING, cached_modes
+from .modes import (
+    FREE_FREE,
+    FREE_HELD,
+    HELD_FREE,
+    HELD_HELD,
+    KINDS,
+    NONE,
+    Q_CACHE_MAX,
+    RING,
+    WALL,
+    cached_modes,
+)
 from .search import DENSE_FIRST, search
 from .state import (
     C_IDLE,
@@ -68,12 +79,24 @@ def _chain_block(st, slot, k):
 @jit
 def _cluster_at(st, qtab, wtab, slot, t):
     """``(x, v)`` of the cluster's blocks (chain order) at ``t``."""
-    om, q0, b0, x_eq = st.om, st.q0, st.b0, st.x_eq
     n = st.s_n[slot]
     q, _ = cached_modes(qtab, wtab, n, st.s_kind[slot])
+    x = np.empty(n)
+    v = np.empty(n)
+    _cluster_into(st, q, slot, t, x, v, np.empty(n), np.empty(n), False)
+    return x, v
+
+
+@jit_bare
+def _cluster_into(st, q, slot, t, x, v, d, dv, at_blocks):
+    """:func:`_cluster_at` into the caller's arrays, with the cluster's modes ``q``:
+    ``x[k]``, ``v[k]`` for the ``k``-th block of the run, or with ``at_blocks`` at
+    the block's own index (a whole lattice's arrays); ``d``, ``dv``: work arrays of
+    at least ``n``.  Bare (:func:`~taichi_slider.solvers.exact.jit.jit_bare`): a
+    sample of a steady state calls it for some 200 clusters."""
+    om, q0, b0, x_eq = st.om, st.q0, st.b0, st.x_eq
+    n = st.s_n[slot]
     tau = t - st.s_t0[slot]
-    d = np.empty(n)
-    dv = np.empty(n)
     for m in range(n):
         i = _chain_block(st, slot, m)
         w = om[i]
@@ -85,17 +108,16 @@ def _cluster_at(st, qtab, wtab, slot, t):
             s = math.sin(w * tau)
             d[m] = q0[i] * c + b0[i] * s
             dv[m] = w * (b0[i] * c - q0[i] * s)
-    x = np.empty(n)
-    v = np.empty(n)
     for k in range(n):
         xs = 0.0
         vs = 0.0
         for m in range(n):
             xs += q[k, m] * d[m]
             vs += q[k, m] * dv[m]
-        x[k] = x_eq[_chain_block(st, slot, k)] + xs
-        v[k] = vs
-    return x, v
+        i = _chain_block(st, slot, k)
+        out = i if at_blocks else k
+        x[out] = x_eq[i] + xs
+        v[out] = vs
 
 
 @jit_bare
@@ -703,14 +725,71 @@ def advance_to(st, qtab, wtab, t_target, kinds):
 def state_at(st, qtab, wtab, t):
     """``(x, v)`` of every block at ``t``."""
     n_blocks = st.nbr.shape[0]
-    x = st.x_stuck.copy()
-    v = np.zeros(n_blocks)
+    x = np.empty(n_blocks)
+    v = np.empty(n_blocks)
+    state_into(st, qtab, wtab, t, x, v)
+    return x, v
+
+
+@jit
+def state_into(st, qtab, wtab, t, x, v):
+    """:func:`state_at` into the caller's arrays ``x``, ``v`` (shape (N,))."""
+    x[:] = st.x_stuck
+    v[:] = 0.0
+    d = np.empty(x.size)
+    dv = np.empty(x.size)
     for slot in range(st.s_alive.size):
         if not st.s_alive[slot]:
             continue
-        xs, vs = _cluster_at(st, qtab, wtab, slot, t)
-        for k in range(st.s_n[slot]):
-            i = (st.s_start[slot] + k) % n_blocks
-            x[i] = xs[k]
-            v[i] = vs[k]
-    return x, v
+        n, kind = st.s_n[slot], st.s_kind[slot]
+        if n <= Q_CACHE_MAX:  # cached when the cluster was made: one look-up
+            q = qtab[n * KINDS + kind]
+        else:
+            q, _ = cached_modes(qtab, wtab, n, kind)
+        _cluster_into(st, q, slot, t, x, v, d, dv, True)
+
+
+@jit_bare
+def _block_energy_into(nbr, x, v, e):
+    """The energy of every block into ``e``: ``V^2/2`` plus a quarter of each
+    spring's ``dX^2`` (half of a wall spring's), the operations of
+    :func:`taichi_slider.model.lattice.block_energy` in its order, so that every
+    block's energy rounds alike (left neighbour before right; beyond a free edge
+    the block itself)."""
+    for i in range(x.size):
+        e_i = 0.5 * v[i] * v[i]
+        for side in range(2):
+            j = nbr[i, side]
+            share = 0.25
+            if j >= 0:
+                beyond = x[j]
+            elif j == WALL:
+                beyond = 0.0
+                share = 0.5
+            else:
+                beyond = x[i]
+            dx = beyond - x[i]
+            e_i = e_i + share * dx * dx
+        e[i] = e_i
+
+
+@jit
+def advance_sampled(st, qtab, wtab, times, kinds, energy, slipping, flags):
+    """:func:`advance_to` each of ``times`` in turn (increasing), and at each,
+    sample ``k``: the energy of every block into ``energy[k]`` (shape (S, N)), the
+    count of slipping blocks into ``slipping[k]`` and, where ``flags`` has rows,
+    the slipping flags into ``flags[k]``."""
+    n_blocks = st.nbr.shape[0]
+    x = np.empty(n_blocks)
+    v = np.empty(n_blocks)
+    for k in range(times.size):
+        advance_to(st, qtab, wtab, times[k], kinds)
+        state_into(st, qtab, wtab, times[k], x, v)
+        _block_energy_into(st.nbr, x, v, energy[k])
+        count = 0
+        for i in range(n_blocks):
+            if st.slipping[i]:
+                count += 1
+        slipping[k] = count
+        if flags.shape[0] > 0:
+            flags[k, :] = st.slipping
