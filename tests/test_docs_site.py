@@ -1,0 +1,90 @@
+"""The documentation site (docs/, built by Sphinx in .ci/run's docs stage): its API
+reference covers every public name, and the commands its pages give are ones the
+command line accepts.
+
+These tests read the site's sources only (no Sphinx needed); the build itself, with
+warnings as errors, is .ci/run's.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+import taichi_slider
+from taichi_slider.cli.parser import build_parser
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+API = sorted((DOCS / "api").glob("*.md"))
+# The pages whose commands a reader copies: getting started, the how-to guides.
+GUIDES = sorted((DOCS / "howto").glob("*.md")) + [DOCS / "site" / "getting-started.md"]
+
+DIRECTIVE = re.compile(
+    r"^\.\. (?:py:)?auto(?:function|class|exception|data|attribute)::\s+([\w.]+)", re.M
+)
+
+
+def documented() -> list[str]:
+    """The names the API pages document, as written (``taichi_slider.`` dropped: the
+    pages set ``currentmodule`` to it)."""
+    names = []
+    for page in API:
+        for name in DIRECTIVE.findall(page.read_text()):
+            names.append(name.removeprefix("taichi_slider."))
+    return names
+
+
+def test_the_api_reference_documents_every_public_name_once():
+    names = documented()
+    public = set(taichi_slider.__all__)
+    missing = sorted(public - set(names))
+    assert not missing, f"docs/api/ does not document {missing}: add an auto directive"
+    twice = sorted({n for n in names if n in public and names.count(n) > 1})
+    assert not twice, f"docs/api/ documents {twice} more than once"
+
+
+def test_the_api_reference_documents_only_names_that_exist():
+    for name in documented():
+        obj = taichi_slider
+        for part in name.split("."):
+            assert hasattr(obj, part), f"docs/api/ documents {name}, which is not there"
+            obj = getattr(obj, part)
+
+
+def commands(page: Path) -> list[str]:
+    """The ``taichi-slider ...`` lines of a page's bash blocks, continuations joined."""
+    found = []
+    fence = re.compile(r"^```(?:bash|console|sh)\n(.*?)^```", re.M | re.S)
+    for block in fence.findall(page.read_text()):
+        text = block.replace("\\\n", " ")
+        for line in text.splitlines():
+            for part in re.split(r"\s*(?:&&|;|\|\|)\s*", line.strip()):
+                part = part.split(" #", 1)[0].strip()
+                part = re.sub(r"^(?:\w+=\S+\s+)+", "", part)  # VAR=value prefixes
+                part = part.removeprefix("PYTHONPATH=. ")
+                for prefix in ("python -m taichi_slider ", "taichi-slider "):
+                    if part.startswith(prefix):
+                        found.append(part[len(prefix) :])
+    return found
+
+
+def test_the_guides_give_commands():
+    assert GUIDES and all(p.exists() for p in GUIDES), GUIDES
+    assert sum(len(commands(p)) for p in GUIDES) >= 5
+
+
+@pytest.mark.parametrize(
+    "page, command",
+    [(p.name, c) for p in GUIDES for c in commands(p)] or [("none", "")],
+)
+def test_a_guides_command_parses(page, command):
+    if page == "none":
+        pytest.skip("no commands")
+    argv = shlex.split(command)
+    try:
+        build_parser().parse_args(argv)
+    except SystemExit as exit:  # argparse's way of refusing (or --help)
+        assert exit.code == 0, f"{page}: `taichi-slider {command}` does not parse"
