@@ -49,6 +49,8 @@ myst_enable_extensions = ["dollarmath", "colon_fence", "deflist"]
 # The gallery: every notebook runs from top to bottom; an error fails the build.
 nb_execution_mode = "cache"  # a warm build reruns only the notebooks that changed
 nb_execution_timeout = 300
+# Raised, not warned: a warm build then fails again (a warning of a notebook already
+# read would not be repeated), and the cell's traceback is printed either way.
 nb_execution_raise_on_error = True
 nb_execution_in_temp = True  # what a notebook writes (out/sweep-example) stays out
 nb_execution_show_tb = True

@@ -17,7 +17,8 @@ import pytest
 import taichi_slider
 from taichi_slider.cli.parser import build_parser
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
 API = sorted((DOCS / "api").glob("*.md"))
 # The pages whose commands a reader copies: getting started, the how-to guides.
 GUIDES = sorted((DOCS / "howto").glob("*.md")) + [DOCS / "site" / "getting-started.md"]
@@ -71,6 +72,12 @@ def commands(page: Path) -> list[str]:
     return found
 
 
+def test_the_scripts_the_guides_run_are_there():
+    for page in GUIDES:
+        for script in re.findall(r"python (scripts/\w+\.py)", page.read_text()):
+            assert (ROOT / script).is_file(), f"{page.name} runs {script}: not there"
+
+
 def test_the_guides_give_commands():
     assert GUIDES and all(p.exists() for p in GUIDES), GUIDES
     assert sum(len(commands(p)) for p in GUIDES) >= 5
@@ -84,6 +91,9 @@ def test_a_guides_command_parses(page, command):
     if page == "none":
         pytest.skip("no commands")
     argv = shlex.split(command)
+    for arg in argv:  # a file the command reads is in the tree (docs/howto/*.toml)
+        if arg.endswith(".toml"):
+            assert (ROOT / arg).is_file(), f"{page}: `{command}` reads {arg}: not there"
     try:
         build_parser().parse_args(argv)
     except SystemExit as exit:  # argparse's way of refusing (or --help)
