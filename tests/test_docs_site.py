@@ -8,8 +8,11 @@ warnings as errors, is .ci/run's.
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -98,3 +101,30 @@ def test_a_guides_command_parses(page, command):
         build_parser().parse_args(argv)
     except SystemExit as exit:  # argparse's way of refusing (or --help)
         assert exit.code == 0, f"{page}: `taichi-slider {command}` does not parse"
+
+
+def python_blocks(page: Path) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", page.read_text(), re.M | re.S)
+
+
+@pytest.mark.slow  # a few seconds each, Taichi's compilation in a fresh process
+@pytest.mark.parametrize(
+    "page, index",
+    [(p.name, i) for p in GUIDES for i in range(len(python_blocks(p)))],
+)
+def test_a_guides_python_runs(page, index, tmp_path):
+    (path,) = [p for p in GUIDES if p.name == page]
+    code = python_blocks(path)[index]
+    # In the test's folder (what it writes stays out of the tree), with this tree's
+    # package, whatever the folder.
+    import taichi_slider as ts
+
+    home = str(Path(ts.__file__).resolve().parents[1])
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, (home, os.environ.get("PYTHONPATH")))),
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, f"{page}, block {index}:\n{done.stderr[-3000:]}"
