@@ -128,3 +128,12 @@ def test_a_guides_python_runs(page, index, tmp_path):
         [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True
     )
     assert done.returncode == 0, f"{page}, block {index}:\n{done.stderr[-3000:]}"
+
+
+@pytest.mark.parametrize(
+    "path", sorted((DOCS / "howto").glob("*.toml")), ids=lambda p: p.name
+)
+def test_the_guides_sweep_files_load(path):
+    from taichi_slider.sweep import Sweep
+
+    assert Sweep.from_toml(path).points
