@@ -178,6 +178,10 @@ def test_steady_switches_when_the_md_stuck_fraction_is_steady(ts):
     while hybrid.phase == "md" and hybrid.steps_done < 30_000:
         hybrid.advance(333)  # chunks off the sampling grid
     assert hybrid.switch_time == pytest.approx(expected)
+    # What a run records of it (summary.json's provenance).
+    from taichi_slider.run.simulate import provenance
+
+    assert provenance(hybrid)["switch_time"] == pytest.approx(expected)
 
 
 def test_the_steady_record_keeps_its_shape_by_keeping_every_other_sample(ts, monkeypatch):
@@ -278,3 +282,17 @@ def test_a_new_step_samples_the_steady_record_on_the_new_steps(ts):
     engine.advance(200)
     assert int(engine.watch.counts[2]) == 3
     assert engine.watch.times[:3].tolist() == pytest.approx([1.0, 2.0, 3.0])
+
+
+def test_the_run_records_when_the_hybrid_switched(ts, tmp_path):
+    from taichi_slider.run.result import Run
+    from taichi_slider.run.simulate import simulate
+
+    run = simulate(Scene(**BASE, exact_from=4.0))
+    assert run.info["switch_time"] == pytest.approx(4.0)
+    assert run.summary()["switch_time"] == pytest.approx(4.0)
+    again = Run.load(run.save(tmp_path / "r"))
+    assert again.info["switch_time"] == pytest.approx(4.0)
+    # Past the run's end it never switched: recorded as None.
+    assert simulate(Scene(**BASE, exact_from=50.0)).info["switch_time"] is None
+    assert "switch_time" not in simulate(Scene(**BASE)).info

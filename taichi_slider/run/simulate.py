@@ -94,6 +94,8 @@ def provenance(engine) -> dict[str, Any]:
         "arch": engine.arch,
         "stepping": engine.stepping,
         **({"events": engine.event_counts} if hasattr(engine, "event_counts") else {}),
+        # A hybrid's switch to the exact solver (None: it had not switched).
+        **({"switch_time": engine.switch_time} if hasattr(engine, "switch_time") else {}),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "taichi": ".".join(map(str, __import__("taichi").__version__)),
