@@ -162,3 +162,22 @@ def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path,
     assert main(fine_args) == 2  # the JSON file exists
     assert main([*fine_args, "--overwrite"]) == 0
     assert json.loads(out.read_text())["converged"] is True
+
+
+def test_a_hybrid_reports_the_hybrids_cost():
+    from taichi_slider.model.methods import EXACT_STEADY_COST
+
+    report = Scene(size=64, t_end=4000, exact_from=1000.0).accuracy_report
+    hybrid = report["hybrid"]
+    assert hybrid["share_before_switch"] == 0.25
+    # docs/BENCHMARKS.md, "The hybrid's cost": 0.37 and 0.58 measured.
+    assert report["cost_relative_to_figure"] == pytest.approx(0.25 + 0.75 * 0.17)
+    assert Scene(size=64, t_end=500, exact_from=1000.0).accuracy_report[
+        "cost_relative_to_figure"
+    ] == pytest.approx(1.0)
+    steady = Scene(size=64, exact_from="steady").accuracy_report
+    assert steady["cost_relative_to_figure"] is None
+    assert steady["hybrid"]["cost_range"] == [EXACT_STEADY_COST[1], 1.0]
+    two = Scene(dim=2, size=16, t_end=100, exact_from=50.0).accuracy_report
+    assert two["cost_relative_to_figure"] == pytest.approx(0.5 + 0.5 * 464.0)
+    assert "hybrid" not in Scene(size=64).accuracy_report

@@ -183,3 +183,43 @@ ACCURACY_LEVELS: dict[str, AccuracyLevel] = {
 DEFAULT_ACCURACY = "figure"
 
 __all__ += ["ACCURACY_LEVELS", "DEFAULT_ACCURACY", "AccuracyLevel"]
+
+
+#: The exact solver's cost per unit of simulated time in the steady state, relative
+#: to the figure level, per dimension (docs/BENCHMARKS.md): 1D 0.17 (4096 blocks,
+#: mu = 2, 8 realizations on all cores, bench/exact_cost.py), 2D 464 (64 x 64,
+#: mu = 2, one realization from the MD state at T = 3000, "2D at size").
+EXACT_STEADY_COST = {1: 0.17, 2: 464.0}
+
+
+def hybrid_cost(
+    level: str, integrator: str, exact_from: float | str, t_end: float, dim: int
+) -> dict[str, object]:
+    """The cost of a hybrid run (``exact_from``) relative to the figure level: the
+    level's cost for the share of the run before the switch, the exact solver's
+    steady state (:data:`EXACT_STEADY_COST`) after it.
+
+    docs/BENCHMARKS.md, "The hybrid's cost": verlet to T = 1000 of 4000 and exact
+    after, 1D mu = 2, measured 0.37x figure at 1024 blocks and 0.58x at 4096, where
+    this model gives 0.38.  None where it cannot say: a ``"steady"`` switch (its
+    time is known only in the run: ``cost_range`` then bounds it, from a switch at
+    the start to none), or a level that runs another integrator than the scene's
+    (its cost is not this scene's part before the switch).
+    """
+    lv = ACCURACY_LEVELS[level]
+    md = lv.cost if lv.integrator == integrator else None
+    after = EXACT_STEADY_COST[dim]
+    share = min(exact_from, t_end) / t_end if isinstance(exact_from, float) else None
+    cost = None if md is None or share is None else md * share + after * (1 - share)
+    return {
+        "exact_from": exact_from,
+        "share_before_switch": share,
+        "cost_before_switch": md,
+        "cost_after_switch": after,
+        "cost_relative_to_figure": cost,
+        "cost_range": None if md is None else sorted((md, after)),
+        "source": "docs/BENCHMARKS.md, The hybrid's cost",
+    }
+
+
+__all__ += ["EXACT_STEADY_COST", "hybrid_cost"]

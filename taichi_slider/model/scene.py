@@ -41,7 +41,7 @@ from .fields import (
 from .files import did_you_mean, read_scene_file
 from .files import read_toml as read_toml
 from .lattice import Boundary, boundary_of
-from .methods import ACCURACY_LEVELS, METHODS
+from .methods import ACCURACY_LEVELS, METHODS, hybrid_cost
 
 #: Highest angular frequency of the linear lattice, per dimension (docs/MODEL.md,
 #: "Time integration"): 2 in 1D and 2*sqrt(2) in 2D.  Free and small lattices
@@ -188,10 +188,12 @@ class Scene:
         """The level, its settings for this scene, and for ``integrator``, ``dtype``
         and ``dt`` whether the level's value or an explicit one is in force (for
         ``summary.json``): "explicit" where a source gave the field, even if its
-        value equals the level's."""
+        value equals the level's.  A hybrid's (``exact_from``) cost is the hybrid's:
+        the level's before the switch, the exact solver's after
+        (:func:`~taichi_slider.model.methods.hybrid_cost`, under ``"hybrid"``)."""
         level = ACCURACY_LEVELS[self.accuracy]
         settings = level_settings(self.accuracy, self.dim, self.k_plate)
-        return {
+        report = {
             "level": self.accuracy,
             "level_settings": settings,
             "in_force": {
@@ -202,6 +204,13 @@ class Scene:
             "cost_relative_to_figure": level.cost,
             "ns_per_block_update": level.ns_per_update,
         }
+        if self.exact_from is not None:
+            hybrid = hybrid_cost(
+                self.accuracy, self.integrator, self.exact_from, self.t_end, self.dim
+            )
+            report["cost_relative_to_figure"] = hybrid["cost_relative_to_figure"]
+            report["hybrid"] = hybrid
+        return report
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:
