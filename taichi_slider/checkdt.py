@@ -17,11 +17,26 @@ largest energy balance ``max_t |E(t) - E(0) - W(t) + D(t)| / E(0)``
     is known (dt^2, dt^4), what matters is whether it is small enough.
 
 Each quantity is named as :mod:`taichi_slider.run.metrics` names it.
+
+A hybrid scene (``exact_from`` set) is checked as it runs: its runs at ``dt``,
+``dt / 2`` and RK4 ``dt / 4`` are hybrids (the time-stepping part at that step, the
+exact solver after the switch), so the check is of the step of the part before the
+switch, whose bias the state carries over it; the exact reference is the exact
+solver throughout (``exact_from`` unset).  Each run's switch time is in
+:attr:`DtCheck.settings`.
+
+The exact reference runs first, under a wall-clock limit (:data:`EXACT_LIMIT`, or
+the environment variable :data:`EXACT_LIMIT_ENV`): a few seconds in, its pace is
+projected to the horizon and said in one line, and a projection or a run past the
+limit stops the check with a message naming what to shrink (in 2D the exact solver
+is a small-lattice reference: docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,7 +47,7 @@ from .model.methods import ACCURACY_LEVELS
 from .model.scene import Scene
 from .run import metrics
 from .run.result import Run
-from .run.simulate import AccuracyWarning, simulate
+from .run.simulate import AccuracyWarning, scene_label, simulate
 
 #: The quantities judged, named as :mod:`taichi_slider.run.metrics` names them: the
 #: pairs need one value per realization, so the mean cluster size is each
@@ -52,6 +67,16 @@ LABELS = {
 }
 #: Paired differences within this many standard errors of zero are converged.
 SIGNIFICANCE = 2.0
+#: The exact reference's wall-clock limit, seconds (without :data:`EXACT_LIMIT_ENV`).
+EXACT_LIMIT = 1800.0
+#: The environment variable that sets the limit: minutes, or ``off`` (none).
+EXACT_LIMIT_ENV = "TAICHI_SLIDER_EXACT_LIMIT"
+#: Seconds into the exact reference at which its pace is projected (and said).
+PACE_AFTER = 5.0
+
+
+class ExactTooSlow(ValueError):
+    """The exact reference would take, or took, longer than the limit."""
 
 
 @dataclass
@@ -114,9 +139,16 @@ def _fmt(x: float) -> str:
 
 
 def settings_of(scene: Scene, reference: str) -> dict[str, Scene]:
-    """The scenes compared: the scene, ``dt / 2``, and the reference."""
+    """The scenes compared: the scene, ``dt / 2``, and the reference (a hybrid's
+    runs at ``dt``, ``dt / 2`` and RK4 ``dt / 4`` keep ``exact_from``; the exact
+    reference is exact throughout)."""
     if scene.integrator == "exact":
         raise ValueError("check-dt compares time steps: the exact solver has none")
+    if scene.exact_from == 0:
+        raise ValueError(
+            "exact_from = 0 runs the exact solver throughout: check-dt compares time "
+            "steps, and it has none"
+        )
     scenes = {"dt": scene, "dt/2": scene.replace(dt=scene.dt / 2)}
     if reference == "rk4":
         scenes["rk4 dt/4"] = scene.replace(integrator="rk4", dt=scene.dt / 4)
@@ -126,7 +158,15 @@ def settings_of(scene: Scene, reference: str) -> dict[str, Scene]:
                 "the exact solver covers the paper's model only: use "
                 "reference = 'rk4' with k_plate or f_dynamic"
             )
-        scenes["exact"] = scene.replace(integrator="exact", dtype="f64")
+        for name in ("stick_rule", "threshold"):
+            default = getattr(Scene, name)
+            if getattr(scene, name) != default:
+                raise ValueError(
+                    f"{name} = {getattr(scene, name)!r}: the exact solver uses "
+                    f"{default!r} only: use reference = 'rk4'"
+                )
+        # The exact solver throughout: a hybrid's switch is not the reference's.
+        scenes["exact"] = scene.replace(integrator="exact", dtype="f64", exact_from=None)
     elif reference != "none":
         raise ValueError(f"reference = {reference!r}: allowed: rk4, exact, none")
     return scenes
@@ -197,34 +237,132 @@ def judge(quantity: str, values: dict[str, np.ndarray], bound: float) -> Verdict
     )
 
 
+def default_exact_limit() -> float | None:
+    """The exact reference's wall-clock limit in seconds (None: none), from
+    :data:`EXACT_LIMIT_ENV` (minutes, or ``off``) or :data:`EXACT_LIMIT`."""
+    text = os.environ.get(EXACT_LIMIT_ENV, "").strip()
+    if not text:
+        return EXACT_LIMIT
+    if text.lower() == "off":
+        return None
+    try:
+        minutes = float(text)
+    except ValueError:
+        minutes = math.nan
+    if not (math.isfinite(minutes) and minutes > 0):
+        raise ValueError(
+            f"{EXACT_LIMIT_ENV}={text!r}: must be 'off' or a number of minutes above 0"
+        )
+    return minutes * 60.0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class ExactPace:
+    """``simulate``'s ``on_record`` for the exact reference: once
+    :data:`PACE_AFTER` seconds have passed since the first sample, the pace so far
+    projected to ``t_end`` (said in one line through ``log``); :class:`ExactTooSlow`
+    when that projection, or the time spent, passes ``limit`` seconds."""
+
+    def __init__(self, scene: Scene, limit: float | None, log=None):
+        self.scene, self.limit, self.log = scene, limit, log
+        self.start: float | None = None
+        self.projected: float | None = None
+
+    def __call__(self, engine) -> None:
+        now = time.perf_counter()
+        if self.start is None:
+            self.start = now
+            return
+        elapsed, t, t_end = now - self.start, engine.time, self.scene.t_end
+        if self.projected is None and elapsed >= PACE_AFTER and 0 < t < t_end:
+            self.projected = elapsed * t_end / t
+            line = (
+                f"exact reference: T = {t:g} of {t_end:g} after {elapsed:.0f} s, about "
+                f"{_duration(self.projected)} in all at this pace"
+            )
+            if self.log is not None:
+                self.log(line)
+            if self.limit is not None and self.projected > self.limit:
+                raise ExactTooSlow(f"{line}: {self._advice()}")
+        if self.limit is not None and elapsed > self.limit and t < t_end:
+            raise ExactTooSlow(
+                f"the exact reference was at T = {t:g} of {t_end:g} after "
+                f"{elapsed:.0f} s: {self._advice()}"
+            )
+
+    def _advice(self) -> str:
+        scene = self.scene
+        assert self.limit is not None
+        small = (
+            "; 2D's exact solver is a small-lattice reference (docs/BENCHMARKS.md)"
+            if scene.dim == 2
+            else ""
+        )
+        return (
+            f"past check-dt's limit of {_duration(self.limit)} for {scene_label(scene)}, "
+            f"{scene.realizations} realizations to T = {scene.t_end:g}{small}: shorten "
+            f"t_end, use fewer realizations or a smaller lattice, use --reference rk4, "
+            f"or set {EXACT_LIMIT_ENV} (minutes, or off)"
+        )
+
+
 def check_dt(
-    scene: Scene, *, reference: str = "rk4", progress: bool = False, log=None
+    scene: Scene,
+    *,
+    reference: str = "rk4",
+    progress: bool = False,
+    log=None,
+    exact_limit: float | None = None,
 ) -> DtCheck:
     """Paired ensembles at ``dt``, ``dt/2`` and a reference; a verdict per quantity.
 
     Parameters
     ----------
     scene : Scene
-        A time-stepping scene (verlet or rk4); its ``realizations`` are the pairs
-        (at least 2 for standard errors), its ``t_end`` the horizon.
+        A time-stepping scene (verlet or rk4, or a hybrid of either: module
+        docstring); its ``realizations`` are the pairs (at least 2 for standard
+        errors), its ``t_end`` the horizon.
     reference : {"rk4", "exact", "none"}
         The third setting: RK4 at ``dt / 4`` (default), the exact solver, or none.
     progress : bool
-        Progress bars of the runs.
+        Progress bars of the runs, each labelled with its setting.
     log : callable, optional
-        Called with one line per finished run.
+        Called with one line per finished run, and with the exact reference's
+        projected time (:class:`ExactPace`).
+    exact_limit : float, optional
+        The exact reference's wall-clock limit in seconds (``math.inf``: none);
+        default :func:`default_exact_limit` (the environment's, or :data:`EXACT_LIMIT`).
 
     Returns
     -------
     DtCheck
+
+    Raises
+    ------
+    ExactTooSlow
+        The exact reference's projected or spent time passed the limit (it runs
+        first, so that this comes before the other runs).
     """
     scenes = settings_of(scene, reference)
+    limit = default_exact_limit() if exact_limit is None else exact_limit
+    if limit is not None and not math.isfinite(limit):
+        limit = None
     values: dict[str, dict[str, np.ndarray]] = {q: {} for q in QUANTITIES}
-    settings = {}
-    for name, sub in scenes.items():
+    settings: dict[str, dict[str, Any]] = {name: {} for name in scenes}
+    for name in sorted(scenes, key=lambda n: n != "exact"):  # the exact one first
+        sub = scenes[name]
+        pace = ExactPace(sub, limit, log) if name == "exact" else None
+        label = f"{name}: {scene_label(sub)}" if progress else False
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AccuracyWarning)
-            run = simulate(sub, progress=progress)
+            run = simulate(sub, progress=label, on_record=pace)
         for q, v in per_realization(run).items():
             values[q][name] = v
         settings[name] = {
@@ -232,14 +370,39 @@ def check_dt(
             "dt": sub.dt,
             "stepping_seconds": run.stepping_seconds,
         }
+        if sub.hybrid:
+            settings[name]["exact_from"] = sub.exact_from
+            settings[name]["switch_time"] = run.info.get("switch_time")
         if log is not None:
-            log(
-                f"{name}: {sub.integrator} dt = {sub.dt:g} done in {run.wall_seconds:.1f} s"
-            )
+            log(f"{name}: {_describe(sub, run)} done in {run.wall_seconds:.1f} s")
     bound = ACCURACY_LEVELS[scene.accuracy].energy_bound
     result = DtCheck(scene, settings)
     result.verdicts = [judge(q, values[q], bound) for q in QUANTITIES]
     return result
 
 
-__all__ = ["DtCheck", "Verdict", "check_dt", "judge", "paired"]
+def _describe(scene: Scene, run: Run) -> str:
+    """``verlet dt = 0.025``, and a hybrid's switch."""
+    text = f"{scene.integrator} dt = {scene.dt:g}"
+    if scene.hybrid:
+        switch = run.info.get("switch_time")
+        text += (
+            f", exact from T = {switch:g}"
+            if switch is not None
+            else f", no switch before T = {scene.t_end:g}"
+        )
+    return text
+
+
+__all__ = [
+    "EXACT_LIMIT",
+    "EXACT_LIMIT_ENV",
+    "DtCheck",
+    "ExactPace",
+    "ExactTooSlow",
+    "Verdict",
+    "check_dt",
+    "default_exact_limit",
+    "judge",
+    "paired",
+]

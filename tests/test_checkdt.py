@@ -164,6 +164,104 @@ def test_check_dt_converged_far_below_and_dependent_near_the_limit(ts, tmp_path,
     assert json.loads(out.read_text())["converged"] is True
 
 
+HYBRID = dict(size=64, t_end=20, realizations=3, record_interval=1, exact_from=10.0)
+
+
+def test_the_exact_reference_of_a_hybrid_is_exact_throughout():
+    from taichi_slider.checkdt import settings_of
+
+    scene = Scene(**HYBRID)
+    scenes = settings_of(scene, "exact")
+    assert scenes["exact"].integrator == "exact" and scenes["exact"].exact_from is None
+    # The runs at dt and dt/2 are hybrids: the step checked is the part's before it.
+    assert scenes["dt"].exact_from == scenes["dt/2"].exact_from == 10.0
+    assert settings_of(scene, "rk4")["rk4 dt/4"].exact_from == 10.0
+    with pytest.raises(ValueError, match="exact_from = 0 runs the exact solver"):
+        settings_of(scene.replace(exact_from=0.0), "exact")
+    with pytest.raises(ValueError, match=r"stick_rule = 'naive'.*reference = 'rk4'"):
+        settings_of(Scene(size=64, stick_rule="naive"), "exact")
+
+
+def test_check_dt_of_a_hybrid_against_the_exact_solver(ts, tmp_path, capsys):
+    lines: list[str] = []
+    result = check_dt(Scene(**HYBRID), reference="exact", log=lines.append)
+    assert len(result.verdicts) == 4
+    assert list(result.settings) == ["dt", "dt/2", "exact"]
+    for name in ("dt", "dt/2"):
+        assert result.settings[name]["exact_from"] == 10.0
+        assert result.settings[name]["switch_time"] == pytest.approx(10.0)
+    assert "switch_time" not in result.settings["exact"]
+    # The exact reference runs first; each hybrid says where it switched.
+    assert lines[0].startswith("exact: exact dt = 0.025")
+    assert "verlet dt = 0.025, exact from T = 10 done" in lines[1]
+    scene = tmp_path / "h.toml"
+    scene.write_text(
+        "size = 64\nt_end = 20\nrealizations = 3\nrecord_interval = 1\nexact_from = 10\n"
+    )
+    out = tmp_path / "h.json"
+    args = ["check-dt", str(scene), "--reference", "exact", "--json", str(out)]
+    assert main([*args, "--no-progress"]) in (0, 1)
+    printed = capsys.readouterr().out
+    assert "| Cs_f |" in printed and "(verlet, exact from 10.0)" in printed
+    data = json.loads(out.read_text())
+    assert data["settings"]["dt/2"]["switch_time"] == pytest.approx(10.0)
+    assert data["settings"]["exact"]["integrator"] == "exact"
+
+
+SMALL_2D = dict(
+    dim=2, size=8, bc="periodic", mu=2.5, t_end=10, realizations=2, record_interval=1
+)
+
+
+def test_a_small_2d_check_dt_with_the_exact_reference_gives_a_verdict(ts):
+    lines: list[str] = []
+    result = check_dt(Scene(**SMALL_2D), reference="exact", log=lines.append)
+    assert [v.quantity for v in result.verdicts] == [
+        "cs_f",
+        "transient_length",
+        "mean_cluster_size_per_realization",
+        "energy_change_max",
+    ]
+    assert all(v.text for v in result.verdicts)
+    assert [line.split(":")[0] for line in lines] == ["exact", "dt", "dt/2"]
+    assert "| exact - dt |" in result.table().splitlines()[0] + "|"
+
+
+def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
+    ts, monkeypatch, tmp_path, capsys
+):
+    from taichi_slider import checkdt
+
+    scene = Scene(**SMALL_2D)
+    lines: list[str] = []
+    monkeypatch.setattr(checkdt, "PACE_AFTER", 0.0)
+    with pytest.raises(checkdt.ExactTooSlow, match=r"past check-dt's limit of 0 s"):
+        check_dt(scene, reference="exact", log=lines.append, exact_limit=1e-9)
+    # Said once, before any other run.
+    assert len(lines) == 1 and "in all at this pace" in lines[0]
+    monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "off")
+    assert checkdt.default_exact_limit() is None
+    monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "2")
+    assert checkdt.default_exact_limit() == 120.0
+    monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "soon")
+    with pytest.raises(ValueError, match="a number of minutes"):
+        checkdt.default_exact_limit()
+    monkeypatch.delenv(checkdt.EXACT_LIMIT_ENV)
+    assert checkdt.default_exact_limit() == checkdt.EXACT_LIMIT
+    # The command: one line, exit 2, naming what to shrink and the override.
+    monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "1e-9")
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "dim = 2\nsize = 8\nbc = 'periodic'\nmu = 2.5\nt_end = 10\nrealizations = 2\n"
+    )
+    out = tmp_path / "c.json"
+    args = ["check-dt", str(path), "--reference", "exact", "--json", str(out)]
+    assert main([*args, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "small-lattice reference" in err and checkdt.EXACT_LIMIT_ENV in err
+    assert not out.exists()
+
+
 def test_a_hybrid_reports_the_hybrids_cost():
     from taichi_slider.model.methods import EXACT_STEADY_COST
 

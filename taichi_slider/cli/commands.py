@@ -393,7 +393,12 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
         write_text_atomically(path, text + "\n")
     _say(args.quiet, result.table())
     verdict = "converged" if result.converged else "dt-dependent"
-    _say(args.quiet, f"\n{verdict}: dt = {scene.dt:g} ({scene.integrator}); wrote {path}")
+    # A hybrid's runs are hybrids: the step checked is the part's before the switch.
+    method = f"{scene.integrator}, exact from {scene.exact_from}" if scene.hybrid else ""
+    _say(
+        args.quiet,
+        f"\n{verdict}: dt = {scene.dt:g} ({method or scene.integrator}); wrote {path}",
+    )
     return 0 if result.converged else 1
 
 
