@@ -26,10 +26,11 @@ solver throughout (``exact_from`` unset).  Each run's switch time is in
 :attr:`DtCheck.settings`.
 
 The exact reference runs first, under a wall-clock limit (:data:`EXACT_LIMIT`, or
-the environment variable :data:`EXACT_LIMIT_ENV`): a few seconds in, its pace is
-projected to the horizon and said in one line, and a projection or a run past the
-limit stops the check with a message naming what to shrink (in 2D the exact solver
-is a small-lattice reference: docs/BENCHMARKS.md).
+the environment variable :data:`EXACT_LIMIT_ENV`): before it, one realization's
+pace over a few seconds (:func:`probe_exact`) is projected to the horizon and said in
+one line; a projection or a run past the limit stops the check with a message
+naming what to shrink (in 2D the exact solver is a small-lattice reference:
+docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -71,8 +72,8 @@ SIGNIFICANCE = 2.0
 EXACT_LIMIT = 1800.0
 #: The environment variable that sets the limit: minutes, or ``off`` (none).
 EXACT_LIMIT_ENV = "TAICHI_SLIDER_EXACT_LIMIT"
-#: Seconds into the exact reference at which its pace is projected (and said).
-PACE_AFTER = 5.0
+#: Seconds of one realization's exact run whose pace is projected before the run.
+PROBE_SECONDS = 5.0
 
 
 class ExactTooSlow(ValueError):
@@ -264,16 +265,52 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
+def probe_exact(scene: Scene, seconds: float | None = None) -> tuple[float, float]:
+    """The exact reference's wall seconds, projected: one realization advanced a
+    step at a time for :data:`PROBE_SECONDS` (one step at least; or to ``t_end``),
+    its pace carried to ``t_end`` and the scene's realizations (1D: shared among the
+    cores, as the compiled loop's threads share them).  Also the time the probe reached.  A
+    transient's events come in bursts: the projection is a pace, not a bound."""
+    from .solvers.registry import make_engine
+
+    budget = PROBE_SECONDS if seconds is None else seconds
+    one = scene.replace(realizations=1)
+    engine = make_engine(one)
+    engine.compile()
+    start = time.perf_counter()
+    elapsed = 0.0
+    while engine.steps_done < one.n_steps and (not engine.steps_done or elapsed < budget):
+        engine.advance(1)
+        elapsed = time.perf_counter() - start
+    workers = 1 if scene.dim == 2 else min(scene.realizations, os.cpu_count() or 1)
+    share = engine.time / scene.t_end
+    return elapsed / share * scene.realizations / workers, engine.time
+
+
 class ExactPace:
-    """``simulate``'s ``on_record`` for the exact reference: once
-    :data:`PACE_AFTER` seconds have passed since the first sample, the pace so far
-    projected to ``t_end`` (said in one line through ``log``); :class:`ExactTooSlow`
-    when that projection, or the time spent, passes ``limit`` seconds."""
+    """The exact reference's limit: before the run, :func:`probe_exact`'s
+    projection said in one line (through ``log``) and :class:`ExactTooSlow` where
+    it passes ``limit`` seconds; during it (``simulate``'s ``on_record``),
+    :class:`ExactTooSlow` once the time since its first sample passes ``limit``."""
 
     def __init__(self, scene: Scene, limit: float | None, log=None):
         self.scene, self.limit, self.log = scene, limit, log
         self.start: float | None = None
-        self.projected: float | None = None
+
+    def before(self) -> float:
+        """Probe, say the projection, refuse past the limit; the projection."""
+        scene = self.scene
+        projected, reached = probe_exact(scene)
+        line = (
+            f"exact reference: about {_duration(projected)} for {scene_label(scene)}, "
+            f"{scene.realizations} realizations to T = {scene.t_end:g} (at the pace of "
+            f"one realization to T = {reached:g})"
+        )
+        if self.log is not None:
+            self.log(line)
+        if self.limit is not None and projected > self.limit:
+            raise ExactTooSlow(f"{line}: {self._advice()}")
+        return projected
 
     def __call__(self, engine) -> None:
         now = time.perf_counter()
@@ -281,16 +318,6 @@ class ExactPace:
             self.start = now
             return
         elapsed, t, t_end = now - self.start, engine.time, self.scene.t_end
-        if self.projected is None and elapsed >= PACE_AFTER and 0 < t < t_end:
-            self.projected = elapsed * t_end / t
-            line = (
-                f"exact reference: T = {t:g} of {t_end:g} after {elapsed:.0f} s, about "
-                f"{_duration(self.projected)} in all at this pace"
-            )
-            if self.log is not None:
-                self.log(line)
-            if self.limit is not None and self.projected > self.limit:
-                raise ExactTooSlow(f"{line}: {self._advice()}")
         if self.limit is not None and elapsed > self.limit and t < t_end:
             raise ExactTooSlow(
                 f"the exact reference was at T = {t:g} of {t_end:g} after "
@@ -306,10 +333,9 @@ class ExactPace:
             else ""
         )
         return (
-            f"past check-dt's limit of {_duration(self.limit)} for {scene_label(scene)}, "
-            f"{scene.realizations} realizations to T = {scene.t_end:g}{small}: shorten "
-            f"t_end, use fewer realizations or a smaller lattice, use --reference rk4, "
-            f"or set {EXACT_LIMIT_ENV} (minutes, or off)"
+            f"past check-dt's limit of {_duration(self.limit)}{small}: shorten t_end, "
+            f"use fewer realizations or a smaller lattice, use --reference rk4, or set "
+            f"{EXACT_LIMIT_ENV} (minutes, or off)"
         )
 
 
@@ -334,8 +360,8 @@ def check_dt(
     progress : bool
         Progress bars of the runs, each labelled with its setting.
     log : callable, optional
-        Called with one line per finished run, and with the exact reference's
-        projected time (:class:`ExactPace`).
+        Called with one line per finished run, and before the exact reference
+        with its projected time (:class:`ExactPace`).
     exact_limit : float, optional
         The exact reference's wall-clock limit in seconds (``math.inf``: none);
         default :func:`default_exact_limit` (the environment's, or :data:`EXACT_LIMIT`).
@@ -359,13 +385,15 @@ def check_dt(
     for name in sorted(scenes, key=lambda n: n != "exact"):  # the exact one first
         sub = scenes[name]
         pace = ExactPace(sub, limit, log) if name == "exact" else None
+        if pace is not None:
+            settings[name]["projected_seconds"] = pace.before()
         label = f"{name}: {scene_label(sub)}" if progress else False
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AccuracyWarning)
             run = simulate(sub, progress=label, on_record=pace)
         for q, v in per_realization(run).items():
             values[q][name] = v
-        settings[name] = {
+        settings[name] |= {
             "integrator": sub.integrator,
             "dt": sub.dt,
             "stepping_seconds": run.stepping_seconds,
@@ -405,4 +433,5 @@ __all__ = [
     "default_exact_limit",
     "judge",
     "paired",
+    "probe_exact",
 ]

@@ -191,9 +191,11 @@ def test_check_dt_of_a_hybrid_against_the_exact_solver(ts, tmp_path, capsys):
         assert result.settings[name]["exact_from"] == 10.0
         assert result.settings[name]["switch_time"] == pytest.approx(10.0)
     assert "switch_time" not in result.settings["exact"]
+    assert result.settings["exact"]["projected_seconds"] > 0
     # The exact reference runs first; each hybrid says where it switched.
-    assert lines[0].startswith("exact: exact dt = 0.025")
-    assert "verlet dt = 0.025, exact from T = 10 done" in lines[1]
+    assert lines[0].startswith("exact reference: about ")
+    assert lines[1].startswith("exact: exact dt = 0.025")
+    assert "verlet dt = 0.025, exact from T = 10 done" in lines[2]
     scene = tmp_path / "h.toml"
     scene.write_text(
         "size = 64\nt_end = 20\nrealizations = 3\nrecord_interval = 1\nexact_from = 10\n"
@@ -223,7 +225,12 @@ def test_a_small_2d_check_dt_with_the_exact_reference_gives_a_verdict(ts):
         "energy_change_max",
     ]
     assert all(v.text for v in result.verdicts)
-    assert [line.split(":")[0] for line in lines] == ["exact", "dt", "dt/2"]
+    assert [line.split(":")[0] for line in lines] == [
+        "exact reference",
+        "exact",
+        "dt",
+        "dt/2",
+    ]
     assert "| exact - dt |" in result.table().splitlines()[0] + "|"
 
 
@@ -234,11 +241,16 @@ def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
 
     scene = Scene(**SMALL_2D)
     lines: list[str] = []
-    monkeypatch.setattr(checkdt, "PACE_AFTER", 0.0)
+    monkeypatch.setattr(checkdt, "PROBE_SECONDS", 0.0)  # one step
     with pytest.raises(checkdt.ExactTooSlow, match=r"past check-dt's limit of 0 s"):
         check_dt(scene, reference="exact", log=lines.append, exact_limit=1e-9)
-    # Said once, before any other run.
-    assert len(lines) == 1 and "in all at this pace" in lines[0]
+    # Said once, before any run.
+    assert len(lines) == 1 and "at the pace of one realization to T = 0.025" in lines[0]
+    # Within the limit before the run, past it during the run.
+    pace = checkdt.ExactPace(scene, 1e-9)
+    pace(engine=None)  # the first sample starts its clock
+    with pytest.raises(checkdt.ExactTooSlow, match=r"was at T = 1 of 10 after 0 s"):
+        pace(type("At", (), {"time": 1.0})())
     monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "off")
     assert checkdt.default_exact_limit() is None
     monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "2")
