@@ -306,10 +306,10 @@ class ExactPace:
             f"{scene.realizations} realizations to T = {scene.t_end:g} (at the pace of "
             f"one realization to T = {reached:g})"
         )
+        if self.limit is not None and projected > self.limit:
+            raise ExactTooSlow(f"{line}: {self._advice()}")  # the one line
         if self.log is not None:
             self.log(line)
-        if self.limit is not None and projected > self.limit:
-            raise ExactTooSlow(f"{line}: {self._advice()}")
         return projected
 
     def __call__(self, engine) -> None:

@@ -242,10 +242,12 @@ def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
     scene = Scene(**SMALL_2D)
     lines: list[str] = []
     monkeypatch.setattr(checkdt, "PROBE_SECONDS", 0.0)  # one step
-    with pytest.raises(checkdt.ExactTooSlow, match=r"past check-dt's limit of 0 s"):
+    with pytest.raises(
+        checkdt.ExactTooSlow,
+        match=r"at the pace of one realization to T = 0.025\): past check-dt's limit",
+    ):
         check_dt(scene, reference="exact", log=lines.append, exact_limit=1e-9)
-    # Said once, before any run.
-    assert len(lines) == 1 and "at the pace of one realization to T = 0.025" in lines[0]
+    assert lines == []  # refused before any run, in the error's one line
     # Within the limit before the run, past it during the run.
     pace = checkdt.ExactPace(scene, 1e-9)
     pace(engine=None)  # the first sample starts its clock
