@@ -269,8 +269,9 @@ def probe_exact(scene: Scene, seconds: float | None = None) -> tuple[float, floa
     """The exact reference's wall seconds, projected: one realization advanced a
     step at a time for :data:`PROBE_SECONDS` (one step at least; or to ``t_end``),
     its pace carried to ``t_end`` and the scene's realizations (1D: shared among the
-    cores, as the compiled loop's threads share them).  Also the time the probe reached.  A
-    transient's events come in bursts: the projection is a pace, not a bound."""
+    cores, as the compiled loop's threads share them); and the time the probe
+    reached.  A transient's events come in bursts: the projection is a pace, not a
+    bound (docs/BENCHMARKS.md, check-dt on 2D scenes)."""
     from .solvers.registry import make_engine
 
     budget = PROBE_SECONDS if seconds is None else seconds

@@ -204,7 +204,9 @@ def hybrid_cost(
     this model gives 0.38.  None where it cannot say: a ``"steady"`` switch (its
     time is known only in the run: ``cost_range`` then bounds it, from a switch at
     the start to none), or a level that runs another integrator than the scene's
-    (its cost is not this scene's part before the switch).
+    (its cost is not this scene's part before the switch).  A switch still in the
+    transient costs more after it than the steady state's ratio says (the exact
+    solver from the random start: the ``exact`` level's 13x in 1D).
     """
     lv = ACCURACY_LEVELS[level]
     md = lv.cost if lv.integrator == integrator else None
