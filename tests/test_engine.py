@@ -122,7 +122,10 @@ def test_bands_compile_leaves_the_state_and_huge_lattices_pick_them(ts):
     assert choose_strategy(Scene(size=4096, realizations=1), "cpu") == "ensemble"
     huge = Scene(dim=2, size=1 + int(BANDS_FROM**0.5), realizations=4)
     assert choose_strategy(huge, "cpu") == "bands"
-    assert choose_strategy(huge, "gpu") == "lattice"
+    # On a GPU: tiles where a tile fits in a work group's shared memory (Vulkan's
+    # guaranteed 16 KiB where the device cannot say), lattice where none does
+    assert choose_strategy(huge, "gpu") == "tiles"
+    assert choose_strategy(huge.replace(integrator="rk4"), "gpu") == "lattice"
     with pytest.raises(ValueError, match="bands = 4"):
         ts.Engine(scene, stepping="bands", bands=4)
     with pytest.raises(ValueError, match="bands = 2"):
