@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -25,7 +25,25 @@ from ..model.fields import DISPLACEMENT, ENERGY, FIELDS, TIME, VELOCITY, labelle
 if TYPE_CHECKING:
     import xarray as xr
 
-    from .result import Run
+
+class Run(Protocol):
+    """What the labelled data read of a run: the metrics' run's arrays, its
+    ``Cs_f`` and its summary (a :class:`~taichi_slider.run.result.Run`; structural,
+    so that this module, which the run's class calls, does not import it)."""
+
+    scene: Any
+    t: np.ndarray
+    stuck_fraction: np.ndarray
+    energy: np.ndarray
+    state: Any
+    work: np.ndarray | None
+    dissipated: np.ndarray | None
+
+    @property
+    def cs_f(self) -> np.ndarray: ...
+
+    def summary(self) -> dict[str, Any]: ...
+
 
 __all__ = [
     "COLUMN_ATTRS",

@@ -27,7 +27,7 @@ Times are in the model's nondimensional units (docs/MODEL.md), sizes in blocks.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -36,7 +36,24 @@ from ..observe.steady import steady_stuck_fraction
 from ..observe.steady import transient_length as _transient_length
 
 if TYPE_CHECKING:
-    from .result import Run
+    from ..model.initial import State
+    from ..model.scene import Scene
+
+
+class Run(Protocol):
+    """What the metrics read of a finished run: a
+    :class:`~taichi_slider.run.result.Run` or anything with its arrays.  Structural,
+    so that this module, which the run's class calls, does not import it."""
+
+    scene: Scene
+    t: np.ndarray
+    stuck_fraction: np.ndarray
+    energy: np.ndarray
+    state: State
+    info: dict[str, Any]
+    work: np.ndarray | None
+    dissipated: np.ndarray | None
+
 
 __all__ = [
     "cs_f",
