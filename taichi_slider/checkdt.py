@@ -25,8 +25,9 @@ switch, whose bias the state carries over it; the exact reference is the exact
 solver throughout (``exact_from`` unset).  Each run's switch time is in
 :attr:`DtCheck.settings`.
 
-The exact reference runs first, under a wall-clock limit (:data:`EXACT_LIMIT`, or
-the environment variable :data:`EXACT_LIMIT_ENV`): before it, one realization's
+The exact reference runs first, under a wall-clock limit (:data:`EXACT_LIMIT`, the
+environment variable :data:`EXACT_LIMIT_ENV`, or check-dt's ``--exact-limit``, which
+wins over both): before it, one realization's
 pace over a few seconds (:func:`probe_exact`) is projected to the horizon and said in
 one line; a projection or a run past the limit stops the check with a message
 naming what to shrink (in 2D the exact solver is a small-lattice reference:
@@ -238,12 +239,23 @@ def judge(quantity: str, values: dict[str, np.ndarray], bound: float) -> Verdict
     )
 
 
-def default_exact_limit() -> float | None:
-    """The exact reference's wall-clock limit in seconds (None: none), from
-    :data:`EXACT_LIMIT_ENV` (minutes, or ``off``) or :data:`EXACT_LIMIT`."""
-    text = os.environ.get(EXACT_LIMIT_ENV, "").strip()
-    if not text:
-        return EXACT_LIMIT
+def exact_limit_from(text: str, source: str = EXACT_LIMIT_ENV) -> float | None:
+    """A limit given as text (minutes, or ``off``) in seconds (None: none).
+
+    Parameters
+    ----------
+    text : str
+        A number of minutes above 0, or ``off``.
+    source : str
+        Where the text came from, for the error (the environment variable, or
+        check-dt's ``--exact-limit``).
+
+    Raises
+    ------
+    ValueError
+        For anything else, naming ``source``.
+    """
+    text = text.strip()
     if text.lower() == "off":
         return None
     try:
@@ -251,10 +263,17 @@ def default_exact_limit() -> float | None:
     except ValueError:
         minutes = math.nan
     if not (math.isfinite(minutes) and minutes > 0):
-        raise ValueError(
-            f"{EXACT_LIMIT_ENV}={text!r}: must be 'off' or a number of minutes above 0"
-        )
+        raise ValueError(f"{source}={text!r}: must be 'off' or a number of minutes above 0")
     return minutes * 60.0
+
+
+def default_exact_limit() -> float | None:
+    """The exact reference's wall-clock limit in seconds (None: none), from
+    :data:`EXACT_LIMIT_ENV` (minutes, or ``off``) or :data:`EXACT_LIMIT`."""
+    text = os.environ.get(EXACT_LIMIT_ENV, "").strip()
+    if not text:
+        return EXACT_LIMIT
+    return exact_limit_from(text)
 
 
 def _duration(seconds: float) -> str:
@@ -335,8 +354,8 @@ class ExactPace:
         )
         return (
             f"past check-dt's limit of {_duration(self.limit)}{small}: shorten t_end, "
-            f"use fewer realizations or a smaller lattice, use --reference rk4, or set "
-            f"{EXACT_LIMIT_ENV} (minutes, or off)"
+            f"use fewer realizations or a smaller lattice, use --reference rk4, or give "
+            f"--exact-limit (or {EXACT_LIMIT_ENV}; minutes, or off)"
         )
 
 
@@ -432,6 +451,7 @@ __all__ = [
     "Verdict",
     "check_dt",
     "default_exact_limit",
+    "exact_limit_from",
     "judge",
     "paired",
     "probe_exact",

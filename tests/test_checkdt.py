@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from taichi_slider import checkdt
 from taichi_slider.checkdt import check_dt, judge, paired
 from taichi_slider.cli.main import main
 from taichi_slider.model.methods import ACCURACY_LEVELS
@@ -273,7 +274,40 @@ def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
     assert main([*args, "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "small-lattice reference" in err and checkdt.EXACT_LIMIT_ENV in err
+    assert "--exact-limit" in err
     assert not out.exists()
+    # The flag wins over the environment: a limit of a millionth of a minute refuses
+    # though the environment says off.
+    monkeypatch.setenv(checkdt.EXACT_LIMIT_ENV, "off")
+    assert main([*args, "--no-progress", "--exact-limit", "1e-6"]) == 2
+    assert "past check-dt's limit" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("value", ["soon", "0", "-3", "nan", "inf", ""])
+def test_exact_limit_flag_refuses_what_is_not_minutes(value, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["check-dt", "fig3", "--reference", "exact", "--exact-limit", value])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--exact-limit" in err and "a number of minutes above 0" in err
+    assert "Traceback" not in err
+
+
+def test_exact_limit_flag_parses_minutes_and_off_and_states_the_default(capsys):
+    import math
+
+    from taichi_slider.cli.parser import build_parser
+
+    parser = build_parser()
+    base = ["check-dt", "fig3", "--reference", "exact"]
+    assert parser.parse_args(base).exact_limit is None  # the environment's, or 30 min
+    assert parser.parse_args([*base, "--exact-limit", "2.5"]).exact_limit == 150.0
+    assert parser.parse_args([*base, "--exact-limit", "OFF"]).exact_limit == math.inf
+    with pytest.raises(SystemExit):
+        parser.parse_args(["check-dt", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"else {checkdt.EXACT_LIMIT / 60:g}" in text
 
 
 def test_a_hybrid_reports_the_hybrids_cost():

@@ -387,6 +387,7 @@ def _cmd_check_dt(args: argparse.Namespace) -> int:
             reference=args.reference,
             progress=args.progress,
             log=_sweep_log(args.progress),
+            exact_limit=args.exact_limit,
         )
         path.parent.mkdir(parents=True, exist_ok=True)
         text = json.dumps(result.to_dict(), indent=2, allow_nan=False, default=str)

@@ -104,6 +104,19 @@ def add_dry_run(parser: argparse.ArgumentParser, what: str) -> None:
     )
 
 
+def _exact_limit(text: str) -> float:
+    """``--exact-limit``'s value in seconds (``math.inf`` for ``off``)."""
+    import math
+
+    from ..checkdt import exact_limit_from
+
+    try:
+        seconds = exact_limit_from(text, "--exact-limit")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return math.inf if seconds is None else seconds
+
+
 def _add_check_dt_parser(sub) -> None:
     check = sub.add_parser(
         "check-dt",
@@ -126,6 +139,14 @@ def _add_check_dt_parser(sub) -> None:
         choices=("rk4", "exact", "none"),
         default="rk4",
         help="the third setting (rk4: RK4 at dt/4)",
+    )
+    check.add_argument(
+        "--exact-limit",
+        metavar="MINUTES",
+        type=_exact_limit,
+        help="with --reference exact: stop with a message when its run is projected "
+        "or found to take longer than this (a number of minutes, or 'off'; default "
+        "the environment's TAICHI_SLIDER_EXACT_LIMIT, else 30)",
     )
     check.add_argument(
         "--json", help="JSON file for the result (default runs/check-dt/<scene>.json)"
