@@ -114,3 +114,18 @@ def test_tiles_on_the_cpu_are_refused_in_one_line():
     scene = scene_of(dim=1, size=64)
     with pytest.raises(ValueError, match="needs a GPU backend"):
         ts.Engine(scene, stepping="tiles")
+
+
+@pytest.mark.parametrize("extra", [{}, {"f_dynamic": 0.2}])
+@pytest.mark.parametrize("dtype", ["f32", "f64"])
+def test_the_second_copy_is_counted_at_the_fields_bytes(extra, dtype):
+    """The device-memory check counts the tiles strategy's second copy of the state
+    at the bytes the engine's fields take (the flag is an i8 there, an i32 in a
+    tile)."""
+    from taichi_slider.solvers.taichi.engine import _BYTES
+
+    scene = scene_of(dim=1, size=16, dtype=dtype, **extra)
+    engine = ts.Engine(scene)
+    fields = sum(_BYTES[getattr(engine, n).dtype] for n in tiles.state_names(scene))
+    assert tiles.state_bytes(scene) == fields
+    assert tiles.cell_bytes(scene) > tiles.state_bytes(scene)

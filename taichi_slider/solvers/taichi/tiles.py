@@ -86,12 +86,20 @@ def shared_names(scene: Scene) -> tuple[str, ...]:
     return names
 
 
-def _bytes_of(scene: Scene, name: str) -> int:
+def _bytes_of(scene: Scene, name: str, *, shared: bool = True) -> int:
+    """Bytes a block's ``name`` takes in a tile's shared array (``shared``) or in
+    the engine's field: the flag is an i32 in a tile and an i8 in the field."""
     if name == "flag":
-        return 4
+        return 4 if shared else 1
     if name in ("work", "dissipated"):
         return 8
     return 4 if scene.dtype == "f32" else 8
+
+
+def state_bytes(scene: Scene) -> int:
+    """Bytes a block's state (:func:`state_names`) takes in the engine's fields: the
+    ``tiles`` strategy's second copy of the state holds this much a block."""
+    return sum(_bytes_of(scene, name, shared=False) for name in state_names(scene))
 
 
 def cell_bytes(scene: Scene) -> int:
@@ -428,8 +436,7 @@ class TilesStepping:
         others, nor for a lattice that is one tile)."""
         if self.tiles is None or self.tiles.whole:
             return 0
-        per_block = sum(_bytes_of(self.scene, n) for n in state_names(self.scene))
-        return self.scene.realizations * self.scene.n_blocks * per_block
+        return self.scene.realizations * self.scene.n_blocks * state_bytes(self.scene)
 
     def _allocate_second_copy(self, field) -> None:
         """The second copy of the state (``field(dtype)`` makes a field of the
@@ -538,5 +545,6 @@ __all__ = [
     "launches_of",
     "plan_tiles",
     "shared_names",
+    "state_bytes",
     "state_names",
 ]
