@@ -23,8 +23,12 @@ from taichi_slider.cli.parser import build_parser
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 API = sorted((DOCS / "api").glob("*.md"))
-# The pages whose commands a reader copies: getting started, the how-to guides.
-GUIDES = sorted((DOCS / "howto").glob("*.md")) + [DOCS / "site" / "getting-started.md"]
+# The pages whose commands a reader copies: getting started, the how-to guides, the
+# user guide.
+GUIDES = sorted((DOCS / "howto").glob("*.md")) + [
+    DOCS / "site" / "getting-started.md",
+    DOCS / "site" / "guide.md",
+]
 
 DIRECTIVE = re.compile(
     r"^\.\. (?:py:)?auto(?:function|class|exception|data|attribute)::\s+([\w.]+)", re.M

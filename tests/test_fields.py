@@ -1,7 +1,7 @@
 """The scene's fields are declared once, in the field table
 (``taichi_slider.model.fields.FIELDS``): ``Scene``'s validation and docstring, the
-command line's flags, the labelled data's attributes and the README's table are
-all derived from it.
+command line's flags, the labelled data's attributes and the site's field table
+(docs/site/scene-fields.md) are all derived from it.
 
 ``Scene`` itself is written out as a frozen dataclass (type checkers and readers
 see its fields and their types) with its defaults read from the table; the test
@@ -55,18 +55,28 @@ def test_the_scene_docstring_describes_every_field_from_the_table():
         assert first_words in " ".join(doc.split()), name
 
 
-def test_the_readme_holds_exactly_the_generated_field_table():
-    text = (ROOT / "README.md").read_text()
-    section = text.split("### Scene fields", 1)[1].lstrip("\n").splitlines()
-    rows = []
-    for line in section:
-        if not line.startswith("|"):
-            break
-        rows.append(line + "\n")
-    assert "".join(rows) == markdown_table(), (
-        "README.md's scene field table is generated: paste "
-        "taichi_slider.model.fields.markdown_table() under '### Scene fields'"
+def test_the_site_renders_the_generated_field_table():
+    """The field table lives on the site (docs/site/scene-fields.md), rendered from
+    ``markdown_table()`` when the site is built; README holds no copy to go stale."""
+    page = ROOT / "docs" / "site" / "scene-fields.md"
+    assert re.search(r"^```\{scene-fields\}\n```$", page.read_text(), re.M), (
+        f"{page.name} does not hold the scene-fields directive"
     )
+    assert "site/scene-fields" in (ROOT / "docs" / "index.md").read_text()
+    directive = (ROOT / "docs" / "_ext" / "scene_fields.py").read_text()
+    assert "fields.markdown_table()" in directive
+    readme = (ROOT / "README.md").read_text()
+    assert "| field | meaning |" not in readme, "README.md holds a copy of the table"
+    assert "docs/site/scene-fields.md" in readme
+
+
+def test_the_generated_field_table_has_a_row_of_five_cells_per_field():
+    lines = markdown_table().splitlines()
+    assert len(lines) == len(FIELDS) + 2
+    for line, name in zip(lines[2:], FIELDS, strict=True):
+        cells = re.split(r"(?<!\\)\|", line.strip())[1:-1]
+        assert len(cells) == 5, line
+        assert cells[0].strip() == f"`{name}`", line
 
 
 @pytest.mark.parametrize("name", [n for n, f in FIELDS.items() if f.choices])

@@ -1,6 +1,6 @@
 """``{scene-fields}``: the scene field table, rendered from
-``taichi_slider.model.fields.FIELDS`` when the site is built (README holds the same
-table, pasted from ``markdown_table()``; the site never goes stale).
+``taichi_slider.model.fields.FIELDS`` when the site is built (``markdown_table()``; the
+table lives here only, so it never goes stale).
 
 In a MyST page::
 
@@ -24,7 +24,7 @@ class SceneFields(SphinxDirective):
         from taichi_slider.model import fields
 
         # The table is Markdown: parsed as the page's own text (MyST), so its inline
-        # code and escaped bars read as in README.
+        # code and escaped bars read as Markdown.
         self.env.note_dependency(fields.__file__)
         container = nodes.container(classes=["scene-fields"])
         lines = StringList(fields.markdown_table().splitlines(), source="FIELDS")

@@ -5,8 +5,8 @@ allowed values (choices or a simple range) and one line of help.  Everything els
 that describes a field is derived from this table: ``Scene``'s validation of types,
 choices and simple ranges (the rules between fields stay methods of ``Scene``) and
 its docstring, the command line's flags and their help, the labelled data's
-attributes (:data:`taichi_slider.run.labelled.SCENE_ATTRS`) and the README's field
-table (:func:`markdown_table`).
+attributes (:data:`taichi_slider.run.labelled.SCENE_ATTRS`) and the site's field
+table (:func:`markdown_table`, rendered into docs/site/scene-fields.md).
 
 Units are the model's scaled ones (docs/MODEL.md, eq. 5): time in ``sqrt(m/k)``,
 displacement in ``f_s/k``, velocity in ``f_s/sqrt(k m)``, energy in ``f_s^2/k``;
@@ -108,8 +108,8 @@ class Field:
         Value when no source gives one; :data:`FROM_LEVEL` for the fields an
         accuracy level fills in.
     help : str
-        One line: the flag's ``--help``, the labelled description, the README's
-        meaning.
+        One line: the flag's ``--help``, the labelled description, the field
+        table's meaning.
     long_name : str
         Short label of plots and labelled data (default: the name).
     unit : str
@@ -164,7 +164,7 @@ class Field:
 
     @property
     def range_text(self) -> str:
-        """The simple range, as the messages and the README say it (``""``: none)."""
+        """The simple range, as the messages and the field table say it (``""``: none)."""
         if self.minimum is None and self.below is None:
             return ""
         low = (
@@ -593,7 +593,8 @@ def _default_text(f: Field) -> str:
 
 
 def markdown_table(fields: Mapping[str, Field] | None = None) -> str:
-    """The README's table of scene fields, in Markdown (one row per field)."""
+    """The table of scene fields, in Markdown (one row per field): the site's
+    docs/site/scene-fields.md renders it."""
     rows = [
         "| field | meaning | unit | allowed | default |",
         "| --- | --- | --- | --- | --- |",
