@@ -8,6 +8,7 @@ warnings as errors, is .ci/run's.
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import shlex
@@ -17,7 +18,6 @@ from pathlib import Path
 
 import pytest
 
-import taichi_slider
 from taichi_slider.cli.parser import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,34 +31,47 @@ GUIDES = sorted((DOCS / "howto").glob("*.md")) + [
 ]
 
 DIRECTIVE = re.compile(
-    r"^\.\. (?:py:)?auto(?:function|class|exception|data|attribute)::\s+([\w.]+)", re.M
+    r"^\.\. (?:py:)?(?:auto(?:function|class|exception|data|attribute)|currentmodule"
+    r"|automodule)::\s+([\w.]+)",
+    re.M,
 )
+# The subpackages with pages of their own (docs/api/sweep.md, observe.md, plot.md).
+SUBPACKAGES = ("taichi_slider.sweep", "taichi_slider.observe", "taichi_slider.render.plot")
 
 
-def documented() -> list[str]:
-    """The names the API pages document, as written (``taichi_slider.`` dropped: the
-    pages set ``currentmodule`` to it)."""
+def documented(module: str = "taichi_slider") -> list[str]:
+    """The names the API pages document in ``module``, as written (each page sets
+    its module with ``currentmodule`` or ``automodule``, ``taichi_slider`` unless it
+    says otherwise)."""
     names = []
     for page in API:
-        for name in DIRECTIVE.findall(page.read_text()):
-            names.append(name.removeprefix("taichi_slider."))
+        current = "taichi_slider"
+        for match in DIRECTIVE.finditer(page.read_text()):
+            kind, name = match.group(0).split("::")[0], match.group(1)
+            if kind.endswith(("currentmodule", "automodule")):
+                current = name
+            elif current == module:
+                names.append(name.removeprefix(module + "."))
     return names
 
 
-def test_the_api_reference_documents_every_public_name_once():
-    names = documented()
-    public = set(taichi_slider.__all__)
+@pytest.mark.parametrize("module", ["taichi_slider", *SUBPACKAGES])
+def test_the_api_reference_documents_every_public_name_once(module):
+    names = documented(module)
+    public = set(importlib.import_module(module).__all__)
     missing = sorted(public - set(names))
-    assert not missing, f"docs/api/ does not document {missing}: add an auto directive"
+    assert not missing, f"docs/api/ does not document {module}'s {missing}"
     twice = sorted({n for n in names if n in public and names.count(n) > 1})
-    assert not twice, f"docs/api/ documents {twice} more than once"
+    assert not twice, f"docs/api/ documents {module}'s {twice} more than once"
 
 
-def test_the_api_reference_documents_only_names_that_exist():
-    for name in documented():
-        obj = taichi_slider
+@pytest.mark.parametrize("module", ["taichi_slider", *SUBPACKAGES])
+def test_the_api_reference_documents_only_names_that_exist(module):
+    assert documented(module), f"docs/api/ documents nothing of {module}"
+    for name in documented(module):
+        obj = importlib.import_module(module)
         for part in name.split("."):
-            assert hasattr(obj, part), f"docs/api/ documents {name}, which is not there"
+            assert hasattr(obj, part), f"docs/api/ documents {module}.{name}: not there"
             obj = getattr(obj, part)
 
 

@@ -10,7 +10,7 @@ slipping blocks are black and stuck ones white, in 2D slipping white and stuck b
 Needs matplotlib (the ``analysis`` extra)::
 
     import taichi_slider as ts
-    from taichi_slider import plot
+    from taichi_slider.render import plot
 
     history = plot.SlippingHistory()
     run = ts.simulate(ts.Scene(size=256, t_end=500, realizations=4), on_record=history)
