@@ -1,4 +1,4 @@
-"""The README's picture of the live page (``taichi-slider view SCENE --web``).
+"""The user guide's picture of the live page (``taichi-slider view SCENE --web``).
 
 Serves the ``patches`` scene (2D 64 x 64 periodic, mu = 2.5) as ``view --web`` does,
 advanced first to ``--t-start`` (its ``Cs(T)`` curve recorded on the way), where the
