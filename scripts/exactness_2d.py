@@ -47,6 +47,7 @@ SOLVERS = {
     "publication": ("rk4", 0.0088),
     "exact": ("exact", None),
 }
+ROOT = Path(__file__).resolve().parents[1]
 PAIRS = (("exact", "figure"), ("exact", "publication"), ("publication", "figure"))
 QUANTITIES = ("cs_window", "cs_end", "cluster_size_end", "energy_change")
 
@@ -164,7 +165,11 @@ def main() -> None:
     p.add_argument("--size", type=int, default=64)
     p.add_argument("--t-switch", type=float, default=3000.0)
     p.add_argument("--window", type=float, default=500.0)
-    p.add_argument("--out-dir", default="runs/exactness_2d")
+    p.add_argument(
+        "--out-dir",
+        default=str(ROOT / "runs" / "exactness_2d"),
+        help="where the pieces go (default runs/exactness_2d, ignored by git)",
+    )
     p.add_argument("--arch", default="cpu")
     p.add_argument("--table", action="store_true", help="print the table and exit")
     p.add_argument("--quick", action="store_true", help="16 x 16, 2 realizations, short")
