@@ -2,9 +2,8 @@
 
 For each ``--mu``, ``--reps`` realizations of Fig. 11's scene (64 x 64 periodic, the
 seed of taichi_slider/scenes/fig11.toml) run with velocity Verlet at the figure
-level (dt = 0.025) from the random start to ``--t-switch``, in the steady state
-(docs/LONG_TIME.md: 2D is steady from T of a few hundred to a few thousand).  From
-that one state, paired by realization, three solvers go on for ``--window`` time
+level (dt = 0.025) from the random start to ``--t-switch`` (6000 by default: in the
+steady state for mu up to 3, docs/REPRODUCTION.md, Fig. 11).  From that one state, paired by realization, three solvers go on for ``--window`` time
 units, recording every time unit:
 
 * ``figure``: velocity Verlet, dt = 0.025 (the figure level, the default);
@@ -163,7 +162,7 @@ def main() -> None:
     p.add_argument("--mu", type=float, nargs="+", default=[1.0, 2.5])
     p.add_argument("--reps", type=int, default=4)
     p.add_argument("--size", type=int, default=64)
-    p.add_argument("--t-switch", type=float, default=3000.0)
+    p.add_argument("--t-switch", type=float, default=6000.0)
     p.add_argument("--window", type=float, default=500.0)
     p.add_argument(
         "--out-dir",
