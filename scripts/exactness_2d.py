@@ -3,13 +3,14 @@
 For each ``--mu``, ``--reps`` realizations of Fig. 11's scene (64 x 64 periodic, the
 seed of taichi_slider/scenes/fig11.toml) run with velocity Verlet at the figure
 level (dt = 0.025) from the random start to ``--t-switch`` (6000 by default: in the
-steady state for mu up to 3, docs/REPRODUCTION.md, Fig. 11).  From that one state, paired by realization, three solvers go on for ``--window`` time
-units, recording every time unit:
+steady state for mu up to 3, docs/REPRODUCTION.md, Fig. 11).  From that one state,
+paired by realization, three solvers go on for ``--window`` time units, recording
+every time unit:
 
 * ``figure``: velocity Verlet, dt = 0.025 (the figure level, the default);
 * ``publication``: RK4, dt = 0.0088 (the publication level in 2D);
-* ``exact``: the event-driven exact solver (no time step): the hybrid
-  ``exact_from = t_switch``, as a user runs it (docs/MODEL.md).
+* ``exact``: the event-driven exact solver (no time step), as the hybrid
+  ``exact_from = t_switch`` runs it after its switch (docs/MODEL.md).
 
 Over the window each gives, per realization, the mean stuck fraction ``Cs_w``, the
 stuck fraction at its end, the mean cluster size at its end (Fig. 9's n-bar) and
