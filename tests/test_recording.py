@@ -1,14 +1,18 @@
 """Recording at once: a run of the exact solver records its samples through
 ``advance_sampled`` (each realization through all the samples in one compiled call),
-and records exactly what it recorded sample by sample."""
+and records exactly what it recorded sample by sample.  The energy it records is
+each lattice's from its clusters' modal invariants (``loop._energy_now``), equal to
+the energy of the state to 1e-12 relative."""
 
 import numpy as np
 import pytest
 
 from taichi_slider import Scene, UntilSteady, simulate
+from taichi_slider.model.lattice import total_energy
 from taichi_slider.run.loop import Loop
 from taichi_slider.solvers.exact import engine as exact_engine
 from taichi_slider.solvers.exact.lattice import LoopLattice
+from taichi_slider.solvers.exact.modes import neighbour_table
 from taichi_slider.solvers.registry import make_engine
 
 pytest.importorskip("numba")
@@ -147,7 +151,7 @@ def test_advance_sampled_equals_advance_and_measure_with_flags(ts):
 def test_advance_sampled_goes_in_parts_within_its_memory_bound(ts, monkeypatch):
     scene = exact()
     a, b = make_engine(scene), make_engine(scene)
-    monkeypatch.setattr(exact_engine, "SAMPLE_BYTES", 3 * 2 * 64 * 9)  # 3 a part
+    monkeypatch.setattr(exact_engine, "SAMPLE_BYTES", 3 * 2 * 16)  # 3 a part
     parts = []
     sampled = exact_engine.FastExactEngine._sampled
 
@@ -196,3 +200,79 @@ def test_no_samples_is_an_empty_record(ts):
     samples = engine.advance_sampled([], flags=True)
     assert samples.times.shape == (0,) and samples.energy.shape == (0, 2)
     assert samples.slipping.shape == (0, 2, 64) and engine.steps_done == 0
+
+
+#: What the recorded energy may differ by from the energy of the state (relative).
+ENERGY_RTOL = 1e-12
+
+
+def state_energy(engine) -> np.ndarray:
+    """The energy of the engine's state, block by block (the old record)."""
+    state = engine.get_state()
+    return total_energy(state.x, state.v, engine.scene.bc, engine.scene.dim)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"bc": "fixed", "realizations": 3},
+        {"bc": "free", "realizations": 3},
+        {"mu": 1.5, "size": 33, "realizations": 3},
+    ],
+    ids=["periodic", "fixed", "free", "mu-1.5"],
+)
+def test_the_recorded_energy_is_the_states_to_rounding(ts, changes):
+    scene = exact(**changes, t_end=60.0)
+    engine = make_engine(scene)
+    assert engine.samples_at_once
+    samples = engine.advance_sampled(range(1, 61))
+    twin = make_engine(scene)
+    for k in range(60):
+        twin.advance(1)
+        e = state_energy(twin)
+        np.testing.assert_allclose(samples.energy[k], e, rtol=ENERGY_RTOL, atol=0)
+        assert np.array_equal(twin.measure()[0], samples.energy[k])  # to the bit
+    assert np.array_equal(engine.get_state().x, twin.get_state().x)
+
+
+def lattice_of(x, v, slipping, bc):
+    nbr = neighbour_table(1, len(x), bc)
+    return LoopLattice(
+        np.array(x, dtype=float),
+        np.array(v, dtype=float),
+        np.array(slipping),
+        nbr,
+        bc == "periodic",
+        0.0,
+        0.05,
+        16.0,
+        1e-9,
+    )
+
+
+@pytest.mark.parametrize(
+    "bc, slipping",
+    [
+        ("periodic", [True] * 6),  # a ring: a zero mode
+        ("free", [True] * 6),  # both ends free: a zero mode
+        ("free", [True, True, True, False, False, False]),  # free - held
+        ("free", [False, False, True, True, True, True]),  # held - free
+        ("fixed", [True, True, False, True, True, True]),  # walls at both ends
+        ("periodic", [False, True, True, True, False, True]),  # held - held
+    ],
+    ids=["ring", "free-free", "free-held", "held-free", "walls", "held-held"],
+)
+def test_every_kind_of_cluster_has_the_energy_of_its_state(ts, bc, slipping):
+    """Each kind of end, its springs at X_eq counted once: the energy from the
+    invariants against the state's, at times between the events (the clusters
+    start with velocities and off their equilibria; none sticks this early)."""
+    x = [0.31, -0.22, 0.45, 0.1, -0.37, 0.28]
+    v = [0.2, -0.1, 0.05, 0.3, -0.25, 0.15]
+    lattice = lattice_of(x, v, slipping, bc)
+    for t in (0.0, 0.013, 0.021, 0.034):
+        lattice.advance_to(t)
+        xs, vs, _ = lattice.state()
+        want = total_energy(xs[None], vs[None], bc, 1)[0]
+        assert lattice.energy() == pytest.approx(want, rel=ENERGY_RTOL, abs=0)
+    assert lattice.counts["stick"] + lattice.counts["slip"] == 0  # between events

@@ -81,8 +81,8 @@ THREADS_FROM = 1e-4
 
 
 #: :meth:`FastExactEngine.advance_sampled` keeps at most about this many bytes of
-#: samples (every block's energy, and the flags if asked for) at a time: a longer
-#: list of samples goes in parts.
+#: samples (each realization's energy and count, and the flags if asked for) at a
+#: time: a longer list of samples goes in parts.
 SAMPLE_BYTES = 64 << 20
 
 
@@ -511,16 +511,17 @@ class FastExactEngine(ExactEngine):
 
         On the compiled loop each realization goes through all the samples in one
         call (:meth:`LoopLattice.advance_sampled`), the realizations in threads,
-        one per core, with no handover per sample; the loop writes every block's
-        energy at each sample and numpy sums them as :meth:`measure` does, so the
-        numbers are the same to the bit.  Elsewhere (2D, numpy searches) sample by
-        sample."""
+        one per core, with no handover per sample.  The energy at a sample is the
+        lattice's from its clusters' modal invariants, as :meth:`measure` gives it
+        (:meth:`LoopLattice.energy`), so the numbers are the same to the bit, and no
+        state is made.  Elsewhere (2D, numpy searches) sample by sample."""
         if not self.samples_at_once:
             return super().advance_sampled(steps, flows, flags)
         todo = sample_steps(steps, self.steps_done)
         if todo.size == 0:
             return super().advance_sampled((), flows, flags)  # no samples
-        most = max(1, SAMPLE_BYTES // (self.scene.realizations * self.scene.n_blocks * 9))
+        per_sample = self.scene.realizations * (16 + (self.scene.n_blocks if flags else 0))
+        most = max(1, SAMPLE_BYTES // per_sample)
         starts = range(0, todo.size, most)
         parts = [self._sampled(todo[i : i + most], flags) for i in starts]
         times, energy, stuck, slipping = (np.concatenate(a) for a in zip(*parts))
@@ -539,12 +540,12 @@ class FastExactEngine(ExactEngine):
         lattices = cast("list[LoopLattice]", self.lattices)
         n_r, n_s, n_blocks = len(lattices), todo.size, self.scene.n_blocks
         times = np.array([self.clock.step_time(int(k) - self.steps_done) for k in todo])
-        blocks = np.empty((n_r, n_s, n_blocks))
+        sums = np.empty((n_r, n_s))
         counts = np.empty((n_r, n_s), dtype=np.int64)
         fl = np.zeros((n_r, n_s if flags else 0, n_blocks), dtype=bool)
 
         def run(r: int) -> None:
-            lattices[r].advance_sampled(times, blocks[r], counts[r], fl[r])
+            lattices[r].advance_sampled(times, sums[r], counts[r], fl[r])
 
         workers = min(n_r, self._cores)
         start = time.perf_counter()
@@ -556,14 +557,25 @@ class FastExactEngine(ExactEngine):
         seconds = (time.perf_counter() - start) * (workers if workers > 1 else 1)
         self._seconds_per_lattice = seconds / n_r
         self.clock.tick(int(todo[-1]) - self.steps_done)
-        # Row by row as measure() sums (R, N): the same pairwise sums.
-        sums = blocks.reshape(n_r * n_s, n_blocks).sum(axis=1)
-        energy = np.ascontiguousarray(sums.reshape(n_r, n_s).T)
+        energy = np.ascontiguousarray(sums.T)
         stuck = np.ascontiguousarray(1.0 - counts.T / n_blocks)
         for k in range(n_s):
             require_finite(energy[k], f"at T = {times[k]:g} (exact integrator)")
         slipping = fl.transpose(1, 0, 2).reshape((fl.shape[1], *self.scene.shape))
         return times, energy, stuck, slipping
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Total energy (float64) and stuck fraction per realization, shape (R,)
+        each.  On the compiled loop (1D) the energy is each lattice's from its
+        clusters' modal invariants (:meth:`LoopLattice.energy`: no state is made;
+        equal to the energy of :meth:`get_state` to rounding, what
+        :meth:`block_energy` sums); elsewhere from the state."""
+        if not self.samples_at_once:
+            return super().measure()
+        lattices = cast("list[LoopLattice]", self.lattices)
+        energy = np.array([lat.energy() for lat in lattices])
+        s = self.get_slipping()
+        return energy, 1.0 - s.reshape(s.shape[0], -1).mean(axis=1)
 
     def _thread_pool(self, workers: int) -> ThreadPoolExecutor:
         """The engine's threads, made once (shut down with the engine)."""

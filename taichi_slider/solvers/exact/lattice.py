@@ -11,7 +11,7 @@ import numpy as np
 
 from .events import FIRST_WINDOW, search_spacing
 from .jit import AVAILABLE
-from .loop import advance_sampled, advance_to, start, state_at
+from .loop import advance_sampled, advance_to, energy_now, start, state_at
 from .modes import (
     KINDS,
     Q_CACHE_MAX,
@@ -99,6 +99,7 @@ class LoopLattice:
         self._log_events = log_events
         self._advance = None  # advance_to's compiled entry, after the first call
         self._sampled = None  # advance_sampled's
+        self._energy = None  # energy_now's
         start(self.st, self.qtab, self.wtab, x, v, self.t, self._kinds)
 
     @property
@@ -144,8 +145,8 @@ class LoopLattice:
 
     def advance_sampled(self, times, energy, slipping, flags) -> None:
         """:meth:`advance_to` each of ``times`` (float64, increasing) in turn, and
-        at each, sample ``k``, write the energy of every block into ``energy[k]``
-        (float64, shape (S, N)), the slipping blocks' count into ``slipping[k]``
+        at each, sample ``k``, write the energy (:meth:`energy`) into ``energy[k]``
+        (float64, shape (S,)), the slipping blocks' count into ``slipping[k]``
         (int64, (S,)) and, if ``flags`` (bool, (S, N) or (0, N)) has rows, the
         slipping flags into ``flags[k]``: in one compiled call, without the GIL."""
         args = (self.st, self.qtab, self.wtab, times, self._kinds, energy, slipping, flags)
@@ -156,6 +157,18 @@ class LoopLattice:
             self._sampled(*args)
         if len(times):
             self.t = float(times[-1])
+
+    def energy(self) -> float:
+        """The total energy now, from the clusters' modal invariants
+        (:func:`taichi_slider.solvers.exact.loop._energy_now`): constant between
+        events, equal to the energy of :meth:`state` to rounding, and what
+        :meth:`advance_sampled` records, to the bit."""
+        if self._energy is None:
+            value = energy_now(self.st)  # compiled, or loaded from numba's cache
+            self._energy = compiled_entry(energy_now, (self.st,))
+        else:
+            value = self._energy(self.st)
+        return float(value[0])
 
     def state(self, t: float | None = None):
         """``(x, v, slipping)`` as flat arrays at ``t`` (default: now)."""
@@ -196,9 +209,10 @@ def warm_up() -> None:
     )
     lattice.advance_to(4.0)
     lattice.state()
+    lattice.energy()
     lattice.advance_sampled(
         np.array([5.0]),
-        np.empty((1, 3)),
+        np.empty(1),
         np.empty(1, dtype=np.int64),
         np.empty((1, 3), dtype=bool),
     )

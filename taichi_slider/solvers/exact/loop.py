@@ -750,46 +750,75 @@ def state_into(st, qtab, wtab, t, x, v):
 
 
 @jit_bare
-def _block_energy_into(nbr, x, v, e):
-    """The energy of every block into ``e``: ``V^2/2`` plus a quarter of each
-    spring's ``dX^2`` (half of a wall spring's), the operations of
-    :func:`taichi_slider.model.lattice.block_energy` in its order, so that every
-    block's energy rounds alike (left neighbour before right; beyond a free edge
-    the block itself)."""
-    for i in range(x.size):
-        e_i = 0.5 * v[i] * v[i]
-        for side in range(2):
-            j = nbr[i, side]
-            share = 0.25
-            if j >= 0:
-                beyond = x[j]
-            elif j == WALL:
-                beyond = 0.0
-                share = 0.5
+def _energy_now(st):
+    """``(energy, slipping)``: the lattice's total energy and its count of slipping
+    blocks, from the clusters' modal invariants, with no state.
+
+    The energy is ``V^2/2`` of every block plus ``dX^2/2`` of every spring (a wall
+    spring's ``X^2/2``; none beyond a free edge), as
+    :func:`taichi_slider.model.lattice.block_energy` sums it.  A spring touches at
+    most one cluster (clusters are maximal runs), and a cluster's share -- its
+    blocks' ``V^2/2``, its springs and the springs to its held ends -- is, with
+    ``X = X_eq + Q d`` and ``K X_eq = b`` (eq. 7), the springs at ``X_eq`` plus
+    ``sum_l (p_l^2 + omega_l^2 q_l^2) / 2`` over its modes (``Q`` orthogonal): for a
+    mode ``q = q0 cos + b0 sin``, ``omega^2 (q0^2 + b0^2) / 2``, and ``b0^2 / 2`` for
+    a zero mode (``b0 = p0``).  Constant between events, so the sum below is the
+    springs with every slipping block at its ``X_eq`` and every stuck one at
+    ``x_stuck``, plus each slipping block's mode (the ``l``-th block of a run holds
+    the ``l``-th mode): one pass over the blocks.  It equals the energy of the
+    state at any time between the events to rounding (``tests/test_recording.py``
+    checks 1e-12 relative)."""
+    nbr, slipping, x_stuck, x_eq = st.nbr, st.slipping, st.x_stuck, st.x_eq
+    om, q0, b0 = st.om, st.q0, st.b0
+    total = 0.0
+    count = 0
+    for i in range(nbr.shape[0]):
+        if slipping[i]:
+            count += 1
+            w = om[i]
+            if w == 0.0:
+                total += 0.5 * b0[i] * b0[i]
             else:
-                beyond = x[i]
-            dx = beyond - x[i]
-            e_i = e_i + share * dx * dx
-        e[i] = e_i
+                total += 0.5 * (w * w) * (q0[i] * q0[i] + b0[i] * b0[i])
+            here = x_eq[i]
+        else:
+            here = x_stuck[i]
+        # Each spring once: to the right neighbour; a wall on either side.
+        j = nbr[i, 1]
+        if j >= 0:
+            d = (x_eq[j] if slipping[j] else x_stuck[j]) - here
+            total += 0.5 * d * d
+        elif j == WALL:
+            total += 0.5 * here * here
+        if nbr[i, 0] == WALL:
+            total += 0.5 * here * here
+    return total, count
+
+
+@jit
+def energy_now(st):
+    """:func:`_energy_now`, for the Python side (the same code: the same bits)."""
+    return _energy_now(st)
 
 
 @jit
 def advance_sampled(st, qtab, wtab, times, kinds, energy, slipping, flags):
     """:func:`advance_to` each of ``times`` in turn (increasing), and at each,
-    sample ``k``: the energy of every block into ``energy[k]`` (shape (S, N)), the
-    count of slipping blocks into ``slipping[k]`` and, where ``flags`` has rows,
-    the slipping flags into ``flags[k]``."""
-    n_blocks = st.nbr.shape[0]
-    x = np.empty(n_blocks)
-    v = np.empty(n_blocks)
+    sample ``k``: the lattice's energy into ``energy[k]`` (shape (S,),
+    :func:`_energy_now`), the count of slipping blocks into ``slipping[k]`` and,
+    where ``flags`` has rows, the slipping flags into ``flags[k]``.  A sample with
+    no event since the last repeats its numbers (they change only at events)."""
+    counts = st.counts
+    seen = -1
+    e = 0.0
+    count = 0
     for k in range(times.size):
         advance_to(st, qtab, wtab, times[k], kinds)
-        state_into(st, qtab, wtab, times[k], x, v)
-        _block_energy_into(st.nbr, x, v, energy[k])
-        count = 0
-        for i in range(n_blocks):
-            if st.slipping[i]:
-                count += 1
+        events = counts[C_STICK] + counts[C_SLIP]
+        if events != seen:
+            e, count = _energy_now(st)
+            seen = events
+        energy[k] = e
         slipping[k] = count
         if flags.shape[0] > 0:
             flags[k, :] = st.slipping
