@@ -19,7 +19,9 @@ R states):
 Each round runs every case once, in turn (``common.interleaved``); the table gives,
 per R, the median and the spread (min - max) over ``--rounds`` of the ratios of a
 round: every-1 / every-100 and every-1-one-by-one / every-100.  The records of the
-cases are checked to agree (every-1 both ways bit for bit; every-100 at its times).
+cases are checked to agree, bit for bit: every-1 both ways, and every-100 with
+every-1 at its times (the energy in 1D is the clusters' modal invariants, which
+change only at events).
 
     python bench/exact_recording.py                  # R = 1, 2, 8; 5 rounds
     python bench/exact_recording.py --realizations 2 --rounds 9
@@ -107,6 +109,7 @@ def check_agree(runs: dict) -> None:
     if not (
         np.array_equal(a.t[at], c.t)
         and np.array_equal(a.stuck_fraction[:, at], c.stuck_fraction)
+        and np.array_equal(a.energy[:, at], c.energy)  # it changes only at events
     ):
         raise SystemExit("every-100's samples are not every-1's at the same times")
 

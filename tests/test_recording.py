@@ -276,3 +276,20 @@ def test_every_kind_of_cluster_has_the_energy_of_its_state(ts, bc, slipping):
         want = total_energy(xs[None], vs[None], bc, 1)[0]
         assert lattice.energy() == pytest.approx(want, rel=ENERGY_RTOL, abs=0)
     assert lattice.counts["stick"] + lattice.counts["slip"] == 0  # between events
+
+
+def test_a_non_finite_sample_stops_the_run_at_the_first_one(ts, monkeypatch):
+    from taichi_slider.solvers.protocol import SimulationError
+
+    engine = make_engine(exact(realizations=3))
+    sampled = LoopLattice.advance_sampled
+    lattices = list(engine.lattices)
+
+    def spoiled(self, times, energy, slipping, flags):
+        sampled(self, times, energy, slipping, flags)
+        if self is lattices[1]:
+            energy[3:] = np.nan  # from the fourth sample on (T = 4)
+
+    monkeypatch.setattr(LoopLattice, "advance_sampled", spoiled)
+    with pytest.raises(SimulationError, match=r"realization\(s\) \[1\] at T = 4 "):
+        engine.advance_sampled(range(1, 9))

@@ -559,7 +559,9 @@ class FastExactEngine(ExactEngine):
         self.clock.tick(int(todo[-1]) - self.steps_done)
         energy = np.ascontiguousarray(sums.T)
         stuck = np.ascontiguousarray(1.0 - counts.T / n_blocks)
-        for k in range(n_s):
+        bad = ~np.isfinite(energy).all(axis=1)
+        if bad.any():  # one check for all: per sample it cost a tenth of the run
+            k = int(np.argmax(bad))
             require_finite(energy[k], f"at T = {times[k]:g} (exact integrator)")
         slipping = fl.transpose(1, 0, 2).reshape((fl.shape[1], *self.scene.shape))
         return times, energy, stuck, slipping
