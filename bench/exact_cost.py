@@ -36,6 +36,8 @@ scene, which loads the kernels from numba's cache); the exact solvers' construct
     python bench/exact_cost.py --quick                # 1024 blocks, short spans
     python bench/exact_cost.py --dim 2 --size 64 --exact-realizations 1   # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
+    python bench/exact_cost.py --state-cache out/steady.npz   # MD state kept
+    python bench/exact_cost.py --dim 2 --size 64 --mu 2.5 --eigh    # 2D: updates or not
 
 Run it on a quiet machine: ratios on a loaded one are only rough.
 """
@@ -48,6 +50,8 @@ import os
 import statistics
 import sys
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -83,11 +87,31 @@ def advance_in_chunks(engine, steps, per_chunk):
 
 
 def md_state(args):
-    """The MD ensemble's state at ``--steady-from`` (from the random start)."""
+    """The MD ensemble's state at ``--steady-from`` (from the random start); with
+    ``--state-cache PATH`` read from PATH when it is there (and written to it when
+    not): an ``.npz`` of x, v and slipping, for the same dim, size, mu,
+    realizations and steady-from (checked)."""
+    key = np.array([args.dim, args.size, args.mu, args.md_realizations, args.steady_from])
+    cache = args.state_cache
+    if cache is not None and cache.exists():
+        with np.load(cache) as saved:
+            if np.array_equal(saved["key"], key):
+                return State(saved["x"], saved["v"], saved["slipping"])
+        print(f"{cache}: another scene's state; recomputing it", file=sys.stderr)
     engine = make_engine(md_scene(args, args.md_realizations))
     engine.compile()
     engine.advance(int(round(args.steady_from / 0.025)))
-    return engine.get_state()
+    state = engine.get_state()
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(
+            cache,
+            key=key,
+            x=np.asarray(state.x),
+            v=np.asarray(state.v),
+            slipping=np.asarray(state.slipping),
+        )
+    return state
 
 
 def md_measure(args, state, span):
@@ -106,20 +130,32 @@ def md_measure(args, state, span):
 
 def exact_measure(args, solver, state, span, record):
     """Seconds per realization of the exact solver over ``span`` (construction
-    included); its event counts, summed over the realizations, go to ``record``."""
+    included); its event counts, summed over the realizations, go to ``record``.
+    ``exact-eigh``: the exact solver with every 2D cluster's modes from a fresh
+    ``eigh`` (no updates, ``engine.UPDATE_FROM`` out of reach), as before them."""
+    from taichi_slider.solvers.exact import engine as exact_engine
+
     scene = exact_scene(args)
-    make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
-    units = int(round(span))
-    per_chunk = units if args.chunk is None else args.chunk
-    with Stopwatch() as watch:
-        engine = make_engine(scene, state=state, solver=solver)
-        advance_in_chunks(engine, units, per_chunk)
-    record[solver] = dict(engine.event_counts)
+    name, solver = solver, "exact" if solver == "exact-eigh" else solver
+    update_from = exact_engine.UPDATE_FROM
+    if name == "exact-eigh":
+        exact_engine.UPDATE_FROM = 1 << 62
+    try:
+        make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
+        units = int(round(span))
+        per_chunk = units if args.chunk is None else args.chunk
+        with Stopwatch() as watch:
+            engine = make_engine(scene, state=state, solver=solver)
+            advance_in_chunks(engine, units, per_chunk)
+    finally:
+        exact_engine.UPDATE_FROM = update_from
+    record[name] = dict(engine.event_counts)
     return watch.seconds / scene.realizations
 
 
 def phase(args, name, md_start, exact_start, span):
-    solvers = ["exact"] + (["exact-reference"] if args.reference else [])
+    solvers = ["exact"] + (["exact-eigh"] if args.eigh else [])
+    solvers += ["exact-reference"] if args.reference else []
     events: dict[str, dict] = {}
     measures = {"md": lambda: md_measure(args, md_start, span)}
     for solver in solvers:
@@ -177,10 +213,22 @@ def main(argv=None):
     )
     parser.add_argument("--steady-from", type=float, default=3000.0)
     parser.add_argument("--steady-t", type=float, default=2000.0)
+    parser.add_argument(
+        "--state-cache",
+        type=Path,
+        help="an .npz for the MD state at --steady-from: read when it is there (for "
+        "the same scene), written when not (e.g. out/steady_2d64.npz)",
+    )
     parser.add_argument("--transient-t", type=float, default=1000.0)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--phases", default="steady,transient")
     parser.add_argument("--reference", action="store_true", help="also exact-reference")
+    parser.add_argument(
+        "--eigh",
+        action="store_true",
+        help="also exact-eigh: the exact solver with 2D modes from eigh only (no "
+        "updates), in the same rounds",
+    )
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
@@ -229,7 +277,8 @@ def main(argv=None):
             json.dumps(
                 {
                     "machine": info,
-                    "args": vars(args) | {"json": str(args.json)},
+                    "args": vars(args)
+                    | {"json": str(args.json), "state_cache": str(args.state_cache)},
                     "rows": rows,
                 },
                 indent=1,

@@ -28,6 +28,8 @@ loads it from its cache, so this script compiles into a fresh cache directory
     python bench/exact_profile.py --phase steady --t 20000
     python bench/exact_profile.py --phase transient --json out/exact_profile.json
     python bench/exact_profile.py --dim 2 --phase steady
+    python bench/exact_profile.py --dim 2 --phase steady --chunk 1 \
+        --state out/steady_2d64.npz --steady-from 6000 --mu 2.5 --t 500
 
 Needs ``perf`` (Debian: ``linux-perf``), allowed to sample this user's processes
 (``kernel.perf_event_paranoid`` at most 2).
@@ -141,7 +143,16 @@ def scene_and_state(args):
         integrator="exact",
     )
     state = None
-    if args.phase == "steady":
+    if args.phase == "steady" and args.state is not None:
+        import numpy as np
+
+        from taichi_slider.model.initial import State
+
+        with np.load(args.state) as saved:
+            state = State(saved["x"][:1], saved["v"][:1], saved["slipping"][:1])
+        if state.x.shape != scene.shape:
+            raise SystemExit(f"{args.state}: a state of shape {state.x.shape}")
+    elif args.phase == "steady":
         md = make_engine(scene.replace(integrator="verlet", dt=0.025))
         md.compile()
         md.advance(int(round(args.steady_from / 0.025)))
@@ -218,8 +229,11 @@ def profile_python(args) -> int:
     engine = make_engine(scene, state=state)
     profile = cProfile.Profile()
     start = time.perf_counter()
+    units = int(round(args.t))
+    chunk = units if args.chunk is None else args.chunk
     profile.enable()
-    engine.advance(int(round(args.t)))
+    for done in range(0, units, chunk):
+        engine.advance(min(chunk, units - done))
     profile.disable()
     seconds = time.perf_counter() - start
     counts = engine.event_counts
@@ -249,6 +263,18 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--t", type=float, help="span (default 1000, steady 20000)")
     parser.add_argument("--steady-from", type=float, default=3000.0)
+    parser.add_argument(
+        "--state",
+        type=Path,
+        help="steady: start from this .npz's first realization (x, v, slipping: "
+        "bench/exact_cost.py --state-cache) instead of running MD",
+    )
+    parser.add_argument(
+        "--chunk",
+        type=int,
+        help="2D: advance in steps of this many time units, as a run recording that "
+        "often does (default: the span at once)",
+    )
     parser.add_argument("--frequency", type=int, default=4000, help="samples per second")
     parser.add_argument("--top", type=int, default=20)
     parser.add_argument("--json", type=Path)

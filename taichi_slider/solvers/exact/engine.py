@@ -33,6 +33,7 @@ from ...model.scene import Scene
 from ..protocol import Samples, require_finite, sample_steps
 from . import lattice as loop_lattice
 from . import search as compiled_search
+from . import secular
 from .events import (
     MAX_WINDOW,
     ROOT_TOL,
@@ -45,7 +46,7 @@ from .events import (
 )
 from .jit import AVAILABLE
 from .lattice import LoopLattice
-from .modes import NONE, chain_modes, eigen_modes, equilibrium, stiffness
+from .modes import NONE, ZERO_MODE, chain_modes, eigen_modes, equilibrium, stiffness
 from .plain import ExactEngine, _Cluster, _ExactLattice
 
 #: A certificate (no slip of a boundary, no stick of a block, for the cluster's
@@ -73,6 +74,12 @@ SKIP_SCALE = 1.0
 #: without the second bound a 2D 64 x 64 steady state filled 16 GB in minutes).
 MODE_CACHE_SIZE = 4096
 MODE_CACHE_BYTES = 256 << 20
+
+#: A 2D cluster of at least this many blocks that one block joined or left takes its
+#: modes by updating the old cluster's (:mod:`~taichi_slider.solvers.exact.secular`)
+#: where the update's measured error is below ``secular.RESIDUAL_TOL``; smaller ones,
+#: and those whose update fails its bound, a fresh ``eigh``.
+UPDATE_FROM = 32
 
 #: An advance runs its realizations in threads (compiled 1D loop, several
 #: realizations) when the last one took at least this long per realization: below,
@@ -115,6 +122,12 @@ class _FastLattice(_ExactLattice):
         # Per block, from its cluster: equilibrium and amplitude bound (certificates).
         self.x_eq_of = np.zeros(n)
         self.amp_of = np.zeros(n)
+        # The change the next new cluster comes from (2D): ("join", old clusters,
+        # block) or ("leave", (old cluster,), block); None at the start.
+        self._change: tuple | None = None
+        #: 2D modes taken by an update ("updated"), refused by its error bound
+        #: ("refused"), or fresh from eigh ("eigh"), kept apart from the event counts.
+        self.mode_counts = {"updated": 0, "refused": 0, "eigh": 0}
         super().__init__(x, v, slipping, nbr, dim, t0)
         self.counts.setdefault("idle", 0)  # searches that found nothing to sample
 
@@ -144,16 +157,24 @@ class _FastLattice(_ExactLattice):
         return q[pos], omega, b
 
     def _modes_general(self, idx):
-        """``(q, omega, b)`` from ``eigh`` of the cluster's ``K`` (eq. 7 / eq. 25),
-        cached by its pattern (2D, rings)."""
+        """``(q, omega, b)`` from ``eigh`` of the cluster's ``K`` (eq. 7 / eq. 25), or
+        updated from the old cluster's where one block joined or left it
+        (:meth:`_updated_modes`), cached by its pattern (2D, rings)."""
         k, b = stiffness(
             self.nbr, self.degree, self.slipping, self.local, self.x_stuck, idx
         )
         key = k.tobytes()
         hit = self.mode_cache.get(key)
         if hit is None:
-            q, omega, _ = eigen_modes(k)
-            hit = (q, omega)
+            # Updated (a block joined or left: secular.py) where it may, else eigh;
+            # cached either way (a block that sticks and slips again brings a
+            # cluster back to a pattern it had).
+            hit = self._updated_modes(idx, k)
+            if hit is None:
+                self.mode_counts["eigh"] += 1
+                q, omega, _ = eigen_modes(k)
+                hit = (q, omega)
+            q, omega = hit
             size = len(key) + q.nbytes + omega.nbytes
             if size <= MODE_CACHE_BYTES:  # larger ones are not kept at all
                 while self.mode_cache and (
@@ -166,6 +187,58 @@ class _FastLattice(_ExactLattice):
                 self.mode_cache[key] = hit
                 self.mode_cache_bytes += size
         return hit[0], hit[1], b
+
+    def _updated_modes(self, idx, k):
+        """``(q, omega)`` of the new cluster ``idx`` (stiffness ``k``) updated from the
+        old cluster's modes (:mod:`~taichi_slider.solvers.exact.secular`): one block
+        joined (merging the clusters around it) or left (the cluster stays whole),
+        ``idx`` of :data:`UPDATE_FROM` blocks or more, no zero mode, and the update's
+        measured error below ``secular.RESIDUAL_TOL``; else None (a fresh ``eigh``)."""
+        change = self._change
+        if change is None or idx.size < UPDATE_FROM:
+            return None
+        kind, olds, block = change
+        if any((c.omega == 0).any() for c in olds):
+            return None
+        try:
+            if kind == "leave":
+                (old,) = olds
+                if idx.size != old.idx.size - 1:
+                    return None  # it split: each part fresh
+                j = int(np.searchsorted(old.idx, block))
+                q, lam = secular.leave(old.q, old.omega * old.omega, j)
+                rows = np.delete(old.idx, j)
+            else:
+                rows = np.concatenate([c.idx for c in olds] + [np.array([block])])
+                if rows.size != idx.size:
+                    return None
+                m = rows.size - 1
+                q_old = np.zeros((m, m))
+                start = 0
+                for c in olds:
+                    size = c.idx.size
+                    q_old[start : start + size, start : start + size] = c.q
+                    start += size
+                lam_old = np.concatenate([c.omega * c.omega for c in olds])
+                where = np.full(self.n, -1)
+                where[rows[:m]] = np.arange(m)
+                a = np.zeros(m)
+                for nb in self.nbr[block]:
+                    if nb >= 0 and nb != block and where[nb] >= 0:
+                        a[where[nb]] += 1.0
+                q, lam = secular.join(q_old, lam_old, a, float(self.degree[block]))
+                order = np.argsort(rows)
+                q, rows = q[order], rows[order]
+        except ArithmeticError:
+            self.mode_counts["refused"] += 1
+            return None
+        if not np.array_equal(rows, idx) or lam[0] < ZERO_MODE * max(1.0, lam[-1]):
+            return None
+        if not secular.update_error(k, q, lam) < secular.RESIDUAL_TOL:
+            self.mode_counts["refused"] += 1
+            return None
+        self.mode_counts["updated"] += 1
+        return q, np.sqrt(lam)
 
     def _make_cluster(self, idx, x, v, t0):
         n = idx.size
@@ -407,12 +480,23 @@ class _FastLattice(_ExactLattice):
     def _stick(self, cid, block, t):
         if self.log is not None:
             self.log.append((float(t), "stick", int(block)))
-        super()._stick(cid, block, t)
+        if self.dim != 1:
+            self._change = ("leave", (self.clusters[cid],), int(block))
+        try:
+            super()._stick(cid, block, t)
+        finally:
+            self._change = None
 
     def _slip(self, block, t):
         if self.log is not None:
             self.log.append((float(t), "slip", int(block)))
-        super()._slip(block, t)
+        if self.dim != 1:
+            olds = tuple(self.clusters[o] for o in self._neighbour_clusters([block]))
+            self._change = ("join", olds, int(block))
+        try:
+            super()._slip(block, t)
+        finally:
+            self._change = None
 
 
 class FastExactEngine(ExactEngine):
