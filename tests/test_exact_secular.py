@@ -16,6 +16,22 @@ NBR = neighbour_table(2, L, "periodic")
 DEGREE = spring_degree(NBR)
 
 
+@pytest.fixture(
+    params=[
+        pytest.param(False, id="numpy"),
+        pytest.param(
+            True,
+            id="compiled",
+            marks=pytest.mark.skipif(not secular.AVAILABLE, reason="needs numba"),
+        ),
+    ]
+)
+def compiled(request, monkeypatch):
+    """The secular equations solved in numpy or compiled (numba)."""
+    monkeypatch.setattr(secular, "COMPILED", request.param)
+    return request.param
+
+
 def k_of(idx):
     slipping = np.zeros(L * L, dtype=bool)
     slipping[idx] = True
@@ -54,7 +70,7 @@ def assert_modes_of(k, q, lam):
 
 
 @pytest.mark.parametrize("n,seed", [(3, 0), (40, 1), (120, 2)])
-def test_a_block_joining_a_cluster_gives_its_eigenmodes(n, seed):
+def test_a_block_joining_a_cluster_gives_its_eigenmodes(compiled, n, seed):
     idx = grown(n, seed)
     lam, q = np.linalg.eigh(k_of(idx))
     block = int(np.setdiff1d(np.unique(NBR[idx]), idx)[0])
@@ -65,7 +81,7 @@ def test_a_block_joining_a_cluster_gives_its_eigenmodes(n, seed):
 
 
 @pytest.mark.parametrize("n,seed", [(4, 0), (40, 1), (120, 2)])
-def test_a_block_leaving_a_cluster_gives_its_eigenmodes(n, seed):
+def test_a_block_leaving_a_cluster_gives_its_eigenmodes(compiled, n, seed):
     idx = grown(n, seed)
     lam, q = np.linalg.eigh(k_of(idx))
     for j in (0, n // 2, n - 1):  # the rest may be in pieces: still its modes
@@ -73,7 +89,7 @@ def test_a_block_leaving_a_cluster_gives_its_eigenmodes(n, seed):
         assert_modes_of(k_of(np.delete(idx, j)), q_new, lam_new)
 
 
-def test_symmetric_shapes_and_equal_clusters_merging_are_deflated():
+def test_symmetric_shapes_and_equal_clusters_merging_are_deflated(compiled):
     # A 5 x 5 square's modes are degenerate and many vanish at its centre; two
     # equal squares have the same spectrum: a block between them merges both.
     a, b = square(0, 0, 5), square(6, 0, 5)
@@ -90,6 +106,25 @@ def test_symmetric_shapes_and_equal_clusters_merging_are_deflated():
     all_rows = np.r_[rows, block]
     order = np.argsort(all_rows)
     assert_modes_of(k_of(all_rows[order]), q_new[order], lam_new)
+
+
+@pytest.mark.skipif(not secular.AVAILABLE, reason="needs numba")
+def test_the_compiled_and_numpy_updates_are_the_same_to_rounding(monkeypatch):
+    idx = grown(120, 4)
+    lam, q = np.linalg.eigh(k_of(idx))
+    block = int(np.setdiff1d(np.unique(NBR[idx]), idx)[-1])
+    out = {}
+    for flag in (False, True):
+        monkeypatch.setattr(secular, "COMPILED", flag)
+        out[flag] = (
+            secular.join(q, lam, springs(block, idx), DEGREE[block]),
+            secular.leave(q, lam, 7),
+        )
+    for (q_a, lam_a), (q_b, lam_b) in zip(out[False], out[True]):
+        np.testing.assert_allclose(lam_a, lam_b, rtol=0, atol=1e-13)
+        # The same modes up to sign (the eigenvalues here are simple).
+        signs = np.sign((q_a * q_b).sum(axis=0))
+        np.testing.assert_allclose(q_a, q_b * signs, rtol=0, atol=1e-11)
 
 
 def test_the_error_bound_refuses_modes_that_are_off():
@@ -119,7 +154,9 @@ def test_the_roots_are_the_secular_equations():
 
 @pytest.mark.parametrize("bc", ["periodic", "fixed", "free"])
 @pytest.mark.parametrize("size,seed", [(6, 1), (10, 3)])
-def test_the_solver_on_updated_modes_agrees_with_the_reference(monkeypatch, bc, size, seed):
+def test_the_solver_on_updated_modes_agrees_with_the_reference(
+    compiled, monkeypatch, bc, size, seed
+):
     # Every cluster of 2 blocks or more updated (the default takes only large ones).
     monkeypatch.setattr(exact_fast, "UPDATE_FROM", 2)
     scene = exact_scene(dim=2, size=size, bc=bc, realizations=1, seed=seed)

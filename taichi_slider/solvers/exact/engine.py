@@ -201,34 +201,36 @@ class _FastLattice(_ExactLattice):
         if any((c.omega == 0).any() for c in olds):
             return None
         try:
-            if kind == "leave":
-                (old,) = olds
-                if idx.size != old.idx.size - 1:
-                    return None  # it split: each part fresh
-                j = int(np.searchsorted(old.idx, block))
-                q, lam = secular.leave(old.q, old.omega * old.omega, j)
-                rows = np.delete(old.idx, j)
-            else:
-                rows = np.concatenate([c.idx for c in olds] + [np.array([block])])
-                if rows.size != idx.size:
-                    return None
-                m = rows.size - 1
-                q_old = np.zeros((m, m))
-                start = 0
-                for c in olds:
-                    size = c.idx.size
-                    q_old[start : start + size, start : start + size] = c.q
-                    start += size
-                lam_old = np.concatenate([c.omega * c.omega for c in olds])
-                where = np.full(self.n, -1)
-                where[rows[:m]] = np.arange(m)
-                a = np.zeros(m)
-                for nb in self.nbr[block]:
-                    if nb >= 0 and nb != block and where[nb] >= 0:
-                        a[where[nb]] += 1.0
-                q, lam = secular.join(q_old, lam_old, a, float(self.degree[block]))
-                order = np.argsort(rows)
-                q, rows = q[order], rows[order]
+            # A NaN or an inf on the way fails the error bound below (eigh then).
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                if kind == "leave":
+                    (old,) = olds
+                    if idx.size != old.idx.size - 1:
+                        return None  # it split: each part fresh
+                    j = int(np.searchsorted(old.idx, block))
+                    q, lam = secular.leave(old.q, old.omega * old.omega, j)
+                    rows = np.delete(old.idx, j)
+                else:
+                    rows = np.concatenate([c.idx for c in olds] + [np.array([block])])
+                    if rows.size != idx.size:
+                        return None
+                    m = rows.size - 1
+                    q_old = np.zeros((m, m))
+                    start = 0
+                    for c in olds:
+                        size = c.idx.size
+                        q_old[start : start + size, start : start + size] = c.q
+                        start += size
+                    lam_old = np.concatenate([c.omega * c.omega for c in olds])
+                    where = np.full(self.n, -1)
+                    where[rows[:m]] = np.arange(m)
+                    a = np.zeros(m)
+                    for nb in self.nbr[block]:
+                        if nb >= 0 and nb != block and where[nb] >= 0:
+                            a[where[nb]] += 1.0
+                    q, lam = secular.join(q_old, lam_old, a, float(self.degree[block]))
+                    order = np.argsort(rows)
+                    q, rows = q[order], rows[order]
         except ArithmeticError:
             self.mode_counts["refused"] += 1
             return None

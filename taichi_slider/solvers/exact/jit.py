@@ -36,7 +36,17 @@ _COUNTED: dict[str, Any] = {"_nrt": True} if _NRT_OPTION else {}
 
 #: The wing's modules whose code or constants compiled functions use: a change in
 #: any of them invalidates every cached function of the wing.
-COMPILED_MODULES = ("events", "heap", "jit", "loop", "modes", "refine", "search", "state")
+COMPILED_MODULES = (
+    "events",
+    "heap",
+    "jit",
+    "loop",
+    "modes",
+    "refine",
+    "search",
+    "secular",
+    "state",
+)
 _HERE = Path(__file__).resolve().parent
 
 

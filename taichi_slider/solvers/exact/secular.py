@@ -34,7 +34,11 @@ and the loss of orthogonality, both measured, below :data:`RESIDUAL_TOL`; elsewh
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .jit import AVAILABLE, jit
 
 #: Eigenvalues closer than this (times ``max(1, |lambda|)``) are one group
 #: (deflated by a reflection).
@@ -220,6 +224,171 @@ def _loewner(lam, diff, z, rho):
     return np.copysign(z_abs, z)
 
 
+@jit
+def _roots_and_vectors(lam, z, rho, d, max_iterations, mu, u):
+    """:func:`secular_roots`, :func:`_loewner` and the eigenvectors in one compiled
+    pass (the same model, brackets, stopping rules and pairing, root by root):
+    ``mu`` (n_roots,) and ``u`` (p + rho, n_roots), normalized columns, are written;
+    returns False where a root did not converge."""
+    p = lam.size
+    n_roots = mu.size
+    eps = 2.220446049250313e-16
+    z2 = z * z
+    znorm = math.sqrt(z2.sum())
+    low = min(lam[0], d if rho else lam[0]) - znorm - 1.0
+    high = max(lam[p - 1], d if rho else lam[p - 1]) + znorm + 1.0
+    origin = np.empty(n_roots, dtype=np.int64)
+    tau = np.empty(n_roots)
+    for k in range(n_roots):
+        a = k - 1 if rho else k
+        b = a + 1
+        has_a = a >= 0
+        has_b = b < p
+        la = lam[a] if has_a else low
+        lb = lam[b] if has_b else high
+        if has_a and has_b:
+            mid = 0.5 * (la + lb)
+            g_mid = rho * (mid - d)
+            for i in range(p):
+                g_mid += z2[i] / (lam[i] - mid)
+            left = g_mid >= 0
+        else:
+            left = has_a
+        o = a if left else b
+        lam_o = lam[o]
+        if left:
+            lo = 0.0
+            hi = 0.5 * (lb - la) if has_b else lb - lam_o
+        else:
+            hi = 0.0
+            lo = -0.5 * (lb - la) if has_a else la - lam_o
+        t = 0.5 * (lo + hi)
+        done = False
+        for _ in range(max_iterations):
+            linear = rho * (lam_o + t - d)
+            g = linear
+            absum = abs(linear)
+            psi_d = 0.0
+            phi_d = 0.0
+            da = -math.inf
+            db = math.inf
+            for i in range(p):
+                di = (lam[i] - lam_o) - t
+                term = z2[i] / di
+                g += term
+                absum += abs(term)
+                if i <= a:
+                    psi_d += term / di
+                else:
+                    phi_d += term / di
+                if i == a:
+                    da = di
+                if i == b:
+                    db = di
+            if g == 0.0 or abs(g) <= 8.0 * eps * absum:
+                done = True
+                break
+            if g < 0:
+                lo = t
+            else:
+                hi = t
+            inner = has_a and has_b
+            s = da * da * psi_d if has_a else 0.0
+            big_s = db * db * (phi_d + (rho if inner else 0.0)) if has_b else 0.0
+            if inner:
+                c = g - s / da - big_s / db
+                a2 = c
+                a1 = -(c * (da + db) + s + big_s)
+                a0 = c * da * db + s * db + big_s * da
+            else:
+                e = da if has_a else db
+                w = s if has_a else big_s
+                c_out = g - w / e
+                a2 = -1.0
+                a1 = e - c_out
+                a0 = c_out * e + w
+            root = math.sqrt(max(a1 * a1 - 4.0 * a2 * a0, 0.0))
+            qq = -0.5 * (a1 + math.copysign(root, a1))
+            r1 = qq / a2 if a2 != 0.0 else math.inf
+            r2 = a0 / qq if qq != 0.0 else math.inf
+            t1 = t + r1
+            t2 = t + r2
+            in1 = math.isfinite(t1) and lo < t1 < hi
+            in2 = math.isfinite(t2) and lo < t2 < hi
+            if in1 and in2:
+                new = t1 if abs(r1) <= abs(r2) else t2
+            elif in1:
+                new = t1
+            elif in2:
+                new = t2
+            else:
+                new = 0.5 * (lo + hi)
+            step = abs(new - t)
+            t = new
+            if step <= 4.0 * eps * max(abs(new), 1e-300) or hi - lo <= 2.0 * eps * max(
+                abs(lo), abs(hi)
+            ):
+                done = True
+                break
+        if not done:
+            return False
+        origin[k] = o
+        tau[k] = t
+        mu[k] = lam_o + t
+    # Loewner's couplings (the pairing of _loewner), products rescaled as they go.
+    log_z2 = np.empty(p)
+    scale = 1e150
+    log_scale = math.log(scale)
+    for i in range(p):
+        prod = 1.0
+        ex = 0
+        for k in range(n_roots):
+            num = abs((lam[i] - lam[origin[k]]) - tau[k])
+            if rho:
+                if k == i or k == i + 1:
+                    r = num
+                else:
+                    r = num / abs(lam[k if k < i else k - 1] - lam[i])
+            else:
+                r = num / abs(lam[k if k < i else k + 1] - lam[i])
+            prod *= r
+            if prod < 1.0 / scale:
+                prod *= scale
+                ex -= 1
+            elif prod > scale:
+                prod /= scale
+                ex += 1
+        log_z2[i] = math.log(prod) + ex * log_scale
+    top = 0.0 if rho else log_z2.max()
+    zh = np.empty(p)
+    total = 0.0
+    for i in range(p):
+        zh[i] = math.exp(0.5 * (log_z2[i] - top))
+        total += zh[i] * zh[i]
+    factor = 1.0 if rho else znorm / math.sqrt(total)
+    for i in range(p):
+        zh[i] = math.copysign(zh[i] * factor, z[i])
+    for k in range(n_roots):
+        norm = 0.0
+        for i in range(p):
+            v = zh[i] / ((lam[i] - lam[origin[k]]) - tau[k])
+            u[i, k] = v
+            norm += v * v
+        if rho:
+            u[p, k] = 1.0
+            norm += 1.0
+        norm = 1.0 / math.sqrt(norm)
+        for i in range(p + rho):
+            u[i, k] *= norm
+    return True
+
+
+#: Solve the secular equations compiled (numba) where it is installed; the numpy
+#: functions above otherwise (the same roots and vectors to rounding; the tests
+#: compare the two).
+COMPILED = AVAILABLE
+
+
 def _secular_vectors(q, lam, z, rho, d):
     """``(q_kept, lam_kept, mu, u, q_defl, lam_defl)``: the deflated modes as they are,
     the kept ones' roots ``mu`` and eigenvectors ``u`` in their coordinates."""
@@ -228,6 +397,13 @@ def _secular_vectors(q, lam, z, rho, d):
     if lk.size == 0:
         mu = np.array([d]) if rho else np.zeros(0)
         u = np.ones((1, 1)) if rho else np.zeros((0, 0))
+        return qk, lk, mu, u, q[:, ~keep], lam[~keep]
+    if COMPILED:
+        n_roots = lk.size - 1 + 2 * rho
+        mu = np.empty(n_roots)
+        u = np.empty((lk.size + rho, n_roots))
+        if not _roots_and_vectors(lk, zk, rho, float(d), MAX_ITERATIONS, mu, u):
+            raise ArithmeticError("the secular equation's roots did not converge")
         return qk, lk, mu, u, q[:, ~keep], lam[~keep]
     mu, diff = secular_roots(lk, zk, rho, d)
     zh = _loewner(lk, diff, zk, rho)
