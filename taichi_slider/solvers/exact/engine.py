@@ -4,7 +4,9 @@ the Solver-contract classes.
 The physics, the event rules and the root finding are those of
 :mod:`taichi_slider.solvers.exact.plain` (the reference, kept as the oracle of the
 agreement tests).  Four things make it cheaper, none of them changes an event:
-closed-form 1D modes (:mod:`~taichi_slider.solvers.exact.modes`) and cached 2D ones;
+closed-form 1D modes (:mod:`~taichi_slider.solvers.exact.modes`) and cached 2D ones,
+updated rather than recomputed where one block joins or leaves a large cluster
+(:mod:`~taichi_slider.solvers.exact.secular`);
 certificates (events that cannot happen are not searched for); sampling only what
 is needed; and the compiled searches with safe stepping
 (:mod:`~taichi_slider.solvers.exact.search`), in 1D the whole compiled event loop
