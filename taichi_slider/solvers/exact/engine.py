@@ -50,6 +50,12 @@ from .jit import AVAILABLE
 from .lattice import LoopLattice
 from .modes import NONE, ZERO_MODE, chain_modes, eigen_modes, equilibrium, stiffness
 from .plain import ExactEngine, _Cluster, _ExactLattice
+from .series import SeriesLattice
+from .series import warm_up as warm_up_series
+
+#: The compiled lattices: each runs its realization through every event (and every
+#: sample) to a time in one compiled call, without the GIL.
+COMPILED_LATTICES = (LoopLattice, SeriesLattice)
 
 #: A certificate (no slip of a boundary, no stick of a block, for the cluster's
 #: life) needs its bound to clear the threshold 1 by this much (relative); the
@@ -544,10 +550,13 @@ class FastExactEngine(ExactEngine):
         self._check_shape(state)
         compiled = AVAILABLE if self._compiled is None else self._compiled
         loop = compiled and self.scene.dim == 1 and self.scene.n_blocks >= 3
+        series = compiled and self.scene.dim == 2
         self.lattices = []
         for r in range(self.scene.realizations):
             if loop:
                 lattice = self._loop_lattice(state, r)
+            elif series:
+                lattice = self._series_lattice(state, r)
             else:
                 lattice = _FastLattice(
                     state.x[r],
@@ -574,7 +583,7 @@ class FastExactEngine(ExactEngine):
         threaded = (
             workers > 1
             and self._seconds_per_lattice >= THREADS_FROM
-            and all(isinstance(lat, LoopLattice) for lat in self.lattices)
+            and all(isinstance(lat, COMPILED_LATTICES) for lat in self.lattices)
         )
         start = time.perf_counter()
         if threaded:
@@ -588,9 +597,10 @@ class FastExactEngine(ExactEngine):
 
     @property
     def samples_at_once(self) -> bool:  # type: ignore[override]
-        """Every realization on the compiled loop (1D): :meth:`advance_sampled`
-        runs each through all its samples in one compiled call."""
-        return all(isinstance(lat, LoopLattice) for lat in self.lattices)
+        """Every realization on a compiled lattice (:data:`COMPILED_LATTICES`):
+        :meth:`advance_sampled` runs each through all its samples in one compiled
+        call."""
+        return all(isinstance(lat, COMPILED_LATTICES) for lat in self.lattices)
 
     def advance_sampled(
         self, steps: Sequence[int], flows: bool = False, flags: bool = False
@@ -625,7 +635,7 @@ class FastExactEngine(ExactEngine):
     def _sampled(self, todo: np.ndarray, flags: bool):
         """``(times, energy, stuck, slipping)`` of the samples at steps ``todo``
         (realizations in threads), the clock then at the last."""
-        lattices = cast("list[LoopLattice]", self.lattices)
+        lattices = cast("list[LoopLattice | SeriesLattice]", self.lattices)
         n_r, n_s, n_blocks = len(lattices), todo.size, self.scene.n_blocks
         times = np.array([self.clock.step_time(int(k) - self.steps_done) for k in todo])
         sums = np.empty((n_r, n_s))
@@ -674,6 +684,19 @@ class FastExactEngine(ExactEngine):
             weakref.finalize(self, self._pool.shutdown, wait=False)
         return self._pool
 
+    def _series_lattice(self, state: State, r: int) -> SeriesLattice:
+        return SeriesLattice(
+            state.x[r],
+            state.v[r],
+            state.slipping[r],
+            self._nbr,
+            self.scene.dim,
+            self.time,
+            search_spacing(self.scene.dim),
+            log_events=self._log_events,
+            kinds=CANDIDATE_KINDS,
+        )
+
     def _loop_lattice(self, state: State, r: int):
         return LoopLattice(
             state.x[r],
@@ -701,6 +724,7 @@ class FastExactEngine(ExactEngine):
         if self.compiled:
             compiled_search.warm_up()
             loop_lattice.warm_up()
+            warm_up_series()
 
     def event_log(self, realization: int = 0) -> list[tuple[float, str, int]]:
         """Events of one realization since the last load, ``(T, kind, block)`` with

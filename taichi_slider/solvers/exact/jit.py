@@ -45,6 +45,7 @@ COMPILED_MODULES = (
     "refine",
     "search",
     "secular",
+    "series",
     "state",
 )
 _HERE = Path(__file__).resolve().parent

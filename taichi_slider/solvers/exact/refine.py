@@ -34,7 +34,8 @@ slip_touches = jit_fast_inline(events.slip_touches)
 
 #: Taylor coefficients kept per refined row (degree 15): over half a grid interval
 #: (``omega h <= 0.125``) the remainder is ~1e-24 of the row's amplitude.
-_TAYLOR = 16
+TAYLOR_TERMS = 16
+_TAYLOR = TAYLOR_TERMS
 
 
 @jit
@@ -179,10 +180,18 @@ def refine(kind, r, t_lo, t_hi, tol, margin, p, c, w, q0, b0, t0):
     of a search's rows over modes (:func:`taichi_slider.solvers.exact.search.search`):
     the event time, or NaN (on the row's Taylor polynomial about the interval's
     middle)."""
-    lo = t_lo
-    hi = t_hi
     tm = 0.5 * (t_lo + t_hi)
     tc = _taylor(r, tm, p, c, w, q0, b0, t0)
+    return refine_taylor(kind, tc, tm, t_lo, t_hi, tol, margin)
+
+
+@jit
+def refine_taylor(kind, tc, tm, t_lo, t_hi, tol, margin):
+    """:func:`refine` on a row given by its Taylor coefficients ``tc`` about ``tm``
+    (``_TAYLOR`` of them: a block's displacement for a stick, a stuck block's
+    force for a slip): the event time in ``[t_lo, t_hi]``, or NaN."""
+    lo = t_lo
+    hi = t_hi
     if kind == _STICK or kind == _STICK_TOUCH:
         if kind == _STICK_TOUCH:
             t_ext = _root(1, tc, tm, 0.0, lo, hi, tol)
