@@ -100,7 +100,8 @@ def test_1d_clusters_use_closed_form_modes_and_2d_reuse_cached_ones():
     scene = exact_scene(dim=1, size=64, bc="periodic", seed=2)
     lattice = FastExactEngine(scene, compiled=False).lattices[0]
     assert lattice.mode_cache == {}  # no eigh in 1D
-    engine = FastExactEngine(exact_scene(dim=2, size=8, bc="fixed", seed=2))
+    scene_2d = exact_scene(dim=2, size=8, bc="fixed", seed=2)
+    engine = FastExactEngine(scene_2d, series=False)  # the cluster-mode tier
     engine.advance(10)
     lattice = engine.lattices[0]
     made = lattice.next_id
@@ -111,10 +112,10 @@ def test_2d_mode_cache_keeps_to_its_byte_budget_and_changes_no_event(monkeypatch
     from taichi_slider.solvers.exact import engine as exact_fast
 
     scene = exact_scene(dim=2, size=8, bc="fixed", seed=2)
-    free = FastExactEngine(scene, log_events=True)
+    free = FastExactEngine(scene, log_events=True, series=False)
     free.advance(10)
     monkeypatch.setattr(exact_fast, "MODE_CACHE_BYTES", 200_000)
-    tight = FastExactEngine(scene, log_events=True)
+    tight = FastExactEngine(scene, log_events=True, series=False)
     tight.advance(10)
     lattice = tight.lattices[0]
     held = sum(len(k) + q.nbytes + w.nbytes for k, (q, w) in lattice.mode_cache.items())

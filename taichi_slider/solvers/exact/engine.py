@@ -511,7 +511,8 @@ class _FastLattice(_ExactLattice):
 
 class FastExactEngine(ExactEngine):
     """The exact solver with closed-form 1D modes, cached 2D modes and certificates
-    (:mod:`taichi_slider.solvers.exact.engine`); the
+    (:mod:`taichi_slider.solvers.exact.engine`), in 2D by default on the series
+    tier (:mod:`taichi_slider.solvers.exact.series`); the
     :class:`~taichi_slider.solvers.exact.plain.ExactEngine`
     interface (the solver contract), the same events.
 
@@ -527,6 +528,12 @@ class FastExactEngine(ExactEngine):
     compiled : bool, optional
         Search with the compiled kernel (:mod:`taichi_slider.solvers.exact.search`, needs
         numba) or in numpy; default: compiled where numba is installed.
+    series : bool, optional
+        Run each realization on the series tier
+        (:class:`~taichi_slider.solvers.exact.series.SeriesLattice`: the lattice's
+        Taylor series between events, no modes; compiled only); default: in 2D.
+        ``False`` in 2D gives the cluster-mode tier (``eigh`` per cluster), the
+        reference's method with compiled searches.
     """
 
     def __init__(
@@ -535,9 +542,11 @@ class FastExactEngine(ExactEngine):
         state: State | None = None,
         log_events: bool = False,
         compiled: bool | None = None,
+        series: bool | None = None,
     ):
         self._log_events = log_events
         self._compiled = compiled
+        self._series = series
         self._pool: ThreadPoolExecutor | None = None
         # Read once: os.cpu_count() costs about 10 us, a tenth of a steady-state
         # advance of one time unit (a run advances once per recorded unit).
@@ -549,8 +558,9 @@ class FastExactEngine(ExactEngine):
     def _load(self, state: State) -> None:
         self._check_shape(state)
         compiled = AVAILABLE if self._compiled is None else self._compiled
-        loop = compiled and self.scene.dim == 1 and self.scene.n_blocks >= 3
-        series = compiled and self.scene.dim == 2
+        dim = self.scene.dim
+        series = compiled and (dim == 2 if self._series is None else self._series)
+        loop = compiled and not series and dim == 1 and self.scene.n_blocks >= 3
         self.lattices = []
         for r in range(self.scene.realizations):
             if loop:
@@ -666,13 +676,14 @@ class FastExactEngine(ExactEngine):
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Total energy (float64) and stuck fraction per realization, shape (R,)
-        each.  On the compiled loop (1D) the energy is each lattice's from its
-        clusters' modal invariants (:meth:`LoopLattice.energy`: no state is made;
-        equal to the energy of :meth:`get_state` to rounding, what
-        :meth:`block_energy` sums); elsewhere from the state."""
+        each.  On a compiled lattice the energy is the lattice's own, what
+        :meth:`advance_sampled` records: in 1D from its clusters' modal invariants
+        (:meth:`LoopLattice.energy`: no state is made; equal to the energy of
+        :meth:`get_state` to rounding, what :meth:`block_energy` sums), in 2D from
+        its state (:meth:`SeriesLattice.energy`); elsewhere from the state."""
         if not self.samples_at_once:
             return super().measure()
-        lattices = cast("list[LoopLattice]", self.lattices)
+        lattices = cast("list[LoopLattice | SeriesLattice]", self.lattices)
         energy = np.array([lat.energy() for lat in lattices])
         s = self.get_slipping()
         return energy, 1.0 - s.reshape(s.shape[0], -1).mean(axis=1)

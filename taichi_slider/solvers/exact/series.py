@@ -308,12 +308,13 @@ def _move_to(a, rows, n_slip, s, order, x, v):
 
 
 @jit_bare
-def block_energy_into(nbr, x, v, e):
-    """The energy of every block into ``e``: ``V^2/2`` plus a quarter of each
-    spring's ``dX^2`` (half of a wall spring's), the operations of
-    :func:`taichi_slider.model.lattice.block_energy` in its order (axis by axis,
-    the lower neighbour first; beyond a free edge the block itself), in any
-    dimension."""
+def energy_of(nbr, x, v):
+    """The total energy: every block's ``V^2/2`` plus a quarter of each of its
+    springs' ``dX^2`` (half of a wall spring's), the terms of
+    :func:`taichi_slider.model.lattice.block_energy` in its order (axis by axis, the
+    lower neighbour first; beyond a free edge the block itself), summed block by
+    block."""
+    total = 0.0
     for i in range(x.size):
         e_i = 0.5 * v[i] * v[i]
         for side in range(nbr.shape[1]):
@@ -328,15 +329,14 @@ def block_energy_into(nbr, x, v, e):
                 beyond = x[i]
             dx = beyond - x[i]
             e_i = e_i + share * dx * dx
-        e[i] = e_i
+        total += e_i
+    return total
 
 
 @jit_bare
-def _sample(nbr, x, v, slip, energy_row, flags, k):
-    """The sample of the state now: every block's energy into ``energy_row``, the
-    flags into ``flags[k]`` (where ``flags`` has rows); returns the count of
-    slipping blocks."""
-    block_energy_into(nbr, x, v, energy_row)
+def _sample(nbr, x, v, slip, flags, k):
+    """The sample of the state now: the flags into ``flags[k]`` (where ``flags``
+    has rows); returns the energy and the count of slipping blocks."""
     if flags.shape[0] > 0:
         for i in range(slip.size):
             flags[k, i] = slip[i]
@@ -344,16 +344,16 @@ def _sample(nbr, x, v, slip, energy_row, flags, k):
     for i in range(slip.size):
         if slip[i]:
             count += 1
-    return count
+    return energy_of(nbr, x, v), count
 
 
 @jit
 def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, kinds,
             delta, energy, slipping, flags, log_t, log_kind, log_block):  # fmt: skip
     """Process every event up to each of ``times`` (increasing) in turn, and at
-    each, where ``energy`` has rows, sample ``k``: the energy of every block into
-    ``energy[k]``, the slipping count into ``slipping[k]``, the flags into
-    ``flags[k]`` (where it has rows).  ``x, v, slip`` hold the state at the clock
+    each, where ``energy`` has room, sample ``k``: the total energy into
+    ``energy[k]`` (:func:`energy_of`), the slipping count into ``slipping[k]``, the
+    flags into ``flags[k]`` (where it has rows).  ``x, v, slip`` hold the state at the clock
     ``sc[0]``: at ``times[-1]`` on return.
 
     A step ends at the first event, at the next sample's time, or where the series
@@ -368,7 +368,7 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, 
         target = times[k]
         if target <= t0:  # the clock is there: the state is the sample
             if sampled:
-                slipping[k] = _sample(nbr, x, v, slip, energy[k], flags, k)
+                energy[k], slipping[k] = _sample(nbr, x, v, slip, flags, k)
             k += 1
             continue
         h_goal = min(MAX_STEP, max(2.0 * sc[_GAP], 1e-3))
@@ -512,13 +512,18 @@ class SeriesLattice:
 
     def advance_sampled(self, times, energy, slipping, flags) -> None:
         """:meth:`advance_to` each of ``times`` (float64, increasing) in turn, and at
-        each, sample ``k``: the energy of every block into ``energy[k]`` (float64,
-        shape (S, N)), the slipping blocks' count into ``slipping[k]`` (int64, (S,))
-        and, if ``flags`` (bool, (S, N) or (0, N)) has rows, the flags into
-        ``flags[k]``; one compiled call, without the GIL."""
+        each, sample ``k``: the total energy into ``energy[k]`` (float64, shape
+        (S,); :meth:`energy`'s), the slipping blocks' count into ``slipping[k]``
+        (int64, (S,)) and, if ``flags`` (bool, (S, N) or (0, N)) has rows, the flags
+        into ``flags[k]``; one compiled call, without the GIL."""
         times = np.asarray(times, dtype=np.float64)
         if times.size:
             self._run(times, energy, slipping, flags)
+
+    def energy(self) -> float:
+        """The total energy now (:func:`energy_of`): what :meth:`advance_sampled`
+        records, to the bit."""
+        return float(energy_of(self.nbr, self.x, self.v))
 
     def state(self, t: float | None = None):
         """``(x, v, slipping)`` as flat arrays at ``t`` (default and only: now)."""
@@ -539,16 +544,17 @@ def warm_up() -> None:
     lattice = SeriesLattice(x, np.zeros(9), x > 0, nbr, 2, 0.0, 0.1)
     lattice.advance_to(2.0)
     lattice.advance_sampled(
-        np.array([3.0]), np.empty((1, 9)), np.empty(1, dtype=np.int64),
+        np.array([3.0]), np.empty(1), np.empty(1, dtype=np.int64),
         np.empty((1, 9), dtype=bool),
     )  # fmt: skip
+    lattice.energy()
 
 
 __all__ = [
     "MAX_ORDER",
     "SeriesLattice",
     "advance",
-    "block_energy_into",
+    "energy_of",
     "order_for",
     "step_for",
 ]
