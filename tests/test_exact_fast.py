@@ -519,7 +519,9 @@ def test_the_tests_catch_a_skip_past_an_event(monkeypatch):
     assert sum(not same_event(dense[i], broken[i]) for i in late) > len(late) // 2
     monkeypatch.setattr(exact_fast, "SKIP_SCALE", 30.0)
     for scene, state in long_searches():
-        fast = FastExactEngine(scene, state=state, log_events=True, compiled=True)
+        fast = FastExactEngine(
+            scene, state=state, log_events=True, compiled=True, series=False
+        )
         ref = reference_engine(scene, state=state)
         fast.advance(30)
         ref.advance(30)
