@@ -64,6 +64,10 @@ MIN_ORDER = 6
 #: The remainder allowed, relative to the state's largest displacement (or
 #: velocity) and at least this absolutely: well below the rounding of one addition.
 TAIL = 1e-17
+#: A row's bounds must clear an event by this much (relative to the velocity
+#: scale for ``V``, absolute for ``|A|`` and ``|F|`` against 1): far above rounding
+#: (as the compiled searches' safe stepping, ``search.SAFE_MARGIN``).
+SAFE_MARGIN = 1e-9
 #: The longest step of one expansion (nondimensional time).
 MAX_STEP = 1.0
 
@@ -232,31 +236,85 @@ def _row_ends(a, f, i, is_block, s, order, ends, col):
 
 
 @jit_bare
-def _search(a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, work, tc, out):
+def _safe_length(a, f, i, is_block, order, span, delta, v_scale):
+    """How far into the step (a multiple of ``delta``, or ``span``) row ``i``
+    provably has no event, from bounds on its series' terms beyond the first:
+
+    * a slipping block cannot stick on ``[0, s]`` where ``|V(0)| - sum_{k>=2} k |a_k|
+      s^(k-1)`` stays above :data:`SAFE_MARGIN` of the velocity scale (``V`` keeps
+      its sign), or ``|A(0)| - sum_{k>=3} k (k-1) |a_k| s^(k-2) >= 1 + SAFE_MARGIN``
+      (any zero of ``V`` is a turn, eq. 8);
+    * a stuck block cannot slip where ``|F(0)| + sum_{k>=1} |f_k| s^k <= 1 -
+      SAFE_MARGIN`` (eq. 9).
+
+    The reference finds no event there either (the candidate filters need a zero
+    of ``V`` or ``|F|`` near 1), so skipping the row's samples there changes no
+    event."""
+    s = 0.0
+    while s < span:
+        t = min(s + delta, span)
+        if is_block:
+            dv = 0.0
+            da = 0.0
+            p = 1.0  # t^(k-2)
+            for k in range(2, order + 1):
+                c = abs(a[i, k])
+                da += k * (k - 1) * c * (p if k >= 3 else 0.0)
+                dv += k * c * p * t
+                p *= t
+            held = abs(a[i, 1]) - dv > SAFE_MARGIN * v_scale
+            turns = 2.0 * abs(a[i, 2]) - da >= 1.0 + SAFE_MARGIN
+            if not (held or turns):
+                return s
+        else:
+            bound = abs(f[i, 0])
+            p = t
+            for k in range(1, order + 1):
+                bound += abs(f[i, k]) * p
+                p *= t
+            if bound > 1.0 - SAFE_MARGIN:
+                return s
+        s = t
+    return span
+
+
+@jit_bare
+def _search(a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, safe, v_scale,
+            work, tc, out):  # fmt: skip
     """The earliest event within ``[0, span]`` of the series: interval by
     interval of the grid (spacing ``delta``), the candidates of every row, in the
     reference's order within an interval (kind, then row).  Writes ``(s, kind,
     block)`` into ``out`` and returns whether there is one.
 
-    ``ends``, shape (N, 6): each row's values at the interval's start (columns 0-2)
-    and end (3-5)."""
+    A row is sampled only past its safe length (:func:`_safe_length`), from the
+    start of the first interval not covered by it.  ``ends``, shape (N, 6): each
+    row's values at the interval's start (columns 0-2) and end (3-5); ``safe``,
+    shape (N,): each row's safe length, or -1 once its start values are in
+    ``ends``."""
     for r in range(n_rows):
         i = rows[r]
-        _row_ends(a, f, i, r < n_slip, 0.0, order, ends, 0)
+        safe[i] = _safe_length(a, f, i, r < n_slip, order, span, delta, v_scale)
     lo = 0.0
     while lo < span:
         hi = min(lo + delta, span)
-        for r in range(n_rows):
-            i = rows[r]
-            _row_ends(a, f, i, r < n_slip, hi, order, ends, 3)
         best = np.inf
         best_kind = -1
         best_block = -1
+        for r in range(n_rows):
+            i = rows[r]
+            if safe[i] >= hi:
+                continue
+            if safe[i] >= 0.0:  # first sampled here: its start values
+                _row_ends(a, f, i, r < n_slip, lo, order, ends, 0)
+                safe[i] = -1.0
+            _row_ends(a, f, i, r < n_slip, hi, order, ends, 3)
         for kind in range(4):
             if not (kinds >> kind) & 1:
                 continue
             for r in range(n_rows):
                 i = rows[r]
+                if safe[i] >= 0.0:
+                    continue
                 is_block = r < n_slip
                 y0, d0, b0 = ends[i, 0], ends[i, 1], ends[i, 2]
                 y1, d1, b1 = ends[i, 3], ends[i, 4], ends[i, 5]
@@ -291,8 +349,9 @@ def _search(a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, work, t
             return True
         for r in range(n_rows):
             i = rows[r]
-            for c in range(3):
-                ends[i, c] = ends[i, 3 + c]
+            if safe[i] < 0.0:
+                for c in range(3):
+                    ends[i, c] = ends[i, 3 + c]
         lo = hi
     return False
 
@@ -361,6 +420,7 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, 
     first; the series is then expanded afresh about the state there."""
     hit = np.empty(3)
     work = np.empty(MAX_ORDER + 1)
+    safe = np.empty(x.shape[0])
     sampled = energy.shape[0] > 0
     k = 0
     while k < times.size:
@@ -387,8 +447,9 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, 
         h = step_for(order, below, top, x_scale, v_scale, h_goal, dim)
         span = min(h, target - t0)
         found = _search(
-            a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, work, tc, hit
-        )
+            a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, safe, v_scale,
+            work, tc, hit,
+        )  # fmt: skip
         s_end = hit[0] if found else span
         _move_to(a, rows, n_slip, s_end, order, x, v)
         sc[_T0] = t0 + s_end
