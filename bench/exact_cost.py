@@ -37,7 +37,7 @@ scene, which loads the kernels from numba's cache); the exact solvers' construct
     python bench/exact_cost.py --dim 2 --size 64 --exact-realizations 1   # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
     python bench/exact_cost.py --state-cache out/steady.npz   # MD state kept
-    python bench/exact_cost.py --dim 2 --size 64 --mu 2.5 --eigh    # 2D: updates or not
+    python bench/exact_cost.py --dim 2 --size 64 --mu 2.5 --modes --eigh  # 2D's tiers
 
 Run it on a quiet machine: ratios on a loaded one are only rough.
 """
@@ -131,21 +131,30 @@ def md_measure(args, state, span):
 def exact_measure(args, solver, state, span, record):
     """Seconds per realization of the exact solver over ``span`` (construction
     included); its event counts, summed over the realizations, go to ``record``.
-    ``exact-eigh``: the exact solver with every 2D cluster's modes from a fresh
-    ``eigh`` (no updates, ``engine.UPDATE_FROM`` out of reach), as before them."""
+    ``exact-modes``: the exact solver on its cluster-mode tier in 2D (``series =
+    False``: each cluster's modes, updated where a block joins or leaves);
+    ``exact-eigh``: that tier with every 2D cluster's modes from a fresh ``eigh`` (no
+    updates, ``engine.UPDATE_FROM`` out of reach), as before them."""
     from taichi_slider.solvers.exact import engine as exact_engine
 
     scene = exact_scene(args)
-    name, solver = solver, "exact" if solver == "exact-eigh" else solver
+    name = solver
+    modal = name in ("exact-modes", "exact-eigh")
     update_from = exact_engine.UPDATE_FROM
     if name == "exact-eigh":
         exact_engine.UPDATE_FROM = 1 << 62
+
+    def build(scene, state=None):
+        if modal:
+            return exact_engine.FastExactEngine(scene, state=state, series=False)
+        return make_engine(scene, state=state, solver=solver)
+
     try:
-        make_engine(scene.replace(size=16), solver=solver).compile()  # numba's cache
+        build(scene.replace(size=16)).compile()  # numba's cache
         units = int(round(span))
         per_chunk = units if args.chunk is None else args.chunk
         with Stopwatch() as watch:
-            engine = make_engine(scene, state=state, solver=solver)
+            engine = build(scene, state)
             advance_in_chunks(engine, units, per_chunk)
     finally:
         exact_engine.UPDATE_FROM = update_from
@@ -154,7 +163,8 @@ def exact_measure(args, solver, state, span, record):
 
 
 def phase(args, name, md_start, exact_start, span):
-    solvers = ["exact"] + (["exact-eigh"] if args.eigh else [])
+    solvers = ["exact"] + (["exact-modes"] if args.modes else [])
+    solvers += ["exact-eigh"] if args.eigh else []
     solvers += ["exact-reference"] if args.reference else []
     events: dict[str, dict] = {}
     measures = {"md": lambda: md_measure(args, md_start, span)}
@@ -224,10 +234,16 @@ def main(argv=None):
     parser.add_argument("--phases", default="steady,transient")
     parser.add_argument("--reference", action="store_true", help="also exact-reference")
     parser.add_argument(
+        "--modes",
+        action="store_true",
+        help="also exact-modes: in 2D the cluster-mode tier (series = False, modes "
+        "updated where a block joins or leaves), in the same rounds",
+    )
+    parser.add_argument(
         "--eigh",
         action="store_true",
-        help="also exact-eigh: the exact solver with 2D modes from eigh only (no "
-        "updates), in the same rounds",
+        help="also exact-eigh: the cluster-mode tier with 2D modes from eigh only "
+        "(no updates), in the same rounds",
     )
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", type=Path)
