@@ -273,7 +273,7 @@ def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
     args = ["check-dt", str(path), "--reference", "exact", "--json", str(out)]
     assert main([*args, "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "small-lattice reference" in err and checkdt.EXACT_LIMIT_ENV in err
+    assert "hundreds of times MD" in err and checkdt.EXACT_LIMIT_ENV in err
     assert "--exact-limit" in err
     assert not out.exists()
     # The flag wins over the environment: a limit of a millionth of a minute refuses
@@ -325,5 +325,5 @@ def test_a_hybrid_reports_the_hybrids_cost():
     assert steady["cost_relative_to_figure"] is None
     assert steady["hybrid"]["cost_range"] == [EXACT_STEADY_COST[1], 1.0]
     two = Scene(dim=2, size=16, t_end=100, exact_from=50.0).accuracy_report
-    assert two["cost_relative_to_figure"] == pytest.approx(0.5 + 0.5 * 464.0)
+    assert two["cost_relative_to_figure"] == pytest.approx(0.5 + 0.5 * EXACT_STEADY_COST[2])
     assert "hybrid" not in Scene(size=64).accuracy_report

@@ -83,7 +83,9 @@ METHODS: dict[str, Method] = {
             "numba (taichi-slider[exact]) a compiled event loop, ~13x verlet (dt = "
             "0.025) per realization through the transient and ~0.17x in the steady "
             "state (1D 4096, mu = 2, 8 realizations on all cores, bench/exact_cost.py),"
-            " numpy searches otherwise; dt is only the recording unit",
+            " and in 2D (the series tier, 64 x 64, mu = 2.5) ~5x in the steady state "
+            "and ~330x through the first 50 time units; numpy searches without numba;"
+            " dt is only the recording unit",
         ),
     )
 }
@@ -186,10 +188,10 @@ __all__ += ["ACCURACY_LEVELS", "DEFAULT_ACCURACY", "AccuracyLevel"]
 
 
 #: The exact solver's cost per unit of simulated time in the steady state, relative
-#: to the figure level, per dimension (docs/BENCHMARKS.md): 1D 0.17 (4096 blocks,
-#: mu = 2, 8 realizations on all cores, bench/exact_cost.py), 2D 464 (64 x 64,
-#: mu = 2, one realization from the MD state at T = 3000, "2D at size").
-EXACT_STEADY_COST = {1: 0.17, 2: 464.0}
+#: to the figure level, per dimension (docs/BENCHMARKS.md, bench/exact_cost.py, 8
+#: realizations on all cores): 1D 0.17 (4096 blocks, mu = 2), 2D 5.1 (64 x 64, mu =
+#: 2.5, from the MD state at T = 6000, recording every unit: the series tier).
+EXACT_STEADY_COST = {1: 0.17, 2: 5.1}
 
 
 def hybrid_cost(

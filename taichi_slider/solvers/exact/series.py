@@ -57,7 +57,8 @@ from .refine import (
     velocity_crosses_zero,
 )
 
-#: Highest order of a series.
+#: Highest order of a series (order 32, a whole unit of time a step in 2D, measured
+#: no cheaper in the steady state: docs/BENCHMARKS_LOG.md).
 MAX_ORDER = 24
 #: Lowest order of a series (short steps between frequent events).
 MIN_ORDER = 6
@@ -223,16 +224,57 @@ def _shifted(a, i, s, order, work, tc):
 
 @jit_bare
 def _row_ends(a, f, i, is_block, s, order, ends, col):
-    """A row's values at ``s`` into ``ends[i, col:col + 3]``: a slipping block's
-    ``V, A, d2A/dT2``, or a stuck one's ``F, dF/dT`` (the third unused)."""
+    """A row's values at ``s`` into ``ends[i, col:col + 3]``, in one Horner pass: a
+    slipping block's ``V, A, d2A/dT2``, or a stuck one's ``F, dF/dT`` (the third
+    unused)."""
     if is_block:
-        ends[i, col] = _d_at(a, i, s, order, 1)
-        ends[i, col + 1] = _d_at(a, i, s, order, 2)
-        ends[i, col + 2] = _d_at(a, i, s, order, 4)
+        v = 0.0
+        acc = 0.0
+        jerk2 = 0.0
+        for k in range(order, 0, -1):
+            c = a[i, k]
+            v = v * s + k * c
+            if k >= 2:
+                acc = acc * s + k * (k - 1) * c
+            if k >= 4:
+                jerk2 = jerk2 * s + k * (k - 1) * (k - 2) * (k - 3) * c
+        ends[i, col] = v
+        ends[i, col + 1] = acc
+        ends[i, col + 2] = jerk2
     else:
-        ends[i, col] = _x_at(f, i, s, order)
-        ends[i, col + 1] = _d_at(f, i, s, order, 1)
+        y = 0.0
+        dy = 0.0
+        for k in range(order, -1, -1):
+            c = f[i, k]
+            y = y * s + c
+            if k >= 1:
+                dy = dy * s + k * c
+        ends[i, col] = y
+        ends[i, col + 1] = dy
         ends[i, col + 2] = 0.0
+
+
+@jit_bare
+def _safe_over(a, f, i, is_block, order, t, v_scale):
+    """Whether row ``i`` provably has no event on ``[0, t]`` (:func:`_safe_length`'s
+    bounds at ``t``)."""
+    if is_block:
+        dv = 0.0
+        da = 0.0
+        p = 1.0  # t^(k-2)
+        for k in range(2, order + 1):
+            c = abs(a[i, k])
+            da += k * (k - 1) * c * (p if k >= 3 else 0.0)
+            dv += k * c * p * t
+            p *= t
+        held = abs(a[i, 1]) - dv > SAFE_MARGIN * v_scale
+        return held or 2.0 * abs(a[i, 2]) - da >= 1.0 + SAFE_MARGIN
+    bound = abs(f[i, 0])
+    p = t
+    for k in range(1, order + 1):
+        bound += abs(f[i, k]) * p
+        p *= t
+    return bound <= 1.0 - SAFE_MARGIN
 
 
 @jit_bare
@@ -249,31 +291,14 @@ def _safe_length(a, f, i, is_block, order, span, delta, v_scale):
 
     The reference finds no event there either (the candidate filters need a zero
     of ``V`` or ``|F|`` near 1), so skipping the row's samples there changes no
-    event."""
+    event.  The whole step is tried first (most rows are safe over it)."""
+    if _safe_over(a, f, i, is_block, order, span, v_scale):
+        return span
     s = 0.0
     while s < span:
         t = min(s + delta, span)
-        if is_block:
-            dv = 0.0
-            da = 0.0
-            p = 1.0  # t^(k-2)
-            for k in range(2, order + 1):
-                c = abs(a[i, k])
-                da += k * (k - 1) * c * (p if k >= 3 else 0.0)
-                dv += k * c * p * t
-                p *= t
-            held = abs(a[i, 1]) - dv > SAFE_MARGIN * v_scale
-            turns = 2.0 * abs(a[i, 2]) - da >= 1.0 + SAFE_MARGIN
-            if not (held or turns):
-                return s
-        else:
-            bound = abs(f[i, 0])
-            p = t
-            for k in range(1, order + 1):
-                bound += abs(f[i, k]) * p
-                p *= t
-            if bound > 1.0 - SAFE_MARGIN:
-                return s
+        if not _safe_over(a, f, i, is_block, order, t, v_scale):
+            return s
         s = t
     return span
 
