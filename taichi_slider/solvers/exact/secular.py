@@ -87,6 +87,48 @@ def _deflate(q, lam, z):
     return q, lam, z, keep
 
 
+def _model_step(terms, dk, g, t, lo, hi, ak, bk, ha, hb, rho):
+    """:func:`secular_roots`' next iterates (roots ``k`` at once): the root of the
+    local rational model nearer the iterate inside its bracket ``(lo, hi)``, or the
+    bracket's middle; ``terms``, ``dk``: each pole's ``z^2 / (lambda - mu)`` and
+    ``lambda - mu``, ``g`` the equation's value, ``ak, bk`` the poles beside each
+    root (``ha, hb``: whether they exist)."""
+    p = dk.shape[0]
+    t2 = np.cumsum(terms / dk, axis=0)  # sum of z^2 / (lambda - mu)^2 up to row i
+    total = t2[-1]
+    psi_d = np.where(ha, t2[np.clip(ak, 0, p - 1), np.arange(t.size)], 0.0)
+    phi_d = total - psi_d
+    da = np.where(ha, dk[np.clip(ak, 0, p - 1), np.arange(t.size)], -np.inf)
+    db = np.where(hb, dk[np.clip(bk, 0, p - 1), np.arange(t.size)], np.inf)
+    with np.errstate(all="ignore"):
+        # g(x + eta) ~ c + s / (da - eta) + S / (db - eta) (+ eta at an open end).
+        s = np.where(ha, da * da * psi_d, 0.0)
+        inner = ha & hb
+        big_s = np.where(hb, db * db * (phi_d + np.where(inner, rho, 0.0)), 0.0)
+        c = g - np.where(ha, s / da, 0.0) - np.where(hb, big_s / db, 0.0)
+        # Interior: c eta^2 - (c (da + db) + s + S) eta + c da db + s db + S da.
+        # Outer (one pole e, weight w, with the linear term): the model
+        # c' + eta + w / (e - eta), c' = g - w / e: -eta^2 + (e - c') eta + c' e + w.
+        e = np.where(ha, da, db)
+        w = np.where(ha, s, big_s)
+        c_out = g - w / e
+        a2 = np.where(inner, c, -1.0)
+        a1 = np.where(inner, -(c * (da + db) + s + big_s), e - c_out)
+        a0 = np.where(inner, c * da * db + s * db + big_s * da, c_out * e + w)
+        root = np.sqrt(np.maximum(a1 * a1 - 4.0 * a2 * a0, 0.0))
+        qq = -0.5 * (a1 + np.copysign(root, a1))
+        r1 = qq / a2
+        r2 = a0 / qq
+    t1, t2n = t + r1, t + r2
+    in1 = np.isfinite(t1) & (t1 > lo) & (t1 < hi)
+    in2 = np.isfinite(t2n) & (t2n > lo) & (t2n < hi)
+    # Of the model's roots in the bracket, the one nearer the iterate.
+    pick = np.where(in1 & in2, np.where(np.abs(r1) <= np.abs(r2), t1, t2n), t1)
+    new = np.where(in1 | in2, np.where(in1 & ~in2, t1, np.where(in2 & ~in1, t2n, pick)),
+                   0.5 * (lo + hi))  # fmt: skip
+    return new
+
+
 def secular_roots(lam, z, rho, d=0.0):
     """The roots of ``rho (mu - d) + sum_i z_i^2 / (lambda_i - mu) = 0``.
 
@@ -143,40 +185,9 @@ def secular_roots(lam, z, rho, d=0.0):
         flat = np.abs(g) <= 8.0 * _EPS * (np.abs(terms).sum(0) + np.abs(linear))
         lo[k] = np.where(g < 0, t, lo[k])
         hi[k] = np.where(g > 0, t, hi[k])
-        t2 = np.cumsum(terms / dk, axis=0)  # sum of z^2 / (lambda - mu)^2 up to row i
-        total = t2[-1]
-        ak, bk = a[k], b[k]
-        ha, hb = has_a[k], has_b[k]
-        psi_d = np.where(ha, t2[np.clip(ak, 0, p - 1), np.arange(k.size)], 0.0)
-        phi_d = total - psi_d
-        da = np.where(ha, dk[np.clip(ak, 0, p - 1), np.arange(k.size)], -np.inf)
-        db = np.where(hb, dk[np.clip(bk, 0, p - 1), np.arange(k.size)], np.inf)
-        with np.errstate(all="ignore"):
-            # g(x + eta) ~ c + s / (da - eta) + S / (db - eta) (+ eta at an open end).
-            s = np.where(ha, da * da * psi_d, 0.0)
-            inner = ha & hb
-            big_s = np.where(hb, db * db * (phi_d + np.where(inner, rho, 0.0)), 0.0)
-            c = g - np.where(ha, s / da, 0.0) - np.where(hb, big_s / db, 0.0)
-            # Interior: c eta^2 - (c (da + db) + s + S) eta + c da db + s db + S da.
-            # Outer (one pole e, weight w, with the linear term): the model
-            # c' + eta + w / (e - eta), c' = g - w / e: -eta^2 + (e - c') eta + c' e + w.
-            e = np.where(ha, da, db)
-            w = np.where(ha, s, big_s)
-            c_out = g - w / e
-            a2 = np.where(inner, c, -1.0)
-            a1 = np.where(inner, -(c * (da + db) + s + big_s), e - c_out)
-            a0 = np.where(inner, c * da * db + s * db + big_s * da, c_out * e + w)
-            root = np.sqrt(np.maximum(a1 * a1 - 4.0 * a2 * a0, 0.0))
-            qq = -0.5 * (a1 + np.copysign(root, a1))
-            r1 = qq / a2
-            r2 = a0 / qq
-        t1, t2n = t + r1, t + r2
-        in1 = np.isfinite(t1) & (t1 > lo[k]) & (t1 < hi[k])
-        in2 = np.isfinite(t2n) & (t2n > lo[k]) & (t2n < hi[k])
-        # Of the model's roots in the bracket, the one nearer the iterate.
-        pick = np.where(in1 & in2, np.where(np.abs(r1) <= np.abs(r2), t1, t2n), t1)
-        new = np.where(in1 | in2, np.where(in1 & ~in2, t1, np.where(in2 & ~in1, t2n, pick)),
-                       0.5 * (lo[k] + hi[k]))  # fmt: skip
+        new = _model_step(
+            terms, dk, g, t, lo[k], hi[k], a[k], b[k], has_a[k], has_b[k], rho
+        )
         new = np.where(flat | (g == 0), t, new)
         step = np.abs(new - t)
         tiny = 4.0 * _EPS * np.maximum(np.abs(new), 1e-300)
@@ -222,6 +233,59 @@ def _loewner(lam, diff, z, rho):
     if not rho:
         z_abs *= np.sqrt(float(z @ z)) / np.sqrt(float(z_abs @ z_abs))
     return np.copysign(z_abs, z)
+
+
+@jit
+def _couplings_and_vectors(lam, z, rho, znorm, origin, tau, u):
+    """:func:`_roots_and_vectors`'s second half: Loewner's couplings for the roots
+    ``lam[origin] + tau`` and the normalized eigenvectors into ``u``."""
+    p = lam.size
+    n_roots = tau.size
+    # Loewner's couplings (the pairing of _loewner), products rescaled as they go.
+    log_z2 = np.empty(p)
+    scale = 1e150
+    log_scale = math.log(scale)
+    for i in range(p):
+        prod = 1.0
+        ex = 0
+        for k in range(n_roots):
+            num = abs((lam[i] - lam[origin[k]]) - tau[k])
+            if rho:
+                if k == i or k == i + 1:
+                    r = num
+                else:
+                    r = num / abs(lam[k if k < i else k - 1] - lam[i])
+            else:
+                r = num / abs(lam[k if k < i else k + 1] - lam[i])
+            prod *= r
+            if prod < 1.0 / scale:
+                prod *= scale
+                ex -= 1
+            elif prod > scale:
+                prod /= scale
+                ex += 1
+        log_z2[i] = math.log(prod) + ex * log_scale
+    top = 0.0 if rho else log_z2.max()
+    zh = np.empty(p)
+    total = 0.0
+    for i in range(p):
+        zh[i] = math.exp(0.5 * (log_z2[i] - top))
+        total += zh[i] * zh[i]
+    factor = 1.0 if rho else znorm / math.sqrt(total)
+    for i in range(p):
+        zh[i] = math.copysign(zh[i] * factor, z[i])
+    for k in range(n_roots):
+        norm = 0.0
+        for i in range(p):
+            v = zh[i] / ((lam[i] - lam[origin[k]]) - tau[k])
+            u[i, k] = v
+            norm += v * v
+        if rho:
+            u[p, k] = 1.0
+            norm += 1.0
+        norm = 1.0 / math.sqrt(norm)
+        for i in range(p + rho):
+            u[i, k] *= norm
 
 
 @jit
@@ -335,51 +399,7 @@ def _roots_and_vectors(lam, z, rho, d, max_iterations, mu, u):
         origin[k] = o
         tau[k] = t
         mu[k] = lam_o + t
-    # Loewner's couplings (the pairing of _loewner), products rescaled as they go.
-    log_z2 = np.empty(p)
-    scale = 1e150
-    log_scale = math.log(scale)
-    for i in range(p):
-        prod = 1.0
-        ex = 0
-        for k in range(n_roots):
-            num = abs((lam[i] - lam[origin[k]]) - tau[k])
-            if rho:
-                if k == i or k == i + 1:
-                    r = num
-                else:
-                    r = num / abs(lam[k if k < i else k - 1] - lam[i])
-            else:
-                r = num / abs(lam[k if k < i else k + 1] - lam[i])
-            prod *= r
-            if prod < 1.0 / scale:
-                prod *= scale
-                ex -= 1
-            elif prod > scale:
-                prod /= scale
-                ex += 1
-        log_z2[i] = math.log(prod) + ex * log_scale
-    top = 0.0 if rho else log_z2.max()
-    zh = np.empty(p)
-    total = 0.0
-    for i in range(p):
-        zh[i] = math.exp(0.5 * (log_z2[i] - top))
-        total += zh[i] * zh[i]
-    factor = 1.0 if rho else znorm / math.sqrt(total)
-    for i in range(p):
-        zh[i] = math.copysign(zh[i] * factor, z[i])
-    for k in range(n_roots):
-        norm = 0.0
-        for i in range(p):
-            v = zh[i] / ((lam[i] - lam[origin[k]]) - tau[k])
-            u[i, k] = v
-            norm += v * v
-        if rho:
-            u[p, k] = 1.0
-            norm += 1.0
-        norm = 1.0 / math.sqrt(norm)
-        for i in range(p + rho):
-            u[i, k] *= norm
+    _couplings_and_vectors(lam, z, rho, znorm, origin, tau, u)
     return True
 
 
