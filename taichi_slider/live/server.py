@@ -109,12 +109,16 @@ class LiveServer:
         )
 
     # ------------------------------------------------------------------ running
-    async def run(self, sockets: list[socket.socket]) -> None:
-        """Serve on ``sockets`` until :meth:`stop` (or the task is cancelled)."""
+    async def run(self, sockets: list[socket.socket], on_ready=None) -> None:
+        """Serve on ``sockets`` until :meth:`stop` (or the task is cancelled);
+        ``on_ready()`` is called once the loop serves them (the URL is announced
+        there, so that a Ctrl-C right after it finds the loop running)."""
         self.loop = asyncio.get_running_loop()
         self._wake, self._stop = asyncio.Event(), asyncio.Event()
         http = HTTPServer(self.application())
         http.add_sockets(sockets)
+        if on_ready is not None:
+            on_ready()
         task = asyncio.create_task(self._simulate())
         try:
             await self._stop.wait()
@@ -345,8 +349,9 @@ def serve(
         session = LiveSession(scene, **options)
         port = sockets[0].getsockname()[1]
         server = LiveServer(session, Access(port), max_fps=max_fps)
-        announce(server.access, host, port, describe(scene, what="scene"))
-        asyncio.run(server.run(sockets))
+        text = describe(scene, what="scene")
+        ready = lambda: announce(server.access, host, port, text)  # noqa: E731
+        asyncio.run(server.run(sockets, on_ready=ready))
     finally:
         for sock in sockets:
             sock.close()
