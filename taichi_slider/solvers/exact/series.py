@@ -56,6 +56,7 @@ from .refine import (
     stick_touches,
     velocity_crosses_zero,
 )
+from .state import EV_SLIP, EV_STICK  # the log's kinds, as the 1D loop's
 
 #: Highest order of a series (order 32, a whole unit of time a step in 2D, measured
 #: no cheaper in the steady state: docs/BENCHMARKS_LOG.md).
@@ -74,8 +75,6 @@ MAX_STEP = 1.0
 
 # Event kinds as the filters number them (events.STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
 _STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
-#: Log kinds (as the compiled 1D loop's): 1 stick, 2 slip.
-EV_STICK, EV_SLIP = 1, 2
 
 # Slots of the float scalars ``sc`` and the counters ``cnt``.
 _T0, _GAP = 0, 1
