@@ -165,11 +165,14 @@ def test_log_axis_labels_never_collide():
 
     from taichi_slider.render.ticks import log_axis, tick_label_overlaps
 
-    # Matplotlib's default labels Fig. 3's axis (2 .. 32) with colliding minor labels.
+    # The detector finds collisions: every integer from 2 to 32 labelled on a log
+    # axis (matplotlib 3.11's default minor labels of Fig. 3's axis collided too;
+    # 3.10's do not).
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
     ax.plot([2, 32], [0.5, 0.4])
     ax.set_xscale("log")
+    ax.set_xticks(range(2, 33), [str(k) for k in range(2, 33)])
     assert tick_label_overlaps(fig)
 
     for (low, high), size in [

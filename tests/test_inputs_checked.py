@@ -493,13 +493,18 @@ def test_the_cache_check_names_the_reason(tmp_path):
 
 
 def test_the_test_extra_installs_what_the_tls_test_needs():
-    import tomllib
+    # The installed metadata (every Python: tomllib is 3.11's), as pip read it.
+    from importlib.metadata import requires
 
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    names = {
-        r.split(">")[0].split("[")[0] for r in project["optional-dependencies"]["test"]
-    }
-    assert "cryptography" in names
+    from packaging.requirements import Requirement
+
+    test = [
+        Requirement(r)
+        for r in requires("taichi-slider") or []
+        if Requirement(r).marker is not None
+        and Requirement(r).marker.evaluate({"extra": "test"})
+    ]
+    assert "cryptography" in {r.name for r in test}
 
 
 @pytest.mark.parametrize("what", ["notes", "folder", "symlink"])
