@@ -146,7 +146,17 @@ def test_malformed_messages_get_an_error_and_the_connection_lives_on(live):
     assert any(t["type"] == "status" for t in texts[-3:])  # still served after them
 
 
+async def pages_gone(live, limit=5.0):
+    """Run the loop until the server has dropped every page that closed (a closed
+    socket goes when the loop next runs: an earlier test's may still be there)."""
+    for _ in range(int(limit / 0.02)):
+        if not live.server.clients:
+            return
+        await asyncio.sleep(0.02)
+
+
 def test_the_simulation_runs_only_while_a_page_is_open(live):
+    live.run(pages_gone(live))
     assert not live.server.clients
     held = live.session.engine.steps_done
     live.run(asyncio.sleep(0.5))
