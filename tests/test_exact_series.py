@@ -17,21 +17,56 @@ from taichi_slider.solvers.exact.lattice import LoopLattice
 pytestmark = pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")
 
 
+def series_engine(scene, plan=series.AUTO, **kw):
+    """The exact engine on the series tier, every base step on ``plan``."""
+    engine = FastExactEngine(scene, log_events=True, series=True, **kw)
+    for lattice in engine.lattices:
+        if isinstance(lattice, series.SeriesLattice):
+            lattice.plan = plan
+    return engine
+
+
 def agree(scene, t, min_events, **kw):
-    fast = FastExactEngine(scene, log_events=True, series=True, **kw)
+    """The series tier on each of its plans (local corrections, a fresh expansion
+    at every event, the cheaper) against one reference run."""
     ref = reference_engine(scene)
-    fast.advance(int(t / scene.dt))
     ref.advance(int(t / scene.dt))
-    for r in range(scene.realizations):
-        log_fast, log_ref = fast.event_log(r), ref.lattices[r].log
-        assert len(log_ref) >= min_events
-        assert first_disagreement(log_ref, log_fast) is None, r
-    a, b = fast.get_state(), ref.get_state()
-    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-9)
-    assert np.array_equal(a.slipping, b.slipping)
-    np.testing.assert_allclose(fast.measure()[0], ref.measure()[0], rtol=1e-12)
+    b = ref.get_state()
+    for plan in (series.LOCAL, series.PLAIN, series.AUTO):
+        fast = series_engine(scene, plan, **kw)
+        fast.advance(int(t / scene.dt))
+        for r in range(scene.realizations):
+            log_fast, log_ref = fast.event_log(r), ref.lattices[r].log
+            assert len(log_ref) >= min_events
+            assert first_disagreement(log_ref, log_fast) is None, (plan, r)
+        a = fast.get_state()
+        np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-9)
+        assert np.array_equal(a.slipping, b.slipping)
+        np.testing.assert_allclose(fast.measure()[0], ref.measure()[0], rtol=1e-12)
     return fast
+
+
+@pytest.mark.parametrize("bc", ["periodic", "fixed", "free"])
+def test_local_corrections_follow_fresh_expansions_on_a_larger_lattice(bc):
+    """40 x 40 (the reference is slow there): each event's correction on its ball
+    against a fresh expansion at every event, event for event; the plan of least
+    cost is the local one, a base expansion for many events."""
+    scene = exact_scene(dim=2, size=40, bc=bc, mu=2.5, seed=2)
+    local = series_engine(scene, series.LOCAL)
+    plain = series_engine(scene, series.PLAIN)
+    auto = series_engine(scene)
+    for engine in (local, plain, auto):
+        engine.advance(6)
+    log_plain = plain.event_log(0)
+    assert len(log_plain) > 300
+    assert first_disagreement(log_plain, local.event_log(0)) is None
+    assert first_disagreement(log_plain, auto.event_log(0)) is None
+    np.testing.assert_allclose(local.get_state().x, plain.get_state().x, atol=1e-9)
+    np.testing.assert_allclose(local.get_state().v, plain.get_state().v, atol=1e-9)
+    np.testing.assert_allclose(local.measure()[0], plain.measure()[0], rtol=1e-12)
+    counts = auto.lattices[0].counts
+    assert counts["expansions"] * 4 < counts["stick"] + counts["slip"]
 
 
 @pytest.mark.parametrize("bc", ["periodic", "fixed", "free"])

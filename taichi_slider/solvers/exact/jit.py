@@ -37,6 +37,7 @@ _COUNTED: dict[str, Any] = {"_nrt": True} if _NRT_OPTION else {}
 #: The wing's modules whose code or constants compiled functions use: a change in
 #: any of them invalidates every cached function of the wing.
 COMPILED_MODULES = (
+    "correction",
     "events",
     "heap",
     "jit",

@@ -25,17 +25,23 @@ events.search_spacing`); in each, every slipping block's velocity and accelerati
 and every stuck block next to a slipping one's force and its rate at the
 interval's ends go through the candidate filters, and candidates are refined by
 :func:`taichi_slider.solvers.exact.refine.refine_taylor` on the row's Taylor
-polynomial about the interval's middle (the series shifted there).  The first
-interval with an event ends the step; the event is applied (a stick: ``V = 0``, a
-slip: the block joins the slipping ones, from rest) and the series is expanded
-afresh about it.
+polynomial about the interval's middle (the series shifted there).
+
+An event changes the motion near its block only: its correction ``y`` (the
+trajectory after it minus the series before) has the same recursion with a source
+at the event's block, so its coefficient ``k`` is zero beyond ``(k - 1) // 2``
+springs from it.  The correction is computed on that ball (:func:`correction`),
+moved to the base expansion's origin and added to those rows
+(:func:`_apply_event`); the other rows keep their series, safe lengths and search
+results, and a base step holds many events (:func:`_plan` takes the order of least
+cost per unit time, or the plain plan of a fresh expansion at every event where
+that is cheaper, on small lattices).  Derivation: docs/MODEL.md, "The series tier".
 
 Why a series and not modes: a 2D transient has one cluster of thousands of blocks
 that changes by one block at each of about 150 events per time unit (64 x 64, mu =
-2.5), and a cluster's modes cost a dense ``eigh`` (``O(n^3)``) at each; the series
-costs ``O(N m)`` per event, ``m`` about 10, and no more per time unit between events
-than a high-order time step.  Cost per unit time and the agreement with the modal
-reference: docs/BENCHMARKS.md.
+2.5), and a cluster's modes cost a dense ``eigh`` (``O(n^3)``) at each; an event
+costs the series ``O(m^4)`` on its ball, ``m`` about 12, and a base step ``O(N m)``.
+Cost per unit time and the agreement with the modal reference: docs/BENCHMARKS.md.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ import math
 
 import numpy as np
 
+from .correction import ball_of, ball_radius, ball_size, correction, row_force, shift_origin
 from .events import ROOT_TOL, SLIP_MARGIN
 from .jit import AVAILABLE, jit, jit_bare
 from .modes import WALL, over_threshold, spring_degree
@@ -72,27 +79,15 @@ TAIL = 1e-17
 SAFE_MARGIN = 1e-9
 #: The longest step of one expansion (nondimensional time).
 MAX_STEP = 1.0
+#: The events' recent rate is counted over about this long (nondimensional time).
+RATE_MEMORY = 1.0
 
 # Event kinds as the filters number them (events.STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
 _STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
 
 # Slots of the float scalars ``sc`` and the counters ``cnt``.
-_T0, _GAP = 0, 1
+_T0, _EVENTS, _SPAN = 0, 1, 2
 _C_STICK, _C_SLIP, _C_EXPAND, _C_LOG = 0, 1, 2, 3
-
-
-@jit_bare
-def _force_of(nbr, degree, a, k, i):
-    """Coefficient ``k`` of the spring force on block ``i`` (eq. 7 / eq. 25): the
-    neighbours' coefficients minus ``degree`` times the block's own; a wall's is 0,
-    beyond a free edge there is no spring, a block that is its own neighbour (a
-    periodic lattice of one block) adds nothing."""
-    s = 0.0
-    for d in range(nbr.shape[1]):
-        j = nbr[i, d]
-        if j >= 0 and j != i:
-            s += a[j, k]
-    return s - degree[i] * a[i, k]
 
 
 @jit_bare
@@ -108,13 +103,19 @@ def _moving(nbr, slip, i):
 
 
 @jit_bare
-def _expand(nbr, degree, x, v, slip, order, a, f, rows):
+def _expand(nbr, degree, x, v, slip, order, a, f, rows, by_order, force):
     """The series about the state ``(x, v, slip)`` to ``order``: displacement
     coefficients into ``a[:, :order + 1]`` (all blocks), force coefficients into
-    ``f[:, :order + 1]`` for the blocks whose force moves, listed in ``rows``;
-    returns ``(n_rows, n_slip, below, top)``: how many rows, slipping ones first
-    (``rows[:n_slip]``), and the max-norms of the slipping blocks' last two
-    displacement coefficients."""
+    ``f[:, :order + 1]`` for the stuck blocks whose force moves; the blocks that
+    move or feel a moving one are listed in ``rows``.  Returns ``(n_rows, n_slip,
+    below, top)``: how many rows, slipping ones first (``rows[:n_slip]``), and the
+    max-norms of the slipping blocks' last two displacement coefficients.
+
+    The recursion runs order by order on ``by_order`` (shape (MAX_ORDER + 1, N):
+    each order's coefficients side by side, so that a block's neighbours are near
+    in memory) and ``force`` (the rows' force, by order); the rows are then copied
+    into ``a`` and ``f``, where each block's coefficients are side by side for
+    the searches."""
     n = x.shape[0]
     n_rows = 0
     for i in range(n):
@@ -127,25 +128,37 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows):
             rows[n_rows] = i
             n_rows += 1
     for i in range(n):
-        a[i, 0] = x[i]
-        a[i, 1] = v[i] if slip[i] else 0.0
-        for k in range(2, order + 1):
-            a[i, k] = 0.0
+        by_order[0, i] = x[i]
+        by_order[1, i] = v[i] if slip[i] else 0.0
+    for k in range(2, order + 1):
+        for i in range(n):
+            by_order[k, i] = 0.0
     for k in range(order + 1):
         for r in range(n_rows):
             i = rows[r]
-            f[i, k] = _force_of(nbr, degree, a, k, i)
+            s = 0.0
+            for d in range(nbr.shape[1]):
+                j = nbr[i, d]
+                if j >= 0 and j != i:
+                    s += by_order[k, j]
+            force[k, r] = s - degree[i] * by_order[k, i]
         if k + 2 <= order:
             c = 1.0 / ((k + 1) * (k + 2))
             for r in range(n_slip):
-                i = rows[r]
-                a[i, k + 2] = f[i, k] * c
+                by_order[k + 2, rows[r]] = force[k, r] * c
+    for i in range(n):
+        for k in range(order + 1):
+            a[i, k] = by_order[k, i]
+    for r in range(n_slip, n_rows):
+        i = rows[r]
+        for k in range(order + 1):
+            f[i, k] = force[k, r]
     top = 0.0
     below = 0.0
     for r in range(n_slip):
         i = rows[r]
-        top = max(top, abs(a[i, order]))
-        below = max(below, abs(a[i, order - 1]))
+        top = max(top, abs(by_order[order, i]))
+        below = max(below, abs(by_order[order - 1, i]))
     return n_rows, n_slip, below, top
 
 
@@ -303,94 +316,6 @@ def _safe_length(a, f, i, is_block, order, span, delta, v_scale):
 
 
 @jit_bare
-def _search(a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, safe, v_scale,
-            work, tc, out):  # fmt: skip
-    """The earliest event within ``[0, span]`` of the series: interval by
-    interval of the grid (spacing ``delta``), the candidates of every row, in the
-    reference's order within an interval (kind, then row).  Writes ``(s, kind,
-    block)`` into ``out`` and returns whether there is one.
-
-    A row is sampled only past its safe length (:func:`_safe_length`), from the
-    start of the first interval not covered by it.  ``ends``, shape (N, 6): each
-    row's values at the interval's start (columns 0-2) and end (3-5); ``safe``,
-    shape (N,): each row's safe length, or -1 once its start values are in
-    ``ends``."""
-    for r in range(n_rows):
-        i = rows[r]
-        safe[i] = _safe_length(a, f, i, r < n_slip, order, span, delta, v_scale)
-    lo = 0.0
-    while lo < span:
-        hi = min(lo + delta, span)
-        best = np.inf
-        best_kind = -1
-        best_block = -1
-        for r in range(n_rows):
-            i = rows[r]
-            if safe[i] >= hi:
-                continue
-            if safe[i] >= 0.0:  # first sampled here: its start values
-                _row_ends(a, f, i, r < n_slip, lo, order, ends, 0)
-                safe[i] = -1.0
-            _row_ends(a, f, i, r < n_slip, hi, order, ends, 3)
-        for kind in range(4):
-            if not (kinds >> kind) & 1:
-                continue
-            for r in range(n_rows):
-                i = rows[r]
-                if safe[i] >= 0.0:
-                    continue
-                is_block = r < n_slip
-                y0, d0, b0 = ends[i, 0], ends[i, 1], ends[i, 2]
-                y1, d1, b1 = ends[i, 3], ends[i, 4], ends[i, 5]
-                hit = False
-                if is_block and kind <= _STICK_TOUCH:  # y: V, d: A, b: d2A/dT2
-                    cross = velocity_crosses_zero(y0, y1)
-                    if kind == _STICK:
-                        bend = max(abs(b0), abs(b1))
-                        hit = cross and stick_may_hold(y0, y1, d0, d1, bend, hi - lo)
-                    else:
-                        hit = stick_touches(y0, y1, d0, d1, cross, hi - lo)
-                elif not is_block and kind >= _SLIP:  # y: F, d: dF/dT
-                    g0 = abs(y0) - 1.0
-                    g1 = abs(y1) - 1.0
-                    if kind == _SLIP:
-                        hit = slip_crosses(g0, g1)
-                    else:
-                        hit = slip_touches(g0, g1, d0, d1, hi - lo)
-                if not hit:
-                    continue
-                tm = 0.5 * (lo + hi)
-                _shifted(a if is_block else f, i, tm, order, work, tc)
-                found = refine_taylor(kind, tc, tm, lo, hi, ROOT_TOL, SLIP_MARGIN)
-                if not np.isnan(found) and found < best:
-                    best = found
-                    best_kind = kind
-                    best_block = i
-        if best_kind >= 0:
-            out[0] = best
-            out[1] = EV_STICK if best_kind <= _STICK_TOUCH else EV_SLIP
-            out[2] = best_block
-            return True
-        for r in range(n_rows):
-            i = rows[r]
-            if safe[i] < 0.0:
-                for c in range(3):
-                    ends[i, c] = ends[i, 3 + c]
-        lo = hi
-    return False
-
-
-@jit_bare
-def _move_to(a, rows, n_slip, s, order, x, v):
-    """The slipping blocks' state at ``s`` into ``x, v`` (the stuck ones keep
-    theirs)."""
-    for r in range(n_slip):
-        i = rows[r]
-        x[i] = _x_at(a, i, s, order)
-        v[i] = _d_at(a, i, s, order, 1)
-
-
-@jit_bare
 def energy_of(nbr, x, v):
     """The total energy: every block's ``V^2/2`` plus a quarter of each of its
     springs' ``dX^2`` (half of a wall spring's), the terms of
@@ -430,21 +355,293 @@ def _sample(nbr, x, v, slip, flags, k):
     return energy_of(nbr, x, v), count
 
 
+# Orders beyond :func:`order_for`'s for a step cut short by a sample's time: with
+# velocities ten times the displacements the series' tail is ten times a unit one's,
+# and each step short of the time costs another expansion.
+_ORDER_ROOM = 4
+
+# Costs of the plan (:func:`_plan`), in multiply-adds: a base expansion, its safe
+# lengths and the move at its end cost about ``_ROW_COST * order`` a row; an event's
+# correction about ``order^2 / 2 + _BALL_COST * order`` a row of its ball.
+_ROW_COST = 12.0
+_BALL_COST = 12.0
+
+
+@jit_bare
+def _reach(order, dim):
+    """The longest step over which a series of ``order`` of unit size is exact to
+    :data:`TAIL` (:func:`order_for`'s inverse: ``(w h)^(m+1) / (m+1)! = TAIL``), at
+    most :data:`MAX_STEP`."""
+    w = math.sqrt(4.0 * dim)
+    log_h = (math.log(TAIL) + math.lgamma(order + 2.0)) / (order + 1.0)
+    return min(MAX_STEP, math.exp(log_h) / w)
+
+
+#: The plans of a base step (:func:`_plan`): the cheaper of the two, or one of them.
+AUTO, LOCAL, PLAIN = 0, 1, 2
+
+
+@jit_bare
+def _plan(dim, n, n_slip, gap, plan):
+    """The next base step's order and whether it is local, for events ``gap``
+    apart: the order of least cost per unit time, a base expansion of the moving
+    rows every step plus each event's correction on its ball, against the plain
+    plan (a fresh expansion at every event, order for twice the gap), which wins
+    where a ball would cover much of a small lattice.  ``plan``: :data:`AUTO`, or
+    :data:`LOCAL` or :data:`PLAIN` to have that one.  Returns ``(order, h,
+    local)``."""
+    rate = 1.0 / max(gap, 1e-12)
+    rows = max(n_slip, 1)
+    best = np.inf
+    best_order = MIN_ORDER
+    for order in range(MIN_ORDER, MAX_ORDER + 1):
+        size = ball_size(ball_radius(order), dim, n)
+        cost = rows * order * _ROW_COST / _reach(order, dim)
+        cost += rate * size * (0.5 * order * order + _BALL_COST * order)
+        if cost < best:
+            best = cost
+            best_order = order
+    h_plain = min(MAX_STEP, max(2.0 * gap, 1e-3))
+    plain_order = order_for(h_plain, dim)
+    plain = rows * plain_order * _ROW_COST * max(rate, 1.0 / h_plain)
+    if plan == PLAIN or (plan == AUTO and plain < best):
+        return plain_order, h_plain, False
+    return best_order, _reach(best_order, dim), True
+
+
+@jit_bare
+def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, sticks,
+                 h_end, delta, ball, bdist, pos, y, q, safe, watch, in_watch, n_watch,
+                 start_at, row_g):  # fmt: skip
+    """Block ``c`` sticks or slips at ``s_e`` (the base step's time): its
+    correction is added into the rows near ``c`` (shifted to the base's origin), a
+    stick's row is held at its place, and the rows there get their force, safe
+    length and search afresh; the rows beyond the ball are untouched.  Returns
+    ``(h_end, n_watch)``: the step's end, earlier where the correction's remainder
+    bound asks (:func:`step_for`), and the watched rows' count."""
+    row_force(nbr, degree, a, c, order, q)
+    shift_origin(q, order, s_e)
+    xc = 0.0
+    dv = 0.0
+    if sticks:
+        xc = _x_at(a, c, s_e, order)
+        dv = -_d_at(a, c, s_e, order, 1)
+    slip[c] = not sticks
+    radius = ball_radius(order)
+    n_ball = ball_of(nbr, c, radius, ball, bdist, pos)
+    below, top = correction(nbr, degree, slip, c, sticks, dv, q, order, ball, bdist,
+                             pos, n_ball, y)  # fmt: skip
+    span = h_end - s_e
+    if span > 0.0:
+        h = step_for(order, below, top, scales[0], scales[1], span, dim)
+        if h < span:
+            h_end = s_e + h
+    for b in range(n_ball):
+        i = ball[b]
+        if i == c and sticks:
+            a[i, 0] = xc
+            for k in range(1, order + 1):
+                a[i, k] = 0.0
+        elif slip[i]:
+            for k in range(order + 1):
+                q[k] = y[b, k]
+            shift_origin(q, order, -s_e)
+            for k in range(order + 1):
+                a[i, k] += q[k]
+    for b in range(n_ball):
+        i = ball[b]
+        pos[i] = -1
+        if bdist[b] == radius:
+            continue
+        start_at[i] = -1.0
+        row_g[i] = -1
+        is_row[i] = _moving(nbr, slip, i)
+        if not is_row[i]:
+            continue
+        if not slip[i]:
+            row_force(nbr, degree, a, i, order, f[i])
+        safe[i] = _safe_length(a, f, i, slip[i], order, h_end, delta, scales[1])
+        if safe[i] < h_end and not in_watch[i]:
+            in_watch[i] = True
+            watch[n_watch] = i
+            n_watch += 1
+    return h_end, n_watch
+
+
+@jit_bare
+def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_order,
+           force, is_row, safe, watch, in_watch, start_at, row_g, scales):  # fmt: skip
+    """A base expansion about the state (:func:`_expand`): its step's end (from
+    :func:`step_for`) and the rows to watch, those not provably free of events to
+    it (:func:`_safe_length`).  The scales of displacement and velocity go into
+    ``scales``.  Returns ``(h_end, n_watch, n_slip)``."""
+    n_rows, n_slip, below, top = _expand(
+        nbr, degree, x, v, slip, order, a, f, rows, by_order, force
+    )
+    x_scale = 1.0
+    v_scale = 1.0
+    for r in range(n_slip):
+        i = rows[r]
+        x_scale = max(x_scale, abs(x[i]))
+        v_scale = max(v_scale, abs(v[i]))
+    scales[0] = x_scale
+    scales[1] = v_scale
+    h_end = step_for(order, below, top, x_scale, v_scale, h_goal, dim)
+    for i in range(x.shape[0]):
+        is_row[i] = False
+        in_watch[i] = False
+    n_watch = 0
+    for r in range(n_rows):
+        i = rows[r]
+        is_row[i] = True
+        safe[i] = _safe_length(a, f, i, r < n_slip, order, h_end, delta, v_scale)
+        if safe[i] < h_end:
+            in_watch[i] = True
+            start_at[i] = -1.0
+            row_g[i] = -1
+            watch[n_watch] = i
+            n_watch += 1
+    return h_end, n_watch, n_slip
+
+
+@jit_bare
+def _row_candidate(a, f, i, is_block, order, lo, hi, kinds, ends, work, tc, out):
+    """Row ``i``'s earliest event in ``[lo, hi]``, from its values at ``lo``
+    (``ends[i, :3]``) and at ``hi`` (into ``ends[i, 3:]``): every tier's candidate
+    filters, kind by kind, and :func:`refine_taylor` on the row's polynomial about
+    the interval's middle.  Writes ``(s, kind)`` into ``out``, ``s`` infinite for
+    none."""
+    _row_ends(a, f, i, is_block, hi, order, ends, 3)
+    best = np.inf
+    best_kind = -1
+    y0, d0, b0 = ends[i, 0], ends[i, 1], ends[i, 2]
+    y1, d1, b1 = ends[i, 3], ends[i, 4], ends[i, 5]
+    for kind in range(4):
+        if not (kinds >> kind) & 1:
+            continue
+        hit = False
+        if is_block and kind <= _STICK_TOUCH:  # y: V, d: A, b: d2A/dT2
+            cross = velocity_crosses_zero(y0, y1)
+            if kind == _STICK:
+                bend = max(abs(b0), abs(b1))
+                hit = cross and stick_may_hold(y0, y1, d0, d1, bend, hi - lo)
+            else:
+                hit = stick_touches(y0, y1, d0, d1, cross, hi - lo)
+        elif not is_block and kind >= _SLIP:  # y: F, d: dF/dT
+            g0 = abs(y0) - 1.0
+            g1 = abs(y1) - 1.0
+            if kind == _SLIP:
+                hit = slip_crosses(g0, g1)
+            else:
+                hit = slip_touches(g0, g1, d0, d1, hi - lo)
+        if not hit:
+            continue
+        tm = 0.5 * (lo + hi)
+        _shifted(a if is_block else f, i, tm, order, work, tc)
+        found = refine_taylor(kind, tc, tm, lo, hi, ROOT_TOL, SLIP_MARGIN)
+        if not np.isnan(found) and found < best:
+            best = found
+            best_kind = kind
+    out[0] = best
+    out[1] = best_kind
+
+
+@jit_bare
+def _first_event(a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand, order,
+                 lo, hi, g, kinds, ends, work, tc, out):  # fmt: skip
+    """The earliest event in ``[lo, hi]`` (interval ``g`` of the base step's grid)
+    among the watched rows that are not safe to ``hi``: writes ``(s, kind,
+    block)`` into ``out`` and returns whether there is one.
+
+    A row's candidate (``cand[i]``: time and kind) is found once an interval
+    (``row_g[i] == g``), from its values at ``lo`` (``start_at[i]``), and again
+    only after an event changes the row (:func:`_apply_event` sets ``row_g`` to -1):
+    an event costs the rows near it, not the lattice."""
+    best = np.inf
+    best_kind = -1
+    best_block = -1
+    for w in range(n_watch):
+        i = watch[w]
+        if not is_row[i] or safe[i] >= hi:
+            continue
+        if row_g[i] != g:
+            if start_at[i] != lo:
+                _row_ends(a, f, i, slip[i], lo, order, ends, 0)
+                start_at[i] = lo
+            _row_candidate(a, f, i, slip[i], order, lo, hi, kinds, ends, work, tc, out)
+            cand[i, 0] = out[0]
+            cand[i, 1] = out[1]
+            row_g[i] = g
+        if cand[i, 0] < best:
+            best = cand[i, 0]
+            best_kind = int(cand[i, 1])
+            best_block = i
+    if best_kind < 0:
+        return False
+    out[0] = best
+    out[1] = EV_STICK if best_kind <= _STICK_TOUCH else EV_SLIP
+    out[2] = best_block
+    return True
+
+
+@jit_bare
+def _next_interval(is_row, safe, watch, n_watch, start_at, row_g, g, hi, ends):
+    """The search moves past interval ``g``: each row searched there keeps its
+    values at ``hi`` as those at the next interval's start."""
+    for w in range(n_watch):
+        i = watch[w]
+        if row_g[i] == g and is_row[i] and safe[i] < hi:
+            for col in range(3):
+                ends[i, col] = ends[i, 3 + col]
+            start_at[i] = hi
+
+
+@jit_bare
+def _move_all(a, slip, s, order, x, v):
+    """The state at ``s`` of the base step into ``x, v``: a slipping block's from
+    its row, a stuck one's held place (its row's constant) and rest."""
+    for i in range(x.shape[0]):
+        if slip[i]:
+            x[i] = _x_at(a, i, s, order)
+            v[i] = _d_at(a, i, s, order, 1)
+        else:
+            x[i] = a[i, 0]
+            v[i] = 0.0
+
+
 @jit
 def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, kinds,
-            delta, energy, slipping, flags, log_t, log_kind, log_block):  # fmt: skip
+            delta, plan, energy, slipping, flags, log_t, log_kind, log_block):  # fmt: skip
     """Process every event up to each of ``times`` (increasing) in turn, and at
     each, where ``energy`` has room, sample ``k``: the total energy into
     ``energy[k]`` (:func:`energy_of`), the slipping count into ``slipping[k]``, the
     flags into ``flags[k]`` (where it has rows).  ``x, v, slip`` hold the state at the clock
     ``sc[0]``: at ``times[-1]`` on return.
 
-    A step ends at the first event, at the next sample's time, or where the series
-    of its order stops being exact to rounding (:func:`step_for`), whichever comes
-    first; the series is then expanded afresh about the state there."""
+    Each base step expands the lattice's series (:func:`_begin`) to an order and
+    length planned from the events' spacing (:func:`_plan`) and searches it
+    interval by interval of the grid; each event found is added to the series as a
+    local correction (:func:`_apply_event`), or, where the plan is plain, ends the
+    step.  A step ends at the next sample's time, or where a series stops being
+    exact to rounding (:func:`step_for`); the state there is expanded afresh."""
+    n = x.shape[0]
     hit = np.empty(3)
     work = np.empty(MAX_ORDER + 1)
-    safe = np.empty(x.shape[0])
+    scales = np.empty(2)
+    q = np.empty(MAX_ORDER + 1)
+    safe = np.empty(n)
+    start_at = np.empty(n)
+    cand = np.empty((n, 2))
+    y = np.empty((n, MAX_ORDER + 1))
+    by_order = np.empty((MAX_ORDER + 1, n))
+    force = np.empty((MAX_ORDER + 1, n))
+    is_row = np.zeros(n, dtype=np.bool_)
+    in_watch = np.zeros(n, dtype=np.bool_)
+    watch = np.empty(n, dtype=np.int64)
+    row_g = np.empty(n, dtype=np.int64)
+    ball = np.empty(n, dtype=np.int64)
+    bdist = np.empty(n, dtype=np.int64)
+    pos = np.full(n, -1, dtype=np.int64)
     sampled = energy.shape[0] > 0
     k = 0
     while k < times.size:
@@ -455,48 +652,75 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, 
                 energy[k], slipping[k] = _sample(nbr, x, v, slip, flags, k)
             k += 1
             continue
-        h_goal = min(MAX_STEP, max(2.0 * sc[_GAP], 1e-3))
-        order = order_for(h_goal, dim)
-        n_rows, n_slip, below, top = _expand(nbr, degree, x, v, slip, order, a, f, rows)
+        n_slip = 0
+        for i in range(n):
+            n_slip += slip[i]
+        gap = sc[_SPAN] / (sc[_EVENTS] + 0.5)  # the recent spacing of events
+        order, h_goal, local = _plan(dim, n, n_slip, gap, plan)
+        if h_goal > target - t0:  # the sample's time ends the step
+            h_goal = target - t0
+            # The order for that span with room to spare (the unit series of
+            # order_for is smaller than most), so that one step gets there.
+            order = min(order, order_for(h_goal, dim) + _ORDER_ROOM)
+        h_end, n_watch, n_slip = _begin(
+            nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_order,
+            force, is_row, safe, watch, in_watch, start_at, row_g, scales,
+        )  # fmt: skip
         cnt[_C_EXPAND] += 1
         if n_slip == 0:  # nothing moves: nothing happens until any time
             sc[_T0] = target
             continue
-        x_scale = 1.0
-        v_scale = 1.0
-        for r in range(n_slip):
-            i = rows[r]
-            x_scale = max(x_scale, abs(x[i]))
-            v_scale = max(v_scale, abs(v[i]))
-        h = step_for(order, below, top, x_scale, v_scale, h_goal, dim)
-        span = min(h, target - t0)
-        found = _search(
-            a, f, rows, n_rows, n_slip, order, span, delta, kinds, ends, safe, v_scale,
-            work, tc, hit,
-        )  # fmt: skip
-        s_end = hit[0] if found else span
-        _move_to(a, rows, n_slip, s_end, order, x, v)
-        sc[_T0] = t0 + s_end
-        if found:
+        lo = 0.0
+        g = 0
+        events = 0
+        while lo < h_end:
+            hi = min((g + 1) * delta, h_end)
+            if hi <= lo:
+                g += 1
+                continue
+            found = _first_event(
+                a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand, order,
+                lo, hi, g, kinds, ends, work, tc, hit,
+            )  # fmt: skip
+            if not found:
+                _next_interval(is_row, safe, watch, n_watch, start_at, row_g, g, hi, ends)
+                lo = hi
+                g += 1
+                continue
+            s_e = hit[0]
             block = int(hit[2])
-            v[block] = 0.0
-            if hit[1] == EV_STICK:
-                slip[block] = False
-                cnt[_C_STICK] += 1
-            else:
-                slip[block] = True
-                cnt[_C_SLIP] += 1
+            sticks = hit[1] == EV_STICK
+            events += 1
+            cnt[_C_STICK if sticks else _C_SLIP] += 1
             c = cnt[_C_LOG]
             if c < log_t.size:
-                log_t[c] = sc[_T0]
+                log_t[c] = t0 + s_e
                 log_kind[c] = int(hit[1])
                 log_block[c] = block
             cnt[_C_LOG] = c + 1
-            sc[_GAP] = 0.7 * sc[_GAP] + 0.3 * s_end
+            if not local:  # the plain plan: the step ends at its first event
+                _move_all(a, slip, s_e, order, x, v)
+                v[block] = 0.0
+                slip[block] = not sticks
+                h_end = s_e
+                break
+            h_end, n_watch = _apply_event(
+                nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, block, sticks,
+                h_end, delta, ball, bdist, pos, y, q, safe, watch, in_watch, n_watch,
+                start_at, row_g,
+            )  # fmt: skip
+            lo = s_e
+        if events == 0 or local:
+            _move_all(a, slip, h_end, order, x, v)
+        # The events and the time counted, the older fading (over RATE_MEMORY):
+        # a step cut short by a sample's time counts as short as it is.
+        fade = math.exp(-h_end / RATE_MEMORY)
+        sc[_EVENTS] = fade * sc[_EVENTS] + events
+        sc[_SPAN] = fade * sc[_SPAN] + h_end
+        if h_end >= target - t0:
+            sc[_T0] = target  # exactly the target, not the sum's rounding
         else:
-            sc[_GAP] = max(sc[_GAP], 1.5 * s_end)
-            if span >= target - t0:
-                sc[_T0] = target  # exactly the target, not the sum's rounding
+            sc[_T0] = t0 + h_end
 
 
 class SeriesLattice:
@@ -533,7 +757,7 @@ class SeriesLattice:
         slip |= over_threshold(self.nbr, self.degree, self.x, slip)  # eq. 9 at the start
         self.slip = slip
         self.v = np.where(slip, np.asarray(v, dtype=np.float64).reshape(-1), 0.0)
-        self.sc = np.array([float(t0), MAX_STEP])
+        self.sc = np.array([float(t0), 0.0, RATE_MEMORY])
         self.cnt = np.zeros(4, dtype=np.int64)
         self.a = np.zeros((n, MAX_ORDER + 1))
         self.f = np.zeros((n, MAX_ORDER + 1))
@@ -542,6 +766,9 @@ class SeriesLattice:
         self.tc = np.zeros(TAYLOR_TERMS)
         self.delta = float(delta)
         self.kinds = int(kinds)
+        #: :data:`AUTO` (the plan of least cost), or :data:`LOCAL` or :data:`PLAIN`
+        #: for every base step (the tests take each).
+        self.plan = AUTO
         self._log_events = log_events
         size = log_capacity if log_events else 0
         self.log_t = np.zeros(size)
@@ -587,7 +814,7 @@ class SeriesLattice:
     def _run(self, times, energy, slipping, flags) -> None:
         advance(self.nbr, self.degree, self.dim, self.x, self.v, self.slip, self.sc,
                 self.cnt, self.a, self.f, self.rows, self.ends, self.tc, times,
-                self.kinds, self.delta, energy, slipping, flags, self.log_t,
+                self.kinds, self.delta, self.plan, energy, slipping, flags, self.log_t,
                 self.log_kind, self.log_block)  # fmt: skip
 
     def advance_to(self, t_target: float) -> None:
@@ -636,7 +863,10 @@ def warm_up() -> None:
 
 
 __all__ = [
+    "AUTO",
+    "LOCAL",
     "MAX_ORDER",
+    "PLAIN",
     "SeriesLattice",
     "advance",
     "energy_of",
