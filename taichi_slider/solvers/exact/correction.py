@@ -21,6 +21,18 @@ from .jit import jit_bare
 
 
 @jit_bare
+def moving(nbr, slip, i):
+    """Whether block ``i`` moves or feels a moving neighbour (its force changes)."""
+    if slip[i]:
+        return True
+    for d in range(nbr.shape[1]):
+        j = nbr[i, d]
+        if j >= 0 and slip[j]:
+            return True
+    return False
+
+
+@jit_bare
 def ball_radius(order):
     """Springs from the event block within which the correction of ``order`` is
     computed: its coefficient ``k`` reaches ``(k - 1) // 2`` springs, its force one
@@ -135,4 +147,12 @@ def correction(nbr, degree, slip, c, sticks, dv, q, order, ball, bdist, pos, n_b
     return below + abs(q[order - 1]) / w2, top + abs(q[order]) / w2
 
 
-__all__ = ["ball_of", "ball_radius", "ball_size", "correction", "row_force", "shift_origin"]
+__all__ = [
+    "ball_of",
+    "ball_radius",
+    "ball_size",
+    "correction",
+    "moving",
+    "row_force",
+    "shift_origin",
+]

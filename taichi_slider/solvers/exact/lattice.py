@@ -26,9 +26,8 @@ from .state import (
     C_SLIP,
     C_STICK,
     C_WORK,
-    EV_SLIP,
-    EV_STICK,
     INT_LOG_COUNT,
+    event_log,
     new_state,
 )
 
@@ -122,16 +121,9 @@ class LoopLattice:
     def log(self):
         if not self._log_events:
             return None
-        k = int(self.st.ints[INT_LOG_COUNT])
-        if k >= self.st.log_t.size:
-            raise RuntimeError("event log full")
-        names = {EV_STICK: "stick", EV_SLIP: "slip"}
-        return [
-            (float(t), names[int(kind)], int(b))
-            for t, kind, b in zip(
-                self.st.log_t[:k], self.st.log_kind[:k], self.st.log_block[:k]
-            )
-        ]
+        st = self.st
+        k = int(st.ints[INT_LOG_COUNT])  # stops at the log's room: full may have lost
+        return event_log(st.log_t, st.log_kind, st.log_block, k, k >= st.log_t.size)
 
     def advance_to(self, t_target: float) -> None:
         """Process every event up to ``t_target``; the state is then exact at it."""

@@ -50,7 +50,15 @@ import math
 
 import numpy as np
 
-from .correction import ball_of, ball_radius, ball_size, correction, row_force, shift_origin
+from .correction import (
+    ball_of,
+    ball_radius,
+    ball_size,
+    correction,
+    moving,
+    row_force,
+    shift_origin,
+)
 from .events import ROOT_TOL, SLIP_MARGIN
 from .jit import AVAILABLE, jit, jit_bare
 from .modes import WALL, over_threshold, spring_degree
@@ -63,7 +71,7 @@ from .refine import (
     stick_touches,
     velocity_crosses_zero,
 )
-from .state import EV_SLIP, EV_STICK  # the log's kinds, as the 1D loop's
+from .state import EV_SLIP, EV_STICK, event_log  # the log's kinds, as the 1D loop's
 
 #: Highest order of a series (order 32, a whole unit of time a step in 2D, measured
 #: no cheaper in the steady state: docs/BENCHMARKS_LOG.md).
@@ -91,25 +99,16 @@ _C_STICK, _C_SLIP, _C_EXPAND, _C_LOG = 0, 1, 2, 3
 
 
 @jit_bare
-def _moving(nbr, slip, i):
-    """Whether block ``i`` moves or feels a moving neighbour (its force changes)."""
-    if slip[i]:
-        return True
-    for d in range(nbr.shape[1]):
-        j = nbr[i, d]
-        if j >= 0 and slip[j]:
-            return True
-    return False
-
-
-@jit_bare
-def _expand(nbr, degree, x, v, slip, order, a, f, rows, by_order, force):
+def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force):
     """The series about the state ``(x, v, slip)`` to ``order``: displacement
     coefficients into ``a[:, :order + 1]`` (all blocks), force coefficients into
     ``f[:, :order + 1]`` for the stuck blocks whose force moves; the blocks that
     move or feel a moving one are listed in ``rows``.  Returns ``(n_rows, n_slip,
     below, top)``: how many rows, slipping ones first (``rows[:n_slip]``), and the
     max-norms of the slipping blocks' last two displacement coefficients.
+    ``is_row`` flags the rows: those of the last expansion on entry (their
+    coefficients are cleared), these on return.  Every other block's row in ``a``
+    is its constant place (its coefficients beyond the first are zero).
 
     The recursion runs order by order on ``by_order`` (shape (MAX_ORDER + 1, N):
     each order's coefficients side by side, so that a block's neighbours are near
@@ -124,7 +123,7 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows, by_order, force):
             n_rows += 1
     n_slip = n_rows
     for i in range(n):
-        if not slip[i] and _moving(nbr, slip, i):
+        if not slip[i] and moving(nbr, slip, i):
             rows[n_rows] = i
             n_rows += 1
     for i in range(n):
@@ -146,8 +145,17 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows, by_order, force):
             c = 1.0 / ((k + 1) * (k + 2))
             for r in range(n_slip):
                 by_order[k + 2, rows[r]] = force[k, r] * c
+    width = a.shape[1]
     for i in range(n):
-        for k in range(order + 1):
+        if is_row[i]:  # the last expansion's row: cleared to the full width
+            for k in range(1, width):
+                a[i, k] = 0.0
+            is_row[i] = False
+        a[i, 0] = x[i]
+    for r in range(n_rows):
+        i = rows[r]
+        is_row[i] = True
+        for k in range(1, order + 1):
             a[i, k] = by_order[k, i]
     for r in range(n_slip, n_rows):
         i = rows[r]
@@ -455,7 +463,7 @@ def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, st
             continue
         start_at[i] = -1.0
         row_g[i] = -1
-        is_row[i] = _moving(nbr, slip, i)
+        is_row[i] = moving(nbr, slip, i)
         if not is_row[i]:
             continue
         if not slip[i]:
@@ -476,7 +484,7 @@ def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_or
     it (:func:`_safe_length`).  The scales of displacement and velocity go into
     ``scales``.  Returns ``(h_end, n_watch, n_slip)``."""
     n_rows, n_slip, below, top = _expand(
-        nbr, degree, x, v, slip, order, a, f, rows, by_order, force
+        nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force
     )
     x_scale = 1.0
     v_scale = 1.0
@@ -488,12 +496,10 @@ def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_or
     scales[1] = v_scale
     h_end = step_for(order, below, top, x_scale, v_scale, h_goal, dim)
     for i in range(x.shape[0]):
-        is_row[i] = False
         in_watch[i] = False
     n_watch = 0
     for r in range(n_rows):
         i = rows[r]
-        is_row[i] = True
         safe[i] = _safe_length(a, f, i, r < n_slip, order, h_end, delta, v_scale)
         if safe[i] < h_end:
             in_watch[i] = True
@@ -609,9 +615,30 @@ def _move_all(a, slip, s, order, x, v):
             v[i] = 0.0
 
 
+def scratch_for(n, dim):
+    """:func:`advance`'s work arrays for ``n`` blocks in ``dim``: by order, the
+    coefficients and the force of an expansion, shape (2, MAX_ORDER + 1, n); a
+    correction's rows, (B, MAX_ORDER + 1) for the largest ball B; each row's safe
+    length and search start, (2, n); its candidate, (n, 2); the watched rows, their
+    search intervals, a ball's blocks, distances and places (-1: none), (5, n)
+    int64; whether a row is watched, (n,) bool."""
+    index = np.zeros((5, n), dtype=np.int64)
+    index[4] = -1
+    largest = int(ball_size(ball_radius(MAX_ORDER), dim, n))
+    return (
+        np.zeros((2, MAX_ORDER + 1, n)),
+        np.zeros((largest, MAX_ORDER + 1)),
+        np.zeros((2, n)),
+        np.zeros((n, 2)),
+        index,
+        np.zeros(n, dtype=bool),
+    )
+
+
 @jit
-def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, kinds,
-            delta, plan, energy, slipping, flags, log_t, log_kind, log_block):  # fmt: skip
+def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, ends, tc,
+            times, kinds, delta, plan, energy, slipping, flags, log_t, log_kind,
+            log_block):  # fmt: skip
     """Process every event up to each of ``times`` (increasing) in turn, and at
     each, where ``energy`` has room, sample ``k``: the total energy into
     ``energy[k]`` (:func:`energy_of`), the slipping count into ``slipping[k]``, the
@@ -623,25 +650,26 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, ends, tc, times, 
     interval by interval of the grid; each event found is added to the series as a
     local correction (:func:`_apply_event`), or, where the plan is plain, ends the
     step.  A step ends at the next sample's time, or where a series stops being
-    exact to rounding (:func:`step_for`); the state there is expanded afresh."""
+    exact to rounding (:func:`step_for`); the state there is expanded afresh.
+
+    ``scratch`` (:func:`scratch_for`) holds the work arrays, kept by the lattice
+    from call to call (a call a time unit would otherwise map and fault in a few
+    megabytes each time)."""
     n = x.shape[0]
     hit = np.empty(3)
     work = np.empty(MAX_ORDER + 1)
     scales = np.empty(2)
     q = np.empty(MAX_ORDER + 1)
-    safe = np.empty(n)
-    start_at = np.empty(n)
-    cand = np.empty((n, 2))
-    y = np.empty((n, MAX_ORDER + 1))
-    by_order = np.empty((MAX_ORDER + 1, n))
-    force = np.empty((MAX_ORDER + 1, n))
-    is_row = np.zeros(n, dtype=np.bool_)
-    in_watch = np.zeros(n, dtype=np.bool_)
-    watch = np.empty(n, dtype=np.int64)
-    row_g = np.empty(n, dtype=np.int64)
-    ball = np.empty(n, dtype=np.int64)
-    bdist = np.empty(n, dtype=np.int64)
-    pos = np.full(n, -1, dtype=np.int64)
+    coef, y, per_row, cand, index, in_watch = scratch
+    by_order = coef[0]
+    force = coef[1]
+    safe = per_row[0]
+    start_at = per_row[1]
+    watch = index[0]
+    row_g = index[1]
+    ball = index[2]
+    bdist = index[3]
+    pos = index[4]
     sampled = energy.shape[0] > 0
     k = 0
     while k < times.size:
@@ -762,6 +790,8 @@ class SeriesLattice:
         self.a = np.zeros((n, MAX_ORDER + 1))
         self.f = np.zeros((n, MAX_ORDER + 1))
         self.rows = np.zeros(n, dtype=np.int64)
+        self.is_row = np.zeros(n, dtype=bool)  # the rows of the last expansion
+        self.scratch = scratch_for(n, self.dim)
         self.ends = np.zeros((n, 6))
         self.tc = np.zeros(TAYLOR_TERMS)
         self.delta = float(delta)
@@ -802,18 +832,13 @@ class SeriesLattice:
     def log(self):
         if not self._log_events:
             return None
-        k = int(self.cnt[_C_LOG])
-        if k > self.log_t.size:
-            raise RuntimeError("event log full")
-        names = {EV_STICK: "stick", EV_SLIP: "slip"}
-        return [
-            (float(t), names[int(kind)], int(b))
-            for t, kind, b in zip(self.log_t[:k], self.log_kind[:k], self.log_block[:k])
-        ]
+        k = int(self.cnt[_C_LOG])  # counts on past the log's room
+        return event_log(self.log_t, self.log_kind, self.log_block, k, k > self.log_t.size)
 
     def _run(self, times, energy, slipping, flags) -> None:
         advance(self.nbr, self.degree, self.dim, self.x, self.v, self.slip, self.sc,
-                self.cnt, self.a, self.f, self.rows, self.ends, self.tc, times,
+                self.cnt, self.a, self.f, self.rows, self.is_row, self.scratch, self.ends,
+                self.tc, times,
                 self.kinds, self.delta, self.plan, energy, slipping, flags, self.log_t,
                 self.log_kind, self.log_block)  # fmt: skip
 

@@ -121,6 +121,19 @@ class LoopState(NamedTuple):
     s_fresh: np.ndarray
 
 
+def event_log(times, kinds, blocks, count, lost):
+    """An event log as ``(T, kind, block)`` tuples, ``kind`` "stick" or "slip": the
+    first ``count`` entries of the log's arrays.  ``lost``: the log ran out of room
+    and dropped events (a RuntimeError; each lattice knows when its own did)."""
+    if lost:
+        raise RuntimeError("event log full")
+    names = {EV_STICK: "stick", EV_SLIP: "slip"}
+    return [
+        (float(t), names[int(kind)], int(b))
+        for t, kind, b in zip(times[:count], kinds[:count], blocks[:count])
+    ]
+
+
 def new_state(nbr, degree, slipping, x, periodic, log_events, log_capacity, params):
     """A :class:`LoopState` with no cluster yet.
 
