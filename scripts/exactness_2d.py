@@ -22,7 +22,7 @@ Resumable: every (mu, realization, solver) piece is written to its own file in
 ``--out-dir`` when it ends, and a rerun skips the pieces there (a kill loses at most
 the piece in progress).  ``--table`` prints the table from what is there.
 
-    python scripts/exactness_2d.py --mu 1 2.5 --reps 4       # hours on 2 cores
+    python scripts/exactness_2d.py --mu 1 2.5 --reps 16      # 13 min on 2 cores
     python scripts/exactness_2d.py --table                  # the table so far
     python scripts/exactness_2d.py --quick                  # 16 x 16, seconds
 """
@@ -143,13 +143,16 @@ def table(out: Path) -> str:
         for s in SOLVERS:
             cs = np.array([by[(r, s)]["cs_window"] for r in reps])
             sec = np.mean([by[(r, s)]["seconds"] for r in reps])
-            lines.append(f"  {s:11s} Cs_w {cs.mean():.4f}   {sec:.0f} s a realization")
+            lines.append(
+                f"  {s:11s} Cs_w {cs.mean():.5f} (sd {cs.std(ddof=1):.4f})   "
+                f"{sec:.1f} s a realization"
+            )
         for a, b in PAIRS:
             cells = []
             for q in QUANTITIES:
                 d = np.array([by[(r, a)][q] - by[(r, b)][q] for r in reps])
                 se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
-                cells.append(f"{q} {d.mean():+.4f} +- {se:.4f}")
+                cells.append(f"{q} {d.mean():+.2e} +- {se:.1e}")
             lines.append(f"  {a} - {b}: " + ", ".join(cells))
     return "\n".join(lines) if lines else "no finished realization yet"
 

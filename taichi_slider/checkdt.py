@@ -30,8 +30,8 @@ environment variable :data:`EXACT_LIMIT_ENV`, or check-dt's ``--exact-limit``, w
 wins over both): before it, one realization's
 pace over a few seconds (:func:`probe_exact`) is projected to the horizon and said in
 one line; a projection or a run past the limit stops the check with a message
-naming what to shrink (in 2D the exact solver's transient costs hundreds of times
-MD: docs/BENCHMARKS.md).
+naming what to shrink (in 2D the exact solver's transient costs ten times MD or
+more: docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -348,7 +348,7 @@ class ExactPace:
         scene = self.scene
         assert self.limit is not None
         small = (
-            "; in 2D the exact solver's transient costs hundreds of times MD's "
+            "; in 2D the exact solver's transient costs ten times MD's or more "
             "(docs/BENCHMARKS.md)"
             if scene.dim == 2
             else ""

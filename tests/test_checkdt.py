@@ -273,7 +273,7 @@ def test_the_exact_reference_says_its_pace_and_stops_past_the_limit(
     args = ["check-dt", str(path), "--reference", "exact", "--json", str(out)]
     assert main([*args, "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "hundreds of times MD" in err and checkdt.EXACT_LIMIT_ENV in err
+    assert "ten times MD's or more" in err and checkdt.EXACT_LIMIT_ENV in err
     assert "--exact-limit" in err
     assert not out.exists()
     # The flag wins over the environment: a limit of a millionth of a minute refuses
