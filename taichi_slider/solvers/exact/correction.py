@@ -69,7 +69,7 @@ def row_force(nbr, degree, a, i, order, out):
 def shift_origin(p, order, s):
     """A polynomial's coefficients ``p[:order + 1]`` about 0 into those about ``s``,
     in place (repeated synthetic division, as
-    :func:`taichi_slider.solvers.exact.series._shifted`)."""
+    :func:`taichi_slider.solvers.exact.taylor.shifted`)."""
     for j in range(order):
         for k in range(order - 1, j - 1, -1):
             p[k] += s * p[k + 1]

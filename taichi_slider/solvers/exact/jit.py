@@ -47,6 +47,7 @@ COMPILED_MODULES = (
     "search",
     "secular",
     "series",
+    "taylor",
     "state",
 )
 _HERE = Path(__file__).resolve().parent

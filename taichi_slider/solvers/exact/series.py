@@ -72,6 +72,7 @@ from .refine import (
     velocity_crosses_zero,
 )
 from .state import EV_SLIP, EV_STICK, event_log  # the log's kinds, as the 1D loop's
+from .taylor import d_at, row_ends, safe_length, shifted, x_at
 
 #: Highest order of a series (order 32, a whole unit of time a step in 2D, measured
 #: no cheaper in the steady state: docs/BENCHMARKS_LOG.md).
@@ -81,10 +82,6 @@ MIN_ORDER = 6
 #: The remainder allowed, relative to the state's largest displacement (or
 #: velocity) and at least this absolutely: well below the rounding of one addition.
 TAIL = 1e-17
-#: A row's bounds must clear an event by this much (relative to the velocity
-#: scale for ``V``, absolute for ``|A|`` and ``|F|`` against 1): far above rounding
-#: (as the compiled searches' safe stepping, ``search.SAFE_MARGIN``).
-SAFE_MARGIN = 1e-9
 #: The longest step of one expansion (nondimensional time).
 MAX_STEP = 1.0
 #: The events' recent rate is counted over about this long (nondimensional time).
@@ -210,120 +207,6 @@ def step_for(order, below, top, x_scale, v_scale, h, dim):
 
 
 @jit_bare
-def _x_at(a, i, s, order):
-    acc = 0.0
-    for k in range(order, -1, -1):
-        acc = acc * s + a[i, k]
-    return acc
-
-
-@jit_bare
-def _d_at(a, i, s, order, deriv):
-    """Derivative ``deriv`` (1 to 4) of row ``i``'s polynomial at ``s``."""
-    acc = 0.0
-    for k in range(order, deriv - 1, -1):
-        c = a[i, k]
-        for j in range(deriv):
-            c *= k - j
-        acc = acc * s + c
-    return acc
-
-
-@jit_bare
-def _shifted(a, i, s, order, work, tc):
-    """Row ``i``'s coefficients about ``s`` (the first :data:`TAYLOR_TERMS`) into
-    ``tc``, by repeated synthetic division (``work``: room for ``order + 1``)."""
-    for k in range(order + 1):
-        work[k] = a[i, k]
-    for j in range(order):
-        for k in range(order - 1, j - 1, -1):
-            work[k] += s * work[k + 1]
-    for j in range(TAYLOR_TERMS):
-        tc[j] = work[j] if j <= order else 0.0
-
-
-@jit_bare
-def _row_ends(a, f, i, is_block, s, order, ends, col):
-    """A row's values at ``s`` into ``ends[i, col:col + 3]``, in one Horner pass: a
-    slipping block's ``V, A, d2A/dT2``, or a stuck one's ``F, dF/dT`` (the third
-    unused)."""
-    if is_block:
-        v = 0.0
-        acc = 0.0
-        jerk2 = 0.0
-        for k in range(order, 0, -1):
-            c = a[i, k]
-            v = v * s + k * c
-            if k >= 2:
-                acc = acc * s + k * (k - 1) * c
-            if k >= 4:
-                jerk2 = jerk2 * s + k * (k - 1) * (k - 2) * (k - 3) * c
-        ends[i, col] = v
-        ends[i, col + 1] = acc
-        ends[i, col + 2] = jerk2
-    else:
-        y = 0.0
-        dy = 0.0
-        for k in range(order, -1, -1):
-            c = f[i, k]
-            y = y * s + c
-            if k >= 1:
-                dy = dy * s + k * c
-        ends[i, col] = y
-        ends[i, col + 1] = dy
-        ends[i, col + 2] = 0.0
-
-
-@jit_bare
-def _safe_over(a, f, i, is_block, order, t, v_scale):
-    """Whether row ``i`` provably has no event on ``[0, t]`` (:func:`_safe_length`'s
-    bounds at ``t``)."""
-    if is_block:
-        dv = 0.0
-        da = 0.0
-        p = 1.0  # t^(k-2)
-        for k in range(2, order + 1):
-            c = abs(a[i, k])
-            da += k * (k - 1) * c * (p if k >= 3 else 0.0)
-            dv += k * c * p * t
-            p *= t
-        held = abs(a[i, 1]) - dv > SAFE_MARGIN * v_scale
-        return held or 2.0 * abs(a[i, 2]) - da >= 1.0 + SAFE_MARGIN
-    bound = abs(f[i, 0])
-    p = t
-    for k in range(1, order + 1):
-        bound += abs(f[i, k]) * p
-        p *= t
-    return bound <= 1.0 - SAFE_MARGIN
-
-
-@jit_bare
-def _safe_length(a, f, i, is_block, order, span, delta, v_scale):
-    """How far into the step (a multiple of ``delta``, or ``span``) row ``i``
-    provably has no event, from bounds on its series' terms beyond the first:
-
-    * a slipping block cannot stick on ``[0, s]`` where ``|V(0)| - sum_{k>=2} k |a_k|
-      s^(k-1)`` stays above :data:`SAFE_MARGIN` of the velocity scale (``V`` keeps
-      its sign), or ``|A(0)| - sum_{k>=3} k (k-1) |a_k| s^(k-2) >= 1 + SAFE_MARGIN``
-      (any zero of ``V`` is a turn, eq. 8);
-    * a stuck block cannot slip where ``|F(0)| + sum_{k>=1} |f_k| s^k <= 1 -
-      SAFE_MARGIN`` (eq. 9).
-
-    The reference finds no event there either (the candidate filters need a zero
-    of ``V`` or ``|F|`` near 1), so skipping the row's samples there changes no
-    event.  The whole step is tried first (most rows are safe over it)."""
-    if _safe_over(a, f, i, is_block, order, span, v_scale):
-        return span
-    s = 0.0
-    while s < span:
-        t = min(s + delta, span)
-        if not _safe_over(a, f, i, is_block, order, t, v_scale):
-            return s
-        s = t
-    return span
-
-
-@jit_bare
 def energy_of(nbr, x, v):
     """The total energy: every block's ``V^2/2`` plus a quarter of each of its
     springs' ``dX^2`` (half of a wall spring's), the terms of
@@ -432,8 +315,8 @@ def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, st
     xc = 0.0
     dv = 0.0
     if sticks:
-        xc = _x_at(a, c, s_e, order)
-        dv = -_d_at(a, c, s_e, order, 1)
+        xc = x_at(a, c, s_e, order)
+        dv = -d_at(a, c, s_e, order, 1)
     slip[c] = not sticks
     radius = ball_radius(order)
     n_ball = ball_of(nbr, c, radius, ball, bdist, pos)
@@ -468,7 +351,7 @@ def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, st
             continue
         if not slip[i]:
             row_force(nbr, degree, a, i, order, f[i])
-        safe[i] = _safe_length(a, f, i, slip[i], order, h_end, delta, scales[1])
+        safe[i] = safe_length(a, f, i, slip[i], order, h_end, delta, scales[1])
         if safe[i] < h_end and not in_watch[i]:
             in_watch[i] = True
             watch[n_watch] = i
@@ -481,7 +364,7 @@ def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_or
            force, is_row, safe, watch, in_watch, start_at, row_g, scales):  # fmt: skip
     """A base expansion about the state (:func:`_expand`): its step's end (from
     :func:`step_for`) and the rows to watch, those not provably free of events to
-    it (:func:`_safe_length`).  The scales of displacement and velocity go into
+    it (:func:`safe_length`).  The scales of displacement and velocity go into
     ``scales``.  Returns ``(h_end, n_watch, n_slip)``."""
     n_rows, n_slip, below, top = _expand(
         nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force
@@ -500,7 +383,7 @@ def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_or
     n_watch = 0
     for r in range(n_rows):
         i = rows[r]
-        safe[i] = _safe_length(a, f, i, r < n_slip, order, h_end, delta, v_scale)
+        safe[i] = safe_length(a, f, i, r < n_slip, order, h_end, delta, v_scale)
         if safe[i] < h_end:
             in_watch[i] = True
             start_at[i] = -1.0
@@ -517,7 +400,7 @@ def _row_candidate(a, f, i, is_block, order, lo, hi, kinds, ends, work, tc, out)
     filters, kind by kind, and :func:`refine_taylor` on the row's polynomial about
     the interval's middle.  Writes ``(s, kind)`` into ``out``, ``s`` infinite for
     none."""
-    _row_ends(a, f, i, is_block, hi, order, ends, 3)
+    row_ends(a, f, i, is_block, hi, order, ends, 3)
     best = np.inf
     best_kind = -1
     y0, d0, b0 = ends[i, 0], ends[i, 1], ends[i, 2]
@@ -543,7 +426,7 @@ def _row_candidate(a, f, i, is_block, order, lo, hi, kinds, ends, work, tc, out)
         if not hit:
             continue
         tm = 0.5 * (lo + hi)
-        _shifted(a if is_block else f, i, tm, order, work, tc)
+        shifted(a if is_block else f, i, tm, order, work, tc)
         found = refine_taylor(kind, tc, tm, lo, hi, ROOT_TOL, SLIP_MARGIN)
         if not np.isnan(found) and found < best:
             best = found
@@ -572,7 +455,7 @@ def _first_event(a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand
             continue
         if row_g[i] != g:
             if start_at[i] != lo:
-                _row_ends(a, f, i, slip[i], lo, order, ends, 0)
+                row_ends(a, f, i, slip[i], lo, order, ends, 0)
                 start_at[i] = lo
             _row_candidate(a, f, i, slip[i], order, lo, hi, kinds, ends, work, tc, out)
             cand[i, 0] = out[0]
@@ -608,8 +491,8 @@ def _move_all(a, slip, s, order, x, v):
     its row, a stuck one's held place (its row's constant) and rest."""
     for i in range(x.shape[0]):
         if slip[i]:
-            x[i] = _x_at(a, i, s, order)
-            v[i] = _d_at(a, i, s, order, 1)
+            x[i] = x_at(a, i, s, order)
+            v[i] = d_at(a, i, s, order, 1)
         else:
             x[i] = a[i, 0]
             v[i] = 0.0
