@@ -14,10 +14,12 @@ under Linux ``perf`` and prints
 ``--phase steady`` the span ``--t`` (default 20000: the steady state's events are
 rare) from an MD state (verlet, dt = 0.025) at ``--steady-from`` (3000).
 
-``--dim 2`` (2D ``--size`` x ``--size``, default 64) profiles the 2D solver, whose
-event loop is Python (:class:`taichi_slider.solvers.exact.engine._FastLattice`), with
-cProfile instead: the functions by their own time (default spans 100 steady, 20
-transient).
+``--dim 2`` (2D ``--size`` x ``--size``, default 64) profiles the 2D solver, the
+compiled series tier (:mod:`taichi_slider.solvers.exact.series`), the same way
+(default spans 100 steady, 20 transient); ``--cprofile`` profiles its Python side
+with cProfile instead (the functions by their own time).  ``--chunk C`` advances in
+steps of C time units, as a run that records every C does.  Small compiled
+functions that LLVM inlines count as their callers' time.
 
 perf names compiled code through a map file, ``/tmp/perf-<pid>.map``, written here
 from numba's libraries.  Numba keeps a function's code but not its names when it
@@ -272,8 +274,11 @@ def main(argv=None):
     parser.add_argument(
         "--chunk",
         type=int,
-        help="2D: advance in steps of this many time units, as a run recording that "
+        help="advance in steps of this many time units, as a run recording that "
         "often does (default: the span at once)",
+    )
+    parser.add_argument(
+        "--cprofile", action="store_true", help="2D: cProfile of the Python side"
     )
     parser.add_argument("--frequency", type=int, default=4000, help="samples per second")
     parser.add_argument("--top", type=int, default=20)
@@ -284,21 +289,31 @@ def main(argv=None):
     if args.t is None:
         spans = {1: (1000.0, 20000.0), 2: (20.0, 100.0)}[args.dim]
         args.t = spans[0] if args.phase == "transient" else spans[1]
-    if args.dim == 2:
+    if args.dim == 2 and args.cprofile:
         return profile_python(args)
     if shutil.which("perf") is None:
         parser.error("needs Linux perf on PATH (Debian: apt-get install linux-perf)")
 
     with tempfile.TemporaryDirectory(prefix="exact_profile_") as tmp:
         os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")  # names kept
-        from taichi_slider.solvers.exact import heap, loop, modes, refine, search
+        from taichi_slider.solvers.exact import (
+            correction,
+            heap,
+            loop,
+            modes,
+            refine,
+            search,
+            series,
+            taylor,
+        )
         from taichi_slider.solvers.registry import make_engine
 
         scene, state = scene_and_state(args)
         print("compiling the exact solver (a fresh numba cache) ...", flush=True)
         make_engine(scene.replace(size=16)).compile()
         engine = make_engine(scene, state=state)
-        functions = compiled_functions((heap, loop, modes, refine, search))
+        modules = (correction, heap, loop, modes, refine, search, series, taylor)
+        functions = compiled_functions(modules)
         map_path = Path(f"/tmp/perf-{os.getpid()}.map")
         write_perf_map(functions, map_path)
         symbols = SymbolTable(functions)
@@ -309,7 +324,10 @@ def main(argv=None):
         )  # fmt: skip
         time.sleep(1.0)  # perf attaches
         start = time.perf_counter()
-        engine.advance(int(round(args.t)))
+        units = int(round(args.t))
+        chunk = units if args.chunk is None else args.chunk
+        for done in range(0, units, chunk):
+            engine.advance(min(chunk, units - done))
         seconds = time.perf_counter() - start
         perf.send_signal(signal.SIGINT)
         perf.wait()
@@ -321,7 +339,7 @@ def main(argv=None):
     total = sum(own.values())
     refcounts = sum(own[k] for k in REFCOUNTS)
     print(
-        f"1D {args.size} periodic, mu = {args.mu:g}, {args.phase}, {args.t:g} time units"
+        f"{args.dim}D {args.size} periodic, mu = {args.mu:g}, {args.phase}, {args.t:g} time units"
         f": {seconds:.2f} s, {events} events, {counts.get('searches', 0)} searches, "
         f"{total} samples"
     )

@@ -72,7 +72,7 @@ from .refine import (
     velocity_crosses_zero,
 )
 from .state import EV_SLIP, EV_STICK, event_log  # the log's kinds, as the 1D loop's
-from .taylor import d_at, row_ends, safe_length, shifted, x_at
+from .taylor import bend_at, d_at, row_values, safe_over, shifted, tabulate, x_at
 
 #: Highest order of a series (order 32, a whole unit of time a step in 2D, measured
 #: no cheaper in the steady state: docs/BENCHMARKS_LOG.md).
@@ -96,74 +96,97 @@ _C_STICK, _C_SLIP, _C_EXPAND, _C_LOG = 0, 1, 2, 3
 
 
 @jit_bare
-def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force):
+def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force, slot,
+            near, near_slot):  # fmt: skip
     """The series about the state ``(x, v, slip)`` to ``order``: displacement
-    coefficients into ``a[:, :order + 1]`` (all blocks), force coefficients into
+    coefficients into ``a[:, :order + 1]`` (the rows), force coefficients into
     ``f[:, :order + 1]`` for the stuck blocks whose force moves; the blocks that
-    move or feel a moving one are listed in ``rows``.  Returns ``(n_rows, n_slip,
-    below, top)``: how many rows, slipping ones first (``rows[:n_slip]``), and the
-    max-norms of the slipping blocks' last two displacement coefficients.
-    ``is_row`` flags the rows: those of the last expansion on entry (their
-    coefficients are cleared), these on return.  Every other block's row in ``a``
-    is its constant place (its coefficients beyond the first are zero).
+    move or feel a moving one are listed in ``rows``, in the blocks' order.
+    Returns ``(n_rows, n_slip, below, top)``: how many rows, slipping ones first
+    (``rows[:n_slip]``), and the max-norms of the slipping blocks' last two
+    displacement coefficients.  ``is_row`` flags the rows: those of the last
+    expansion on entry (their coefficients are cleared), these on return.  Every
+    other block's row in ``a`` is its constant place (``x``; its coefficients
+    beyond the first are zero), as it was.
 
-    The recursion runs order by order on ``by_order`` (shape (MAX_ORDER + 1, N):
-    each order's coefficients side by side, so that a block's neighbours are near
-    in memory) and ``force`` (the rows' force, by order); the rows are then copied
-    into ``a`` and ``f``, where each block's coefficients are side by side for
-    the searches."""
+    The recursion runs order by order on the rows alone, each order's coefficients
+    side by side (``by_order[k, r]`` for the slipping row ``r``, ``force[k, r]``
+    for every row), each row's slipping neighbours by their rows (``near_slot``;
+    ``slot``: a slipping block's row; ``near``: flags, all false on entry and on
+    return), so that an expansion works in a few hundred kilobytes whatever the
+    lattice's size; the rows are then copied into ``a`` and ``f``, where each
+    block's coefficients are side by side for the searches."""
     n = x.shape[0]
+    sides = nbr.shape[1]
     n_rows = 0
     for i in range(n):
         if slip[i]:
+            slot[i] = n_rows
             rows[n_rows] = i
             n_rows += 1
     n_slip = n_rows
+    for r in range(n_slip):  # the stuck blocks next to a slipping one move too
+        i = rows[r]
+        for d in range(sides):
+            j = nbr[i, d]
+            if j >= 0 and not slip[j]:
+                near[j] = True
     for i in range(n):
-        if not slip[i] and moving(nbr, slip, i):
+        if near[i]:
+            near[i] = False
             rows[n_rows] = i
             n_rows += 1
-    for i in range(n):
-        by_order[0, i] = x[i]
-        by_order[1, i] = v[i] if slip[i] else 0.0
-    for k in range(2, order + 1):
-        for i in range(n):
-            by_order[k, i] = 0.0
-    for k in range(order + 1):
+    for r in range(n_rows):  # order 0: every neighbour's place (a wall's is 0)
+        i = rows[r]
+        s = 0.0
+        for d in range(sides):
+            j = nbr[i, d]
+            m = -1
+            if j >= 0 and j != i:
+                s += x[j]
+                if slip[j]:
+                    m = slot[j]
+            near_slot[r, d] = m
+        force[0, r] = s - degree[i] * x[i]
+    for r in range(n_slip):
+        by_order[1, r] = v[rows[r]]
+        if order >= 2:
+            by_order[2, r] = force[0, r] * 0.5
+    for k in range(1, order + 1):  # higher orders: the slipping neighbours' alone
         for r in range(n_rows):
-            i = rows[r]
             s = 0.0
-            for d in range(nbr.shape[1]):
-                j = nbr[i, d]
-                if j >= 0 and j != i:
-                    s += by_order[k, j]
-            force[k, r] = s - degree[i] * by_order[k, i]
+            for d in range(sides):
+                m = near_slot[r, d]
+                if m >= 0:
+                    s += by_order[k, m]
+            own = by_order[k, r] if r < n_slip else 0.0
+            force[k, r] = s - degree[rows[r]] * own
         if k + 2 <= order:
             c = 1.0 / ((k + 1) * (k + 2))
             for r in range(n_slip):
-                by_order[k + 2, rows[r]] = force[k, r] * c
+                by_order[k + 2, r] = force[k, r] * c
     width = a.shape[1]
     for i in range(n):
         if is_row[i]:  # the last expansion's row: cleared to the full width
+            a[i, 0] = x[i]
             for k in range(1, width):
                 a[i, k] = 0.0
             is_row[i] = False
-        a[i, 0] = x[i]
     for r in range(n_rows):
         i = rows[r]
         is_row[i] = True
-        for k in range(1, order + 1):
-            a[i, k] = by_order[k, i]
-    for r in range(n_slip, n_rows):
-        i = rows[r]
-        for k in range(order + 1):
-            f[i, k] = force[k, r]
+        a[i, 0] = x[i]
+        if r < n_slip:
+            for k in range(1, order + 1):
+                a[i, k] = by_order[k, r]
+        else:
+            for k in range(order + 1):
+                f[i, k] = force[k, r]
     top = 0.0
     below = 0.0
     for r in range(n_slip):
-        i = rows[r]
-        top = max(top, abs(by_order[order, i]))
-        below = max(below, abs(by_order[order - 1, i]))
+        top = max(top, abs(by_order[order, r]))
+        below = max(below, abs(by_order[order - 1, r]))
     return n_rows, n_slip, below, top
 
 
@@ -302,14 +325,16 @@ def _plan(dim, n, n_slip, gap, plan):
 
 @jit_bare
 def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, sticks,
-                 h_end, delta, ball, bdist, pos, y, q, safe, watch, in_watch, n_watch,
-                 start_at, row_g):  # fmt: skip
+                 h_end, ball, bdist, pos, y, q, cand, watch, in_watch,
+                 n_watch):  # fmt: skip
     """Block ``c`` sticks or slips at ``s_e`` (the base step's time): its
     correction is added into the rows near ``c`` (shifted to the base's origin), a
-    stick's row is held at its place, and the rows there get their force, safe
-    length and search afresh; the rows beyond the ball are untouched.  Returns
-    ``(h_end, n_watch)``: the step's end, earlier where the correction's remainder
-    bound asks (:func:`step_for`), and the watched rows' count."""
+    stick's row is held at its place, and the rows there get their force and
+    their search afresh (``cand`` NaN: to search from ``s_e``; infinite: provably
+    none to the step's end, :func:`safe_over`); the rows beyond the ball are
+    untouched.  Returns ``(h_end, n_watch, n_ball)``: the step's end, earlier where
+    the correction's remainder bound asks (:func:`step_for`), the watched rows'
+    count and the ball's (``ball[:n_ball]``)."""
     row_force(nbr, degree, a, c, order, q)
     shift_origin(q, order, s_e)
     xc = 0.0
@@ -344,31 +369,34 @@ def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, st
         pos[i] = -1
         if bdist[b] == radius:
             continue
-        start_at[i] = -1.0
-        row_g[i] = -1
+        cand[i, 0] = np.inf
         is_row[i] = moving(nbr, slip, i)
         if not is_row[i]:
             continue
         if not slip[i]:
             row_force(nbr, degree, a, i, order, f[i])
-        safe[i] = safe_length(a, f, i, slip[i], order, h_end, delta, scales[1])
-        if safe[i] < h_end and not in_watch[i]:
+        if safe_over(a, f, i, slip[i], order, h_end, scales[1]):
+            continue
+        cand[i, 0] = np.nan
+        if not in_watch[i]:
             in_watch[i] = True
             watch[n_watch] = i
             n_watch += 1
-    return h_end, n_watch
+    return h_end, n_watch, n_ball
 
 
 @jit_bare
-def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_order,
-           force, is_row, safe, watch, in_watch, start_at, row_g, scales):  # fmt: skip
+def _begin(nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, by_order, force,
+           slot, near, near_slot, is_row, cand, watch, in_watch, scales):  # fmt: skip
     """A base expansion about the state (:func:`_expand`): its step's end (from
     :func:`step_for`) and the rows to watch, those not provably free of events to
-    it (:func:`safe_length`).  The scales of displacement and velocity go into
-    ``scales``.  Returns ``(h_end, n_watch, n_slip)``."""
+    it (:func:`safe_over`; their ``cand`` NaN: to search).  The scales of
+    displacement and velocity go into ``scales``.  Returns ``(h_end, n_watch,
+    n_slip)``."""
     n_rows, n_slip, below, top = _expand(
-        nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force
-    )
+        nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force, slot, near,
+        near_slot,
+    )  # fmt: skip
     x_scale = 1.0
     v_scale = 1.0
     for r in range(n_slip):
@@ -383,37 +411,34 @@ def _begin(nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_or
     n_watch = 0
     for r in range(n_rows):
         i = rows[r]
-        safe[i] = safe_length(a, f, i, r < n_slip, order, h_end, delta, v_scale)
-        if safe[i] < h_end:
+        if not safe_over(a, f, i, r < n_slip, order, h_end, v_scale):
             in_watch[i] = True
-            start_at[i] = -1.0
-            row_g[i] = -1
+            cand[i, 0] = np.nan
             watch[n_watch] = i
             n_watch += 1
     return h_end, n_watch, n_slip
 
 
 @jit_bare
-def _row_candidate(a, f, i, is_block, order, lo, hi, kinds, ends, work, tc, out):
-    """Row ``i``'s earliest event in ``[lo, hi]``, from its values at ``lo``
-    (``ends[i, :3]``) and at ``hi`` (into ``ends[i, 3:]``): every tier's candidate
+def _row_candidate(a, f, i, is_block, order, lo, hi, y0, d0, y1, d1, kinds, work, tc,
+                   out):  # fmt: skip
+    """Row ``i``'s earliest event in ``[lo, hi]``, from its values at ``lo`` (``y0,
+    d0``) and at ``hi`` (``y1, d1``; :func:`row_values`'s): every tier's candidate
     filters, kind by kind, and :func:`refine_taylor` on the row's polynomial about
     the interval's middle.  Writes ``(s, kind)`` into ``out``, ``s`` infinite for
     none."""
-    row_ends(a, f, i, is_block, hi, order, ends, 3)
     best = np.inf
     best_kind = -1
-    y0, d0, b0 = ends[i, 0], ends[i, 1], ends[i, 2]
-    y1, d1, b1 = ends[i, 3], ends[i, 4], ends[i, 5]
     for kind in range(4):
         if not (kinds >> kind) & 1:
             continue
         hit = False
-        if is_block and kind <= _STICK_TOUCH:  # y: V, d: A, b: d2A/dT2
+        if is_block and kind <= _STICK_TOUCH:  # y: V, d: A
             cross = velocity_crosses_zero(y0, y1)
             if kind == _STICK:
-                bend = max(abs(b0), abs(b1))
-                hit = cross and stick_may_hold(y0, y1, d0, d1, bend, hi - lo)
+                if cross:  # the bend only where it is read
+                    bend = bend_at(a, i, lo, hi, order)
+                    hit = stick_may_hold(y0, y1, d0, d1, bend, hi - lo)
             else:
                 hit = stick_touches(y0, y1, d0, d1, cross, hi - lo)
         elif not is_block and kind >= _SLIP:  # y: F, d: dF/dT
@@ -436,36 +461,80 @@ def _row_candidate(a, f, i, is_block, order, lo, hi, kinds, ends, work, tc, out)
 
 
 @jit_bare
-def _first_event(a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand, order,
-                 lo, hi, g, kinds, ends, work, tc, out):  # fmt: skip
-    """The earliest event in ``[lo, hi]`` (interval ``g`` of the base step's grid)
-    among the watched rows that are not safe to ``hi``: writes ``(s, kind,
-    block)`` into ``out`` and returns whether there is one.
+def _row_first(a, f, i, is_block, order, lo, h_end, delta, kinds, tab, points, work, tc,
+               out):  # fmt: skip
+    """Row ``i``'s earliest event in ``[lo, h_end]``: interval by interval of the
+    base step's grid (spacing ``delta``; the first from ``lo``, the last to
+    ``h_end``), its values at the points tabulated at once (:func:`tabulate`,
+    into ``tab``), the candidates as :func:`_row_candidate` finds them.  Writes
+    ``(s, kind)`` into ``out``, ``s`` infinite for none."""
+    out[0] = np.inf
+    out[1] = -1
+    if lo >= h_end:
+        return
+    g = int(lo / delta)  # the interval of lo: [g delta, (g + 1) delta)
+    if g * delta > lo:
+        g -= 1
+    elif (g + 1) * delta <= lo:
+        g += 1
+    on_grid = lo == g * delta
+    last = tabulate(a, f, i, is_block, order, g if on_grid else g + 1, h_end, delta,
+                    points, tab)  # fmt: skip
+    if on_grid:
+        y0 = tab[0, g]
+        d0 = tab[1, g]
+    else:
+        row_values(a, f, i, is_block, lo, order, work)
+        y0 = work[0]
+        d0 = work[1]
+    for j in range(g + 1, last + 1):
+        hi = points[j]
+        y1 = tab[0, j]
+        d1 = tab[1, j]
+        # Every filter needs a sign change: of V or A (a stick's two kinds, V
+        # crossing zero or touching it as A turns), or of |F| - 1 or dF/dT (a slip's).
+        if is_block:
+            near = y0 * y1 <= 0.0 or d0 * d1 < 0.0
+        else:
+            near = abs(y1) >= 1.0 or d0 * d1 < 0.0
+        if near:
+            _row_candidate(a, f, i, is_block, order, lo, hi, y0, d0, y1, d1, kinds, work,
+                           tc, out)  # fmt: skip
+            if out[0] < np.inf:
+                return
+        lo = hi
+        y0 = y1
+        d0 = d1
 
-    A row's candidate (``cand[i]``: time and kind) is found once an interval
-    (``row_g[i] == g``), from its values at ``lo`` (``start_at[i]``), and again
-    only after an event changes the row (:func:`_apply_event` sets ``row_g`` to -1):
-    an event costs the rows near it, not the lattice."""
+
+@jit_bare
+def _search_rows(a, f, slip, list_, count, lo, h_end, delta, order, kinds, cand, tab,
+                 points, work, tc, out):  # fmt: skip
+    """Each row of ``list_[:count]`` whose candidate is to find (``cand`` NaN): its
+    earliest event in ``[lo, h_end]`` (:func:`_row_first`) into ``cand[i]``."""
+    for w in range(count):
+        i = list_[w]
+        if np.isnan(cand[i, 0]):
+            _row_first(a, f, i, slip[i], order, lo, h_end, delta, kinds, tab, points, work,
+                       tc, out)  # fmt: skip
+            cand[i, 0] = out[0]
+            cand[i, 1] = out[1]
+
+
+@jit_bare
+def _earliest(watch, n_watch, is_row, cand, h_end, out):
+    """The earliest of the watched rows' candidates to ``h_end``: writes ``(s,
+    kind, block)`` into ``out`` and returns whether there is one."""
     best = np.inf
     best_kind = -1
     best_block = -1
     for w in range(n_watch):
         i = watch[w]
-        if not is_row[i] or safe[i] >= hi:
-            continue
-        if row_g[i] != g:
-            if start_at[i] != lo:
-                row_ends(a, f, i, slip[i], lo, order, ends, 0)
-                start_at[i] = lo
-            _row_candidate(a, f, i, slip[i], order, lo, hi, kinds, ends, work, tc, out)
-            cand[i, 0] = out[0]
-            cand[i, 1] = out[1]
-            row_g[i] = g
-        if cand[i, 0] < best:
+        if is_row[i] and cand[i, 0] < best:
             best = cand[i, 0]
             best_kind = int(cand[i, 1])
             best_block = i
-    if best_kind < 0:
+    if best_kind < 0 or best > h_end:
         return False
     out[0] = best
     out[1] = EV_STICK if best_kind <= _STICK_TOUCH else EV_SLIP
@@ -474,53 +543,57 @@ def _first_event(a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand
 
 
 @jit_bare
-def _next_interval(is_row, safe, watch, n_watch, start_at, row_g, g, hi, ends):
-    """The search moves past interval ``g``: each row searched there keeps its
-    values at ``hi`` as those at the next interval's start."""
-    for w in range(n_watch):
-        i = watch[w]
-        if row_g[i] == g and is_row[i] and safe[i] < hi:
-            for col in range(3):
-                ends[i, col] = ends[i, 3 + col]
-            start_at[i] = hi
-
-
-@jit_bare
-def _move_all(a, slip, s, order, x, v):
+def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch):
     """The state at ``s`` of the base step into ``x, v``: a slipping block's from
-    its row, a stuck one's held place (its row's constant) and rest."""
-    for i in range(x.shape[0]):
-        if slip[i]:
-            x[i] = x_at(a, i, s, order)
-            v[i] = d_at(a, i, s, order, 1)
+    its row, a stuck one's held place (its row's constant) and rest.  Only the
+    blocks that slipped at the step's start (``rows[:n_slip]``) or were watched
+    (``watch[:n_watch]``: every block with an event among them) can have moved;
+    every other block is where it was, at rest."""
+    for w in range(n_slip + n_watch):
+        i = rows[w] if w < n_slip else watch[w - n_slip]
+        if slip[i]:  # x_at's and d_at's Horner passes in one
+            xi = 0.0
+            vi = 0.0
+            for k in range(order, 0, -1):
+                c = a[i, k]
+                xi = xi * s + c
+                vi = vi * s + c * k
+            x[i] = xi * s + a[i, 0]
+            v[i] = vi
         else:
             x[i] = a[i, 0]
             v[i] = 0.0
 
 
-def scratch_for(n, dim):
-    """:func:`advance`'s work arrays for ``n`` blocks in ``dim``: by order, the
-    coefficients and the force of an expansion, shape (2, MAX_ORDER + 1, n); a
-    correction's rows, (B, MAX_ORDER + 1) for the largest ball B; each row's safe
-    length and search start, (2, n); its candidate, (n, 2); the watched rows, their
-    search intervals, a ball's blocks, distances and places (-1: none), (5, n)
-    int64; whether a row is watched, (n,) bool."""
+def scratch_for(n, dim, delta):
+    """:func:`advance`'s work arrays for ``n`` blocks in ``dim`` on a search grid of
+    spacing ``delta``: by order, the coefficients and the force of an expansion,
+    shape (2, MAX_ORDER + 1, n); a correction's rows, (B, MAX_ORDER + 1) for the
+    largest ball B; each row's candidate (time and kind), (n, 2); the watched rows,
+    a ball's blocks, distances and places (-1: none), a slipping block's row
+    (:func:`_expand`'s ``slot``), (5, n) int64; whether a row is watched and
+    :func:`_expand`'s ``near``, (2, n) bool; its ``near_slot``, (n, 2 dim) int64;
+    a row's values at the P points of a step's grid and the points, (2, P) and
+    (P,) (:func:`_row_first`)."""
     index = np.zeros((5, n), dtype=np.int64)
-    index[4] = -1
+    index[3] = -1
     largest = int(ball_size(ball_radius(MAX_ORDER), dim, n))
+    points = int(math.ceil(MAX_STEP / delta)) + 2
     return (
         np.zeros((2, MAX_ORDER + 1, n)),
         np.zeros((largest, MAX_ORDER + 1)),
-        np.zeros((2, n)),
         np.zeros((n, 2)),
         index,
-        np.zeros(n, dtype=bool),
+        np.zeros((2, n), dtype=bool),
+        np.zeros((n, 2 * dim), dtype=np.int64),
+        np.zeros((2, points)),
+        np.zeros(points),
     )
 
 
 @jit
-def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, ends, tc,
-            times, kinds, delta, plan, energy, slipping, flags, log_t, log_kind,
+def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, tc, times,
+            kinds, delta, plan, energy, slipping, flags, log_t, log_kind,
             log_block):  # fmt: skip
     """Process every event up to each of ``times`` (increasing) in turn, and at
     each, where ``energy`` has room, sample ``k``: the total energy into
@@ -543,16 +616,16 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
     work = np.empty(MAX_ORDER + 1)
     scales = np.empty(2)
     q = np.empty(MAX_ORDER + 1)
-    coef, y, per_row, cand, index, in_watch = scratch
+    coef, y, cand, index, marks, near_slot, tab, points = scratch
     by_order = coef[0]
     force = coef[1]
-    safe = per_row[0]
-    start_at = per_row[1]
     watch = index[0]
-    row_g = index[1]
-    ball = index[2]
-    bdist = index[3]
-    pos = index[4]
+    ball = index[1]
+    bdist = index[2]
+    pos = index[3]
+    slot = index[4]
+    in_watch = marks[0]
+    near = marks[1]
     sampled = energy.shape[0] > 0
     k = 0
     while k < times.size:
@@ -574,30 +647,17 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
             # order_for is smaller than most), so that one step gets there.
             order = min(order, order_for(h_goal, dim) + _ORDER_ROOM)
         h_end, n_watch, n_slip = _begin(
-            nbr, degree, dim, x, v, slip, order, h_goal, delta, a, f, rows, by_order,
-            force, is_row, safe, watch, in_watch, start_at, row_g, scales,
+            nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, by_order, force,
+            slot, near, near_slot, is_row, cand, watch, in_watch, scales,
         )  # fmt: skip
         cnt[_C_EXPAND] += 1
         if n_slip == 0:  # nothing moves: nothing happens until any time
             sc[_T0] = target
             continue
-        lo = 0.0
-        g = 0
+        _search_rows(a, f, slip, watch, n_watch, 0.0, h_end, delta, order, kinds, cand,
+                     tab, points, work, tc, hit)  # fmt: skip
         events = 0
-        while lo < h_end:
-            hi = min((g + 1) * delta, h_end)
-            if hi <= lo:
-                g += 1
-                continue
-            found = _first_event(
-                a, f, slip, is_row, safe, watch, n_watch, start_at, row_g, cand, order,
-                lo, hi, g, kinds, ends, work, tc, hit,
-            )  # fmt: skip
-            if not found:
-                _next_interval(is_row, safe, watch, n_watch, start_at, row_g, g, hi, ends)
-                lo = hi
-                g += 1
-                continue
+        while _earliest(watch, n_watch, is_row, cand, h_end, hit):
             s_e = hit[0]
             block = int(hit[2])
             sticks = hit[1] == EV_STICK
@@ -610,19 +670,19 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
                 log_block[c] = block
             cnt[_C_LOG] = c + 1
             if not local:  # the plain plan: the step ends at its first event
-                _move_all(a, slip, s_e, order, x, v)
+                _move_all(a, slip, s_e, order, x, v, rows, n_slip, watch, n_watch)
                 v[block] = 0.0
                 slip[block] = not sticks
                 h_end = s_e
                 break
-            h_end, n_watch = _apply_event(
+            h_end, n_watch, n_ball = _apply_event(
                 nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, block, sticks,
-                h_end, delta, ball, bdist, pos, y, q, safe, watch, in_watch, n_watch,
-                start_at, row_g,
+                h_end, ball, bdist, pos, y, q, cand, watch, in_watch, n_watch,
             )  # fmt: skip
-            lo = s_e
+            _search_rows(a, f, slip, ball, n_ball, s_e, h_end, delta, order, kinds, cand,
+                         tab, points, work, tc, hit)  # fmt: skip
         if events == 0 or local:
-            _move_all(a, slip, h_end, order, x, v)
+            _move_all(a, slip, h_end, order, x, v, rows, n_slip, watch, n_watch)
         # The events and the time counted, the older fading (over RATE_MEMORY):
         # a step cut short by a sample's time counts as short as it is.
         fade = math.exp(-h_end / RATE_MEMORY)
@@ -632,6 +692,15 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
             sc[_T0] = target  # exactly the target, not the sum's rounding
         else:
             sc[_T0] = t0 + h_end
+
+
+def _symmetric(nbr) -> bool:
+    """Whether every block is its neighbours' neighbour (a lattice's table is)."""
+    sides = nbr.shape[1]
+    block = np.repeat(np.arange(nbr.shape[0]), sides)
+    other = nbr.reshape(-1)
+    linked = other >= 0
+    return bool((nbr[other[linked]] == block[linked, None]).any(axis=1).all())
 
 
 class SeriesLattice:
@@ -661,6 +730,8 @@ class SeriesLattice:
                  kinds=15, log_capacity=1 << 20):  # fmt: skip
         n = nbr.shape[0]
         self.nbr = np.ascontiguousarray(nbr, dtype=np.int64)
+        if not _symmetric(self.nbr):  # _expand finds the moving stuck blocks so
+            raise ValueError("the neighbour table is not symmetric")
         self.degree = spring_degree(self.nbr)
         self.dim = int(dim)
         self.x = np.asarray(x, dtype=np.float64).reshape(-1).copy()
@@ -671,13 +742,13 @@ class SeriesLattice:
         self.sc = np.array([float(t0), 0.0, RATE_MEMORY])
         self.cnt = np.zeros(4, dtype=np.int64)
         self.a = np.zeros((n, MAX_ORDER + 1))
+        self.a[:, 0] = self.x  # every block's constant place, until it is a row
         self.f = np.zeros((n, MAX_ORDER + 1))
         self.rows = np.zeros(n, dtype=np.int64)
         self.is_row = np.zeros(n, dtype=bool)  # the rows of the last expansion
-        self.scratch = scratch_for(n, self.dim)
-        self.ends = np.zeros((n, 6))
-        self.tc = np.zeros(TAYLOR_TERMS)
         self.delta = float(delta)
+        self.scratch = scratch_for(n, self.dim, self.delta)
+        self.tc = np.zeros(TAYLOR_TERMS)
         self.kinds = int(kinds)
         #: :data:`AUTO` (the plan of least cost), or :data:`LOCAL` or :data:`PLAIN`
         #: for every base step (the tests take each).
@@ -720,8 +791,8 @@ class SeriesLattice:
 
     def _run(self, times, energy, slipping, flags) -> None:
         advance(self.nbr, self.degree, self.dim, self.x, self.v, self.slip, self.sc,
-                self.cnt, self.a, self.f, self.rows, self.is_row, self.scratch, self.ends,
-                self.tc, times,
+                self.cnt, self.a, self.f, self.rows, self.is_row, self.scratch, self.tc,
+                times,
                 self.kinds, self.delta, self.plan, energy, slipping, flags, self.log_t,
                 self.log_kind, self.log_block)  # fmt: skip
 

@@ -4,9 +4,9 @@ and the bounds that prove it has no event over a span.
 A row is a block's displacement coefficients ``a[i, :order + 1]`` (slipping, about
 the base step's origin) or a stuck block's force coefficients ``f[i, :order + 1]``
 (:mod:`taichi_slider.solvers.exact.series`).  The searches read a row's values at
-the ends of the grid's intervals (:func:`row_ends`), refine a candidate on its
+the points of the grid (:func:`tabulate`, :func:`row_values`), refine a candidate on its
 polynomial about an interval's middle (:func:`shifted`), and skip it where its
-terms' bounds keep it from an event (:func:`safe_length`); the state at a time is
+terms' bounds keep it from an event (:func:`safe_over`); the state at a time is
 read by :func:`x_at` and :func:`d_at`.
 """
 
@@ -55,24 +55,19 @@ def shifted(a, i, s, order, work, tc):
 
 
 @jit_bare
-def row_ends(a, f, i, is_block, s, order, ends, col):
-    """A row's values at ``s`` into ``ends[i, col:col + 3]``, in one Horner pass: a
-    slipping block's ``V, A, d2A/dT2``, or a stuck one's ``F, dF/dT`` (the third
-    unused)."""
+def row_values(a, f, i, is_block, s, order, out):
+    """A row's values at ``s`` into ``out[:2]``, in one Horner pass: a slipping
+    block's ``V, A``, or a stuck one's ``F, dF/dT``."""
     if is_block:
         v = 0.0
         acc = 0.0
-        jerk2 = 0.0
         for k in range(order, 0, -1):
             c = a[i, k]
             v = v * s + k * c
             if k >= 2:
                 acc = acc * s + k * (k - 1) * c
-            if k >= 4:
-                jerk2 = jerk2 * s + k * (k - 1) * (k - 2) * (k - 3) * c
-        ends[i, col] = v
-        ends[i, col + 1] = acc
-        ends[i, col + 2] = jerk2
+        out[0] = v
+        out[1] = acc
     else:
         y = 0.0
         dy = 0.0
@@ -81,15 +76,72 @@ def row_ends(a, f, i, is_block, s, order, ends, col):
             y = y * s + c
             if k >= 1:
                 dy = dy * s + k * c
-        ends[i, col] = y
-        ends[i, col + 1] = dy
-        ends[i, col + 2] = 0.0
+        out[0] = y
+        out[1] = dy
+
+
+@jit_bare
+def bend_at(a, i, s0, s1, order):
+    """A slipping block's larger ``|d2A/dT2|`` at ``s0`` and ``s1`` (Horner, both
+    in one pass)."""
+    b0 = 0.0
+    b1 = 0.0
+    for k in range(order, 3, -1):
+        c = k * (k - 1) * (k - 2) * (k - 3) * a[i, k]
+        b0 = b0 * s0 + c
+        b1 = b1 * s1 + c
+    return max(abs(b0), abs(b1))
+
+
+@jit_bare
+def tabulate(a, f, i, is_block, order, j0, h_end, delta, points, tab):
+    """A row's values (:func:`row_values`'s) at the points ``j0, j0 + 1, ...`` of
+    a step's grid, ``j delta`` and the last ``h_end``, into ``tab[:, j]``: each
+    point's Horner pass as :func:`row_values`'s, all points at once (``points``:
+    room for them).  Returns the last point's index."""
+    last = j0
+    while last * delta < h_end:
+        last += 1
+    for j in range(j0, last + 1):
+        points[j] = min(j * delta, h_end)
+        tab[0, j] = 0.0
+        tab[1, j] = 0.0
+    if is_block:
+        for k in range(order, 0, -1):
+            c1 = k * a[i, k]
+            for j in range(j0, last + 1):
+                tab[0, j] = tab[0, j] * points[j] + c1
+            if k >= 2:
+                c2 = k * (k - 1) * a[i, k]
+                for j in range(j0, last + 1):
+                    tab[1, j] = tab[1, j] * points[j] + c2
+    else:
+        for k in range(order, -1, -1):
+            c = f[i, k]
+            for j in range(j0, last + 1):
+                tab[0, j] = tab[0, j] * points[j] + c
+            if k >= 1:
+                c1 = k * c
+                for j in range(j0, last + 1):
+                    tab[1, j] = tab[1, j] * points[j] + c1
+    return last
 
 
 @jit_bare
 def safe_over(a, f, i, is_block, order, t, v_scale):
-    """Whether row ``i`` provably has no event on ``[0, t]`` (:func:`safe_length`'s
-    bounds at ``t``)."""
+    """Whether row ``i`` provably has no event on ``[0, t]``, from bounds on its
+    series' terms beyond the first:
+
+    * a slipping block cannot stick where ``|V(0)| - sum_{k>=2} k |a_k| t^(k-1)``
+      stays above :data:`SAFE_MARGIN` of the velocity scale ``v_scale`` (``V`` keeps
+      its sign), or ``|A(0)| - sum_{k>=3} k (k-1) |a_k| t^(k-2) >= 1 + SAFE_MARGIN``
+      (any zero of ``V`` is a turn, eq. 8);
+    * a stuck block cannot slip where ``|F(0)| + sum_{k>=1} |f_k| t^k <= 1 -
+      SAFE_MARGIN`` (eq. 9).
+
+    The reference finds no event there either (the candidate filters need a zero
+    of ``V`` or ``|F|`` near 1), so skipping the row's search there changes no
+    event."""
     if is_block:
         dv = 0.0
         da = 0.0
@@ -107,29 +159,3 @@ def safe_over(a, f, i, is_block, order, t, v_scale):
         bound += abs(f[i, k]) * p
         p *= t
     return bound <= 1.0 - SAFE_MARGIN
-
-
-@jit_bare
-def safe_length(a, f, i, is_block, order, span, delta, v_scale):
-    """How far into the step (a multiple of ``delta``, or ``span``) row ``i``
-    provably has no event, from bounds on its series' terms beyond the first:
-
-    * a slipping block cannot stick on ``[0, s]`` where ``|V(0)| - sum_{k>=2} k |a_k|
-      s^(k-1)`` stays above :data:`SAFE_MARGIN` of the velocity scale (``V`` keeps
-      its sign), or ``|A(0)| - sum_{k>=3} k (k-1) |a_k| s^(k-2) >= 1 + SAFE_MARGIN``
-      (any zero of ``V`` is a turn, eq. 8);
-    * a stuck block cannot slip where ``|F(0)| + sum_{k>=1} |f_k| s^k <= 1 -
-      SAFE_MARGIN`` (eq. 9).
-
-    The reference finds no event there either (the candidate filters need a zero
-    of ``V`` or ``|F|`` near 1), so skipping the row's samples there changes no
-    event.  The whole step is tried first (most rows are safe over it)."""
-    if safe_over(a, f, i, is_block, order, span, v_scale):
-        return span
-    s = 0.0
-    while s < span:
-        t = min(s + delta, span)
-        if not safe_over(a, f, i, is_block, order, t, v_scale):
-            return s
-        s = t
-    return span
