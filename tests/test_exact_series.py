@@ -126,6 +126,23 @@ def test_recording_in_one_call_equals_recording_step_by_step():
     assert np.array_equal(batched.get_state().x, stepped.get_state().x)
 
 
+@pytest.mark.parametrize("plan", [series.LOCAL, series.PLAIN])
+def test_a_run_recording_every_unit_takes_the_steps_of_one_long_advance(plan):
+    # A sample's time inside a base step is read from the series and the step goes
+    # on: the same expansions, events and state to the bit as one call to the end.
+    scene = exact_scene(dim=2, size=12, bc="periodic", mu=2.5, seed=6)
+    long = series_engine(scene, plan)
+    long.advance(30)
+    stepped = series_engine(scene, plan)
+    for _ in range(30):
+        stepped.advance(1)
+    a, b = long.lattices[0], stepped.lattices[0]
+    assert a.counts == b.counts and a.counts["stick"] + a.counts["slip"] > 50
+    assert a.log == b.log
+    for got, want in zip(b.state(), a.state(), strict=True):
+        assert np.array_equal(got, want)
+
+
 def test_a_lattice_with_nothing_slipping_waits_without_work():
     scene = exact_scene(dim=2, size=5, bc="fixed", mu=2.0)
     engine = FastExactEngine(scene)

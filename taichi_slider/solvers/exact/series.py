@@ -90,14 +90,21 @@ RATE_MEMORY = 1.0
 # Event kinds as the filters number them (events.STICK, STICK_TOUCH, SLIP, SLIP_TOUCH).
 _STICK, _STICK_TOUCH, _SLIP, _SLIP_TOUCH = 0, 1, 2, 3
 
-# Slots of the float scalars ``sc`` and the counters ``cnt``.
-_T0, _EVENTS, _SPAN = 0, 1, 2
+# Slots of the float scalars ``sc``: the clock, the events' and the time's faded
+# counts, the base step's origin and its end (from the origin; negative: no base
+# step under way) ...
+_T0, _EVENTS, _SPAN, _BASE, _END = 0, 1, 2, 3, 4
+_SCALARS = 5
+# ... and of the counters ``cnt``: the events by kind, expansions, the log's length,
+# and the base step's order, plan (1: local), watched rows, slipping rows at its
+# origin and events so far.
 _C_STICK, _C_SLIP, _C_EXPAND, _C_LOG = 0, 1, 2, 3
+_C_ORDER, _C_LOCAL, _C_WATCH, _C_NSLIP, _C_STEP_EVENTS = 4, 5, 6, 7, 8
+_COUNTERS = 9
 
 
 @jit_bare
-def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force, slot,
-            near, near_slot):  # fmt: skip
+def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, near):
     """The series about the state ``(x, v, slip)`` to ``order``: displacement
     coefficients into ``a[:, :order + 1]`` (the rows), force coefficients into
     ``f[:, :order + 1]`` for the stuck blocks whose force moves; the blocks that
@@ -107,21 +114,25 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force,
     displacement coefficients.  ``is_row`` flags the rows: those of the last
     expansion on entry (their coefficients are cleared), these on return.  Every
     other block's row in ``a`` is its constant place (``x``; its coefficients
-    beyond the first are zero), as it was.
+    beyond the first are zero), as it was.  ``near``: flags, all false on entry
+    and on return.
 
-    The recursion runs order by order on the rows alone, each order's coefficients
-    side by side (``by_order[k, r]`` for the slipping row ``r``, ``force[k, r]``
-    for every row), each row's slipping neighbours by their rows (``near_slot``;
-    ``slot``: a slipping block's row; ``near``: flags, all false on entry and on
-    return), so that an expansion works in a few hundred kilobytes whatever the
-    lattice's size; the rows are then copied into ``a`` and ``f``, where each
-    block's coefficients are side by side for the searches."""
+    The recursion runs order by order on the rows in ``a`` itself: a row's
+    coefficients of an order from its neighbours' of two orders below (a stuck
+    neighbour's are zero above its place), so that an expansion touches the rows,
+    their neighbours and nothing else."""
     n = x.shape[0]
     sides = nbr.shape[1]
+    width = a.shape[1]
+    for i in range(n):
+        if is_row[i]:  # the last expansion's row: cleared to the full width
+            a[i, 0] = x[i]
+            for k in range(1, width):
+                a[i, k] = 0.0
+            is_row[i] = False
     n_rows = 0
     for i in range(n):
         if slip[i]:
-            slot[i] = n_rows
             rows[n_rows] = i
             n_rows += 1
     n_slip = n_rows
@@ -136,57 +147,32 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force,
             near[i] = False
             rows[n_rows] = i
             n_rows += 1
-    for r in range(n_rows):  # order 0: every neighbour's place (a wall's is 0)
-        i = rows[r]
-        s = 0.0
-        for d in range(sides):
-            j = nbr[i, d]
-            m = -1
-            if j >= 0 and j != i:
-                s += x[j]
-                if slip[j]:
-                    m = slot[j]
-            near_slot[r, d] = m
-        force[0, r] = s - degree[i] * x[i]
-    for r in range(n_slip):
-        by_order[1, r] = v[rows[r]]
-        if order >= 2:
-            by_order[2, r] = force[0, r] * 0.5
-    for k in range(1, order + 1):  # higher orders: the slipping neighbours' alone
-        for r in range(n_rows):
-            s = 0.0
-            for d in range(sides):
-                m = near_slot[r, d]
-                if m >= 0:
-                    s += by_order[k, m]
-            own = by_order[k, r] if r < n_slip else 0.0
-            force[k, r] = s - degree[rows[r]] * own
-        if k + 2 <= order:
-            c = 1.0 / ((k + 1) * (k + 2))
-            for r in range(n_slip):
-                by_order[k + 2, r] = force[k, r] * c
-    width = a.shape[1]
-    for i in range(n):
-        if is_row[i]:  # the last expansion's row: cleared to the full width
-            a[i, 0] = x[i]
-            for k in range(1, width):
-                a[i, k] = 0.0
-            is_row[i] = False
     for r in range(n_rows):
         i = rows[r]
         is_row[i] = True
         a[i, 0] = x[i]
         if r < n_slip:
-            for k in range(1, order + 1):
-                a[i, k] = by_order[k, r]
-        else:
-            for k in range(order + 1):
-                f[i, k] = force[k, r]
+            a[i, 1] = v[i]
+    for k in range(order + 1):
+        c = 1.0 / ((k + 1) * (k + 2))
+        for r in range(n_rows):
+            i = rows[r]
+            s = 0.0
+            for d in range(sides):
+                j = nbr[i, d]
+                if j >= 0 and j != i:
+                    s += a[j, k]
+            s -= degree[i] * a[i, k]
+            if r >= n_slip:
+                f[i, k] = s
+            elif k + 2 <= order:
+                a[i, k + 2] = s * c
     top = 0.0
     below = 0.0
     for r in range(n_slip):
-        top = max(top, abs(by_order[order, r]))
-        below = max(below, abs(by_order[order - 1, r]))
+        i = rows[r]
+        top = max(top, abs(a[i, order]))
+        below = max(below, abs(a[i, order - 1]))
     return n_rows, n_slip, below, top
 
 
@@ -268,11 +254,6 @@ def _sample(nbr, x, v, slip, flags, k):
             count += 1
     return energy_of(nbr, x, v), count
 
-
-# Orders beyond :func:`order_for`'s for a step cut short by a sample's time: with
-# velocities ten times the displacements the series' tail is ten times a unit one's,
-# and each step short of the time costs another expansion.
-_ORDER_ROOM = 4
 
 # Costs of the plan (:func:`_plan`), in multiply-adds: a base expansion, its safe
 # lengths and the move at its end cost about ``_ROW_COST * order`` a row; an event's
@@ -386,17 +367,15 @@ def _apply_event(nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, c, st
 
 
 @jit_bare
-def _begin(nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, by_order, force,
-           slot, near, near_slot, is_row, cand, watch, in_watch, scales):  # fmt: skip
+def _begin(nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, near, is_row, cand,
+           watch, in_watch, scales):  # fmt: skip
     """A base expansion about the state (:func:`_expand`): its step's end (from
     :func:`step_for`) and the rows to watch, those not provably free of events to
     it (:func:`safe_over`; their ``cand`` NaN: to search).  The scales of
     displacement and velocity go into ``scales``.  Returns ``(h_end, n_watch,
     n_slip)``."""
-    n_rows, n_slip, below, top = _expand(
-        nbr, degree, x, v, slip, order, a, f, rows, is_row, by_order, force, slot, near,
-        near_slot,
-    )  # fmt: skip
+    n_rows, n_slip, below, top = _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row,
+                                         near)  # fmt: skip
     x_scale = 1.0
     v_scale = 1.0
     for r in range(n_slip):
@@ -543,14 +522,19 @@ def _earliest(watch, n_watch, is_row, cand, h_end, out):
 
 
 @jit_bare
-def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch):
+def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch, in_watch):
     """The state at ``s`` of the base step into ``x, v``: a slipping block's from
     its row, a stuck one's held place (its row's constant) and rest.  Only the
     blocks that slipped at the step's start (``rows[:n_slip]``) or were watched
-    (``watch[:n_watch]``: every block with an event among them) can have moved;
-    every other block is where it was, at rest."""
+    (``watch[:n_watch]``, flagged by ``in_watch``: every block with an event among
+    them) can have moved; every other block is where it was, at rest."""
     for w in range(n_slip + n_watch):
-        i = rows[w] if w < n_slip else watch[w - n_slip]
+        if w < n_slip:
+            i = rows[w]
+            if in_watch[i]:  # moved below, as a watched row
+                continue
+        else:
+            i = watch[w - n_slip]
         if slip[i]:  # x_at's and d_at's Horner passes in one
             xi = 0.0
             vi = 0.0
@@ -567,25 +551,20 @@ def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch):
 
 def scratch_for(n, dim, delta):
     """:func:`advance`'s work arrays for ``n`` blocks in ``dim`` on a search grid of
-    spacing ``delta``: by order, the coefficients and the force of an expansion,
-    shape (2, MAX_ORDER + 1, n); a correction's rows, (B, MAX_ORDER + 1) for the
-    largest ball B; each row's candidate (time and kind), (n, 2); the watched rows,
-    a ball's blocks, distances and places (-1: none), a slipping block's row
-    (:func:`_expand`'s ``slot``), (5, n) int64; whether a row is watched and
-    :func:`_expand`'s ``near``, (2, n) bool; its ``near_slot``, (n, 2 dim) int64;
-    a row's values at the P points of a step's grid and the points, (2, P) and
-    (P,) (:func:`_row_first`)."""
-    index = np.zeros((5, n), dtype=np.int64)
+    spacing ``delta``: a correction's rows, (B, MAX_ORDER + 1) for the largest ball
+    B; each row's candidate (time and kind), (n, 2); the watched rows, a ball's
+    blocks, distances and places (-1: none), (4, n) int64; whether a row is
+    watched and :func:`_expand`'s ``near``, (2, n) bool; a row's values at the P
+    points of a step's grid and the points, (2, P) and (P,) (:func:`_row_first`)."""
+    index = np.zeros((4, n), dtype=np.int64)
     index[3] = -1
     largest = int(ball_size(ball_radius(MAX_ORDER), dim, n))
     points = int(math.ceil(MAX_STEP / delta)) + 2
     return (
-        np.zeros((2, MAX_ORDER + 1, n)),
         np.zeros((largest, MAX_ORDER + 1)),
         np.zeros((n, 2)),
         index,
         np.zeros((2, n), dtype=bool),
-        np.zeros((n, 2 * dim), dtype=np.int64),
         np.zeros((2, points)),
         np.zeros(points),
     )
@@ -605,8 +584,12 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
     length planned from the events' spacing (:func:`_plan`) and searches it
     interval by interval of the grid; each event found is added to the series as a
     local correction (:func:`_apply_event`), or, where the plan is plain, ends the
-    step.  A step ends at the next sample's time, or where a series stops being
-    exact to rounding (:func:`step_for`); the state there is expanded afresh.
+    step.  A step ends where a series stops being exact to rounding
+    (:func:`step_for`); the state there is expanded afresh.  A sample's time
+    inside a step is read from the series, and the step goes on, from call to
+    call (its origin and end in ``sc``, its order, plan and rows in ``cnt``): a
+    run that records every time unit takes the steps of one long advance, to the
+    bit.
 
     ``scratch`` (:func:`scratch_for`) holds the work arrays, kept by the lattice
     from call to call (a call a time unit would otherwise map and fault in a few
@@ -616,52 +599,58 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
     work = np.empty(MAX_ORDER + 1)
     scales = np.empty(2)
     q = np.empty(MAX_ORDER + 1)
-    coef, y, cand, index, marks, near_slot, tab, points = scratch
-    by_order = coef[0]
-    force = coef[1]
+    y, cand, index, marks, tab, points = scratch
     watch = index[0]
     ball = index[1]
     bdist = index[2]
     pos = index[3]
-    slot = index[4]
     in_watch = marks[0]
     near = marks[1]
     sampled = energy.shape[0] > 0
     k = 0
     while k < times.size:
-        t0 = sc[_T0]
         target = times[k]
-        if target <= t0:  # the clock is there: the state is the sample
+        if target <= sc[_T0]:  # the clock is there: the state is the sample
             if sampled:
                 energy[k], slipping[k] = _sample(nbr, x, v, slip, flags, k)
             k += 1
             continue
-        n_slip = 0
-        for i in range(n):
-            n_slip += slip[i]
-        gap = sc[_SPAN] / (sc[_EVENTS] + 0.5)  # the recent spacing of events
-        order, h_goal, local = _plan(dim, n, n_slip, gap, plan)
-        if h_goal > target - t0:  # the sample's time ends the step
-            h_goal = target - t0
-            # The order for that span with room to spare (the unit series of
-            # order_for is smaller than most), so that one step gets there.
-            order = min(order, order_for(h_goal, dim) + _ORDER_ROOM)
-        h_end, n_watch, n_slip = _begin(
-            nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, by_order, force,
-            slot, near, near_slot, is_row, cand, watch, in_watch, scales,
-        )  # fmt: skip
-        cnt[_C_EXPAND] += 1
-        if n_slip == 0:  # nothing moves: nothing happens until any time
-            sc[_T0] = target
-            continue
-        _search_rows(a, f, slip, watch, n_watch, 0.0, h_end, delta, order, kinds, cand,
-                     tab, points, work, tc, hit)  # fmt: skip
-        events = 0
-        while _earliest(watch, n_watch, is_row, cand, h_end, hit):
+        if sc[_END] < 0.0:  # no base step under way: one from the clock
+            n_slip = 0
+            for i in range(n):
+                n_slip += slip[i]
+            gap = sc[_SPAN] / (sc[_EVENTS] + 0.5)  # the recent spacing of events
+            order, h_goal, local = _plan(dim, n, n_slip, gap, plan)
+            h_end, n_watch, n_slip = _begin(
+                nbr, degree, dim, x, v, slip, order, h_goal, a, f, rows, near, is_row,
+                cand, watch, in_watch, scales,
+            )  # fmt: skip
+            cnt[_C_EXPAND] += 1
+            if n_slip == 0:  # nothing moves: nothing happens until any time
+                sc[_T0] = target
+                continue
+            _search_rows(a, f, slip, watch, n_watch, 0.0, h_end, delta, order, kinds,
+                         cand, tab, points, work, tc, hit)  # fmt: skip
+            sc[_BASE] = sc[_T0]
+            sc[_END] = h_end
+            cnt[_C_ORDER] = order
+            cnt[_C_LOCAL] = local
+            cnt[_C_WATCH] = n_watch
+            cnt[_C_NSLIP] = n_slip
+            cnt[_C_STEP_EVENTS] = 0
+        t0 = sc[_BASE]
+        h_end = sc[_END]
+        order = cnt[_C_ORDER]
+        local = cnt[_C_LOCAL] != 0
+        n_watch = cnt[_C_WATCH]
+        n_slip = cnt[_C_NSLIP]
+        # The events of the base step up to the target (or its end), in turn.
+        ended = False
+        while _earliest(watch, n_watch, is_row, cand, min(h_end, target - t0), hit):
             s_e = hit[0]
             block = int(hit[2])
             sticks = hit[1] == EV_STICK
-            events += 1
+            cnt[_C_STEP_EVENTS] += 1
             cnt[_C_STICK if sticks else _C_SLIP] += 1
             c = cnt[_C_LOG]
             if c < log_t.size:
@@ -670,10 +659,11 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
                 log_block[c] = block
             cnt[_C_LOG] = c + 1
             if not local:  # the plain plan: the step ends at its first event
-                _move_all(a, slip, s_e, order, x, v, rows, n_slip, watch, n_watch)
+                _move_all(a, slip, s_e, order, x, v, rows, n_slip, watch, n_watch, in_watch)
                 v[block] = 0.0
                 slip[block] = not sticks
                 h_end = s_e
+                ended = True
                 break
             h_end, n_watch, n_ball = _apply_event(
                 nbr, degree, dim, scales, slip, is_row, a, f, order, s_e, block, sticks,
@@ -681,17 +671,29 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
             )  # fmt: skip
             _search_rows(a, f, slip, ball, n_ball, s_e, h_end, delta, order, kinds, cand,
                          tab, points, work, tc, hit)  # fmt: skip
-        if events == 0 or local:
-            _move_all(a, slip, h_end, order, x, v, rows, n_slip, watch, n_watch)
-        # The events and the time counted, the older fading (over RATE_MEMORY):
-        # a step cut short by a sample's time counts as short as it is.
-        fade = math.exp(-h_end / RATE_MEMORY)
-        sc[_EVENTS] = fade * sc[_EVENTS] + events
-        sc[_SPAN] = fade * sc[_SPAN] + h_end
-        if h_end >= target - t0:
-            sc[_T0] = target  # exactly the target, not the sum's rounding
-        else:
-            sc[_T0] = t0 + h_end
+        sc[_END] = h_end
+        cnt[_C_WATCH] = n_watch
+        if ended or h_end <= target - t0:  # the step ends first: the state there
+            if not ended:
+                _move_all(
+                    a, slip, h_end, order, x, v, rows, n_slip, watch, n_watch, in_watch
+                )
+            # The events and the time counted, the older fading (over RATE_MEMORY).
+            fade = math.exp(-h_end / RATE_MEMORY)
+            sc[_EVENTS] = fade * sc[_EVENTS] + cnt[_C_STEP_EVENTS]
+            sc[_SPAN] = fade * sc[_SPAN] + h_end
+            sc[_END] = -1.0
+            if h_end == target - t0:
+                sc[_T0] = target  # exactly the target, not the sum's rounding
+            else:
+                sc[_T0] = t0 + h_end
+            continue
+        # The target falls inside the step: the state there, and the step goes on.
+        _move_all(a, slip, target - t0, order, x, v, rows, n_slip, watch, n_watch, in_watch)
+        sc[_T0] = target
+        if sampled:
+            energy[k], slipping[k] = _sample(nbr, x, v, slip, flags, k)
+        k += 1
 
 
 def _symmetric(nbr) -> bool:
@@ -739,8 +741,11 @@ class SeriesLattice:
         slip |= over_threshold(self.nbr, self.degree, self.x, slip)  # eq. 9 at the start
         self.slip = slip
         self.v = np.where(slip, np.asarray(v, dtype=np.float64).reshape(-1), 0.0)
-        self.sc = np.array([float(t0), 0.0, RATE_MEMORY])
-        self.cnt = np.zeros(4, dtype=np.int64)
+        self.sc = np.zeros(_SCALARS)
+        self.sc[_T0] = float(t0)
+        self.sc[_SPAN] = RATE_MEMORY
+        self.sc[_END] = -1.0  # no base step under way
+        self.cnt = np.zeros(_COUNTERS, dtype=np.int64)
         self.a = np.zeros((n, MAX_ORDER + 1))
         self.a[:, 0] = self.x  # every block's constant place, until it is a row
         self.f = np.zeros((n, MAX_ORDER + 1))

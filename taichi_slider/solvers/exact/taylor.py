@@ -97,33 +97,61 @@ def bend_at(a, i, s0, s1, order):
 def tabulate(a, f, i, is_block, order, j0, h_end, delta, points, tab):
     """A row's values (:func:`row_values`'s) at the points ``j0, j0 + 1, ...`` of
     a step's grid, ``j delta`` and the last ``h_end``, into ``tab[:, j]``: each
-    point's Horner pass as :func:`row_values`'s, all points at once (``points``:
-    room for them).  Returns the last point's index."""
+    point's Horner pass as :func:`row_values`'s, eight points at a time (sixteen
+    chains in registers; ``points``: room for the points).  Returns the last
+    point's index."""
     last = j0
     while last * delta < h_end:
         last += 1
     for j in range(j0, last + 1):
         points[j] = min(j * delta, h_end)
-        tab[0, j] = 0.0
-        tab[1, j] = 0.0
-    if is_block:
-        for k in range(order, 0, -1):
-            c1 = k * a[i, k]
-            for j in range(j0, last + 1):
-                tab[0, j] = tab[0, j] * points[j] + c1
-            if k >= 2:
-                c2 = k * (k - 1) * a[i, k]
-                for j in range(j0, last + 1):
-                    tab[1, j] = tab[1, j] * points[j] + c2
-    else:
-        for k in range(order, -1, -1):
-            c = f[i, k]
-            for j in range(j0, last + 1):
-                tab[0, j] = tab[0, j] * points[j] + c
-            if k >= 1:
-                c1 = k * c
-                for j in range(j0, last + 1):
-                    tab[1, j] = tab[1, j] * points[j] + c1
+    for b in range(j0, last + 1, 8):
+        s0 = points[b]
+        s1 = points[min(b + 1, last)]
+        s2 = points[min(b + 2, last)]
+        s3 = points[min(b + 3, last)]
+        s4 = points[min(b + 4, last)]
+        s5 = points[min(b + 5, last)]
+        s6 = points[min(b + 6, last)]
+        s7 = points[min(b + 7, last)]
+        y0 = y1 = y2 = y3 = y4 = y5 = y6 = y7 = 0.0
+        z0 = z1 = z2 = z3 = z4 = z5 = z6 = z7 = 0.0
+        if is_block:  # y: V, from order 1; z: A, from order 2
+            for k in range(order, 1, -1):
+                p = k * a[i, k]
+                q = k * (k - 1) * a[i, k]
+                y0, y1, y2, y3 = y0 * s0 + p, y1 * s1 + p, y2 * s2 + p, y3 * s3 + p
+                y4, y5, y6, y7 = y4 * s4 + p, y5 * s5 + p, y6 * s6 + p, y7 * s7 + p
+                z0, z1, z2, z3 = z0 * s0 + q, z1 * s1 + q, z2 * s2 + q, z3 * s3 + q
+                z4, z5, z6, z7 = z4 * s4 + q, z5 * s5 + q, z6 * s6 + q, z7 * s7 + q
+            p = 1 * a[i, 1]
+        else:  # y: F, from order 0; z: dF/dT, from order 1
+            for k in range(order, 0, -1):
+                p = f[i, k]
+                q = k * p
+                y0, y1, y2, y3 = y0 * s0 + p, y1 * s1 + p, y2 * s2 + p, y3 * s3 + p
+                y4, y5, y6, y7 = y4 * s4 + p, y5 * s5 + p, y6 * s6 + p, y7 * s7 + p
+                z0, z1, z2, z3 = z0 * s0 + q, z1 * s1 + q, z2 * s2 + q, z3 * s3 + q
+                z4, z5, z6, z7 = z4 * s4 + q, z5 * s5 + q, z6 * s6 + q, z7 * s7 + q
+            p = f[i, 0]
+        y0, y1, y2, y3 = y0 * s0 + p, y1 * s1 + p, y2 * s2 + p, y3 * s3 + p
+        y4, y5, y6, y7 = y4 * s4 + p, y5 * s5 + p, y6 * s6 + p, y7 * s7 + p
+        n = last + 1 - b
+        tab[0, b], tab[1, b] = y0, z0
+        if n > 1:
+            tab[0, b + 1], tab[1, b + 1] = y1, z1
+        if n > 2:
+            tab[0, b + 2], tab[1, b + 2] = y2, z2
+        if n > 3:
+            tab[0, b + 3], tab[1, b + 3] = y3, z3
+        if n > 4:
+            tab[0, b + 4], tab[1, b + 4] = y4, z4
+        if n > 5:
+            tab[0, b + 5], tab[1, b + 5] = y5, z5
+        if n > 6:
+            tab[0, b + 6], tab[1, b + 6] = y6, z6
+        if n > 7:
+            tab[0, b + 7], tab[1, b + 7] = y7, z7
     return last
 
 
