@@ -154,19 +154,25 @@ def _expand(nbr, degree, x, v, slip, order, a, f, rows, is_row, near):
         if r < n_slip:
             a[i, 1] = v[i]
     for k in range(order + 1):
-        c = 1.0 / ((k + 1) * (k + 2))
-        for r in range(n_rows):
+        if k + 2 <= order:  # a slipping row's next coefficient but one
+            c = 1.0 / ((k + 1) * (k + 2))
+            for r in range(n_slip):
+                i = rows[r]
+                s = 0.0
+                for d in range(sides):
+                    j = nbr[i, d]
+                    if j >= 0 and j != i:
+                        s += a[j, k]
+                s -= degree[i] * a[i, k]
+                a[i, k + 2] = s * c
+        for r in range(n_slip, n_rows):  # a stuck row's force
             i = rows[r]
             s = 0.0
             for d in range(sides):
                 j = nbr[i, d]
                 if j >= 0 and j != i:
                     s += a[j, k]
-            s -= degree[i] * a[i, k]
-            if r >= n_slip:
-                f[i, k] = s
-            elif k + 2 <= order:
-                a[i, k + 2] = s * c
+            f[i, k] = s - degree[i] * a[i, k]
     top = 0.0
     below = 0.0
     for r in range(n_slip):
@@ -522,12 +528,31 @@ def _earliest(watch, n_watch, is_row, cand, h_end, out):
 
 
 @jit_bare
-def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch, in_watch):
+def _moved(a, s, order, i0, i1, i2, i3, x, v):
+    """Four slipping blocks' state at ``s`` from their rows into ``x, v``: x_at's
+    and d_at's Horner passes, the eight side by side (a block given twice is
+    computed twice)."""
+    x0 = x1 = x2 = x3 = 0.0
+    v0 = v1 = v2 = v3 = 0.0
+    for k in range(order, 0, -1):
+        c0, c1, c2, c3 = a[i0, k], a[i1, k], a[i2, k], a[i3, k]
+        x0, x1, x2, x3 = x0 * s + c0, x1 * s + c1, x2 * s + c2, x3 * s + c3
+        v0, v1, v2, v3 = v0 * s + c0 * k, v1 * s + c1 * k, v2 * s + c2 * k, v3 * s + c3 * k
+    x[i0], x[i1], x[i2], x[i3] = (
+        x0 * s + a[i0, 0], x1 * s + a[i1, 0], x2 * s + a[i2, 0], x3 * s + a[i3, 0],
+    )  # fmt: skip
+    v[i0], v[i1], v[i2], v[i3] = v0, v1, v2, v3
+
+
+@jit_bare
+def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch, in_watch, group):
     """The state at ``s`` of the base step into ``x, v``: a slipping block's from
-    its row, a stuck one's held place (its row's constant) and rest.  Only the
-    blocks that slipped at the step's start (``rows[:n_slip]``) or were watched
-    (``watch[:n_watch]``, flagged by ``in_watch``: every block with an event among
-    them) can have moved; every other block is where it was, at rest."""
+    its row (:func:`_moved`, four at a time: ``group``, room for four), a stuck
+    one's held place (its row's constant) and rest.  Only the blocks that slipped
+    at the step's start (``rows[:n_slip]``) or were watched (``watch[:n_watch]``,
+    flagged by ``in_watch``: every block with an event among them) can have moved;
+    every other block is where it was, at rest."""
+    held = 0
     for w in range(n_slip + n_watch):
         if w < n_slip:
             i = rows[w]
@@ -535,18 +560,18 @@ def _move_all(a, slip, s, order, x, v, rows, n_slip, watch, n_watch, in_watch):
                 continue
         else:
             i = watch[w - n_slip]
-        if slip[i]:  # x_at's and d_at's Horner passes in one
-            xi = 0.0
-            vi = 0.0
-            for k in range(order, 0, -1):
-                c = a[i, k]
-                xi = xi * s + c
-                vi = vi * s + c * k
-            x[i] = xi * s + a[i, 0]
-            v[i] = vi
+        if slip[i]:
+            group[held] = i
+            held += 1
+            if held == 4:
+                _moved(a, s, order, group[0], group[1], group[2], group[3], x, v)
+                held = 0
         else:
             x[i] = a[i, 0]
             v[i] = 0.0
+    for g in range(held):  # the last few, each alone (given four times)
+        i = group[g]
+        _moved(a, s, order, i, i, i, i, x, v)
 
 
 def scratch_for(n, dim, delta):
@@ -599,6 +624,7 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
     work = np.empty(MAX_ORDER + 1)
     scales = np.empty(2)
     q = np.empty(MAX_ORDER + 1)
+    group = np.empty(4, dtype=np.int64)
     y, cand, index, marks, tab, points = scratch
     watch = index[0]
     ball = index[1]
@@ -659,7 +685,8 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
                 log_block[c] = block
             cnt[_C_LOG] = c + 1
             if not local:  # the plain plan: the step ends at its first event
-                _move_all(a, slip, s_e, order, x, v, rows, n_slip, watch, n_watch, in_watch)
+                _move_all(a, slip, s_e, order, x, v, rows, n_slip, watch, n_watch,
+                          in_watch, group)  # fmt: skip
                 v[block] = 0.0
                 slip[block] = not sticks
                 h_end = s_e
@@ -675,9 +702,8 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
         cnt[_C_WATCH] = n_watch
         if ended or h_end <= target - t0:  # the step ends first: the state there
             if not ended:
-                _move_all(
-                    a, slip, h_end, order, x, v, rows, n_slip, watch, n_watch, in_watch
-                )
+                _move_all(a, slip, h_end, order, x, v, rows, n_slip, watch, n_watch,
+                          in_watch, group)  # fmt: skip
             # The events and the time counted, the older fading (over RATE_MEMORY).
             fade = math.exp(-h_end / RATE_MEMORY)
             sc[_EVENTS] = fade * sc[_EVENTS] + cnt[_C_STEP_EVENTS]
@@ -689,7 +715,8 @@ def advance(nbr, degree, dim, x, v, slip, sc, cnt, a, f, rows, is_row, scratch, 
                 sc[_T0] = t0 + h_end
             continue
         # The target falls inside the step: the state there, and the step goes on.
-        _move_all(a, slip, target - t0, order, x, v, rows, n_slip, watch, n_watch, in_watch)
+        _move_all(a, slip, target - t0, order, x, v, rows, n_slip, watch, n_watch,
+                  in_watch, group)  # fmt: skip
         sc[_T0] = target
         if sampled:
             energy[k], slipping[k] = _sample(nbr, x, v, slip, flags, k)
