@@ -189,10 +189,10 @@ __all__ += ["ACCURACY_LEVELS", "DEFAULT_ACCURACY", "AccuracyLevel"]
 
 #: The exact solver's cost per unit of simulated time in the steady state, relative
 #: to the figure level, per dimension (docs/BENCHMARKS.md, bench/exact_cost.py, 8
-#: realizations on all cores): 1D 0.17 (4096 blocks, mu = 2), 2D 2.3 (64 x 64, mu =
-#: 2.5, from the MD state at T = 6000, recording every unit: the series tier, 2.1
-#: and 2.5 in two runs).
-EXACT_STEADY_COST = {1: 0.17, 2: 2.3}
+#: realizations on all cores): 1D 0.17 (4096 blocks, mu = 2), 2D 1.3 (64 x 64, mu =
+#: 2.5, from the MD state at T = 6000, recording every unit: the series tier, 1.24
+#: to 1.5 in three runs).
+EXACT_STEADY_COST = {1: 0.17, 2: 1.3}
 
 
 def hybrid_cost(
