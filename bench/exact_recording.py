@@ -3,7 +3,7 @@ one that records every 100, per realization, for ensembles of 1, 2 and 8.
 
 The scene of ``bench/exact_cost.py``'s steady phase: 1D 4096 periodic, mu = 2, from
 the MD ensemble's state at ``--steady-from`` (T = 3000; verlet, dt = 0.025, 8
-realizations), ``--span`` (2000) time units more with the exact solver, as
+realizations; ``--dim 2``: 2D ``--size`` x ``--size``, 64 by default), ``--span`` (2000) time units more with the exact solver, as
 ``ts.simulate`` runs them (construction, the compiled kernels loaded from numba's
 cache beforehand, sampling and recording included: the run's wall time divided by
 its realizations).  The cases, for each ``--realizations`` R (the ensemble's first
@@ -28,6 +28,7 @@ change only at events).
     python bench/exact_recording.py --quick          # 1024 blocks, short spans
     python bench/exact_recording.py --json bench/results/exact_recording.json
     python bench/exact_recording.py --md-state /tmp/md3000.npz   # made once, reused
+    python bench/exact_recording.py --dim 2 --mu 2.5 --steady-from 6000 --span 500
 
 Run it on a quiet machine: ratios on a loaded one are only rough.
 """
@@ -58,13 +59,15 @@ def md_state(args) -> State:
     """The MD ensemble's state at ``--steady-from`` (from the random start), read
     from ``--md-state`` if that file exists (and written there if not)."""
     made = np.array([args.size, args.mu, args.steady_from, args.md_realizations])
+    if args.dim != 1:  # a 1D state's file keeps its key
+        made = np.append(made, args.dim)
     if args.md_state is not None and args.md_state.exists():
         with np.load(args.md_state) as saved:
             if not np.array_equal(saved["made"], made):
                 raise SystemExit(f"{args.md_state} is the state of another scene")
             return State(saved["x"], saved["v"], saved["slipping"])
     scene = ts.Scene(
-        dim=1, size=args.size, bc="periodic", mu=args.mu, dt=0.025, t_end=1.0,
+        dim=args.dim, size=args.size, bc="periodic", mu=args.mu, dt=0.025, t_end=1.0,
         realizations=args.md_realizations, seed=0,
     )  # fmt: skip
     engine = make_engine(scene)
@@ -78,7 +81,7 @@ def md_state(args) -> State:
 
 def exact_scene(args, realizations: int, interval: float) -> ts.Scene:
     return ts.Scene(
-        dim=1, size=args.size, bc="periodic", mu=args.mu, dt=1.0, t_end=args.span,
+        dim=args.dim, size=args.size, bc="periodic", mu=args.mu, dt=1.0, t_end=args.span,
         realizations=realizations, seed=0, integrator="exact",
         record_interval=interval,
     )  # fmt: skip
@@ -116,7 +119,8 @@ def check_agree(runs: dict) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", type=int, default=4096)
+    parser.add_argument("--dim", type=int, choices=(1, 2), default=1)
+    parser.add_argument("--size", type=int, help="blocks (2D: per side; 4096, 2D 64)")
     parser.add_argument("--mu", type=float, default=2.0)
     parser.add_argument("--md-realizations", type=int, default=8)
     parser.add_argument(
@@ -134,8 +138,12 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
+    if args.size is None:
+        args.size = 4096 if args.dim == 1 else 64
     if args.quick:
         args.size, args.steady_from, args.span, args.rounds = 1024, 500.0, 200.0, 2
+        if args.dim == 2:
+            args.size = 16
     ensembles = [int(r) for r in args.realizations.split(",")]
     if not all(1 <= r <= args.md_realizations for r in ensembles):
         parser.error(f"--realizations must be 1 to {args.md_realizations}")
@@ -167,7 +175,7 @@ def main(argv=None) -> int:
         rows.append(row)
     cores = os.cpu_count() or 1
     print(
-        f"1D {args.size} periodic, mu = {args.mu:g}, from MD's state at T = "
+        f"{args.dim}D {args.size} periodic, mu = {args.mu:g}, from MD's state at T = "
         f"{args.steady_from:g}, {args.span:g} time units of exact runs; {cores} cores; "
         f"{args.rounds} interleaved rounds; costs per realization (median s)"
     )

@@ -71,6 +71,15 @@ def test_refuses_without_perf(monkeypatch, capsys):
     assert "perf" in capsys.readouterr().err
 
 
+def test_2d_without_perf_is_refused_unless_cprofile_is_asked(monkeypatch, capsys):
+    # 2D runs the compiled series tier: perf profiles it, as the 1D loop.
+    monkeypatch.setattr(exact_profile.shutil, "which", lambda name: None)
+    with pytest.raises(SystemExit) as raised:
+        exact_profile.main(["--dim", "2", "--size", "6", "--phase", "transient"])
+    assert raised.value.code == 2
+    assert "perf" in capsys.readouterr().err
+
+
 def test_2d_profile_runs_under_cprofile_without_perf(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(exact_profile.shutil, "which", lambda name: None)
     out = tmp_path / "profile.json"
@@ -78,6 +87,7 @@ def test_2d_profile_runs_under_cprofile_without_perf(monkeypatch, capsys, tmp_pa
         [
             "--dim",
             "2",
+            "--cprofile",
             "--size",
             "6",
             "--phase",

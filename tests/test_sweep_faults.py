@@ -264,8 +264,10 @@ def test_a_lost_dask_scheduler_is_one_line_and_the_rerun_resumes(
     assert sweep(str(path), "--out", "out", "--scheduler", "tcp://127.0.0.1:1") == 4
     line = error_line(capsys.readouterr().err, "Dask scheduler", type(error).__name__)
     assert "the same command resumes" in line and "finished points" in line
-    monkeypatch.undo()
+    monkeypatch.undo()  # the fakes gone; undo also left in_tmp: back to it
+    monkeypatch.chdir(in_tmp)
     assert sweep(str(path), "--out", "out") == 0
+    assert (in_tmp / "out" / "results.csv").is_file()  # the first run's sweep, resumed
 
 
 def kill_myself(task):
