@@ -261,9 +261,9 @@ def _sample(nbr, x, v, slip, flags, k):
     return energy_of(nbr, x, v), count
 
 
-# Costs of the plan (:func:`_plan`), in multiply-adds: a base expansion, its safe
-# lengths and the move at its end cost about ``_ROW_COST * order`` a row; an event's
-# correction about ``order^2 / 2 + _BALL_COST * order`` a row of its ball.
+# Costs of the plan (:func:`_plan`), in multiply-adds: a base expansion, its rows'
+# bounds and search and the move at its end cost about ``_ROW_COST * order`` a row;
+# an event's correction about ``order^2 / 2 + _BALL_COST * order`` a row of its ball.
 _ROW_COST = 12.0
 _BALL_COST = 12.0
 
