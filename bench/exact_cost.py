@@ -11,9 +11,21 @@ Two cost ratios, measured in one run on 1D 4096 periodic, mu = 2 (by default):
 Both sides are costs per realization: the wall time of the ensemble divided by its
 size, with every core busy on both sides (MD spreads its lanes over the cores; the
 exact solver runs its realizations in threads, one per core at a time,
-:class:`~taichi_slider.solvers.exact.engine.FastExactEngine`).  ``--chunk C`` advances both in
-steps of C time units, as a run that records every C does (``record_interval``, 1
-by default); without it each span goes at once.  ``--exact-realizations K`` runs
+:class:`~taichi_slider.solvers.exact.engine.FastExactEngine`).  Each phase is
+measured by the ``--protocols`` (both by default, in the same rounds):
+
+* ``simulate``: as users run it, ``ts.simulate`` of the scene at its default
+  ``record_interval`` (1 time unit) for both solvers: construction, sampling and
+  the record included (the exact solver takes each realization through all its
+  samples in one compiled call, the realizations in threads), except MD's fixed
+  cost of a run (its kernels built for each new engine: a run of one time unit,
+  timed in the same round and taken off);
+* ``advance``: the engine's ``advance`` over the span at once (the protocol of
+  the first measurements); ``--chunk C`` makes it calls of C time units each, as a
+  driver that advances and reads the engine every C does (the viewer; before
+  ``advance_sampled``, every run).
+
+``--exact-realizations K`` runs
 the exact solver on the ensemble's first K realizations only: ``1`` gives its
 single-realization cost on one core, as in the first measurements of
 docs/BENCHMARKS.md (which used a 500-unit steady span).
@@ -30,9 +42,9 @@ Compilation is excluded (Taichi: one warm-up step; numba: ``compile()`` on a sma
 scene, which loads the kernels from numba's cache); the exact solvers' construction
 (the first search of every cluster) is included.
 
-    python bench/exact_cost.py                        # both phases, 3 rounds
+    python bench/exact_cost.py                        # both phases and protocols, 3 rounds
     python bench/exact_cost.py --phases steady --reference --steady-t 200
-    python bench/exact_cost.py --chunk 1              # as a run recording every unit
+    python bench/exact_cost.py --protocols advance --chunk 1   # advance(1) a unit at a time
     python bench/exact_cost.py --quick                # 1024 blocks, short spans
     python bench/exact_cost.py --dim 2 --size 64 --exact-realizations 1   # 2D 64 x 64
     python bench/exact_cost.py --json bench/results/exact_cost.json
@@ -114,10 +126,29 @@ def md_state(args):
     return state
 
 
-def md_measure(args, state, span):
+def simulate_seconds(scene, state):
+    """Seconds of ``ts.simulate(scene, state=state)`` (the record at the scene's
+    ``record_interval``), as a user's run takes them, and the run's event counts
+    (the exact solver's; empty for MD)."""
+    with Stopwatch() as watch:
+        run = ts.simulate(scene, state=state)
+    if not np.isfinite(run.energy).all():
+        raise SystemExit(f"{scene.integrator}: a non-finite energy in the record")
+    return watch.seconds, dict(run.info.get("events", {}))
+
+
+def md_measure(args, state, span, protocol="advance"):
     """Seconds per realization of MD over ``span`` (from ``state``, or the random
-    start)."""
+    start), by ``protocol`` (``simulate`` or ``advance``)."""
     scene = md_scene(args, args.md_realizations)
+    if protocol == "simulate":
+        # Each ts.simulate builds an engine, whose Taichi kernels are built again for
+        # it (about 1 s for 1D 4096 x 8; the offline cache saves only their machine
+        # code): that fixed cost, a run of one time unit, is taken off, so that the
+        # ratio compares the spans (the exact side keeps its construction).
+        setup = simulate_seconds(scene, state)[0]
+        seconds = simulate_seconds(scene.replace(t_end=span), state)[0] - setup
+        return seconds / scene.realizations
     engine = make_engine(scene, state=state)
     engine.compile()
     engine.advance(1)  # compiles the kernels
@@ -128,9 +159,10 @@ def md_measure(args, state, span):
     return watch.seconds / scene.realizations
 
 
-def exact_measure(args, solver, state, span, record):
+def exact_measure(args, solver, state, span, record, protocol="advance"):
     """Seconds per realization of the exact solver over ``span`` (construction
-    included); its event counts, summed over the realizations, go to ``record``.
+    included) by ``protocol``; its event counts, summed over the realizations, go to
+    ``record``.
     ``exact-modes``: the exact solver on its cluster-mode tier in 2D (``series =
     False``: each cluster's modes, updated where a block joins or leaves);
     ``exact-eigh``: that tier with every 2D cluster's modes from a fresh ``eigh`` (no
@@ -151,6 +183,13 @@ def exact_measure(args, solver, state, span, record):
 
     try:
         build(scene.replace(size=16)).compile()  # numba's cache
+        if protocol == "simulate":
+            if solver != "exact":
+                raise SystemExit(f"--protocols simulate: {solver} runs by advance only")
+            seconds, record[f"{solver}/{protocol}"] = simulate_seconds(
+                scene.replace(t_end=span), state
+            )
+            return seconds / scene.realizations
         units = int(round(span))
         per_chunk = units if args.chunk is None else args.chunk
         with Stopwatch() as watch:
@@ -158,36 +197,46 @@ def exact_measure(args, solver, state, span, record):
             advance_in_chunks(engine, units, per_chunk)
     finally:
         exact_engine.UPDATE_FROM = update_from
-    record[name] = dict(engine.event_counts)
+    record[f"{name}/{protocol}"] = dict(engine.event_counts)
     return watch.seconds / scene.realizations
 
 
 def phase(args, name, md_start, exact_start, span):
+    """The rows of one phase: every protocol's solvers (the ``simulate`` protocol:
+    ``exact`` only) against its MD, in the same interleaved rounds."""
     solvers = ["exact"] + (["exact-modes"] if args.modes else [])
     solvers += ["exact-eigh"] if args.eigh else []
     solvers += ["exact-reference"] if args.reference else []
     events: dict[str, dict] = {}
-    measures = {"md": lambda: md_measure(args, md_start, span)}
-    for solver in solvers:
-        measures[solver] = lambda solver=solver: exact_measure(
-            args, solver, exact_start, span, events
+    measures = {}
+    cases = []
+    for protocol in args.protocols:
+        measures[f"md/{protocol}"] = lambda protocol=protocol: md_measure(
+            args, md_start, span, protocol
         )
+        for solver in solvers if protocol == "advance" else ["exact"]:
+            cases.append((protocol, solver))
+            measures[f"{solver}/{protocol}"] = lambda s=solver, p=protocol: exact_measure(
+                args, s, exact_start, span, events, p
+            )
     times = interleaved(measures, args.rounds)
     rows = []
-    for solver in solvers:
-        ratios = [e / m for e, m in zip(times[solver], times["md"])]
-        counts = events[solver]
+    for protocol, solver in cases:
+        md = times[f"md/{protocol}"]
+        ratios = [e / m for e, m in zip(times[f"{solver}/{protocol}"], md)]
+        counts = events[f"{solver}/{protocol}"]
         n_events = (
             counts.get("stick", 0) + counts.get("slip", 0)
         ) / args.exact_realizations
-        seconds = statistics.median(times[solver])
+        seconds = statistics.median(times[f"{solver}/{protocol}"])
         rows.append(
             {
                 "phase": name,
+                "protocol": protocol,
                 "solver": solver,
                 "span": span,
-                "seconds": times[solver],
-                "md_seconds_per_realization": times["md"],
+                "seconds": times[f"{solver}/{protocol}"],
+                "md_seconds_per_realization": md,
                 "ratio_median": statistics.median(ratios),
                 "ratio_min": min(ratios),
                 "ratio_max": max(ratios),
@@ -216,10 +265,17 @@ def main(argv=None):
         help="exact solver's realizations: the MD ensemble's first ones (default: all)",
     )
     parser.add_argument(
+        "--protocols",
+        default="simulate,advance",
+        help="simulate (ts.simulate at the default record interval, as users run "
+        "it), advance (the engine's advance over the span), or both, comma-separated",
+    )
+    parser.add_argument(
         "--chunk",
         type=int,
-        help="advance in steps of this many time units (a whole number), as a run "
-        "recording that often does (default: each span at once)",
+        help="the advance protocol in calls of this many time units (a whole "
+        "number), as a driver reading the engine that often does (default: each "
+        "span at once)",
     )
     parser.add_argument("--steady-from", type=float, default=3000.0)
     parser.add_argument("--steady-t", type=float, default=2000.0)
@@ -251,6 +307,12 @@ def main(argv=None):
     if args.quick:
         args.size, args.steady_from, args.steady_t, args.transient_t = 1024, 500, 50, 10
         args.rounds = 1
+    args.protocols = [p for p in args.protocols.split(",") if p]
+    unknown = sorted(set(args.protocols) - {"simulate", "advance"})
+    if unknown or not args.protocols:
+        parser.error(f"--protocols: simulate and/or advance, not {unknown or 'none'}")
+    if args.chunk is not None and "advance" not in args.protocols:
+        parser.error("--chunk is the advance protocol's: add it to --protocols")
     if args.chunk is not None and args.chunk < 1:
         parser.error(f"--chunk must be 1 time unit or more, not {args.chunk}")
     if args.exact_realizations is None:
@@ -276,14 +338,20 @@ def main(argv=None):
         f"realization(s) on {args.cores} core(s); "
         f"costs per realization; {args.rounds} interleaved rounds"
     )
+    chunk = "at once" if args.chunk is None else f"in calls of {args.chunk}"
     print(
-        "| phase | solver | T span | exact / MD (median) | spread | events per "
-        "realization | events / (T block) | core s / event |"
+        "protocols: simulate = ts.simulate recording every time unit (as users run "
+        f"it); advance = the engine's advance, each span {chunk}"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print(
+        "| phase | protocol | solver | T span | exact / MD (median) | spread | events "
+        "per realization | events / (T block) | core s / event |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         print(
-            f"| {r['phase']} | {r['solver']} | {r['span']:g} | {r['ratio_median']:.3g} | "
+            f"| {r['phase']} | {r['protocol']} | {r['solver']} | {r['span']:g} | "
+            f"{r['ratio_median']:.3g} | "
             f"{r['ratio_min']:.3g} - {r['ratio_max']:.3g} | {r['events']:.0f} | "
             f"{r['events_per_time_per_block']:.2e} | {r['seconds_per_event']:.2e} |"
         )

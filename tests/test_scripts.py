@@ -107,3 +107,85 @@ def test_fig3_hybrid_runs_verlet_then_the_exact_solver(tmp_path):
     assert (
         wrong.returncode == 2 and "--exact-from: needs --integrator exact" in wrong.stderr
     )
+
+
+def test_exactness_2d_transient_pairs_the_solvers_from_one_start(tmp_path):
+    """scripts/exactness_2d.py --transient: each solver from the same random start,
+    Cs(T) and the paired table per piece, the plot; a rerun resumes (computes
+    nothing), and pieces made with other settings are refused, not mixed in."""
+    import json
+
+    pytest.importorskip("numba")
+    script = str(ROOT / "scripts" / "exactness_2d.py")
+    base = [
+        sys.executable,
+        script,
+        "--transient",
+        "--no-progress",
+        "--out-dir",
+        str(tmp_path),
+    ]
+    small = ["--size", "12", "--reps", "2", "--mu", "1", "--t-end", "120", "--window", "20"]
+    proc = subprocess.run(base + small, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    pieces = sorted(p.name for p in tmp_path.glob("start-*.json"))
+    assert pieces == [
+        f"start-mu1-r{r}-{s}.json" for r in (0, 1) for s in ("exact", "figure")
+    ]
+    exact = json.loads((tmp_path / "start-mu1-r0-exact.json").read_text())
+    figure = json.loads((tmp_path / "start-mu1-r0-figure.json").read_text())
+    # The same start (the realization's seed): the same Cs at T = 0.
+    assert exact["times"][0] == figure["times"][0] == 0.0
+    assert exact["cs"][0] == figure["cs"][0]
+    assert exact["times"][-1] == 120.0 and len(exact["cs"]) == 120 // 5 + 1
+    assert abs(exact["energy_change"]) < 1e-12 < abs(figure["energy_change"])
+    assert exact["events"]["slip"] > 0 and exact["cs_1000"] != exact["cs_1000"]  # NaN
+    assert "exact - figure (2): cs_10 " in proc.stdout
+    assert (tmp_path / "exactness_2d_transient.png").stat().st_size > 10000
+    again = subprocess.run(base + small, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and " s\n" not in again.stdout.split("mu = 1:")[0]
+    other = subprocess.run(
+        base + [*small[:-4], "--t-end", "200", "--window", "20"],
+        capture_output=True,
+        text=True,
+    )
+    assert other.returncode == 1 and "give another --out-dir" in other.stderr
+
+
+@pytest.mark.slow
+def test_exact_cost_bench_reports_both_protocols(tmp_path):
+    """bench/exact_cost.py --quick: the simulate protocol (ts.simulate at the default
+    record interval, as users run it) and the advance protocol, each phase, the same
+    events both ways; a bad --protocols is refused."""
+    import json
+
+    pytest.importorskip("numba")
+    script = str(ROOT / "bench" / "exact_cost.py")
+    out = tmp_path / "cost.json"
+    proc = subprocess.run(
+        [sys.executable, script, "--quick", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = json.loads(out.read_text())["rows"]
+    keys = [(r["phase"], r["protocol"], r["solver"]) for r in rows]
+    assert keys == [
+        (phase, protocol, "exact")
+        for phase in ("steady", "transient")
+        for protocol in ("simulate", "advance")
+    ]
+    for phase in ("steady", "transient"):
+        simulate, advance = (r for r in rows if r["phase"] == phase)
+        assert simulate["events"] == advance["events"] > 0
+        assert all(
+            s > 0 for s in simulate["seconds"] + simulate["md_seconds_per_realization"]
+        )
+    assert "| steady | simulate | exact |" in proc.stdout
+    bad = subprocess.run(
+        [sys.executable, script, "--quick", "--protocols", "simulate", "--chunk", "1"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "--chunk is the advance protocol's" in bad.stderr
