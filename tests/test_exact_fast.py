@@ -238,6 +238,17 @@ def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
     monkeypatch.setattr(exact_fast, "THREADS_FROM", 0.0)
     engine.advance(1)
     assert len(calls) == 1
+    # One group of realizations a core, each group in turn: one handover a core.
+    _, groups = calls[0]
+    assert [list(g) for g in groups] == [engine.lattices[0::2], engine.lattices[1::2]]
+    # The threshold is on the last advance's core seconds, all realizations together.
+    monkeypatch.setattr(exact_fast, "THREADS_FROM", 1.0)
+    engine._seconds_per_lattice = 0.4  # 1.2 core seconds in all
+    engine.advance(1)
+    assert len(calls) == 2
+    engine._seconds_per_lattice = 0.3  # 0.9
+    engine.advance(1)
+    assert len(calls) == 2
 
 
 @pytest.mark.skipif(not exact_search.AVAILABLE, reason="needs numba")

@@ -89,10 +89,11 @@ MODE_CACHE_BYTES = 256 << 20
 #: and those whose update fails its bound, a fresh ``eigh``.
 UPDATE_FROM = 32
 
-#: An advance runs its realizations in threads (compiled 1D loop, several
-#: realizations) when the last one took at least this long per realization: below,
-#: handing them to threads costs more than it saves (docs/BENCHMARKS.md).
-THREADS_FROM = 1e-4
+#: An advance runs its realizations in threads (compiled lattices, several
+#: realizations: one group of them a core, each group in turn) when the last one took
+#: at least this many core seconds, all realizations together: below, handing them to
+#: threads costs more than it saves (docs/BENCHMARKS.md).
+THREADS_FROM = 4e-4
 
 
 #: :meth:`FastExactEngine.advance_sampled` keeps at most about this many bytes of
@@ -509,6 +510,12 @@ class _FastLattice(_ExactLattice):
             self._change = None
 
 
+def _advance_all(lattices: Sequence, t: float) -> None:
+    """Advance each of ``lattices`` to time ``t``, in turn."""
+    for lat in lattices:
+        lat.advance_to(t)
+
+
 class FastExactEngine(ExactEngine):
     """The exact solver with closed-form 1D modes, cached 2D modes and certificates
     (:mod:`taichi_slider.solvers.exact.engine`), in 2D by default on the series
@@ -583,25 +590,25 @@ class FastExactEngine(ExactEngine):
     def _advance(self, n_steps: int) -> None:
         """Advance by ``n_steps * dt`` exactly.
 
-        Realizations on the compiled loop (it releases the GIL) run in threads, one
-        per core, when the last advance took at least :data:`THREADS_FROM` seconds
-        per realization: a short advance (the steady state's events are rare, and a
-        run records every time unit by default) costs less in turn than handed to
-        threads (docs/BENCHMARKS.md)."""
+        Realizations on a compiled lattice (its loop releases the GIL) run in
+        threads, a group of them per core (realizations ``i``, ``i + cores``, ...
+        on one, in turn: one handover a core per advance), when the last advance
+        took at least :data:`THREADS_FROM` core seconds in all: a short advance (the
+        steady state's events are rare, and a driver may advance one time unit at a
+        time) costs less in turn than handed to threads (docs/BENCHMARKS.md)."""
         t = self.clock.step_time(n_steps)
         workers = min(len(self.lattices), self._cores)
         threaded = (
             workers > 1
-            and self._seconds_per_lattice >= THREADS_FROM
+            and self._seconds_per_lattice * len(self.lattices) >= THREADS_FROM
             and all(isinstance(lat, COMPILED_LATTICES) for lat in self.lattices)
         )
         start = time.perf_counter()
         if threaded:
-            pool = self._thread_pool(workers)
-            list(pool.map(lambda lat: lat.advance_to(t), self.lattices))
+            groups = [self.lattices[i::workers] for i in range(workers)]
+            list(self._thread_pool(workers).map(lambda g: _advance_all(g, t), groups))
         else:
-            for lat in self.lattices:
-                lat.advance_to(t)
+            _advance_all(self.lattices, t)
         seconds = (time.perf_counter() - start) * (workers if threaded else 1)
         self._seconds_per_lattice = seconds / len(self.lattices)
 
