@@ -22,8 +22,9 @@ wall time of each.
 window above inherits): Fig. 11's ``Cs(T)`` itself, each solver from the same random
 start (the realization's seed) to ``--t-end`` (6000: the switch above), recording
 every ``--every`` (5) time units.  Per realization: ``Cs`` at T = 10, 100, 1000 and
-the end, its mean over the last ``--window`` time units (``cs_late``), n-bar at the
-end and the energy's change; the table pairs them as above, and
+the end, its mean over the last ``--window`` time units (``cs_late``), the first
+time it is halfway from its start to ``cs_late`` (``t_half``: when the transient
+rises), n-bar at the end and the energy's change; the table pairs them as above, and
 ``exactness_2d_transient.png`` in ``--out-dir`` draws the mean ``Cs(T)`` of each
 solver and their paired difference (+- 2 standard errors).  The solvers are
 ``--solvers`` (``figure,exact`` by default; ``publication`` took 3-4 times
@@ -66,8 +67,8 @@ QUANTITIES = ("cs_window", "cs_end", "cluster_size_end", "energy_change")
 #: ``--transient``: the times of the table's ``Cs(T)`` (and the end, ``cs_end``).
 CHECK_TIMES = (10.0, 100.0, 1000.0)
 TRANSIENT_QUANTITIES = (
-    *(f"cs_{t:g}" for t in CHECK_TIMES), "cs_end", "cs_late", "cluster_size_end",
-    "energy_change",
+    *(f"cs_{t:g}" for t in CHECK_TIMES), "cs_end", "cs_late", "t_half",
+    "cluster_size_end", "energy_change",
 )  # fmt: skip
 
 
@@ -194,11 +195,27 @@ def compute_transient(args, out: Path) -> None:
                 )
 
 
+def half_time(times: list[float], cs: list[float], cs_late: float) -> float:
+    """The first recorded time at which ``Cs`` is halfway from its start to
+    ``cs_late`` (the transient's rise, Fig. 11); NaN if it never gets there."""
+    c = np.asarray(cs)
+    half = 0.5 * (c[0] + cs_late)
+    up = np.flatnonzero(c >= half if cs_late >= c[0] else c <= half)
+    return float(np.asarray(times)[up[0]]) if up.size else float("nan")
+
+
 def transient_pieces(out: Path) -> dict[float, dict[tuple[int, str], dict]]:
-    """The ``--transient`` pieces there, per mu: ``(rep, solver)`` to the piece."""
+    """The ``--transient`` pieces there, per mu: ``(rep, solver)`` to the piece
+    (with its ``t_half``, :func:`half_time`), its ``Cs(T)`` on the grid of
+    multiples of ``every`` (a step that does not divide ``every`` records at the
+    nearest steps: RK4's 0.0088 at 4.9984, 9.9968, ...; interpolated)."""
     by_mu: dict[float, dict[tuple[int, str], dict]] = {}
     for path in sorted(out.glob("start-mu*-r*-*.json")):
         piece = json.loads(path.read_text())
+        piece["t_half"] = half_time(piece["times"], piece["cs"], piece["cs_late"])
+        grid = np.arange(0.0, piece["t_end"] + 0.5 * piece["every"], piece["every"])
+        piece["cs"] = np.interp(grid, piece["times"], piece["cs"])
+        piece["times"] = grid
         by_mu.setdefault(piece["mu"], {})[(piece["rep"], piece["solver"])] = piece
     return by_mu
 
@@ -247,8 +264,9 @@ def transient_table(out: Path) -> str:
 
 
 def transient_plot(out: Path, by_mu: dict) -> Path:
-    """The mean ``Cs(T)`` of each solver per mu (top) and the paired difference
-    ``exact - figure`` with +- 2 standard errors (bottom), on log T as Fig. 11."""
+    """The mean ``Cs(T)`` of each solver per mu (top) and the paired differences
+    ``exact - figure`` and ``publication - figure`` with +- 2 standard errors
+    (bottom), on log T as Fig. 11."""
     from taichi_slider.render import paper
     from taichi_slider.render.ticks import log_axis
 
@@ -265,20 +283,24 @@ def transient_plot(out: Path, by_mu: dict) -> Path:
             top.plot(t, mean, ls, color=colours[mu], lw=1.2,
                      label=f"mu = {mu:g}, {s} ({len(reps)})")  # fmt: skip
             data[f"mu{mu:g}_{s}_times"], data[f"mu{mu:g}_{s}_cs"] = t, mean
-        reps = sorted(r for r, t in by if t == "exact" and (r, "figure") in by)
-        if len(reps) > 1:
-            t = np.asarray(by[(reps[0], "exact")]["times"])
-            mean, se = paired(by, "exact", "figure", "cs", reps)
-            bottom.plot(t, mean, color=colours[mu], lw=1, label=f"mu = {mu:g}")
+        for a, ls in (("exact", "-"), ("publication", ":")):
+            reps = sorted(r for r, t in by if t == a and (r, "figure") in by)
+            if len(reps) < 2:
+                continue
+            t = np.asarray(by[(reps[0], a)]["times"])
+            mean, se = paired(by, a, "figure", "cs", reps)
+            bottom.plot(t, mean, ls, color=colours[mu], lw=1,
+                        label=f"mu = {mu:g}, {a} ({len(reps)})")  # fmt: skip
             bottom.fill_between(t, mean - 2 * se, mean + 2 * se, color=colours[mu],
-                                alpha=0.25, lw=0)  # fmt: skip
-            data[f"mu{mu:g}_difference"], data[f"mu{mu:g}_difference_se"] = mean, se
-            rows.append(dict(mu=mu, realizations=len(reps)))
+                                alpha=0.25 if a == "exact" else 0.12, lw=0)  # fmt: skip
+            key = "difference" if a == "exact" else f"{a}_difference"
+            data[f"mu{mu:g}_{key}"], data[f"mu{mu:g}_{key}_se"] = mean, se
+            rows.append(dict(mu=mu, pair=f"{a} - figure", realizations=len(reps)))
     log_axis(bottom, "x")
     top.set_ylabel("mean stuck fraction $C_s$")
     top.legend(fontsize=7)
     bottom.axhline(0.0, color="k", lw=0.8)
-    bottom.set_ylabel(r"exact $-$ Verlet (dt 0.025), $\pm 2$ s.e.")
+    bottom.set_ylabel(r"$C_s$ minus Verlet's (dt 0.025), $\pm 2$ s.e.")
     bottom.set_xlabel(r"time $T$ (units of $\sqrt{m/k}$)")
     bottom.legend(fontsize=7)
     top.set_title("Fig. 11's $C_s(T)$: no time step against the figure level")

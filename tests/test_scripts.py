@@ -140,7 +140,7 @@ def test_exactness_2d_transient_pairs_the_solvers_from_one_start(tmp_path):
     assert exact["times"][-1] == 120.0 and len(exact["cs"]) == 120 // 5 + 1
     assert abs(exact["energy_change"]) < 1e-12 < abs(figure["energy_change"])
     assert exact["events"]["slip"] > 0 and exact["cs_1000"] != exact["cs_1000"]  # NaN
-    assert "exact - figure (2): cs_10 " in proc.stdout
+    assert "exact - figure (2): cs_10 " in proc.stdout and ", t_half " in proc.stdout
     assert (tmp_path / "exactness_2d_transient.png").stat().st_size > 10000
     again = subprocess.run(base + small, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and " s\n" not in again.stdout.split("mu = 1:")[0]
