@@ -303,7 +303,7 @@ def transient_plot(out: Path, by_mu: dict) -> Path:
     bottom.set_ylabel(r"$C_s$ minus Verlet's (dt 0.025), $\pm 2$ s.e.")
     bottom.set_xlabel(r"time $T$ (units of $\sqrt{m/k}$)")
     bottom.legend(fontsize=7)
-    top.set_title("Fig. 11's $C_s(T)$: no time step against the figure level")
+    top.set_title("Fig. 11's $C_s(T)$: Verlet (dt 0.025), RK4 (dt 0.0088) and no time step")
     return paper.save(fig, out, "exactness_2d_transient", data, rows, {"pieces": str(out)})
 
 
