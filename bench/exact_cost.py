@@ -148,6 +148,12 @@ def md_measure(args, state, span, protocol="advance"):
         # ratio compares the spans (the exact side keeps its construction).
         setup = simulate_seconds(scene, state)[0]
         seconds = simulate_seconds(scene.replace(t_end=span), state)[0] - setup
+        if seconds < setup:
+            print(
+                f"MD's span of {span:g} cost {seconds:.2f} s beyond its fixed "
+                f"{setup:.2f} s: the simulate ratio is rough (a longer span is not)",
+                file=sys.stderr,
+            )
         return seconds / scene.realizations
     engine = make_engine(scene, state=state)
     engine.compile()

@@ -158,6 +158,7 @@ def test_exact_cost_bench_reports_both_protocols(tmp_path):
     record interval, as users run it) and the advance protocol, each phase, the same
     events both ways; a bad --protocols is refused."""
     import json
+    import math
 
     pytest.importorskip("numba")
     script = str(ROOT / "bench" / "exact_cost.py")
@@ -179,9 +180,10 @@ def test_exact_cost_bench_reports_both_protocols(tmp_path):
     for phase in ("steady", "transient"):
         simulate, advance = (r for r in rows if r["phase"] == phase)
         assert simulate["events"] == advance["events"] > 0
-        assert all(
-            s > 0 for s in simulate["seconds"] + simulate["md_seconds_per_realization"]
-        )
+        # MD's simulate seconds have its fixed cost taken off: in --quick's short
+        # spans they may be near 0 either way; the exact side's are whole runs.
+        assert all(s > 0 for s in simulate["seconds"] + advance["seconds"])
+        assert all(math.isfinite(s) for s in simulate["md_seconds_per_realization"])
     assert "| steady | simulate | exact |" in proc.stdout
     bad = subprocess.run(
         [sys.executable, script, "--quick", "--protocols", "simulate", "--chunk", "1"],
