@@ -355,9 +355,8 @@ def table(out: Path) -> str:
         for a, b in PAIRS:
             cells = []
             for q in QUANTITIES:
-                d = np.array([by[(r, a)][q] - by[(r, b)][q] for r in reps])
-                se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
-                cells.append(f"{q} {d.mean():+.2e} +- {se:.1e}")
+                mean, se = paired(by, a, b, q, reps)
+                cells.append(f"{q} {mean:+.2e} +- {se:.1e}")
             lines.append(f"  {a} - {b}: " + ", ".join(cells))
     return "\n".join(lines) if lines else "no finished realization yet"
 

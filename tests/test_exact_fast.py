@@ -210,7 +210,7 @@ def test_realizations_in_threads_or_in_turn_give_the_same_states(monkeypatch):
     for mode, threads_from in (("threads", 0.0), ("in turn", math.inf)):
         monkeypatch.setattr(exact_fast, "THREADS_FROM", threads_from)
         engine = FastExactEngine(scene)
-        engine._seconds_per_lattice = 0.0  # no threaded first advance either
+        engine._core_seconds = 0.0  # no threaded first advance either
         for _ in range(6):
             engine.advance(5)
         states[mode] = engine.get_state()
@@ -243,10 +243,10 @@ def test_short_advances_run_in_turn_and_long_ones_in_threads(monkeypatch):
     assert [list(g) for g in groups] == [engine.lattices[0::2], engine.lattices[1::2]]
     # The threshold is on the last advance's core seconds, all realizations together.
     monkeypatch.setattr(exact_fast, "THREADS_FROM", 1.0)
-    engine._seconds_per_lattice = 0.4  # 1.2 core seconds in all
+    engine._core_seconds = 1.2  # 0.4 a realization
     engine.advance(1)
     assert len(calls) == 2
-    engine._seconds_per_lattice = 0.3  # 0.9
+    engine._core_seconds = 0.9  # 0.3 a realization
     engine.advance(1)
     assert len(calls) == 2
 

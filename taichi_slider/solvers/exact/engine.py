@@ -558,8 +558,9 @@ class FastExactEngine(ExactEngine):
         # Read once: os.cpu_count() costs about 10 us, a tenth of a steady-state
         # advance of one time unit (a run advances once per recorded unit).
         self._cores = os.cpu_count() or 1
-        # Seconds per realization of the last advance (inf: the first is threaded).
-        self._seconds_per_lattice = math.inf
+        # Core seconds of the last advance, all realizations (inf: the first is
+        # threaded).
+        self._core_seconds = math.inf
         super().__init__(scene, state=state)
 
     def _load(self, state: State) -> None:
@@ -600,7 +601,7 @@ class FastExactEngine(ExactEngine):
         workers = min(len(self.lattices), self._cores)
         threaded = (
             workers > 1
-            and self._seconds_per_lattice * len(self.lattices) >= THREADS_FROM
+            and self._core_seconds >= THREADS_FROM
             and all(isinstance(lat, COMPILED_LATTICES) for lat in self.lattices)
         )
         start = time.perf_counter()
@@ -609,8 +610,7 @@ class FastExactEngine(ExactEngine):
             list(self._thread_pool(workers).map(lambda g: _advance_all(g, t), groups))
         else:
             _advance_all(self.lattices, t)
-        seconds = (time.perf_counter() - start) * (workers if threaded else 1)
-        self._seconds_per_lattice = seconds / len(self.lattices)
+        self._core_seconds = (time.perf_counter() - start) * (workers if threaded else 1)
 
     @property
     def samples_at_once(self) -> bool:  # type: ignore[override]
@@ -669,8 +669,7 @@ class FastExactEngine(ExactEngine):
         else:
             for r in range(n_r):
                 run(r)
-        seconds = (time.perf_counter() - start) * (workers if workers > 1 else 1)
-        self._seconds_per_lattice = seconds / n_r
+        self._core_seconds = (time.perf_counter() - start) * (workers if workers > 1 else 1)
         self.clock.tick(int(todo[-1]) - self.steps_done)
         energy = np.ascontiguousarray(sums.T)
         stuck = np.ascontiguousarray(1.0 - counts.T / n_blocks)
